@@ -1,0 +1,218 @@
+"""Stage: fit. Least-squares planes (paper 3.5, eq. 1-2) and vertex unification.
+
+A triangle's points occupy one contiguous range ``[start, start + count)`` of
+the point arrays, so every kernel here is a loop over a slice.
+
+Per-triangle statistics (``tstat`` columns, see ``ST_*``) are gathered in the
+same pass as the plane sums: the nearest point to each vertex and side
+midpoint (section 3.7), the farthest point from each vertex (category 1) and
+the z range of the points (quality, 3.9).
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .tolerances import COLLINEAR_REL, MIN_POINTS_FIT, NUMBA_OPTS
+
+# tstat columns
+ST_NEAR_S = 0  # 0..2: distance from vertex k to its nearest point
+ST_NEAR_M = 3  # 3..5: distance from midpoint of side k (v[k] -> v[k+1]) to its nearest point
+ST_FAR_S = 6  # 6..8: distance from vertex k to its farthest point
+ST_ZMIN = 9
+ST_ZMAX = 10
+N_STAT = 11
+
+# fit status
+FIT_EMPTY = 0  # no point
+FIT_DEGENERATE = 1  # fewer than 3 points, or all collinear in XY
+FIT_OK = 2
+
+# vertex height rules (paper 3.5: one rule for all vertices)
+Z_MAX, Z_MIN, Z_AVG = 0, 1, 2
+Z_RULE_NAMES = ("z_max", "z_min", "z_avg")
+
+
+@njit(**NUMBA_OPTS)
+def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
+    """Fit z = A x + B y + C to points [start, start+count) of a triangle.
+
+    Writes (A, B, C) into ``plane`` and the statistics into ``stat``; returns
+    (status, independent error).  The sums are taken about the triangle's
+    centroid so they stay well conditioned whatever the coordinates.
+    """
+    for k in range(N_STAT):
+        stat[k] = 0.0
+    plane[0] = 0.0
+    plane[1] = 0.0
+    plane[2] = 0.0
+    if count == 0:
+        return FIT_EMPTY, 0.0
+    cx = (x0 + x1 + x2) / 3.0
+    cy = (y0 + y1 + y2) / 3.0
+    zr = pz[start]
+    m0x = 0.5 * (x0 + x1)
+    m0y = 0.5 * (y0 + y1)
+    m1x = 0.5 * (x1 + x2)
+    m1y = 0.5 * (y1 + y2)
+    m2x = 0.5 * (x2 + x0)
+    m2y = 0.5 * (y2 + y0)
+    ns0 = ns1 = ns2 = nm0 = nm1 = nm2 = np.inf
+    fs0 = fs1 = fs2 = 0.0
+    zmin = np.inf
+    zmax = -np.inf
+    sx = sy = sz = sxx = sxy = syy = sxz = syz = 0.0
+    for i in range(start, start + count):
+        x = px[i]
+        y = py[i]
+        z = pz[i]
+        d = (x - x0) ** 2 + (y - y0) ** 2
+        ns0 = min(ns0, d)
+        fs0 = max(fs0, d)
+        d = (x - x1) ** 2 + (y - y1) ** 2
+        ns1 = min(ns1, d)
+        fs1 = max(fs1, d)
+        d = (x - x2) ** 2 + (y - y2) ** 2
+        ns2 = min(ns2, d)
+        fs2 = max(fs2, d)
+        nm0 = min(nm0, (x - m0x) ** 2 + (y - m0y) ** 2)
+        nm1 = min(nm1, (x - m1x) ** 2 + (y - m1y) ** 2)
+        nm2 = min(nm2, (x - m2x) ** 2 + (y - m2y) ** 2)
+        zmin = min(zmin, z)
+        zmax = max(zmax, z)
+        dx = x - cx
+        dy = y - cy
+        dz = z - zr
+        sx += dx
+        sy += dy
+        sz += dz
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+        sxz += dx * dz
+        syz += dy * dz
+    stat[0] = np.sqrt(ns0)
+    stat[1] = np.sqrt(ns1)
+    stat[2] = np.sqrt(ns2)
+    stat[3] = np.sqrt(nm0)
+    stat[4] = np.sqrt(nm1)
+    stat[5] = np.sqrt(nm2)
+    stat[6] = np.sqrt(fs0)
+    stat[7] = np.sqrt(fs1)
+    stat[8] = np.sqrt(fs2)
+    stat[ST_ZMIN] = zmin
+    stat[ST_ZMAX] = zmax
+    if count < MIN_POINTS_FIT:
+        return FIT_DEGENERATE, 0.0
+    n = float(count)
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    cxx = sxx - n * mx * mx
+    cxy = sxy - n * mx * my
+    cyy = syy - n * my * my
+    cxz = sxz - n * mx * mz
+    cyz = syz - n * my * mz
+    det = cxx * cyy - cxy * cxy
+    tr = cxx + cyy
+    if not (tr > 0.0) or det <= COLLINEAR_REL * tr * tr:
+        return FIT_DEGENERATE, 0.0
+    a = (cxz * cyy - cyz * cxy) / det
+    b = (cyz * cxx - cxz * cxy) / det
+    c = (mz + zr) - a * (mx + cx) - b * (my + cy)
+    plane[0] = a
+    plane[1] = b
+    plane[2] = c
+    err = 0.0
+    for i in range(start, start + count):
+        e = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        if e > err:
+            err = e
+    return FIT_OK, err
+
+
+@njit(**NUMBA_OPTS)
+def snap(v, shift):
+    """The float64 value of ``v`` once written as float32 at ``v + shift``."""
+    return np.float64(np.float32(v + shift)) - shift
+
+
+@njit(**NUMBA_OPTS)
+def vertex_heights(nt, nv, tv, tplane, tflag, vx, vy, rule, zshift, out_z):
+    """Give every vertex one z from the planes of its unfiltered triangles.
+
+    ``rule`` is Z_MAX, Z_MIN or Z_AVG (paper 3.5).  Vertices with no unfiltered
+    triangle get 0 (they are not written).  Heights are snapped to float32 so
+    the mesh measured here is the mesh written to the STL.
+    """
+    zmax = np.full(nv, -np.inf)
+    zmin = np.full(nv, np.inf)
+    zsum = np.zeros(nv)
+    cnt = np.zeros(nv, np.int32)
+    for t in range(nt):
+        if tflag[t] & 1:
+            continue
+        a = tplane[t, 0]
+        b = tplane[t, 1]
+        c = tplane[t, 2]
+        for k in range(3):
+            v = tv[t, k]
+            z = a * vx[v] + b * vy[v] + c
+            zmax[v] = max(zmax[v], z)
+            zmin[v] = min(zmin[v], z)
+            zsum[v] += z
+            cnt[v] += 1
+    for v in range(nv):
+        if cnt[v] == 0:
+            out_z[v] = 0.0
+        elif rule == Z_MAX:
+            out_z[v] = snap(zmax[v], zshift)
+        elif rule == Z_MIN:
+            out_z[v] = snap(zmin[v], zshift)
+        else:
+            out_z[v] = snap(zsum[v] / cnt[v], zshift)
+
+
+@njit(**NUMBA_OPTS)
+def facet_plane(x0, y0, z0, x1, y1, z1, x2, y2, z2):
+    """Coefficients (A, B, C) of the plane through three vertices."""
+    ux = x1 - x0
+    uy = y1 - y0
+    uz = z1 - z0
+    wx = x2 - x0
+    wy = y2 - y0
+    wz = z2 - z0
+    d = ux * wy - uy * wx
+    a = (uz * wy - uy * wz) / d
+    b = (ux * wz - uz * wx) / d
+    return a, b, z0 - a * x0 - b * y0
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def c0_errors(nt, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
+    """Per-triangle mesh (C0) error: max |z - mesh(x, y)| over its points."""
+    for t in prange(nt):
+        if tflag[t] & 1:
+            out_err[t] = 0.0
+            continue
+        i0 = tv[t, 0]
+        i1 = tv[t, 1]
+        i2 = tv[t, 2]
+        a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
+        e = 0.0
+        for i in range(ts[t], ts[t] + tc[t]):
+            d = abs(pz[i] - (a * px[i] + b * py[i] + c))
+            if d > e:
+                e = d
+        out_err[t] = e
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag):
+    """Fit every triangle; filter those with too few or collinear points (paper 3.4)."""
+    for t in prange(nt):
+        a = tv[t, 0]
+        b = tv[t, 1]
+        c = tv[t, 2]
+        st, err = fit_range(px, py, pz, ts[t], tc[t], vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], tplane[t], tstat[t])
+        terr[t] = err
+        tflag[t] = 0 if st == FIT_OK else 1

@@ -1,0 +1,38 @@
+"""Every numeric tolerance and numba flag of scanmesh, in one place.
+
+Lengths are in the cloud's units (millimetres by convention).
+"""
+
+# numba: cache compiled kernels on disk so the second run starts fast.
+# fastmath stays off everywhere: the error bound is the product, and
+# reassociated sums would make it (and the output bytes) unreproducible.
+NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False)
+
+# A triangle's points are "collinear in XY" when the determinant of their XY
+# covariance is below this fraction of its squared trace (scale free).
+COLLINEAR_REL = 1e-10
+
+# Fewest points a triangle needs to get a least-squares plane (paper 3.4).
+MIN_POINTS_FIT = 3
+
+# A split is refused when a child would be smaller than this fraction of the
+# cloud's XY bounding-box area (a floor against degenerate facets; about
+# 3.6e-6 mm^2 on an 89 x 40 mm part, i.e. edges of a few micrometres).
+AREA_FLOOR_REL = 1e-9
+
+# A split point must lie at least this fraction of the side length away from
+# both ends of the side it is inserted on (categories 1 and 2).
+SIDE_MARGIN_REL = 1e-3
+
+# Stage 3 gives up after this many unify/refine rounds (each round is reported).
+MAX_ROUNDS = 60
+
+# Float32 output: coordinates are written relative to a local origin when the
+# half-ulp of float32 at the largest coordinate exceeds this fraction of the
+# precision (UTM-sized clouds).
+FLOAT32_HALF_ULP = 2.0 ** -24
+ORIGIN_FRACTION_OF_PRECISION = 0.01
+
+# Quality (3.9): a point z range below this fraction of the cloud's z extent is
+# treated as flat when computing T_height / P_height.
+FLAT_Z_REL = 1e-12

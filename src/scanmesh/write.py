@@ -1,0 +1,92 @@
+"""Stage: write. STL output, binary by default, ASCII on request (paper 3.9).
+
+Facets are oriented so their unit normal points up (+Z), and that normal is
+written (pycam trusts stored normals; OpenCAMLib recomputes them).  A binary
+header never starts with ``solid`` (OpenCAMLib would then parse the file as
+ASCII).  Files are written to a temporary name and renamed, so a failure
+never leaves a half-written STL behind.
+"""
+
+import os
+import tempfile
+
+import numpy as np
+
+from .errors import ScanmeshError
+
+STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def facet_normals(v):
+    """Unit normals of (T, 3, 3) float32 facets, computed in float64."""
+    v = v.astype(np.float64)
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    length[length == 0] = 1.0
+    return n / length[:, None]
+
+
+def stl_facets(vertices, triangles):
+    """(T, 3, 3) float32 facet corners, each facet turned so its normal points up."""
+    f = vertices[triangles].astype(np.float32)
+    v = f.astype(np.float64)
+    nz = (v[:, 1, 0] - v[:, 0, 0]) * (v[:, 2, 1] - v[:, 0, 1]) - (v[:, 1, 1] - v[:, 0, 1]) * (v[:, 2, 0] - v[:, 0, 0])
+    down = nz < 0
+    f[down] = f[down][:, ::-1]
+    return f
+
+
+def header_text(note):
+    text = ("scanmesh STL, units mm. " + note).encode("ascii", "replace")[:80]
+    return text.ljust(80, b" ")
+
+
+def _atomic_write(path, write):
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ScanmeshError(f"cannot write {path}: folder {folder} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".scanmesh-", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise ScanmeshError(f"cannot write {path}: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise ScanmeshError(f"cannot write {path}: {exc.strerror}") from None
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_stl(path, vertices, triangles, ascii=False, note=""):
+    """Write facets (vertices (V, 3), triangles (T, 3)) as an STL file."""
+    facets = stl_facets(np.asarray(vertices), np.asarray(triangles))
+    normals = facet_normals(facets).astype(np.float32)
+
+    def binary(fh):
+        rec = np.zeros(len(facets), STL_RECORD)
+        rec["normal"] = normals
+        rec["v"] = facets
+        fh.write(header_text(note))
+        fh.write(np.uint32(len(facets)).tobytes())
+        fh.write(rec.tobytes())
+
+    def text(fh):
+        fh.write(b"solid scanmesh\n")
+        lines = []
+        for n, f in zip(normals, facets):
+            lines.append(
+                "facet normal %.7e %.7e %.7e\n  outer loop\n" % tuple(n)
+                + "".join("    vertex %.9g %.9g %.9g\n" % tuple(p) for p in f)
+                + "  endloop\nendfacet\n"
+            )
+        fh.write("".join(lines).encode("ascii"))
+        fh.write(b"endsolid scanmesh\n")
+
+    _atomic_write(path, text if ascii else binary)
