@@ -10,6 +10,8 @@ the z range of the points (quality, 3.9).
 """
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 from numba import njit, prange
 
 from .tolerances import COLLINEAR_REL, MIN_POINTS_FIT, NUMBA_OPTS
@@ -20,16 +22,17 @@ ST_NEAR_M = 3  # 3..5: distance from midpoint of side k (v[k] -> v[k+1]) to its 
 ST_FAR_S = 6  # 6..8: distance from vertex k to its farthest point
 ST_ZMIN = 9
 ST_ZMAX = 10
-N_STAT = 11
+ST_LEVERAGE = 11  # 11..13: leverage of vertex k in the plane fit (prediction variance / noise variance)
+N_STAT = 14
 
 # fit status
 FIT_EMPTY = 0  # no point
 FIT_DEGENERATE = 1  # fewer than 3 points, or all collinear in XY
 FIT_OK = 2
 
-# vertex height rules (paper 3.5: one rule for all vertices)
-Z_MAX, Z_MIN, Z_AVG = 0, 1, 2
-Z_RULE_NAMES = ("z_max", "z_min", "z_avg")
+# vertex height rules (paper 3.5: one rule for all vertices); Z_LSQ is ours
+Z_MAX, Z_MIN, Z_AVG, Z_LSQ = 0, 1, 2, 3
+Z_RULE_NAMES = ("z_max", "z_min", "z_avg", "z_lsq")
 
 
 @njit(**NUMBA_OPTS)
@@ -122,6 +125,18 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
     plane[0] = a
     plane[1] = b
     plane[2] = c
+    # leverage h = 1/n + d^T C^-1 d of each vertex (d from the points' mean):
+    # how much a plane fitted to these points amplifies their noise there
+    gx = mx + cx
+    gy = my + cy
+    for k in range(3):
+        if k == 0:
+            dx, dy = x0 - gx, y0 - gy
+        elif k == 1:
+            dx, dy = x1 - gx, y1 - gy
+        else:
+            dx, dy = x2 - gx, y2 - gy
+        stat[ST_LEVERAGE + k] = 1.0 / n + (dx * dx * cyy - 2.0 * dx * dy * cxy + dy * dy * cxx) / det
     err = 0.0
     for i in range(start, start + count):
         e = abs(pz[i] - (a * px[i] + b * py[i] + c))
@@ -137,17 +152,27 @@ def snap(v, shift):
 
 
 @njit(**NUMBA_OPTS)
-def vertex_heights(nt, nv, tv, tplane, tflag, vx, vy, rule, zshift, out_z):
+def vertex_heights(nt, nv, tv, tplane, tstat, tflag, vx, vy, rule, zshift, max_leverage, out_z):
     """Give every vertex one z from the planes of its unfiltered triangles.
 
-    ``rule`` is Z_MAX, Z_MIN or Z_AVG (paper 3.5).  Vertices with no unfiltered
-    triangle get 0 (they are not written).  Heights are snapped to float32 so
+    ``rule`` is Z_MAX, Z_MIN or Z_AVG (paper 3.5).  A plane whose leverage at
+    the vertex exceeds ``max_leverage`` (it extrapolates from a few points far
+    away) is left out when the vertex has a better one; with dense points no
+    plane is left out and this is the paper's rule.  Vertices with no
+    unfiltered triangle get 0 (they are not written).  Heights are snapped to float32 so
     the mesh measured here is the mesh written to the STL.
     """
     zmax = np.full(nv, -np.inf)
     zmin = np.full(nv, np.inf)
     zsum = np.zeros(nv)
     cnt = np.zeros(nv, np.int32)
+    best_h = np.full(nv, np.inf)
+    for t in range(nt):
+        if tflag[t] & 1:
+            continue
+        for k in range(3):
+            v = tv[t, k]
+            best_h[v] = min(best_h[v], tstat[t, ST_LEVERAGE + k])
     for t in range(nt):
         if tflag[t] & 1:
             continue
@@ -156,6 +181,9 @@ def vertex_heights(nt, nv, tv, tplane, tflag, vx, vy, rule, zshift, out_z):
         c = tplane[t, 2]
         for k in range(3):
             v = tv[t, k]
+            h = tstat[t, ST_LEVERAGE + k]
+            if h > max_leverage and h > best_h[v]:
+                continue
             z = a * vx[v] + b * vy[v] + c
             zmax[v] = max(zmax[v], z)
             zmin[v] = min(zmin[v], z)
@@ -216,3 +244,91 @@ def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag):
         st, err = fit_range(px, py, pz, ts[t], tc[t], vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], tplane[t], tstat[t])
         terr[t] = err
         tflag[t] = 0 if st == FIT_OK else 1
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out_r):
+    """Per-triangle blocks of the least-squares system for vertex heights.
+
+    With barycentric coordinates l_a of each point, out_m[t] holds the upper
+    triangle of sum(l_a l_b) (order 00, 01, 02, 11, 12, 22) and out_r[t]
+    sum(l_a z).
+    """
+    for t in prange(nt):
+        for k in range(6):
+            out_m[t, k] = 0.0
+        for k in range(3):
+            out_r[t, k] = 0.0
+        if tflag[t] & 1:
+            continue
+        i0 = tv[t, 0]
+        i1 = tv[t, 1]
+        i2 = tv[t, 2]
+        x0, y0 = vx[i0], vy[i0]
+        ax, ay = vx[i1] - x0, vy[i1] - y0
+        bx, by = vx[i2] - x0, vy[i2] - y0
+        d = ax * by - ay * bx
+        m00 = m01 = m02 = m11 = m12 = m22 = r0 = r1 = r2 = 0.0
+        for i in range(ts[t], ts[t] + tc[t]):
+            qx = px[i] - x0
+            qy = py[i] - y0
+            l1 = (qx * by - qy * bx) / d
+            l2 = (ax * qy - ay * qx) / d
+            l0 = 1.0 - l1 - l2
+            z = pz[i]
+            m00 += l0 * l0
+            m01 += l0 * l1
+            m02 += l0 * l2
+            m11 += l1 * l1
+            m12 += l1 * l2
+            m22 += l2 * l2
+            r0 += l0 * z
+            r1 += l1 * z
+            r2 += l2 * z
+        out_m[t, 0] = m00
+        out_m[t, 1] = m01
+        out_m[t, 2] = m02
+        out_m[t, 3] = m11
+        out_m[t, 4] = m12
+        out_m[t, 5] = m22
+        out_r[t, 0] = r0
+        out_r[t, 1] = r1
+        out_r[t, 2] = r2
+
+
+@njit(**NUMBA_OPTS)
+def snap_all(z, zshift):
+    for i in range(z.shape[0]):
+        z[i] = snap(z[i], zshift)
+
+
+def lsq_heights(nt, nv, tv, ts, tc, tflag, vx, vy, px, py, pz, z_prior, weight, zshift):
+    """Vertex heights minimising the squared vertical residual of every covered point.
+
+    The mesh is linear on each triangle, so the residuals are linear in the
+    vertex heights; the normal equations are sparse (a vertex couples with its
+    neighbours).  A weak pull of relative strength ``weight`` towards
+    ``z_prior`` keeps the system definite where a vertex sees few points.
+    """
+    m = np.zeros((nt, 6))
+    r = np.zeros((nt, 3))
+    local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, m, r)
+    live = np.flatnonzero((tflag[:nt] & 1) == 0)
+    tri = tv[live].astype(np.int64)
+    a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
+    rows = np.concatenate([tri[:, a].ravel(), tri[:, b[a != b]].ravel()])
+    cols = np.concatenate([tri[:, b].ravel(), tri[:, a[a != b]].ravel()])
+    off = m[live][:, a != b]
+    data = np.concatenate([m[live].ravel(), off.ravel()])
+    mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(nv, nv)).tocsr()
+    rhs = np.bincount(tri.ravel(), weights=r[live].ravel(), minlength=nv)
+    diag = mat.diagonal()
+    used = diag > 0
+    eps = weight * (float(np.median(diag[used])) if used.any() else 1.0)
+    reg = np.where(used, eps, 1.0)
+    mat = mat + scipy.sparse.diags(reg)
+    rhs = rhs + reg * np.where(used, z_prior, 0.0)
+    z = scipy.sparse.linalg.spsolve(mat.tocsc(), rhs)
+    z = np.where(used, z, 0.0)
+    snap_all(z, zshift)
+    return z

@@ -21,6 +21,8 @@ from .tolerances import (
     AREA_FLOOR_REL,
     FLAT_Z_REL,
     FLOAT32_HALF_ULP,
+    LSQ_PRIOR_WEIGHT,
+    MAX_LEVERAGE,
     MAX_ROUNDS,
     ORIGIN_FRACTION_OF_PRECISION,
 )
@@ -122,16 +124,32 @@ def _as_cloud(points):
     return pts, dropped
 
 
-def unify(mesh, zshift):
-    """Stage 1/3 vertex unification: try z_max, z_min, z_avg; keep the lowest mesh error.
+def unify(mesh, zshift, max_leverage=MAX_LEVERAGE, lsq=True):
+    """Stage 1/3 vertex unification: one height rule for all vertices.
 
-    Returns (vertex z, per-triangle C0 error, mesh error, rule index).
+    Tries the paper's z_max, z_min and z_avg and, when ``lsq``, the
+    least-squares heights (robust where triangles hold few points); keeps the
+    candidate with the lowest mesh error.  Returns (vertex z, per-triangle C0
+    error, mesh error, rule index).
     """
     nt, nv = mesh.nt, mesh.nv
     best = None
-    for rule in (fit.Z_MAX, fit.Z_MIN, fit.Z_AVG):
+    z_avg = None
+    for rule in (fit.Z_MAX, fit.Z_MIN, fit.Z_AVG, fit.Z_LSQ):
         vz = np.zeros(nv)
-        fit.vertex_heights(nt, nv, mesh.tv, mesh.tplane, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, vz)
+        if rule == fit.Z_LSQ:
+            if not lsq:
+                break
+            vz = fit.lsq_heights(
+                nt, nv, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz,
+                z_avg, LSQ_PRIOR_WEIGHT, zshift,
+            )
+        else:
+            fit.vertex_heights(
+                nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, max_leverage, vz
+            )
+        if rule == fit.Z_AVG:
+            z_avg = vz
         err_t = np.zeros(nt)
         fit.c0_errors(nt, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
         err = float(err_t.max()) if nt else 0.0

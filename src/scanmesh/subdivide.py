@@ -32,7 +32,7 @@ from numba import njit
 
 from .fit import FIT_DEGENERATE, FIT_OK, N_STAT, ST_FAR_S, ST_NEAR_M, ST_NEAR_S, fit_range, snap
 from .mesh import C_CAT, C_NT, C_NV, C_QHEAD, C_QLEN, C_REFUSED, FILTERED, FORCED, QUEUED, STUCK
-from .tolerances import NUMBA_OPTS, SIDE_MARGIN_REL
+from .tolerances import LEPP_MAX_PATH, LONGEST_TIE_REL, NUMBA_OPTS, SIDE_MARGIN_REL
 
 # prm slots
 P_PRECISION, P_AREA_MIN, P_PERCENT, P_AREA_FLOOR, P_XSHIFT, P_YSHIFT, P_TCAP_LIMIT = range(7)
@@ -425,6 +425,58 @@ def choose_split(t, vx, vy, tv, tstat, area_min, percent):
 
 
 @njit(**NUMBA_OPTS)
+def longest_side(t, vx, vy, tv):
+    """(index, length) of the longest side of t; ties go to the lowest index."""
+    best = -1.0
+    k = 0
+    for j in range(3):
+        a = tv[t, j]
+        b = tv[t, (j + 1) % 3]
+        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+        if length > best * (1.0 + LONGEST_TIE_REL):
+            best = length
+            k = j
+    return k, best
+
+
+@njit(**NUMBA_OPTS)
+def split_longest(t, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, floor, xshift, yshift,
+                  tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line):
+    """Category 5: split t at the midpoint of its longest side.
+
+    The neighbour across that side is split there too, but only once that
+    side is its longest as well: until then the neighbour is first split at
+    its own longest side, and so on along the longest-edge propagation path
+    (Rivara's LEPP bisection).  This keeps triangles from turning into
+    slivers, whatever the order of refinement.  Returns False when a split on
+    the path is refused.
+    """
+    path = np.empty(LEPP_MAX_PATH, np.int64)
+    top = 0
+    path[0] = t
+    while top >= 0:
+        u = path[top]
+        k, length = longest_side(u, vx, vy, tv)
+        n = tn[u, k]
+        if n >= 0 and top + 1 < LEPP_MAX_PATH:
+            kn, ln = longest_side(n, vx, vy, tv)
+            if tn[n, kn] != u and ln > length * (1.0 + LONGEST_TIE_REL):
+                path[top + 1] = n
+                top += 1
+                continue
+        a = tv[u, k]
+        b = tv[u, (k + 1) % 3]
+        if not split_side(u, k, snap(0.5 * (vx[a] + vx[b]), xshift), snap(0.5 * (vy[a] + vy[b]), yshift),
+                          px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, floor,
+                          tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line):
+            return False
+        if top > 0:
+            ctr[C_CAT + 4] += 1  # the propagation splits count as category 5 too
+        top -= 1
+    return True
+
+
+@njit(**NUMBA_OPTS)
 def run_queue(px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, prm, max_splits):
     """Stage 2: pop triangles and split them until the queue is empty.
 
@@ -474,19 +526,8 @@ def run_queue(px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, qu
         if not ok and (terr[t] > precision or forced):
             # category 5: midpoint of the longest side
             cat = 5
-            best = -1.0
-            for j in range(3):
-                a = tv[t, j]
-                b = tv[t, (j + 1) % 3]
-                length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
-                if length > best:
-                    best = length
-                    k = j
-            a = tv[t, k]
-            b = tv[t, (k + 1) % 3]
-            ok = split_side(t, k, snap(0.5 * (vx[a] + vx[b]), xshift), snap(0.5 * (vy[a] + vy[b]), yshift),
-                            px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, floor,
-                            tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line)
+            ok = split_longest(t, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr,
+                               floor, xshift, yshift, tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line)
             if not ok:
                 tflag[t] |= STUCK
                 ctr[C_REFUSED] += 1

@@ -36,3 +36,20 @@ ORIGIN_FRACTION_OF_PRECISION = 0.01
 # Quality (3.9): a point z range below this fraction of the cloud's z extent is
 # treated as flat when computing T_height / P_height.
 FLAT_Z_REL = 1e-12
+
+# Vertex heights (3.5): a plane is left out of a vertex's candidates when its
+# leverage there (prediction variance over the points' noise variance) exceeds
+# this and the vertex has a better plane.  Dense triangles have leverages of a
+# few hundredths, so this only acts where few points sit far from a vertex,
+# the regime where fitted planes extrapolate wildly.
+MAX_LEVERAGE = 1.0
+
+# Least-squares vertex heights (our fourth candidate, fit.lsq_heights): the
+# relative weight of the pull towards the paper's z_avg that keeps the sparse
+# system definite where a vertex sees few points.
+LSQ_PRIOR_WEIGHT = 1e-6
+
+# Category 5 uses longest-edge propagation: sides within this relative length
+# count as equally long, and a propagation path is at most this long.
+LONGEST_TIE_REL = 1e-9
+LEPP_MAX_PATH = 256
