@@ -16,9 +16,18 @@ from .tolerances import NUMBA_OPTS
 
 
 def grid_lines(lo, hi, nseg, shift):
-    """Vertex coordinates along one axis, snapped to float32 output positions."""
+    """Vertex coordinates along one axis, snapped to float32 output positions.
+
+    The two outer lines are snapped outward so every point stays inside the grid.
+    """
     v = lo + (hi - lo) * np.arange(nseg + 1) / nseg
-    return np.array([snap(float(a), shift) for a in v])
+    g = np.array([snap(float(a), shift) for a in v])
+    f32 = np.float32
+    if g[0] > lo:
+        g[0] = float(np.nextafter(f32(g[0] + shift), f32(-np.inf))) - shift
+    if g[-1] < hi:
+        g[-1] = float(np.nextafter(f32(g[-1] + shift), f32(np.inf))) - shift
+    return g
 
 
 def grid_topology(nsx, nsy):

@@ -55,3 +55,27 @@ def sample(name, n=None, seed=0, noise=0.0, outliers=0.0):
         idx = rng.choice(n, k, replace=False)
         z[idx] += rng.normal(0.0, 0.05 * sz, k)
     return np.column_stack([x, y, z])
+
+
+def write_cloud(path, pts):
+    """Write an (N, 3) cloud as .npy, .ply (binary) or text (.xyz/.txt/.csv/.asc)."""
+    import os
+
+    from .errors import ScanmeshError
+    from .write import _atomic_write
+
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext == ".npy":
+        _atomic_write(path, lambda fh: np.save(fh, pts))
+    elif ext == ".ply":
+        import plyfile
+
+        v = np.empty(len(pts), [("x", "<f8"), ("y", "<f8"), ("z", "<f8")])
+        v["x"], v["y"], v["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+        ply = plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")], text=False)
+        _atomic_write(path, ply.write)
+    elif ext in (".xyz", ".txt", ".csv", ".asc", ".pts"):
+        delim = "," if ext == ".csv" else " "
+        _atomic_write(path, lambda fh: np.savetxt(fh, pts, fmt="%.6f", delimiter=delim))
+    else:
+        raise ScanmeshError(f"{path}: unknown cloud extension {ext!r} (use .npy, .ply, .xyz, .txt, .csv)")

@@ -1,0 +1,461 @@
+"""`scanmesh check`: an independent referee of any mesh against its cloud.
+
+Nothing here uses the triangulation code: only the cloud readers are
+shared.  The mesh is read from its file (STL binary/ASCII, PLY, OBJ), its
+vertices welded by exact coordinates, and then measured:
+
+- counts: facets, unique vertices, boundary and non-manifold edges;
+- accuracy: every point whose XY falls in a facet is located over a bucket
+  grid (numba, parallel) and its vertical distance to the facet's plane
+  taken: max, RMS, the worst point, covered fraction, points over precision;
+- validity: XY overlaps between facets, T-junctions, degenerate facets,
+  facets facing down, stored normals that disagree with the vertex order;
+- overreach: the share of mesh area over XY regions with no points.
+"""
+
+import os
+import re
+
+import numpy as np
+from numba import njit, prange
+
+from .errors import InputError, ScanmeshError
+from .read import read_cloud
+from .tolerances import NUMBA_OPTS
+
+# relative tolerances of the referee (of a facet's or edge's own size)
+INSIDE_REL = 1e-9  # barycentric slack when locating a point in a facet
+OVERLAP_REL = 1e-6  # penetration (in edge lengths) beyond which two facets overlap
+TJUNCTION_REL = 1e-5  # a vertex closer than this (in edge lengths) to an edge lies on it
+NORMAL_DOT_MIN = 0.99  # a stored normal disagrees below this cosine
+OVERREACH_CELL = 3.0  # occupancy cells are this many mean point spacings wide
+
+
+# ---------------------------------------------------------------- reading
+
+
+def read_mesh(path):
+    """Read a triangle mesh as (facets (T, 3, 3) float64, stored normals (T, 3) or None, header text)."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if not data:
+        raise InputError(f"{path}: the file is empty")
+    ext = os.path.splitext(path)[1].lower()
+    if data[:3] == b"ply":
+        return _read_ply_mesh(path) + ("",)
+    if ext == ".obj":
+        return _read_obj(path, data), None, ""
+    if len(data) >= 84:
+        n = int(np.frombuffer(data, "<u4", 1, 80)[0])
+        if len(data) == 84 + 50 * n:
+            rec = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), n, 84)
+            return rec["v"].astype(np.float64), rec["n"].astype(np.float64), data[:80].decode("ascii", "replace")
+    if data.lstrip()[:5].lower() == b"solid":
+        return _read_ascii_stl(path, data)
+    raise InputError(f"{path}: not a readable mesh (binary STL of wrong length, or unknown format)")
+
+
+_FLOAT = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+
+
+def _read_ascii_stl(path, data):
+    verts = re.findall(rb"vertex\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
+    norms = re.findall(rb"facet\s+normal\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
+    nfacet = data.count(b"endfacet")
+    if nfacet == 0 or len(verts) != 3 * nfacet or len(norms) != nfacet or b"endsolid" not in data:
+        raise InputError(f"{path}: truncated or malformed ASCII STL")
+    v = np.array(verts, dtype=np.float64).reshape(-1, 3, 3)
+    n = np.array(norms, dtype=np.float64).reshape(-1, 3)
+    return v, n, data.split(b"\n", 1)[0].decode("ascii", "replace")
+
+
+def _read_ply_mesh(path):
+    import plyfile
+
+    try:
+        ply = plyfile.PlyData.read(path)
+        vert = ply["vertex"]
+        xyz = np.column_stack([np.asarray(vert[c], dtype=np.float64) for c in ("x", "y", "z")])
+        faces = ply["face"].data
+        name = faces.dtype.names[0]
+        tri = np.array([list(f) for f in faces[name]])
+    except Exception as exc:
+        raise InputError(f"{path}: unreadable PLY mesh ({exc})") from None
+    if tri.ndim != 2 or tri.shape[1] != 3:
+        raise InputError(f"{path}: PLY mesh faces must be triangles")
+    return xyz[tri], None
+
+
+def _read_obj(path, data):
+    v = []
+    f = []
+    try:
+        for line in data.decode("utf-8", "replace").splitlines():
+            parts = line.split()
+            if not parts:
+                continue
+            if parts[0] == "v":
+                v.append([float(p) for p in parts[1:4]])
+            elif parts[0] == "f":
+                idx = [int(p.split("/")[0]) for p in parts[1:]]
+                for k in range(1, len(idx) - 1):  # fan-triangulate polygons
+                    f.append([idx[0], idx[k], idx[k + 1]])
+        v = np.array(v, dtype=np.float64)
+        f = np.array(f, dtype=np.int64)
+        f = np.where(f > 0, f - 1, len(v) + f)
+        return v[f]
+    except (ValueError, IndexError):
+        raise InputError(f"{path}: unreadable OBJ mesh") from None
+
+
+def weld(facets):
+    """Unique vertices (V, 3) and facet indices (T, 3) from exact coordinates."""
+    flat = facets.reshape(-1, 3)
+    verts, inverse = np.unique(flat, axis=0, return_inverse=True)
+    return verts, inverse.reshape(-1, 3)
+
+
+# ---------------------------------------------------------------- kernels
+
+
+@njit(**NUMBA_OPTS)
+def _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny):
+    """Facet indices per bucket (CSR) over an nx x ny grid, by facet bounding box."""
+    nt = tri.shape[0]
+    count = np.zeros(nx * ny + 1, np.int64)
+    for t in range(nt):
+        i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                count[j * nx + i + 1] += 1
+    for c in range(nx * ny):
+        count[c + 1] += count[c]
+    items = np.empty(count[-1], np.int64)
+    fill = count[:-1].copy()
+    for t in range(nt):
+        i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                items[fill[j * nx + i]] = t
+                fill[j * nx + i] += 1
+    return count, items
+
+
+@njit(**NUMBA_OPTS)
+def _cell(v, lo, w, n):
+    i = int((v - lo) / w)
+    return min(max(i, 0), n - 1)
+
+
+@njit(**NUMBA_OPTS)
+def _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny):
+    a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+    i0 = _cell(min(vx[a], vx[b], vx[c]), x0, w, nx)
+    i1 = _cell(max(vx[a], vx[b], vx[c]), x0, w, nx)
+    j0 = _cell(min(vy[a], vy[b], vy[c]), y0, w, ny)
+    j1 = _cell(max(vy[a], vy[b], vy[c]), y0, w, ny)
+    return i0, i1, j0, j1
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _locate_points(px, py, pz, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
+    """Signed vertical error z - mesh(x, y) of each point, and the facet it lies in (-1: uncovered)."""
+    n = px.shape[0]
+    for p in prange(n):
+        x = px[p]
+        y = py[p]
+        out_tri[p] = -1
+        out_err[p] = 0.0
+        if x < x0 or y < y0 or x > x0 + w * nx or y > y0 + w * ny:
+            continue
+        c = _cell(y, y0, w, ny) * nx + _cell(x, x0, w, nx)
+        for q in range(start[c], start[c + 1]):
+            t = items[q]
+            a, b, d = tri[t, 0], tri[t, 1], tri[t, 2]
+            ax, ay = vx[a], vy[a]
+            ux, uy = vx[b] - ax, vy[b] - ay
+            wx, wy = vx[d] - ax, vy[d] - ay
+            den = ux * wy - uy * wx
+            if den == 0.0:
+                continue
+            qx, qy = x - ax, y - ay
+            l1 = (qx * wy - qy * wx) / den
+            l2 = (ux * qy - uy * qx) / den
+            l0 = 1.0 - l1 - l2
+            if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
+                out_err[p] = pz[p] - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
+                out_tri[p] = t
+                break
+
+
+@njit(**NUMBA_OPTS)
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(**NUMBA_OPTS)
+def _separated(vx, vy, ta, tb, tol):
+    """Whether an edge line of facet ta separates facet tb from it (touching allowed)."""
+    sa = 1.0 if _orient(vx[ta[0]], vy[ta[0]], vx[ta[1]], vy[ta[1]], vx[ta[2]], vy[ta[2]]) > 0 else -1.0
+    for k in range(3):
+        a = ta[k]
+        b = ta[(k + 1) % 3]
+        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+        if length == 0.0:
+            return True
+        out = True
+        for j in range(3):
+            # signed distance of tb's vertex to the edge line, positive inside ta
+            d = sa * _orient(vx[a], vy[a], vx[b], vy[b], vx[tb[j]], vy[tb[j]]) / length
+            if d > tol * length:
+                out = False
+                break
+        if out:
+            return True
+    return False
+
+
+@njit(**NUMBA_OPTS)
+def _count_overlaps(vx, vy, tri, start, items, x0, y0, w, nx, ny, tol):
+    """Pairs of facets whose XY projections overlap with positive area."""
+    found = 0
+    for c in range(nx * ny):
+        ci = c % nx
+        cj = c // nx
+        for qa in range(start[c], start[c + 1]):
+            ta = items[qa]
+            for qb in range(qa + 1, start[c + 1]):
+                tb = items[qb]
+                # test each pair once: in the bucket holding the low corner of the bbox overlap
+                ax0 = max(min(vx[tri[ta, 0]], vx[tri[ta, 1]], vx[tri[ta, 2]]), min(vx[tri[tb, 0]], vx[tri[tb, 1]], vx[tri[tb, 2]]))
+                ay0 = max(min(vy[tri[ta, 0]], vy[tri[ta, 1]], vy[tri[ta, 2]]), min(vy[tri[tb, 0]], vy[tri[tb, 1]], vy[tri[tb, 2]]))
+                if _cell(ax0, x0, w, nx) != ci or _cell(ay0, y0, w, ny) != cj:
+                    continue
+                if _separated(vx, vy, tri[ta], tri[tb], tol) or _separated(vx, vy, tri[tb], tri[ta], tol):
+                    continue
+                found += 1
+    return found
+
+
+@njit(**NUMBA_OPTS)
+def _count_tjunctions(vx, vy, edges, vstart, vitems, x0, y0, w, nx, ny, tol):
+    """Edges with a vertex (not an end) lying on them in XY."""
+    found = 0
+    for e in range(edges.shape[0]):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        ax, ay, bx, by = vx[a], vy[a], vx[b], vy[b]
+        length = np.hypot(bx - ax, by - ay)
+        if length == 0.0:
+            continue
+        i0 = _cell(min(ax, bx), x0, w, nx)
+        i1 = _cell(max(ax, bx), x0, w, nx)
+        j0 = _cell(min(ay, by), y0, w, ny)
+        j1 = _cell(max(ay, by), y0, w, ny)
+        hit = False
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                c = j * nx + i
+                for q in range(vstart[c], vstart[c + 1]):
+                    v = vitems[q]
+                    if v == a or v == b:
+                        continue
+                    s = ((vx[v] - ax) * (bx - ax) + (vy[v] - ay) * (by - ay)) / (length * length)
+                    if s <= tol or s >= 1.0 - tol:
+                        continue
+                    d = abs(_orient(ax, ay, bx, by, vx[v], vy[v])) / length
+                    if d <= tol * length:
+                        hit = True
+                        break
+                if hit:
+                    break
+            if hit:
+                break
+        if hit:
+            found += 1
+    return found
+
+
+@njit(**NUMBA_OPTS)
+def _bucket_points(x, y, x0, y0, w, nx, ny):
+    count = np.zeros(nx * ny + 1, np.int64)
+    for p in range(x.shape[0]):
+        count[_cell(y[p], y0, w, ny) * nx + _cell(x[p], x0, w, nx) + 1] += 1
+    for c in range(nx * ny):
+        count[c + 1] += count[c]
+    items = np.empty(x.shape[0], np.int64)
+    fill = count[:-1].copy()
+    for p in range(x.shape[0]):
+        c = _cell(y[p], y0, w, ny) * nx + _cell(x[p], x0, w, nx)
+        items[fill[c]] = p
+        fill[c] += 1
+    return count, items
+
+
+# ---------------------------------------------------------------- measuring
+
+
+def _grid_for(xmin, ymin, xmax, ymax, n_items):
+    """A square bucket grid over a box with about two items per bucket."""
+    ex = max(xmax - xmin, 1e-12)
+    ey = max(ymax - ymin, 1e-12)
+    w = max(np.sqrt(ex * ey / max(n_items / 2.0, 1.0)), 1e-12)
+    nx = int(min(max(np.ceil(ex / w), 1), 4096))
+    ny = int(min(max(np.ceil(ey / w), 1), 4096))
+    w = max(ex / nx, ey / ny) * (1 + 1e-12)
+    return xmin, ymin, w, nx, ny
+
+
+def check_mesh(facets, cloud, precision=None, normals=None):
+    """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures."""
+    facets = np.asarray(facets, dtype=np.float64)
+    cloud = np.asarray(cloud, dtype=np.float64)
+    if facets.ndim != 3 or facets.shape[1:] != (3, 3) or len(facets) == 0:
+        raise InputError("the mesh has no facets")
+    cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    if len(cloud) == 0:
+        raise InputError("the cloud has no finite points")
+    centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
+    verts, tri = weld(facets)
+    v = verts - centre
+    vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
+    p = cloud - centre
+    px, py, pz = (np.ascontiguousarray(p[:, k]) for k in range(3))
+    nt = len(tri)
+
+    # topology
+    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    edges, uses = np.unique(e, axis=0, return_counts=True)
+    repeated = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
+    f = v[tri]
+    cross = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
+    area3 = 0.5 * np.linalg.norm(cross, axis=1)
+    area_xy = 0.5 * cross[:, 2]
+    longest = np.max(np.linalg.norm(f - np.roll(f, 1, axis=1), axis=2), axis=1)
+    degenerate = repeated | (np.abs(area_xy) <= 1e-12 * np.maximum(longest, 1e-300) ** 2)
+    down = (~degenerate) & (area_xy < 0)
+    normals_bad = 0
+    if normals is not None:
+        nlen = np.linalg.norm(normals, axis=1)
+        unit = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
+        has = (nlen > 0) & ~degenerate
+        dots = np.einsum("ij,ij->i", normals[has] / nlen[has][:, None], unit[has])
+        normals_bad = int((dots < NORMAL_DOT_MIN).sum())
+
+    # locate points
+    x0, y0, w, nx, ny = _grid_for(vx.min(), vy.min(), vx.max(), vy.max(), nt)
+    start, items = _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny)
+    err = np.empty(len(px))
+    owner = np.empty(len(px), np.int64)
+    _locate_points(px, py, pz, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, err, owner)
+    inside = owner >= 0
+    covered = int(inside.sum())
+    abs_err = np.abs(err)
+    if covered:
+        worst = int(np.argmax(np.where(inside, abs_err, -1.0)))
+        max_error = float(abs_err[worst])
+        rms = float(np.sqrt(np.mean(err[inside] ** 2)))
+        worst_point = [float(c) for c in cloud[worst]]
+        worst_signed = float(err[worst])
+    else:
+        max_error, rms, worst_point, worst_signed = 0.0, 0.0, None, 0.0
+
+    overlaps = int(_count_overlaps(vx, vy, tri, start, items, x0, y0, w, nx, ny, OVERLAP_REL))
+    vstart, vitems = _bucket_points(vx, vy, x0, y0, w, nx, ny)
+    tj = int(_count_tjunctions(vx, vy, edges, vstart, vitems, x0, y0, w, nx, ny, TJUNCTION_REL))
+
+    # overreach: mesh area over XY cells that hold no point
+    ex, ey = px.max() - px.min(), py.max() - py.min()
+    spacing = np.sqrt(max(ex * ey, 1e-300) / len(px))
+    cw = OVERREACH_CELL * spacing
+    cnx = int(min(max(np.ceil((vx.max() - vx.min()) / cw), 1), 4096))
+    cny = int(min(max(np.ceil((vy.max() - vy.min()) / cw), 1), 4096))
+    cw = max((vx.max() - vx.min()) / cnx, (vy.max() - vy.min()) / cny) * (1 + 1e-12)
+    cx0, cy0 = vx.min(), vy.min()
+    occ = np.zeros(cnx * cny, bool)
+    ci = np.clip(((px - cx0) / cw).astype(np.int64), -1, cnx)
+    cj = np.clip(((py - cy0) / cw).astype(np.int64), -1, cny)
+    ok = (ci >= 0) & (ci < cnx) & (cj >= 0) & (cj < cny)
+    occ[cj[ok] * cnx + ci[ok]] = True
+    gx, gy = np.meshgrid(cx0 + (np.arange(cnx) + 0.5) * cw, cy0 + (np.arange(cny) + 0.5) * cw)
+    gx, gy = gx.ravel(), gy.ravel()
+    gerr = np.empty(len(gx))
+    gown = np.empty(len(gx), np.int64)
+    _locate_points(gx, gy, np.zeros(len(gx)), vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, gerr, gown)
+    in_mesh = gown >= 0
+    overreach = float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
+
+    over = int((inside & (abs_err > precision)).sum()) if precision is not None else None
+    valid = overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and int(degenerate.sum()) == 0 and int(down.sum()) == 0 and normals_bad == 0
+    passed = valid and (precision is None or max_error <= precision)
+    return dict(
+        triangles=int(nt),
+        vertices=int(len(verts)),
+        edges=int(len(edges)),
+        boundary_edges=int((uses == 1).sum()),
+        non_manifold_edges=int((uses > 2).sum()),
+        degenerate_facets=int(degenerate.sum()),
+        downward_facets=int(down.sum()),
+        normals_disagree=normals_bad,
+        overlaps=overlaps,
+        t_junctions=tj,
+        points=int(len(cloud)),
+        points_covered=covered,
+        covered_fraction=covered / len(cloud),
+        max_error=max_error,
+        rms_error=rms,
+        worst_point=worst_point,
+        worst_point_signed_error=worst_signed,
+        precision=precision,
+        points_over_precision=over,
+        mesh_area=float(np.abs(area_xy).sum()),
+        mesh_area_3d=float(area3.sum()),
+        overreach_fraction=overreach,
+        valid=bool(valid),
+        passed=bool(passed),
+    )
+
+
+_ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
+
+
+def check_files(mesh_path, cloud_path, precision=None, origin=None):
+    """Read a mesh and a cloud and measure one against the other.
+
+    A scanmesh STL that was written relative to a local origin says so in its
+    header; that origin is added back (``origin`` overrides it).
+    """
+    if precision is not None and not (precision > 0):
+        raise ScanmeshError(f"precision must be > 0, got {precision}")
+    facets, normals, header = read_mesh(mesh_path)
+    if origin is None:
+        m = _ORIGIN_RE.search(header or "")
+        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+    cloud = read_cloud(cloud_path)
+    report = check_mesh(facets + np.asarray(origin, dtype=np.float64), cloud, precision=precision, normals=normals)
+    report["mesh"] = os.path.abspath(mesh_path)
+    report["cloud"] = os.path.abspath(cloud_path)
+    report["origin"] = list(origin)
+    return report
+
+
+def print_report(r):
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"scanmesh check: {'PASSED' if r['passed'] else 'FAILED'}", show_header=False)
+    t.add_column("", style="bold")
+    t.add_column("")
+    t.add_row("Facets / vertices / boundary edges", f"{r['triangles']:,} / {r['vertices']:,} / {r['boundary_edges']:,}")
+    prec = "" if r["precision"] is None else f"  (precision {r['precision']:g}: {r['points_over_precision']:,} points over)"
+    t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
+    if r["worst_point"] is not None:
+        t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
+    t.add_row("Covered points", f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%)")
+    t.add_row("Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}")
+    t.add_row("Degenerate / downward / bad normals", f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}")
+    t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
+    Console().print(t)

@@ -1,0 +1,230 @@
+"""The ``scanmesh`` command: a thin, timed line of library calls.
+
+    scanmesh triangulate CLOUD -o OUT.stl [params] [--json METRICS.json]
+    scanmesh check MESH.stl CLOUD [--precision P] [--json OUT.json]
+    scanmesh sample NAME -n N -o CLOUD
+
+Expected failures print one line on stderr and exit 2; nothing is left
+half-written.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from .errors import ScanmeshError
+
+
+def _add_triangulate(sub):
+    p = sub.add_parser("triangulate", help="turn a point cloud into an STL within a vertical tolerance")
+    p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ or NPY point cloud")
+    p.add_argument("-o", "--output", required=True, help="output STL path")
+    p.add_argument("--precision", type=float, default=0.05, help="max vertical error in mm (default 0.05)")
+    p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
+    p.add_argument("--nseg", default=None, help="initial grid rectangles NXxNY (default from --seg-length)")
+    p.add_argument("--seg-length", default="5", help="initial segment length LX[xLY] in mm (default 5)")
+    p.add_argument("--area-min", type=float, default=0.05, help="area_min_tr in mm^2 (default 0.05)")
+    p.add_argument("--percent-subd", type=float, default=0.30, help="percent_subd, a fraction (default 0.30)")
+    p.add_argument("--ratio-height", type=float, default=10.0, help="T_height/P_height limit (default 10)")
+    p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
+    p.add_argument("--regular", action="store_true", help="stop after the initial regular triangulation")
+    p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
+    p.add_argument("--json", default=None, help="write the metrics to this JSON file")
+    p.add_argument("--quiet", action="store_true", help="no progress display and no summary")
+
+
+def _add_check(sub):
+    p = sub.add_parser("check", help="measure any mesh against a cloud, trusting nothing of the mesher")
+    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh")
+    p.add_argument("cloud", help="the point cloud the mesh should approximate")
+    p.add_argument("--precision", type=float, default=None, help="fail (exit 1) when the max error exceeds this")
+    p.add_argument("--json", default=None, help="write every figure to this JSON file")
+    p.add_argument("--quiet", action="store_true", help="no summary")
+
+
+def _add_sample(sub):
+    from .samples import SAMPLES
+
+    p = sub.add_parser("sample", help="write a synthetic benchmark cloud")
+    p.add_argument("name", choices=sorted(SAMPLES))
+    p.add_argument("-n", type=float, default=None, help="number of points (default: the paper's)")
+    p.add_argument("-o", "--output", required=True, help="output cloud (.npy, .xyz/.txt/.csv, .ply)")
+    p.add_argument("--noise", type=float, default=0.0, help="Gaussian z noise sigma in mm")
+    p.add_argument("--outliers", type=float, default=0.0, help="fraction of points made outliers")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _parse_origin(text):
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != 3 or not np.all(np.isfinite(vals)):
+        raise ScanmeshError(f"--origin must be X,Y,Z numbers, got {text!r}")
+    return tuple(vals)
+
+
+def _check_output(out, inputs):
+    out_abs = os.path.abspath(out)
+    for path in inputs:
+        if os.path.exists(path) and os.path.exists(out_abs) and os.path.samefile(path, out_abs):
+            raise ScanmeshError(f"{out}: the output would overwrite the input")
+    folder = os.path.dirname(out_abs)
+    if not os.path.isdir(folder):
+        raise ScanmeshError(f"cannot write {out}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ScanmeshError(f"cannot write {out}: folder {folder} is not writable")
+    if os.path.isdir(out_abs):
+        raise ScanmeshError(f"cannot write {out}: it is a folder")
+
+
+def _write_json(path, data):
+    from .write import _atomic_write
+
+    text = json.dumps(data, indent=2, sort_keys=True).encode()
+    _atomic_write(path, lambda fh: fh.write(text))
+
+
+class _Progress:
+    """Live status line on stderr: stage, triangles so far, error against precision."""
+
+    def __init__(self, precision, quiet):
+        self.precision = precision
+        self.status = None
+        if not quiet and sys.stderr.isatty():
+            from rich.console import Console
+
+            self.status = Console(stderr=True).status("reading")
+            self.status.start()
+
+    def __call__(self, stage, triangles=0, round=0, error=None, **_):
+        if self.status is None:
+            return
+        err = "" if error is None else f", error {error:.5g} / {self.precision:g} mm"
+        self.status.update(f"{stage}: round {round}, {triangles:,} triangles{err}")
+
+    def stop(self):
+        if self.status is not None:
+            self.status.stop()
+
+
+def _summary(stats, path):
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"scanmesh -> {path}", show_header=False)
+    t.add_column("", style="bold")
+    t.add_column("")
+    ok = "met" if stats["precision_met"] else "NOT met"
+    t.add_row("Error (mm)", f"{stats['error']:.5f}  (precision {stats['precision']:g}: {ok})")
+    t.add_row("Number of triangles and vertices", f"{stats['triangles']:,}  {stats['vertices']:,}")
+    t.add_row("Ratio T_height/P_height", f"{stats['ratio_height_max']:.2f}")
+    t.add_row("Points covered", f"{stats['points_covered']:,} of {stats['points']:,} ({100 * stats['covered_fraction']:.3f}%)")
+    if stats["unreachable_triangles"]:
+        t.add_row(
+            "Precision not reachable here",
+            f"{stats['unreachable_triangles']} triangles ({stats['unreachable_points']:,} points), "
+            f"max error {stats['unreachable_max_error']:.5f}",
+        )
+    if stats.get("points_dropped_nonfinite"):
+        t.add_row("Non-finite rows dropped", f"{stats['points_dropped_nonfinite']:,}")
+    if any(stats["origin"]):
+        t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats["origin"]))
+    stages = "  ".join(f"{k} {v:.2f}" for k, v in stats["stage_seconds"].items())
+    t.add_row("Processing time", f"{stats['seconds']:.2f} s  ({stages})")
+    Console().print(t)
+
+
+def cmd_triangulate(args):
+    from .pipeline import triangulate
+    from .read import read_cloud
+
+    t_start = time.perf_counter()
+    _check_output(args.output, [args.cloud])
+    if args.json:
+        _check_output(args.json, [args.cloud, args.output])
+    progress = _Progress(args.precision, args.quiet)
+    try:
+        t0 = time.perf_counter()
+        cloud = read_cloud(args.cloud)
+        t_read = time.perf_counter() - t0
+        result = triangulate(
+            cloud,
+            precision=args.precision,
+            cells=args.cells,
+            nseg=args.nseg,
+            seg_length=args.seg_length,
+            area_min=args.area_min,
+            percent_subd=args.percent_subd,
+            ratio_height=args.ratio_height,
+            origin=_parse_origin(args.origin),
+            regular=args.regular,
+            progress=progress,
+        )
+        del cloud
+        t0 = time.perf_counter()
+        result.to_stl(args.output, ascii=args.ascii)
+        t_write = time.perf_counter() - t0
+    finally:
+        progress.stop()
+    stats = result.stats
+    stats["stage_seconds"] = {"read": t_read, **stats["stage_seconds"], "write": t_write}
+    stats["seconds"] = time.perf_counter() - t_start
+    stats["input"] = os.path.abspath(args.cloud)
+    stats["output"] = os.path.abspath(args.output)
+    stats["parameters"]["ascii"] = bool(args.ascii)
+    if args.json:
+        _write_json(args.json, stats)
+    if not args.quiet:
+        _summary(stats, args.output)
+    return 0
+
+
+def cmd_check(args):
+    from .check import check_files, print_report
+
+    report = check_files(args.mesh, args.cloud, precision=args.precision)
+    if args.json:
+        _write_json(args.json, report)
+    if not args.quiet:
+        print_report(report)
+    return 0 if report["passed"] else 1
+
+
+def cmd_sample(args):
+    from .samples import sample, write_cloud
+
+    pts = sample(args.name, None if args.n is None else int(args.n), seed=args.seed, noise=args.noise,
+                 outliers=args.outliers)
+    write_cloud(args.output, pts)
+    return 0
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="scanmesh", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_triangulate(sub)
+    _add_check(sub)
+    _add_sample(sub)
+    args = parser.parse_args(argv)
+    try:
+        return {"triangulate": cmd_triangulate, "check": cmd_check, "sample": cmd_sample}[args.command](args)
+    except ScanmeshError as exc:
+        print(f"scanmesh {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"scanmesh {args.command}: out of memory", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
