@@ -22,6 +22,7 @@ from .tolerances import (
     FLAT_Z_REL,
     FLOAT32_HALF_ULP,
     LSQ_PRIOR_WEIGHT,
+    CLOSE_MIN_SPACINGS,
     MAX_LEVERAGE,
     MAX_ROUNDS,
     ORIGIN_FRACTION_OF_PRECISION,
@@ -282,6 +283,9 @@ def triangulate(
     if ncx * ncy > 10 * n_points + 10**6:
         raise ParameterError(f"cells {ncx}x{ncy} is far more than the {n_points} points need")
     cel = Cells(cloud[:, 0], cloud[:, 1], centre, lo, hi, ncx, ncy)
+    # mean point spacing over the occupied cells (holes and cutouts left out)
+    occupied_area = np.count_nonzero(np.diff(cel.start)) * cel.width[0] * cel.width[1]
+    spacing = float(np.sqrt(occupied_area / n_points))
     seconds["cells"] = time.perf_counter() - t0
 
     # initial grid (3.3) and point assignment
@@ -349,6 +353,7 @@ def triangulate(
         prm[subdivide.P_YSHIFT] = shift[1]
         # a hard cap on triangles makes termination unconditional
         prm[subdivide.P_TCAP_LIMIT] = 4 * n_points + 4 * nt0
+        prm[subdivide.P_MIN_CLOSE] = CLOSE_MIN_SPACINGS * spacing
         vz, err_t, err, rule, capped = _refine(mesh, prm, precision, zshift, progress, rounds_log)
     seconds["subdivide"] = time.perf_counter() - t0
 
@@ -402,6 +407,7 @@ def triangulate(
         splits=cats,
         splits_refused=int(mesh.ctr[C_REFUSED]),
         origin=list(origin),
+        point_spacing=spacing,
         bbox_min=[float(v) for v in pmin],
         bbox_max=[float(v) for v in pmax],
         seconds=seconds["total"],

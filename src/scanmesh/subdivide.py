@@ -35,8 +35,8 @@ from .mesh import C_CAT, C_NT, C_NV, C_QHEAD, C_QLEN, C_REFUSED, FILTERED, FORCE
 from .tolerances import LEPP_MAX_PATH, LONGEST_TIE_REL, NUMBA_OPTS, SIDE_MARGIN_REL
 
 # prm slots
-P_PRECISION, P_AREA_MIN, P_PERCENT, P_AREA_FLOOR, P_XSHIFT, P_YSHIFT, P_TCAP_LIMIT = range(7)
-N_PRM = 7
+P_PRECISION, P_AREA_MIN, P_PERCENT, P_AREA_FLOOR, P_XSHIFT, P_YSHIFT, P_TCAP_LIMIT, P_MIN_CLOSE = range(8)
+N_PRM = 8
 
 # run_queue return codes
 DONE, NEED_SPACE, PAUSED, CAPPED = 0, 1, 2, 3
@@ -361,11 +361,13 @@ def cut_corner(t, k, dist, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tst
 
 
 @njit(**NUMBA_OPTS)
-def choose_split(t, vx, vy, tv, tstat, area_min, percent):
+def choose_split(t, vx, vy, tv, tstat, area_min, percent, min_close):
     """Which of categories 1-4 applies to t (paper 3.7-3.8), as (category, vertex or side, distance).
 
     Returns category 0 when none applies.  Side k runs v[k] -> v[k+1]; the
-    distance is where C1/C2 go from the vertex (categories 1, 2, 4).
+    distance is where C1/C2 go from the vertex (categories 1, 2, 4).  No
+    threshold is taken below ``min_close`` (a few point spacings): a gap
+    smaller than that is sampling, not an empty region.
     """
     x0, y0 = vx[tv[t, 0]], vy[tv[t, 0]]
     x1, y1 = vx[tv[t, 1]], vy[tv[t, 1]]
@@ -382,7 +384,7 @@ def choose_split(t, vx, vy, tv, tstat, area_min, percent):
     last_far = -1
     for k in range(3):
         # eq. 3 and 5: vertex k touches sides k and k-1
-        thr = percent * max(side[k], side[(k + 2) % 3])
+        thr = max(percent * max(side[k], side[(k + 2) % 3]), min_close)
         if tstat[t, ST_NEAR_S + k] <= thr:
             nclose += 1
             last_close = k
@@ -414,7 +416,7 @@ def choose_split(t, vx, vy, tv, tstat, area_min, percent):
     best = -1
     worst = 1.0
     for k in range(3):
-        thr = percent * side[k]
+        thr = max(percent * side[k], min_close)
         r = tstat[t, ST_NEAR_M + k] / thr if thr > 0.0 else 0.0
         if r > worst:
             worst = r
@@ -491,6 +493,7 @@ def run_queue(px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, qu
     xshift = prm[P_XSHIFT]
     yshift = prm[P_YSHIFT]
     tcap_limit = prm[P_TCAP_LIMIT]
+    min_close = prm[P_MIN_CLOSE]
     tmp_plane = np.zeros((N_TMP, 3))
     tmp_stat = np.zeros((N_TMP, N_STAT))
     tmp_err = np.zeros(N_TMP)
@@ -513,7 +516,7 @@ def run_queue(px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, qu
         forced = (tflag[t] & FORCED) != 0
         tflag[t] &= ~FORCED
         ok = False
-        cat, k, dist = choose_split(t, vx, vy, tv, tstat, area_min, percent)
+        cat, k, dist = choose_split(t, vx, vy, tv, tstat, area_min, percent, min_close)
         if cat == 3:
             a = tv[t, k]
             b = tv[t, (k + 1) % 3]

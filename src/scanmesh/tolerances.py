@@ -53,3 +53,11 @@ LSQ_PRIOR_WEIGHT = 1e-6
 # count as equally long, and a propagation path is at most this long.
 LONGEST_TIE_REL = 1e-9
 LEPP_MAX_PATH = 256
+
+# Categories 1-4 (3.7): a nearest-point distance below this many mean point
+# spacings always counts as "close".  With random sampling a gap of one or two
+# spacings is chance, not an empty region: at 4 spacings the chance that a
+# 45-degree corner of a densely covered triangle looks empty is about 0.2%.
+# On the paper's dense clouds this floor is below percent_subd * side for
+# every triangle above area_min_tr, so it changes nothing there.
+CLOSE_MIN_SPACINGS = 4.0

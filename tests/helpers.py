@@ -1,0 +1,32 @@
+"""Shared test helpers: clouds with known layouts and the referee's verdict."""
+
+import numpy as np
+
+from scanmesh.check import check_mesh
+
+
+def referee(result, cloud, precision=None):
+    """Measure a Triangulation against its cloud with the independent checker."""
+    origin = np.asarray(result.stats["origin"])
+    facets = (result.vertices[result.triangles]).astype(np.float32).astype(np.float64) + origin
+    return check_mesh(facets, cloud, precision=precision)
+
+
+def square_with_triangle_layout(lower_points, n_upper=4000, seed=0):
+    """A 10 x 10 square whose upper grid triangle (1x1 grid) is densely sampled.
+
+    ``lower_points`` fills the lower triangle (0,0)-(10,0)-(10,10).  z is a
+    gentle paraboloid, so the 1x1 grid misses a 0.01 mm precision and the
+    subdivision runs.
+    """
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 10, (n_upper * 3, 2))
+    upper = u[u[:, 1] > u[:, 0]][:n_upper]
+    xy = np.vstack([upper, lower_points, [[0, 0], [10, 10], [0, 10]]])
+    return np.column_stack([xy, 0.002 * ((xy - 5.0) ** 2).sum(axis=1)])
+
+
+def lower_triangle_points(n, seed=1):
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 10, (n * 3, 2))
+    return u[u[:, 1] < u[:, 0]][:n]
