@@ -23,6 +23,7 @@ from .tolerances import (
     FLOAT32_HALF_ULP,
     LSQ_PRIOR_WEIGHT,
     CLOSE_MIN_SPACINGS,
+    COLLINEAR_REL,
     MAX_LEVERAGE,
     MAX_ROUNDS,
     ORIGIN_FRACTION_OF_PRECISION,
@@ -55,7 +56,8 @@ class Triangulation:
 
     def to_stl(self, path, ascii=False):
         s = self.stats
-        note = "precision %g, error %.6g, origin %s" % (s["precision"], s["error"], ",".join("%g" % o for o in s["origin"]))
+        # the origin goes first: the header holds 80 characters and check reads it back
+        note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s["origin"]), s["precision"], s["error"])
         write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note)
 
 
@@ -267,7 +269,9 @@ def triangulate(
     lo = pmin - centre
     hi = pmax - centre
     extent = pmax - pmin
-    if not (extent[0] > 0 and extent[1] > 0):
+    cov = np.cov(cloud[:: max(1, n_points // 100000), :2].T)
+    tr = float(np.trace(cov))
+    if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
     scale = float(max(extent[0], extent[1]))
     if origin is None:
@@ -334,6 +338,10 @@ def triangulate(
     vz, err_t, err, rule = unify(mesh, zshift)
     regular_error = err
     regular_triangles = int(len(mesh.live()))
+    if regular_triangles == 0:
+        raise InputError(
+            f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: use a coarser --nseg or a denser cloud"
+        )
     seconds["fit"] = time.perf_counter() - t0
     if progress:
         progress("grid", triangles=regular_triangles, round=0, error=err)

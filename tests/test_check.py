@@ -1,0 +1,155 @@
+"""`scanmesh check` on meshes built by hand, each fault with its exact figure."""
+
+import numpy as np
+import pytest
+
+from scanmesh.check import check_mesh, read_mesh
+from scanmesh.cli import main
+from scanmesh.write import write_stl
+
+
+def grid_facets(n=4, size=4.0, z=lambda x, y: 0.0 * x):
+    """An n x n grid of the square [0, size]^2, two CCW facets per cell."""
+    g = np.linspace(0, size, n + 1)
+    out = []
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = (g[i], g[j]), (g[i + 1], g[j]), (g[i + 1], g[j + 1]), (g[i], g[j + 1])
+            out += [[a, b, c], [a, c, d]]
+    f = np.array(out, dtype=np.float64)
+    return np.concatenate([f, z(f[..., 0], f[..., 1])[..., None]], axis=2)
+
+
+def cloud_on(fn, n=20000, size=4.0, seed=0):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, size, (n, 2))
+    return np.column_stack([xy, fn(xy[:, 0], xy[:, 1])])
+
+
+def plane(x, y):
+    return 0.2 * x - 0.1 * y + 1.0
+
+
+def test_good_mesh_passes():
+    r = check_mesh(grid_facets(z=plane), cloud_on(plane), precision=1e-9)
+    assert r["passed"] and r["valid"]
+    assert r["max_error"] < 1e-12
+    assert (r["triangles"], r["vertices"], r["boundary_edges"]) == (32, 25, 16)
+    assert r["covered_fraction"] == 1.0
+    assert r["overlaps"] == r["t_junctions"] == r["non_manifold_edges"] == 0
+    assert r["overreach_fraction"] == 0.0
+
+
+def test_known_maximum_error_and_worst_point():
+    cloud = cloud_on(plane)
+    cloud[123, 2] += 0.3
+    cloud[456, 2] -= 0.1
+    r = check_mesh(grid_facets(z=plane), cloud, precision=0.2)
+    assert r["max_error"] == pytest.approx(0.3, abs=1e-12)
+    assert r["worst_point"] == pytest.approx(list(cloud[123]))
+    assert r["worst_point_signed_error"] == pytest.approx(0.3)
+    assert r["points_over_precision"] == 1
+    assert not r["passed"] and r["valid"]
+    rms = np.sqrt((0.3**2 + 0.1**2) / len(cloud))
+    assert r["rms_error"] == pytest.approx(rms, rel=1e-9)
+
+
+def test_points_outside_are_not_covered():
+    cloud = np.vstack([cloud_on(plane, 1000), [[10.0, 10.0, 0.0], [-1.0, 2.0, 0.0]]])
+    r = check_mesh(grid_facets(z=plane), cloud)
+    assert r["points_covered"] == 1000 and r["points"] == 1002
+
+
+def test_t_junction_is_found():
+    f = np.array([
+        [[0, 0, 0], [2, 0, 0], [0, 2, 0]],
+        [[2, 0, 0], [2, 2, 0], [1, 1, 0]],  # (1, 1) lies inside the first facet's side
+        [[1, 1, 0], [2, 2, 0], [0, 2, 0]],
+    ], dtype=float)
+    r = check_mesh(f, cloud_on(lambda x, y: 0 * x, 100, 2.0))
+    assert r["t_junctions"] == 1
+    assert r["overlaps"] == 0 and not r["valid"]
+
+
+def test_overlap_is_found():
+    f = grid_facets(2, 2.0)
+    f = np.concatenate([f, [[[0.5, 0.5, 0], [1.5, 0.5, 0], [0.5, 1.5, 0]]]])
+    r = check_mesh(f, cloud_on(lambda x, y: 0 * x, 100, 2.0))
+    # both facets of cell (0,0) and the facet of cells (1,0) and (0,1) that
+    # borders the diagonal; the other facet of each it touches at a corner only
+    assert r["overlaps"] == 4
+    assert not r["valid"]
+
+
+def test_flipped_facet_and_bad_normal():
+    f = grid_facets(2, 2.0)
+    f[3] = f[3][::-1]
+    normals = np.tile([0.0, 0.0, 1.0], (len(f), 1))
+    normals[5] = [0.0, 0.0, -1.0]
+    r = check_mesh(f, cloud_on(lambda x, y: 0 * x, 100, 2.0), normals=normals)
+    assert r["downward_facets"] == 1
+    # facet 3 (flipped, normal stored up) and facet 5 (stored down) disagree
+    assert r["normals_disagree"] == 2
+    assert not r["valid"]
+
+
+def test_degenerate_and_non_manifold():
+    f = grid_facets(2, 2.0)
+    extra = [[[0, 0, 0], [1, 0, 0], [1, 0, 0.5]],  # zero XY area
+             [[0, 0, 0], [1, 0, 0], [0.5, -1, 0]],
+             [[0, 0, 0], [1, 0, 0], [0.5, -2, 0]]]
+    r = check_mesh(np.concatenate([f, extra]), cloud_on(lambda x, y: 0 * x, 100, 2.0))
+    assert r["degenerate_facets"] == 1
+    assert r["non_manifold_edges"] == 1  # edge (0,0)-(1,0) has four facets
+    assert not r["valid"]
+
+
+def test_bridged_hole_is_overreach():
+    cloud = cloud_on(plane, 200000, 4.0, seed=2)
+    hole = np.hypot(cloud[:, 0] - 2, cloud[:, 1] - 2) < 1.0
+    r = check_mesh(grid_facets(z=plane), cloud[~hole])
+    assert r["overreach_fraction"] == pytest.approx(np.pi / 16, abs=0.02)
+
+
+def test_stl_files_roundtrip(tmp_path):
+    f = grid_facets(z=plane)
+    verts, idx = np.unique(f.reshape(-1, 3), axis=0, return_inverse=True)
+    for ascii in (False, True):
+        path = tmp_path / f"m{int(ascii)}.stl"
+        write_stl(path, verts, idx.reshape(-1, 3), ascii=ascii)
+        facets, normals, _ = read_mesh(path)
+        assert facets.shape == (32, 3, 3)
+        assert np.allclose(normals[:, 2], np.full(32, 1 / np.sqrt(1 + 0.2**2 + 0.1**2)), atol=1e-6)
+
+
+@pytest.mark.parametrize("content", [b"", b"solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 0\n",
+                                     b"\x00\x01garbage" * 20, b"ply\nformat ascii 1.0\nelement vertex 3\n"])
+def test_unreadable_mesh_exits_2(content, tmp_path, capsys):
+    mesh = tmp_path / "m.stl"
+    mesh.write_bytes(content)
+    cloud = tmp_path / "c.xyz"
+    cloud.write_text("0 0 0\n1 0 0\n0 1 0\n")
+    assert main(["check", str(mesh), str(cloud)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_truncated_binary_stl_exits_2(tmp_path, capsys):
+    f = grid_facets(z=plane)
+    verts, idx = np.unique(f.reshape(-1, 3), axis=0, return_inverse=True)
+    write_stl(tmp_path / "m.stl", verts, idx.reshape(-1, 3))
+    data = (tmp_path / "m.stl").read_bytes()
+    (tmp_path / "t.stl").write_bytes(data[:-20])
+    (tmp_path / "c.xyz").write_text("0 0 0\n1 0 0\n0 1 0\n")
+    assert main(["check", str(tmp_path / "t.stl"), str(tmp_path / "c.xyz")]) == 2
+
+
+def test_exit_1_when_over_precision(tmp_path, capsys):
+    f = grid_facets(z=plane)
+    verts, idx = np.unique(f.reshape(-1, 3), axis=0, return_inverse=True)
+    write_stl(tmp_path / "m.stl", verts, idx.reshape(-1, 3))
+    cloud = cloud_on(plane, 500)
+    cloud[0, 2] += 1.0
+    np.save(tmp_path / "c.npy", cloud)
+    assert main(["check", str(tmp_path / "m.stl"), str(tmp_path / "c.npy"), "--precision", "0.5", "--quiet"]) == 1
+    assert main(["check", str(tmp_path / "m.stl"), str(tmp_path / "c.npy"), "--precision", "1.5", "--quiet"]) == 0
