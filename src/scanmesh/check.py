@@ -161,12 +161,13 @@ def _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def _locate_points(px, py, pz, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
-    """Signed vertical error z - mesh(x, y) of each point, and the facet it lies in (-1: uncovered)."""
-    n = px.shape[0]
+def _locate_points(pts, centre, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
+    """Signed vertical error z - mesh(x, y) of each point (rows of pts less centre),
+    and the facet it lies in (-1: uncovered)."""
+    n = pts.shape[0]
     for p in prange(n):
-        x = px[p]
-        y = py[p]
+        x = pts[p, 0] - centre[0]
+        y = pts[p, 1] - centre[1]
         out_tri[p] = -1
         out_err[p] = 0.0
         if x < x0 or y < y0 or x > x0 + w * nx or y > y0 + w * ny:
@@ -186,7 +187,7 @@ def _locate_points(px, py, pz, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny,
             l2 = (ux * qy - uy * qx) / den
             l0 = 1.0 - l1 - l2
             if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
-                out_err[p] = pz[p] - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
+                out_err[p] = (pts[p, 2] - centre[2]) - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
                 out_tri[p] = t
                 break
 
@@ -295,6 +296,18 @@ def _bucket_points(x, y, x0, y0, w, nx, ny):
     return count, items
 
 
+@njit(parallel=True, **NUMBA_OPTS)
+def _occupancy(pts, centre, x0, y0, w, nx, ny, out):
+    """Mark the cells of an nx x ny grid that hold at least one point."""
+    for p in prange(pts.shape[0]):
+        x = pts[p, 0] - centre[0]
+        y = pts[p, 1] - centre[1]
+        i = int(np.floor((x - x0) / w))
+        j = int(np.floor((y - y0) / w))
+        if 0 <= i < nx and 0 <= j < ny:
+            out[j * nx + i] = True
+
+
 # ---------------------------------------------------------------- measuring
 
 
@@ -315,15 +328,16 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     cloud = np.asarray(cloud, dtype=np.float64)
     if facets.ndim != 3 or facets.shape[1:] != (3, 3) or len(facets) == 0:
         raise InputError("the mesh has no facets")
-    cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    if not np.isfinite(cloud.sum()):
+        cloud = cloud[np.isfinite(cloud).all(axis=1)]
     if len(cloud) == 0:
         raise InputError("the cloud has no finite points")
-    centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
+    cmin = cloud.min(axis=0)
+    cmax = cloud.max(axis=0)
+    centre = 0.5 * (cmin + cmax)
     verts, tri = weld(facets)
     v = verts - centre
     vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
-    p = cloud - centre
-    px, py, pz = (np.ascontiguousarray(p[:, k]) for k in range(3))
     nt = len(tri)
 
     # topology
@@ -348,16 +362,16 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     # locate points
     x0, y0, w, nx, ny = _grid_for(vx.min(), vy.min(), vx.max(), vy.max(), nt)
     start, items = _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny)
-    err = np.empty(len(px))
-    owner = np.empty(len(px), np.int64)
-    _locate_points(px, py, pz, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, err, owner)
+    err = np.empty(len(cloud))
+    owner = np.empty(len(cloud), np.int64)
+    _locate_points(cloud, centre, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, err, owner)
     inside = owner >= 0
     covered = int(inside.sum())
-    abs_err = np.abs(err)
+    abs_err = np.abs(err)  # uncovered points have err 0
     if covered:
-        worst = int(np.argmax(np.where(inside, abs_err, -1.0)))
+        worst = int(np.argmax(abs_err))
         max_error = float(abs_err[worst])
-        rms = float(np.sqrt(np.mean(err[inside] ** 2)))
+        rms = float(np.sqrt(np.dot(err, err) / covered))
         worst_point = [float(c) for c in cloud[worst]]
         worst_signed = float(err[worst])
     else:
@@ -368,27 +382,24 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     tj = int(_count_tjunctions(vx, vy, edges, vstart, vitems, x0, y0, w, nx, ny, TJUNCTION_REL))
 
     # overreach: mesh area over XY cells that hold no point
-    ex, ey = px.max() - px.min(), py.max() - py.min()
-    spacing = np.sqrt(max(ex * ey, 1e-300) / len(px))
+    ex, ey = cmax[0] - cmin[0], cmax[1] - cmin[1]
+    spacing = np.sqrt(max(ex * ey, 1e-300) / len(cloud))
     cw = OVERREACH_CELL * spacing
     cnx = int(min(max(np.ceil((vx.max() - vx.min()) / cw), 1), 4096))
     cny = int(min(max(np.ceil((vy.max() - vy.min()) / cw), 1), 4096))
     cw = max((vx.max() - vx.min()) / cnx, (vy.max() - vy.min()) / cny) * (1 + 1e-12)
     cx0, cy0 = vx.min(), vy.min()
-    occ = np.zeros(cnx * cny, bool)
-    ci = np.clip(((px - cx0) / cw).astype(np.int64), -1, cnx)
-    cj = np.clip(((py - cy0) / cw).astype(np.int64), -1, cny)
-    ok = (ci >= 0) & (ci < cnx) & (cj >= 0) & (cj < cny)
-    occ[cj[ok] * cnx + ci[ok]] = True
+    occ = np.zeros(cnx * cny, np.bool_)
+    _occupancy(cloud, centre, cx0, cy0, cw, cnx, cny, occ)
     gx, gy = np.meshgrid(cx0 + (np.arange(cnx) + 0.5) * cw, cy0 + (np.arange(cny) + 0.5) * cw)
-    gx, gy = gx.ravel(), gy.ravel()
-    gerr = np.empty(len(gx))
-    gown = np.empty(len(gx), np.int64)
-    _locate_points(gx, gy, np.zeros(len(gx)), vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, gerr, gown)
+    grid_pts = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    gerr = np.empty(len(grid_pts))
+    gown = np.empty(len(grid_pts), np.int64)
+    _locate_points(grid_pts, np.zeros(3), vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, gerr, gown)
     in_mesh = gown >= 0
     overreach = float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 
-    over = int((inside & (abs_err > precision)).sum()) if precision is not None else None
+    over = int((abs_err > precision).sum()) if precision is not None else None
     valid = overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and int(degenerate.sum()) == 0 and int(down.sum()) == 0 and normals_bad == 0
     passed = valid and (precision is None or max_error <= precision)
     return dict(
