@@ -169,7 +169,7 @@ def _run_stage2(mesh, prm, progress, round_no):
             mesh.terr, mesh.tstat, mesh.tflag, mesh.queue, mesh.ctr, prm, 20000,
         )
         if code == subdivide.NEED_SPACE:
-            mesh.ensure(mesh.nv + 1024, mesh.nt + 1024)
+            mesh.ensure(mesh.nv + subdivide.ROOM_VERTICES + 1024, mesh.nt + subdivide.ROOM_TRIANGLES + 1024)
         elif code == subdivide.PAUSED:
             if progress:
                 progress("subdivide", triangles=mesh.nt, round=round_no, queue=int(mesh.ctr[C_QLEN]))

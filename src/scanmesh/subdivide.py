@@ -41,6 +41,11 @@ N_PRM = 8
 # run_queue return codes
 DONE, NEED_SPACE, PAUSED, CAPPED = 0, 1, 2, 3
 
+# room one pop of the queue may need: a LEPP path of splits (2 triangles and
+# 1 vertex each) plus a fallback split or a corner cut
+ROOM_TRIANGLES = 2 * LEPP_MAX_PATH + 8
+ROOM_VERTICES = LEPP_MAX_PATH + 4
+
 # temporary child rows: 0-2 children of t, 3-4 first neighbour, 5-6 second
 N_TMP = 7
 
@@ -450,8 +455,10 @@ def split_longest(t, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tf
     side is its longest as well: until then the neighbour is first split at
     its own longest side, and so on along the longest-edge propagation path
     (Rivara's LEPP bisection).  This keeps triangles from turning into
-    slivers, whatever the order of refinement.  Returns False when a split on
-    the path is refused.
+    slivers, whatever the order of refinement.  When a split on the path is
+    refused (a sparse neighbour), t is split directly at its longest side as
+    the paper does, else at its other sides, longest first.  Returns False
+    when every one of these is refused.
     """
     path = np.empty(LEPP_MAX_PATH, np.int64)
     top = 0
@@ -471,11 +478,26 @@ def split_longest(t, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tf
         if not split_side(u, k, snap(0.5 * (vx[a] + vx[b]), xshift), snap(0.5 * (vy[a] + vy[b]), yshift),
                           px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, floor,
                           tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line):
-            return False
+            break
         if top > 0:
             ctr[C_CAT + 4] += 1  # the propagation splits count as category 5 too
         top -= 1
-    return True
+    if top < 0:
+        return True
+    # the path was refused somewhere: plain splits of t itself, longest side first
+    length = np.empty(3)
+    for j in range(3):
+        a = tv[t, j]
+        b = tv[t, (j + 1) % 3]
+        length[j] = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+    for k in np.argsort(-length, kind="mergesort"):
+        a = tv[t, k]
+        b = tv[t, (k + 1) % 3]
+        if split_side(t, k, snap(0.5 * (vx[a] + vx[b]), xshift), snap(0.5 * (vy[a] + vy[b]), yshift),
+                      px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr, floor,
+                      tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c, line):
+            return True
+    return False
 
 
 @njit(**NUMBA_OPTS)
@@ -504,9 +526,10 @@ def run_queue(px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tstat, tflag, qu
     line2 = np.zeros(4)
     done = 0
     while ctr[C_QLEN] > 0:
-        if ctr[C_NT] + 4 > tv.shape[0] or ctr[C_NV] + 2 > vx.shape[0]:
+        # one pop may split a whole propagation path, then t itself
+        if ctr[C_NT] + ROOM_TRIANGLES > tv.shape[0] or ctr[C_NV] + ROOM_VERTICES > vx.shape[0]:
             return NEED_SPACE
-        if ctr[C_NT] + 4 > tcap_limit:
+        if ctr[C_NT] + ROOM_TRIANGLES > tcap_limit:
             return CAPPED
         if done >= max_splits:
             return PAUSED
