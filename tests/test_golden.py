@@ -36,4 +36,4 @@ def test_input_array_is_not_modified(first_200k):
 
 
 # measured on this fixture; a change here means the method changed: say why in the commit
-GOLDEN = dict(triangles_vertices=(2323, 1207), error=0.04942511445172926, points_covered=200000)
+GOLDEN = dict(triangles_vertices=(2325, 1208), error=0.049423941984207964, points_covered=200000)

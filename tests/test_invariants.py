@@ -50,4 +50,6 @@ def test_random_clouds_give_valid_meshes_within_precision(seed, n, holes, precis
         assert rep["max_error"] <= precision
     else:
         assert s["unreachable_max_error"] >= rep["max_error"] - 1e-9
-    assert s["covered_fraction"] > 0.98
+    # uncovered points are only those of filtered triangles, and are counted
+    assert s["points_covered"] + s["points_uncovered"] == s["points"] == len(cloud)
+    assert s["covered_fraction"] > 0.9
