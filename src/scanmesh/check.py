@@ -433,7 +433,7 @@ def check_mesh(facets, cloud, precision=None, normals=None):
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
 
 
-def check_files(mesh_path, cloud_path, precision=None, origin=None):
+def check_files(mesh_path, cloud_path, precision=None, origin=None, up="+z", load_options=None):
     """Read a mesh and a cloud and measure one against the other.
 
     A scanmesh STL that was written relative to a local origin says so in its
@@ -445,7 +445,9 @@ def check_files(mesh_path, cloud_path, precision=None, origin=None):
     if origin is None:
         m = _ORIGIN_RE.search(header or "")
         origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
-    cloud = read_cloud(cloud_path)
+    from .condition import to_up
+
+    cloud = to_up(read_cloud(cloud_path, **(load_options or {})), up)
     report = check_mesh(facets + np.asarray(origin, dtype=np.float64), cloud, precision=precision, normals=normals)
     report["mesh"] = os.path.abspath(mesh_path)
     report["cloud"] = os.path.abspath(cloud_path)

@@ -26,15 +26,43 @@ def _add_triangulate(sub):
     p.add_argument("--precision", type=float, default=0.05, help="max vertical error in mm (default 0.05)")
     p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
     p.add_argument("--nseg", default=None, help="initial grid rectangles NXxNY (default from --seg-length)")
-    p.add_argument("--seg-length", default="5", help="initial segment length LX[xLY] in mm (default 5)")
+    p.add_argument("--seg-length", default=None,
+                   help="initial segment length LX[xLY] in mm (default 5, longer for sparse clouds)")
     p.add_argument("--area-min", type=float, default=0.05, help="area_min_tr in mm^2 (default 0.05)")
     p.add_argument("--percent-subd", type=float, default=0.30, help="percent_subd, a fraction (default 0.30)")
     p.add_argument("--ratio-height", type=float, default=10.0, help="T_height/P_height limit (default 10)")
     p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
     p.add_argument("--regular", action="store_true", help="stop after the initial regular triangulation")
+    _add_input_options(p)
+    p.add_argument("--up", default="+z",
+                   help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)")
+    p.add_argument("--dedupe", action="store_true", help="collapse exactly repeated points")
+    p.add_argument("--remove-outliers", action="store_true",
+                   help="drop statistical outliers (mean distance to 8 neighbours > mean + 2 sigma)")
+    p.add_argument("--top-surface", action="store_true",
+                   help="keep only points seen from the tool axis (drops vertical walls and undercuts)")
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
     p.add_argument("--quiet", action="store_true", help="no progress display and no summary")
+
+
+def _add_input_options(p):
+    p.add_argument("--classes", default=None, help="LAS/LAZ: keep these classification codes, e.g. 2,9")
+    p.add_argument("--returns", default="all", choices=["all", "first", "last"], help="LAS/LAZ: which returns to keep")
+    p.add_argument("--dem-encoding", default="auto", choices=["auto", "grey", "terrain-rgb"],
+                   help="rasters: how a pixel holds its height (auto: grey for one band, Terrain-RGB for RGB)")
+    p.add_argument("--pixel-size", type=float, default=None,
+                   help="rasters: ground size of a pixel (default: the GeoTIFF's, else 1)")
+
+
+def _load_options(args):
+    classes = None
+    if args.classes:
+        try:
+            classes = [int(c) for c in args.classes.split(",")]
+        except ValueError:
+            raise ScanmeshError(f"--classes must be comma-separated integers, got {args.classes!r}") from None
+    return dict(classes=classes, returns=args.returns, dem_encoding=args.dem_encoding, pixel_size=args.pixel_size)
 
 
 def _add_check(sub):
@@ -43,6 +71,9 @@ def _add_check(sub):
     p.add_argument("cloud", help="the point cloud the mesh should approximate")
     p.add_argument("--precision", type=float, default=None, help="fail (exit 1) when the max error exceeds this")
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
+    p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
+    p.add_argument("--up", default="+z", help="the tool axis of the cloud, as given to triangulate")
+    _add_input_options(p)
     p.add_argument("--quiet", action="store_true", help="no summary")
 
 
@@ -122,7 +153,8 @@ def _summary(stats, path):
     t.add_column("", style="bold")
     t.add_column("")
     ok = "met" if stats["precision_met"] else "NOT met"
-    t.add_row("Error (mm)", f"{stats['error']:.5f}  (precision {stats['precision']:g}: {ok})")
+    unit = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}.get(stats.get("units"), stats.get("units") or "mm")
+    t.add_row(f"Error ({unit})", f"{stats['error']:.5f}  (precision {stats['precision']:g}: {ok})")
     t.add_row("Number of triangles and vertices", f"{stats['triangles']:,}  {stats['vertices']:,}")
     t.add_row("Ratio T_height/P_height", f"{stats['ratio_height_max']:.2f}")
     t.add_row("Points covered", f"{stats['points_covered']:,} of {stats['points']:,} ({100 * stats['covered_fraction']:.3f}%)")
@@ -132,8 +164,14 @@ def _summary(stats, path):
             f"{stats['unreachable_triangles']} triangles ({stats['unreachable_points']:,} points), "
             f"max error {stats['unreachable_max_error']:.5f}",
         )
-    if stats.get("points_dropped_nonfinite"):
-        t.add_row("Non-finite rows dropped", f"{stats['points_dropped_nonfinite']:,}")
+    removed = {k: v for k, v in stats.get("points_removed", {}).items() if v}
+    if removed:
+        t.add_row("Points removed", ", ".join(f"{k} {v:,}" for k, v in removed.items()))
+    if stats.get("units"):
+        t.add_row("Coordinate units", str(stats["units"]))
+    if not stats["precision_met"]:
+        t.add_row("Precision the data supports", f"about {stats['supported_precision']:g} (noise RMS "
+                                                 f"{stats['noise_rms']:.3g} from the local plane fits)")
     if any(stats["origin"]):
         t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats["origin"]))
     stages = "  ".join(f"{k} {v:.2f}" for k, v in stats["stage_seconds"].items())
@@ -141,9 +179,33 @@ def _summary(stats, path):
     Console().print(t)
 
 
+def _peak_memory_mb():
+    """Peak resident memory of this process so far (Linux reports KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _condition(cloud, args):
+    """Conditioning steps asked for on the command line; returns (cloud, removed counts)."""
+    from . import condition
+
+    removed = {}
+    cloud = condition.to_up(cloud, args.up)
+    cloud, removed["nonfinite"] = condition.drop_nonfinite(cloud)
+    if args.dedupe:
+        cloud, removed["duplicates"] = condition.collapse_duplicates(cloud)
+    if args.remove_outliers:
+        cloud, removed["outliers"] = condition.remove_outliers(cloud)
+    if args.top_surface:
+        cloud, removed["hidden"] = condition.top_surface(cloud)
+    return cloud, removed
+
+
 def cmd_triangulate(args):
+    from .condition import to_up
     from .pipeline import triangulate
-    from .read import read_cloud
+    from .read import load
 
     t_start = time.perf_counter()
     _check_output(args.output, [args.cloud])
@@ -152,7 +214,10 @@ def cmd_triangulate(args):
     progress = _Progress(args.precision, args.quiet)
     try:
         t0 = time.perf_counter()
-        cloud = read_cloud(args.cloud)
+        cloud, meta = load(args.cloud, **_load_options(args))
+        points_read = len(cloud)
+        to_up(cloud[:1], args.up)  # refuse a bad --up before any work
+        cloud, removed = _condition(cloud, args)
         t_read = time.perf_counter() - t0
         result = triangulate(
             cloud,
@@ -177,8 +242,21 @@ def cmd_triangulate(args):
     stats["stage_seconds"] = {"read": t_read, **stats["stage_seconds"], "write": t_write}
     stats["seconds"] = time.perf_counter() - t_start
     stats["input"] = os.path.abspath(args.cloud)
+    stats["input_format"] = meta["format"]
+    stats["units"] = meta.get("units")
+    stats["points_read"] = points_read
+    stats["points_removed"] = removed
+    stats["points_dropped_nonfinite"] += removed.get("nonfinite", 0)
+    if "points_filtered_out" in meta:
+        stats["points_removed"]["las_filter"] = meta["points_filtered_out"]
+    for key in ("dem_encoding", "pixel_size", "raster_shape"):
+        if key in meta:
+            stats[key] = meta[key]
+    stats["parameters"].update(up=args.up, dedupe=args.dedupe, remove_outliers=args.remove_outliers,
+                               top_surface=args.top_surface, classes=args.classes, returns=args.returns)
     stats["output"] = os.path.abspath(args.output)
     stats["parameters"]["ascii"] = bool(args.ascii)
+    stats["peak_memory_mb"] = _peak_memory_mb()
     if args.json:
         _write_json(args.json, stats)
     if not args.quiet:
@@ -189,7 +267,8 @@ def cmd_triangulate(args):
 def cmd_check(args):
     from .check import check_files, print_report
 
-    report = check_files(args.mesh, args.cloud, precision=args.precision)
+    report = check_files(args.mesh, args.cloud, precision=args.precision, origin=_parse_origin(args.origin),
+                         up=args.up, load_options=_load_options(args))
     if args.json:
         _write_json(args.json, report)
     if not args.quiet:
@@ -206,9 +285,16 @@ def cmd_sample(args):
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see --help)\n")
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="scanmesh", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="scanmesh", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_triangulate(sub)
     _add_check(sub)
     _add_sample(sub)
@@ -216,7 +302,8 @@ def main(argv=None):
     try:
         return {"triangulate": cmd_triangulate, "check": cmd_check, "sample": cmd_sample}[args.command](args)
     except ScanmeshError as exc:
-        print(f"scanmesh {args.command}: {exc}", file=sys.stderr)
+        msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always
+        print(f"scanmesh {args.command}: {msg[:400]}", file=sys.stderr)
         return 2
     except MemoryError:
         print(f"scanmesh {args.command}: out of memory", file=sys.stderr)

@@ -332,3 +332,20 @@ def lsq_heights(nt, nv, tv, ts, tc, tflag, vx, vy, px, py, pz, z_prior, weight, 
     z = np.where(used, z, 0.0)
     snap_all(z, zshift)
     return z
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def plane_rms(nt, ts, tc, tflag, tplane, px, py, pz, out):
+    """RMS residual of each unfiltered triangle's points about its own plane."""
+    for t in prange(nt):
+        out[t] = 0.0
+        if (tflag[t] & 1) or tc[t] == 0:
+            continue
+        a = tplane[t, 0]
+        b = tplane[t, 1]
+        c = tplane[t, 2]
+        s = 0.0
+        for i in range(ts[t], ts[t] + tc[t]):
+            r = pz[i] - (a * px[i] + b * py[i] + c)
+            s += r * r
+        out[t] = np.sqrt(s / tc[t])

@@ -25,7 +25,11 @@ from .tolerances import (
     CLOSE_MIN_SPACINGS,
     COLLINEAR_REL,
     MAX_LEVERAGE,
+    DEFAULT_SEG_LENGTH,
     MAX_ROUNDS,
+    MIN_POINTS_PER_RECTANGLE,
+    NOISE_MIN_POINTS,
+    NOISE_SIGMAS,
     ORIGIN_FRACTION_OF_PRECISION,
 )
 from .write import write_stl
@@ -161,6 +165,27 @@ def unify(mesh, zshift, max_leverage=MAX_LEVERAGE, lsq=True):
     return best
 
 
+def _noise_estimate(mesh, live):
+    """Noise of the data from the residuals of the local plane fits.
+
+    The median RMS residual over triangles with enough points to tell noise
+    from shape; ``NOISE_SIGMAS`` times it is the precision the data supports
+    (a max over millions of points of Gaussian noise reaches about 5 sigma).
+    """
+    rms = np.zeros(mesh.nt)
+    fit.plane_rms(mesh.nt, mesh.ts, mesh.tc, mesh.tflag, mesh.tplane, mesh.px, mesh.py, mesh.pz, rms)
+    counts = mesh.tc[live]
+    pick = live[counts >= NOISE_MIN_POINTS] if (counts >= NOISE_MIN_POINTS).any() else live
+    if len(pick) == 0:
+        return 0.0, 0.0
+    sigma = float(np.median(rms[pick]))
+    supported = NOISE_SIGMAS * sigma
+    if supported > 0:
+        digits = 1 - int(math.floor(math.log10(supported)))
+        supported = math.ceil(supported * 10**digits) / 10**digits  # two significant digits, rounded up
+    return sigma, supported
+
+
 def _run_stage2(mesh, prm, progress, round_no):
     """Run the subdivision queue to its end, growing arrays and reporting progress."""
     while True:
@@ -218,7 +243,7 @@ def triangulate(
     *,
     cells=None,
     nseg=None,
-    seg_length=5.0,
+    seg_length=None,
     area_min=0.05,
     percent_subd=0.30,
     ratio_height=10.0,
@@ -240,8 +265,10 @@ def triangulate(
         Bucketing cells n_x, n_y; default 200 along the longer side.
     nseg : (int, int) or "NXxNY", optional
         Initial grid rectangles Nseg_x, Nseg_y; default from ``seg_length``.
-    seg_length : float or (float, float)
-        Target initial segment lengths L_x, L_y (mm), used when ``nseg`` is None.
+    seg_length : float or (float, float), optional
+        Target initial segment lengths L_x, L_y (mm), used when ``nseg`` is
+        None.  Default 5 mm, lengthened for sparse clouds so the initial
+        rectangles hold at least ``MIN_POINTS_PER_RECTANGLE`` points on average.
     area_min, percent_subd, ratio_height : float
         area_min_tr (mm^2), percent_subd (fraction) and ratio_height of Table 1.
     origin : (float, float, float), optional
@@ -297,9 +324,13 @@ def triangulate(
     if nseg is not None:
         nsx, nsy = _pair(nseg, "nseg", int)
     else:
-        lx, ly = _pair(seg_length, "seg-length", float)
+        lx, ly = _pair(DEFAULT_SEG_LENGTH if seg_length is None else seg_length, "seg-length", float)
         if not (lx > 0 and ly > 0):
             raise ParameterError(f"seg-length must be > 0 mm, got {seg_length}")
+        if seg_length is None:
+            # a sparse cloud: lengthen the default so rectangles are not mostly empty
+            grow = max(1.0, math.sqrt(MIN_POINTS_PER_RECTANGLE * occupied_area / n_points / (lx * ly)))
+            lx, ly = lx * grow, ly * grow
         nsx = max(1, int(round(extent[0] / lx)))
         nsy = max(1, int(round(extent[1] / ly)))
     if nsx < 1 or nsy < 1:
@@ -388,6 +419,7 @@ def triangulate(
     vertices[:, 2] = vz[used] + shift[2]
     vertices = vertices.astype(np.float32).astype(np.float64)
     covered = int(mesh.tc[live].sum())
+    noise, supported = _noise_estimate(mesh, live)
 
     cats = {name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)}
     seconds["total"] = time.perf_counter() - t_start
@@ -408,6 +440,8 @@ def triangulate(
         unreachable_max_error=float(err_live[unreachable].max()) if unreachable.any() else 0.0,
         unreachable_points=int(mesh.tc[live][unreachable].sum()),
         triangle_cap_reached=bool(capped),
+        noise_rms=noise,
+        supported_precision=supported,
         regular_error=regular_error,
         regular_triangles=regular_triangles,
         vertex_rule=fit.Z_RULE_NAMES[rule],

@@ -1,8 +1,11 @@
-"""Stage: read. Point clouds from XYZ/TXT/CSV/ASC, PLY, LAS/LAZ and NPY.
+"""Stage: read. Point clouds from XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD,
+E57 and DEM rasters (grey or Terrain-RGB PNG, GeoTIFF).
 
-The format comes from the file's first bytes (PLY, LAS/LAZ and NPY carry a
-magic number), else from its extension; a text file is parsed by numpy's C
-reader.  Every failure is an :class:`InputError` naming the file.
+The format comes from the file's first bytes (all but text carry a magic
+number), else from its extension; a text file is parsed by numpy's C reader.
+Every failure is an :class:`InputError` naming the file.  :func:`load`
+returns the points and what the file says about them (format, units, what a
+filter kept); :func:`read_cloud` just the points.
 """
 
 import os
@@ -15,7 +18,7 @@ TEXT_EXTENSIONS = {".xyz", ".txt", ".csv", ".asc", ".pts"}
 
 
 def sniff(path):
-    """The cloud format of ``path``: 'npy', 'ply', 'las', or 'text'."""
+    """The cloud format of ``path``: 'npy', 'ply', 'las', 'pcd', 'e57', 'png', 'tiff' or 'text'."""
     path = os.fspath(path)
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
@@ -31,10 +34,21 @@ def sniff(path):
         return "ply"
     if head.startswith(b"LASF"):
         return "las"
+    if head.startswith(b"ASTM-E57"):
+        return "e57"
+    if head.startswith(b"\x89PNG\r\n\x1a\n"):
+        return "png"
+    if head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
+        return "tiff"
+    first = head.lstrip().split(b"\n", 1)[0]
+    if first.startswith(b"# .PCD") or first.startswith(b"VERSION") or os.path.splitext(path)[1].lower() == ".pcd":
+        return "pcd"
     ext = os.path.splitext(path)[1].lower()
     if ext in TEXT_EXTENSIONS or _looks_like_text(head):
         return "text"
-    raise InputError(f"{path}: unknown point cloud format (expected XYZ/TXT/CSV/ASC, PLY, LAS/LAZ or NPY)")
+    raise InputError(
+        f"{path}: unknown point cloud format (expected XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57, PNG or GeoTIFF)"
+    )
 
 
 def _looks_like_text(head):
@@ -45,15 +59,42 @@ def _looks_like_text(head):
     return all(c.isprintable() or c in "\r\n\t" for c in text)
 
 
-def read_cloud(path):
-    """Read a point cloud file as an (N, 3) float64 array of x, y, z."""
+def read_cloud(path, **options):
+    """Read a point cloud file as an (N, 3) float64 array of x, y, z (see :func:`load`)."""
+    return load(path, **options)[0]
+
+
+def load(path, classes=None, returns="all", dem_encoding="auto", pixel_size=None):
+    """Read a point cloud file; return ((N, 3) float64 points, metadata dict).
+
+    Parameters
+    ----------
+    classes : sequence of int, optional
+        LAS/LAZ only: keep these classification codes (e.g. 2 = ground).
+    returns : {"all", "first", "last"}
+        LAS/LAZ only: keep every return, first returns or last returns.
+    dem_encoding : {"auto", "grey", "terrain-rgb"}
+        Rasters only: how a pixel holds its height ("auto": grey for one
+        channel, Terrain-RGB for RGB(A)).
+    pixel_size : float, optional
+        Rasters only: ground size of a pixel; default the GeoTIFF's own pixel
+        scale, else 1.
+    """
     path = os.fspath(path)
     kind = sniff(path)
-    reader = {"npy": _read_npy, "ply": _read_ply, "las": _read_las, "text": _read_text}[kind]
-    pts = reader(path)
+    if kind not in ("las",) and (classes is not None or returns != "all"):
+        raise InputError(f"{path}: --classes and --returns apply to LAS/LAZ files only, this is {kind.upper()}")
+    meta = {"format": kind, "units": None}
+    if kind == "las":
+        pts = _read_las(path, classes, returns, meta)
+    elif kind in ("png", "tiff"):
+        pts = _read_raster(path, kind, dem_encoding, pixel_size, meta)
+    else:
+        pts = {"npy": _read_npy, "ply": _read_ply, "text": _read_text, "pcd": _read_pcd, "e57": _read_e57}[kind](path)
     if len(pts) == 0:
-        raise InputError(f"{path}: the file holds no points")
-    return pts
+        raise InputError(f"{path}: the file holds no points" + (" after the class/return filter" if kind == "las" else ""))
+    meta["points_read"] = int(len(pts))
+    return pts, meta
 
 
 def _read_npy(path):
@@ -85,14 +126,133 @@ def _read_ply(path):
     return pts
 
 
-def _read_las(path):
+LINEAR_UNITS = {9001: "metre", 9002: "foot", 9003: "US survey foot", 9030: "nautical mile", 9036: "kilometre"}
+
+
+def las_units(header):
+    """The linear unit of a LAS file's coordinate system, from its GeoTIFF keys or WKT (None if unknown)."""
+    import re
+
+    for vlr in header.vlrs:
+        for key in getattr(vlr, "geo_keys", []) or []:
+            if key.id == 3076 and key.value_offset in LINEAR_UNITS:  # ProjLinearUnitsGeoKey
+                return LINEAR_UNITS[key.value_offset]
+            if key.id == 3072 and (32601 <= key.value_offset <= 32660 or 32701 <= key.value_offset <= 32760):
+                return "metre"  # a WGS 84 UTM zone
+    for vlr in header.vlrs:
+        wkt = getattr(vlr, "string", None)
+        if isinstance(wkt, bytes):
+            wkt = wkt.decode("ascii", "replace")
+        if wkt:
+            units = re.findall(r'UNIT\["([^"]+)"', wkt)
+            if units:
+                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(units[-1].lower(), units[-1])
+    return None
+
+
+def _read_las(path, classes=None, returns="all", meta=None):
     import laspy
 
+    if returns not in ("all", "first", "last"):
+        raise InputError(f"--returns must be all, first or last, got {returns!r}")
     try:
         las = laspy.read(path)
-        pts = np.column_stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)]).astype(np.float64)
+        keep = np.ones(len(las.points), bool)
+        if classes is not None:
+            keep &= np.isin(np.asarray(las.classification), np.asarray(list(classes)))
+        if returns != "all":
+            rn = np.asarray(las.return_number)
+            keep &= rn == 1 if returns == "first" else rn == np.asarray(las.number_of_returns)
+        pts = np.column_stack([np.asarray(las.x)[keep], np.asarray(las.y)[keep], np.asarray(las.z)[keep]])
+        pts = pts.astype(np.float64)
+        units = las_units(las.header)
+    except InputError:
+        raise
     except Exception as exc:  # laspy raises LaspyException and others for damaged files
         raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+    if meta is not None:
+        meta.update(units=units, points_in_file=int(len(keep)), points_filtered_out=int((~keep).sum()))
+    return pts
+
+
+def _read_pcd(path):
+    from pypcd4 import PointCloud
+
+    try:
+        pc = PointCloud.from_path(path)
+        if not all(f in pc.fields for f in ("x", "y", "z")):
+            raise InputError(f"{path}: PCD file has no x, y, z fields (it has {', '.join(pc.fields)})")
+        pts = np.asarray(pc.numpy(("x", "y", "z")), dtype=np.float64)
+    except InputError:
+        raise
+    except Exception as exc:  # pypcd4 raises several types for truncated/garbled files
+        raise InputError(f"{path}: unreadable PCD file ({type(exc).__name__}: {exc})") from None
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"{path}: unreadable PCD file (bad point layout)")
+    return pts
+
+
+def _read_e57(path):
+    import pye57
+
+    try:
+        e57 = pye57.E57(path)
+        parts = []
+        for i in range(e57.scan_count):
+            scan = e57.read_scan(i, ignore_missing_fields=True, transform=True)
+            parts.append(np.column_stack([scan["cartesianX"], scan["cartesianY"], scan["cartesianZ"]]))
+        pts = np.concatenate(parts).astype(np.float64) if parts else np.empty((0, 3))
+    except Exception as exc:  # libE57 raises its own exception types
+        raise InputError(f"{path}: unreadable E57 file ({exc})") from None
+    return pts
+
+
+def _read_raster(path, kind, encoding, pixel_size, meta):
+    """A DEM raster as one point per pixel at the pixel's centre (row 0 is the top, +Y up)."""
+    if encoding not in ("auto", "grey", "terrain-rgb"):
+        raise InputError(f"--dem-encoding must be grey or terrain-rgb, got {encoding!r}")
+    scale = None
+    try:
+        if kind == "png":
+            from PIL import Image
+
+            with Image.open(path) as im:
+                im.load()
+                a = np.asarray(im)
+        else:
+            import tifffile
+
+            with tifffile.TiffFile(path) as tif:
+                page = tif.pages[0]
+                a = page.asarray()
+                tag = page.tags.get("ModelPixelScaleTag")
+                if tag is not None:
+                    scale = float(tag.value[0])
+    except Exception as exc:  # Pillow/tifffile raise several types for damaged files
+        raise InputError(f"{path}: unreadable {kind.upper()} raster ({exc})") from None
+    if a.ndim == 2:
+        channels = 1
+    elif a.ndim == 3 and a.shape[2] in (1, 2, 3, 4):
+        channels = a.shape[2]
+    else:
+        raise InputError(f"{path}: a DEM raster must be one grey or RGB(A) band, got shape {a.shape}")
+    if encoding == "auto":
+        encoding = "grey" if channels <= 2 else "terrain-rgb"
+    if encoding == "terrain-rgb":
+        if channels < 3:
+            raise InputError(f"{path}: Terrain-RGB needs an RGB image, this one has {channels} channel(s)")
+        rgb = a[..., :3].astype(np.float64)
+        z = (rgb[..., 0] * 65536 + rgb[..., 1] * 256 + rgb[..., 2]) / 10.0 - 10000.0
+    else:
+        z = (a if a.ndim == 2 else a[..., 0]).astype(np.float64)
+    if pixel_size is None:
+        pixel_size = scale if scale else 1.0
+    if not (pixel_size > 0):
+        raise InputError(f"--pixel-size must be > 0, got {pixel_size}")
+    ny, nx = z.shape
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    pts = np.column_stack([(ii.ravel() + 0.5) * pixel_size, (ny - 0.5 - jj.ravel()) * pixel_size, z.ravel()])
+    meta.update(dem_encoding=encoding, pixel_size=float(pixel_size), raster_shape=[int(ny), int(nx)])
     return pts
 
 

@@ -61,3 +61,13 @@ LEPP_MAX_PATH = 256
 # On the paper's dense clouds this floor is below percent_subd * side for
 # every triangle above area_min_tr, so it changes nothing there.
 CLOSE_MIN_SPACINGS = 4.0
+
+# Noise estimate (reported as noise_rms and supported_precision): the median
+# plane-fit RMS over triangles with at least this many points, times this.
+NOISE_MIN_POINTS = 20
+NOISE_SIGMAS = 5.0
+
+# Default initial grid (Table 1): 5 mm segments, lengthened for sparse clouds
+# so an initial rectangle holds at least this many points on average.
+DEFAULT_SEG_LENGTH = 5.0
+MIN_POINTS_PER_RECTANGLE = 100

@@ -1,0 +1,431 @@
+"""The benchmark: the paper's tables at full size, the peers side by side, scaling.
+
+    pip install ".[bench]"
+    python benchmarks/run.py            # full size (the paper's point counts)
+    python benchmarks/run.py --quick    # about 1 M points per surface, a few minutes
+
+Writes ``benchmarks/results/<scale>/REPORT.md`` with PNG plots and the raw
+``results.json``.  Every error, count and coverage figure is measured on the
+mesh by the referee (``scanmesh.check.check_mesh``), never taken from the
+mesher's own report.  Clouds are cached under ``benchmarks/.cache``.
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import scanmesh
+from scanmesh.check import check_mesh
+from scanmesh.samples import SAMPLES, sample
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+# the paper's experiments (section 4): Nseg cases, precisions, fixed parameters
+PAPER = {
+    "first": dict(cases=[(2, 2), (5, 5), (20, 10), (100, 50)], precisions=[0.05, 0.01, 0.005],
+                  params=dict(cells=(200, 100), area_min=0.05, percent_subd=0.30)),
+    "second": dict(cases=[(20, 10), (60, 30), (100, 50), (140, 70)], precisions=[0.05, 0.01, 0.005],
+                   params=dict(cells=(200, 100), area_min=0.05, percent_subd=0.30)),
+    "mask": dict(cases=[(25, 25), (80, 80), (100, 100), (200, 200)], precisions=[0.5, 0.1, 0.05],
+                 params=dict(cells=(100, 100), area_min=0.05, percent_subd=0.20)),
+}
+# the paper's triangle counts (Tables 3, 7, 9) and reductions (Tables 4, 8), for comparison
+PAPER_TRIANGLES = {
+    "first": {0.05: [6195, 5923, 4992, 10190], 0.01: [29093, 28889, 24026, 23090], 0.005: [58108, 55641, 47874, 47567]},
+    "second": {0.05: [9810, 9448, 10743, 17101], 0.01: [44220, 42974, 43700, 41250], 0.005: [103595, 100224, 99332, 98439]},
+    "mask": {0.5: [7319, 13429, 18969, 61911], 0.1: [30203, 29932, 32375, 68919], 0.05: [60988, 57441, 58432, 83125]},
+}
+PAPER_REDUCTION = {"first": [76.76, 77.43, 80.85, 80.97], "second": [72.54, 73.43, 73.97, 73.90]}
+PAPER_TIME = {
+    "first": {0.05: [55, 39, 21, 1], 0.01: [74, 58, 37, 10], 0.005: [102, 80, 53, 27]},
+    "second": {0.05: [43, 18, 7, 3], 0.01: [74, 52, 37, 26], 0.005: [161, 138, 115, 99]},
+    "mask": {0.5: [28, 7, 5, 0], 0.1: [69, 24, 22, 19], 0.05: [106, 55, 52, 43]},
+}
+PEER_PRECISION = {"first": 0.01, "second": 0.05, "mask": 0.1}
+DELAUNAY_MAX_POINTS = 2_000_000  # scipy's Qhull takes ~35 s per 2 M random points
+
+
+def log(*a):
+    print(*a, file=sys.stderr, flush=True)
+
+
+def cloud_for(name, n, cache):
+    path = os.path.join(cache, f"{name}-{n}.npy")
+    if not os.path.exists(path):
+        os.makedirs(cache, exist_ok=True)
+        np.save(path, sample(name, n, seed=0))
+    return path, np.load(path)
+
+
+def referee(vertices, triangles, cloud, precision, origin=(0.0, 0.0, 0.0)):
+    facets = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles)] + np.asarray(origin)
+    return check_mesh(facets, cloud, precision=precision)
+
+
+def measure(cloud, precision, **kw):
+    """Triangulate in process (cloud already loaded), then referee the result."""
+    t = time.perf_counter()
+    r = scanmesh.triangulate(cloud, precision=precision, **kw)
+    sec = time.perf_counter() - t
+    c = referee(r.vertices, r.triangles, cloud, precision, r.stats["origin"])
+    return dict(
+        precision=precision, nseg=r.stats["parameters"]["nseg"], seconds=sec, triangles=c["triangles"],
+        vertices=c["vertices"], error=c["max_error"], rms=c["rms_error"], covered=c["covered_fraction"],
+        overreach=c["overreach_fraction"], valid=c["valid"], ratio=r.stats["ratio_height_max"],
+        unreachable=r.stats["unreachable_triangles"], met=c["max_error"] <= precision,
+        reported_error=r.stats["error"],
+    )
+
+
+def smallest_regular(cloud, precision, extent, params):
+    """Smallest proportional Nseg whose regular grid the referee finds within precision."""
+    aspect = extent[0] / extent[1]
+
+    def run(k):
+        nseg = (max(1, round(aspect * k)), k) if aspect >= 1 else (k, max(1, round(k / aspect)))
+        m = measure(cloud, precision, nseg=nseg, regular=True, **params)
+        return m
+
+    lo, hi, best = 1, 16, None
+    while True:
+        best = run(hi)
+        if best["met"]:
+            break
+        lo, hi = hi, hi * 2
+        if hi > 2048:
+            return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        m = run(mid)
+        if m["met"]:
+            hi, best = mid, m
+        else:
+            lo = mid
+    return best
+
+
+# ---------------------------------------------------------------- peers
+
+
+def rasterize(cloud, spacing):
+    """z at the centre of each pixel of the given size, from the cloud.
+
+    Each pixel takes a least-squares plane through the points of its 3x3
+    pixel neighbourhood, evaluated at its centre (a pixel's own points are
+    too few, and their mean sits off-centre); pixels with too few points
+    around them take their nearest filled neighbour.  Built from per-pixel
+    moment sums, so it costs a few passes over the cloud.
+    """
+    from scipy import ndimage
+
+    x0, y0 = cloud[:, 0].min(), cloud[:, 1].min()
+    nx = int(np.ceil((cloud[:, 0].max() - x0) / spacing)) + 1
+    ny = int(np.ceil((cloud[:, 1].max() - y0) / spacing)) + 1
+    fx = (cloud[:, 0] - x0) / spacing
+    fy = (cloud[:, 1] - y0) / spacing
+    i = np.clip(fx.astype(np.int64), 0, nx - 1)
+    j = np.clip(fy.astype(np.int64), 0, ny - 1)
+    k = j * nx + i
+    u = fx - i - 0.5
+    v = fy - j - 0.5
+    zc = cloud[:, 2] - cloud[:, 2].mean()
+
+    def acc(w=None):
+        return np.bincount(k, weights=w, minlength=nx * ny).reshape(ny, nx).astype(np.float64)
+
+    n, su, sv, sz = acc(), acc(u), acc(v), acc(zc)
+    suu, suv, svv, suz, svz = acc(u * u), acc(u * v), acc(v * v), acc(u * zc), acc(v * zc)
+    z = np.zeros((ny, nx))
+    done = np.zeros((ny, nx), bool)
+    for radius in (1, 2, 3):
+        t = {key: np.zeros((ny, nx)) for key in ("n", "u", "v", "z", "uu", "uv", "vv", "uz", "vz")}
+        for dj in range(-radius, radius + 1):
+            for di in range(-radius, radius + 1):
+                # neighbour q = p + (di, dj): its point offsets seen from p's centre are (u + di, v + dj)
+                src = (slice(max(dj, 0), ny + min(dj, 0)), slice(max(di, 0), nx + min(di, 0)))
+                dst = (slice(max(-dj, 0), ny + min(-dj, 0)), slice(max(-di, 0), nx + min(-di, 0)))
+                qn, qu, qv, qz = n[src], su[src], sv[src], sz[src]
+                t["n"][dst] += qn
+                t["u"][dst] += qu + di * qn
+                t["v"][dst] += qv + dj * qn
+                t["z"][dst] += qz
+                t["uu"][dst] += suu[src] + 2 * di * qu + di * di * qn
+                t["uv"][dst] += suv[src] + di * qv + dj * qu + di * dj * qn
+                t["vv"][dst] += svv[src] + 2 * dj * qv + dj * dj * qn
+                t["uz"][dst] += suz[src] + di * qz
+                t["vz"][dst] += svz[src] + dj * qz
+        # solve [[uu uv u][uv vv v][u v n]] (A, B, C) = (uz, vz, z) for C by Cramer's rule
+        det = (t["uu"] * (t["vv"] * t["n"] - t["v"] ** 2) - t["uv"] * (t["uv"] * t["n"] - t["v"] * t["u"])
+               + t["u"] * (t["uv"] * t["v"] - t["vv"] * t["u"]))
+        detc = (t["uu"] * (t["vv"] * t["z"] - t["v"] * t["vz"]) - t["uv"] * (t["uv"] * t["z"] - t["v"] * t["uz"])
+                + t["u"] * (t["uv"] * t["vz"] - t["vv"] * t["uz"]))
+        good = ~done & (t["n"] >= 6) & (det > 1e-6 * np.maximum(t["n"], 1) ** 3)
+        z[good] = detc[good] / det[good]
+        done |= good
+        if done.all():
+            break
+    z += cloud[:, 2].mean()
+    if not done.all():
+        idx = ndimage.distance_transform_edt(~done, return_distances=False, return_indices=True)
+        z = z[tuple(idx)]
+    return z, x0, y0
+
+
+def orient_up(xyz, tri):
+    """Triangles reordered so each facet faces +Z, as any STL writer for CAM would."""
+    tri = np.asarray(tri, dtype=np.int64).copy()
+    a, b, c = xyz[tri[:, 0]], xyz[tri[:, 1]], xyz[tri[:, 2]]
+    down = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
+    tri[down] = tri[down][:, ::-1]
+    return tri
+
+
+def height_field_ok(c):
+    """A peer's mesh counts when it is a height field a 3-axis CAM can take: no overlap, no facet down."""
+    return c["overlaps"] == 0 and c["downward_facets"] == 0
+
+
+def _search(evaluate, lo, hi, precision, steps=9, log_scale=True):
+    """Bisect a threshold in [lo, hi] (larger = coarser) for the coarsest verified result."""
+    best = None
+    for _ in range(steps):
+        mid = np.sqrt(lo * hi) if log_scale else 0.5 * (lo + hi)
+        m = evaluate(mid)
+        if m["error"] <= precision:
+            best, lo = m, mid
+        else:
+            hi = mid
+    return best
+
+
+def peer_delatin(cloud, precision, spacing):
+    from pydelatin import Delatin
+
+    t = time.perf_counter()
+    z, x0, y0 = rasterize(cloud, spacing)
+    t_raster = time.perf_counter() - t
+    ny = z.shape[0]
+
+    def evaluate(thr):
+        t = time.perf_counter()
+        d = Delatin(z.astype(np.float32), max_error=thr)
+        sec = time.perf_counter() - t + t_raster
+        v = d.vertices.astype(np.float64)
+        xyz = np.column_stack([x0 + (v[:, 0] + 0.5) * spacing, y0 + (ny - 1 - v[:, 1] + 0.5) * spacing, v[:, 2]])
+        c = referee(xyz.astype(np.float32), orient_up(xyz, d.triangles), cloud, precision)
+        return _peer_row("pydelatin (greedy insertion, raster)", c, sec, thr)
+
+    return _search(evaluate, precision / 50, precision * 2, precision)
+
+
+def peer_martini(cloud, precision, spacing):
+    from pymartini import Martini
+
+    t = time.perf_counter()
+    ext = max(np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1]))
+    size = 2 ** int(np.ceil(np.log2(ext / spacing))) + 1
+    size = min(size, 4097)  # martini's grid is square, 2^k + 1; larger does not fit in memory here
+    step = ext / (size - 1)
+    z, x0, y0 = rasterize(cloud, step)
+    z = z[:size, :size]
+    h, w = z.shape
+    # pad the square grid by repeating the edge, and drop the facets over the padding afterwards
+    grid = np.pad(z, ((0, size - h), (0, size - w)), mode="edge").astype(np.float32)
+    m = Martini(size)
+    tile = m.create_tile(grid)
+    t_build = time.perf_counter() - t
+
+    def evaluate(thr):
+        t = time.perf_counter()
+        v, tri = tile.get_mesh(thr)
+        sec = time.perf_counter() - t + t_build
+        v = v.astype(np.int64)
+        xyz = np.column_stack([x0 + (v[:, 0] + 0.5) * step, y0 + (v[:, 1] + 0.5) * step, grid[v[:, 1], v[:, 0]]])
+        tri = np.asarray(tri).reshape(-1, 3)
+        keep = (v[tri, 0].min(axis=1) < w - 1) & (v[tri, 1].min(axis=1) < h - 1)
+        c = referee(xyz.astype(np.float32), orient_up(xyz, tri[keep]), cloud, precision)
+        return _peer_row(f"pymartini (RTIN, {size}x{size} raster)", c, sec, thr)
+
+    return _search(evaluate, precision / 50, precision * 2, precision)
+
+
+def peer_delaunay_qem(cloud, precision):
+    import fast_simplification
+    from scipy.spatial import Delaunay
+
+    sub = cloud
+    if len(cloud) > DELAUNAY_MAX_POINTS:
+        rng = np.random.default_rng(0)
+        sub = cloud[rng.choice(len(cloud), DELAUNAY_MAX_POINTS, replace=False)]
+    t = time.perf_counter()
+    tri = Delaunay(sub[:, :2]).simplices.astype(np.int32)
+    t_del = time.perf_counter() - t
+    pts32 = sub.astype(np.float32)
+    label = "Delaunay + QEM decimation" + ("" if sub is cloud else f" (of a {len(sub):,} point subsample)")
+
+    def evaluate(count):
+        count = int(count)
+        t = time.perf_counter()
+        v, f = fast_simplification.simplify(pts32, tri, target_count=count)
+        sec = time.perf_counter() - t + t_del
+        c = referee(v.astype(np.float32), orient_up(v, f), cloud, precision)
+        return _peer_row(label, c, sec, count)
+
+    # fewer triangles = coarser, so search on 1 / count
+    best = None
+    lo, hi = 1.0 / len(tri), 1.0 / 500
+    for _ in range(8):
+        mid = np.sqrt(lo * hi)
+        m = evaluate(1.0 / mid)
+        if m["error"] <= precision:
+            best, lo = m, mid
+        else:
+            hi = mid
+    return best
+
+
+def _peer_row(name, c, sec, threshold):
+    # a mesh that is not a height field does not count as meeting the precision
+    return dict(name=name, triangles=c["triangles"], vertices=c["vertices"],
+                error=c["max_error"] if height_field_ok(c) else np.inf, checked_error=c["max_error"],
+                t_junctions=c["t_junctions"],
+                covered=c["covered_fraction"], overreach=c["overreach_fraction"], valid=c["valid"],
+                overlaps=c["overlaps"], downward=c["downward_facets"], seconds=sec, threshold=float(threshold))
+
+
+# ---------------------------------------------------------------- the CLI, as a user runs it
+
+
+def run_cli(cloud_path, precision, nseg, out_dir, extra=()):
+    stl = os.path.join(out_dir, "cli.stl")
+    js = os.path.join(out_dir, "cli.json")
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "scanmesh.cli", "triangulate", cloud_path, "-o", stl, "--precision",
+                    str(precision), "--nseg", f"{nseg[0]}x{nseg[1]}", "--json", js, "--quiet", *extra], check=True)
+    wall = time.perf_counter() - t
+    with open(js) as fh:
+        m = json.load(fh)
+    os.remove(stl)
+    m["wall_seconds"] = wall
+    return m
+
+
+# ---------------------------------------------------------------- report
+
+
+def machine():
+    info = dict(python=platform.python_version(), platform=platform.platform(), cores=os.cpu_count())
+    try:
+        with open("/proc/cpuinfo") as fh:
+            info["cpu"] = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+        with open("/proc/meminfo") as fh:
+            info["memory_gib"] = round(int(fh.readline().split()[1]) / 2**20, 1)
+    except (OSError, StopIteration):
+        pass
+    import numba
+
+    info.update(numpy=np.__version__, numba=numba.__version__, scanmesh=scanmesh.__version__)
+    return info
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="about 1 M points per surface")
+    ap.add_argument("--out", default=None, help="results folder (default benchmarks/results/<scale>)")
+    ap.add_argument("--skip", default="", help="comma list of sections to skip: tables,regular,sweeps,peers,scaling,targets")
+    args = ap.parse_args()
+    scale = "quick" if args.quick else "full"
+    out = args.out or os.path.join(HERE, "results", scale)
+    os.makedirs(out, exist_ok=True)
+    cache = os.path.join(HERE, ".cache")
+    skip = set(filter(None, args.skip.split(",")))
+    sizes = {name: (1_000_000 if args.quick else spec["n"]) for name, spec in SAMPLES.items()}
+    res = dict(machine=machine(), scale=scale, sizes=sizes)
+    scanmesh.triangulate(sample("first", 20000), precision=0.05, nseg=(2, 2))  # compile before timing
+
+    if "targets" not in skip:
+        # the headline target: `first` at 0.005, Nseg 100x50, whole command from an .npy file
+        path, _ = cloud_for("first", sizes["first"], cache)
+        m = run_cli(path, 0.005, (100, 50), out)
+        st = m["stage_seconds"]
+        res["target"] = dict(wall=m["wall_seconds"], inside=m["seconds"], load_and_cells=st["read"] + st["cells"],
+                             peak_mb=m["peak_memory_mb"], cloud_mb=m["points"] * 24 / 2**20,
+                             triangles=m["triangles"], error=m["error"])
+        log("target", res["target"])
+
+    for name in ("first", "second", "mask"):
+        spec = PAPER[name]
+        path, cloud = cloud_for(name, sizes[name], cache)
+        extent = np.ptp(cloud[:, :2], axis=0)
+        sec = res.setdefault(name, {})
+        if "tables" not in skip:
+            rows = []
+            for case in spec["cases"]:
+                reg = measure(cloud, spec["precisions"][0], nseg=case, regular=True, **spec["params"])
+                reg["kind"] = "regular"
+                rows.append(reg)
+                for p in spec["precisions"]:
+                    m = measure(cloud, p, nseg=case, **spec["params"])
+                    m["kind"] = "adaptive"
+                    rows.append(m)
+                    log(name, case, p, {k: m[k] for k in ("triangles", "error", "seconds", "covered", "unreachable")})
+            sec["table"] = rows
+        if "regular" not in skip and name != "mask":
+            sec["smallest_regular"] = {}
+            for p in spec["precisions"]:
+                best = smallest_regular(cloud, p, extent, spec["params"])
+                sec["smallest_regular"][str(p)] = best
+                log(name, "smallest regular", p, best and (best["nseg"], best["triangles"]))
+        if "sweeps" not in skip and name == "second":
+            sec["area_min"] = [dict(value=a, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=a,
+                                                      percent_subd=0.30)) for a in (4, 2, 1, 0.2, 0.05)]
+            sec["percent_subd"] = [dict(value=q, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=0.05,
+                                                          percent_subd=q)) for q in (0.6, 0.5, 0.4, 0.3, 0.2)]
+            sec["sweep_regular"] = measure(cloud, 0.05, nseg=(60, 30), regular=True, cells=(200, 100))
+        if "peers" not in skip:
+            p = PEER_PRECISION[name]
+            ours = min((measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
+                       key=lambda m: (not m["met"], m["triangles"]))
+            ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
+            spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
+            peers = [ours]
+            for fn in (lambda: peer_delatin(cloud, p, spacing), lambda: peer_martini(cloud, p, spacing),
+                       lambda: peer_delaunay_qem(cloud, p)):
+                try:
+                    row = fn()
+                except Exception as exc:  # a peer failing is a result to report, not a reason to stop
+                    row = dict(name="peer", failed=f"{type(exc).__name__}: {exc}")
+                if row is None:
+                    row = dict(name="peer", failed="no threshold met the precision")
+                peers.append(row)
+                log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
+            sec["peers"] = dict(precision=p, spacing=spacing, rows=peers)
+        with open(os.path.join(out, "results.json"), "w") as fh:
+            json.dump(res, fh, indent=1, default=float)
+
+    if "scaling" not in skip:
+        rows = []
+        counts = [250_000, 500_000, 1_000_000] if args.quick else [1_000_000, 4_000_000, 13_936_807, 25_000_000]
+        for n in counts:
+            path, _ = cloud_for("first", n, cache)
+            m = run_cli(path, 0.005, (100, 50), out)
+            rows.append(dict(points=n, wall=m["wall_seconds"], inside=m["seconds"], peak_mb=m["peak_memory_mb"],
+                             cloud_mb=n * 24 / 2**20, triangles=m["triangles"], error=m["error"]))
+            log("scaling", rows[-1])
+        res["scaling"] = rows
+    with open(os.path.join(out, "results.json"), "w") as fh:
+        json.dump(res, fh, indent=1, default=float)
+    from report import write_report
+
+    write_report(res, out)
+    log("wrote", os.path.join(out, "REPORT.md"))
+
+
+if __name__ == "__main__":
+    main()
