@@ -433,6 +433,17 @@ def check_mesh(facets, cloud, precision=None, normals=None):
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
 
 
+def mesh_with_origin(mesh_path, origin=None, with_normals=False):
+    """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
+    facets, normals, header = read_mesh(mesh_path)
+    if origin is None:
+        m = _ORIGIN_RE.search(header or "")
+        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+    if with_normals:
+        return facets, normals, origin
+    return facets + np.asarray(origin, dtype=np.float64), origin
+
+
 def check_files(mesh_path, cloud_path, precision=None, origin=None, up="+z", load_options=None):
     """Read a mesh and a cloud and measure one against the other.
 
@@ -441,10 +452,7 @@ def check_files(mesh_path, cloud_path, precision=None, origin=None, up="+z", loa
     """
     if precision is not None and not (precision > 0):
         raise ScanmeshError(f"precision must be > 0, got {precision}")
-    facets, normals, header = read_mesh(mesh_path)
-    if origin is None:
-        m = _ORIGIN_RE.search(header or "")
-        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+    facets, normals, origin = mesh_with_origin(mesh_path, origin, with_normals=True)
     from .condition import to_up
 
     cloud = to_up(read_cloud(cloud_path, **(load_options or {})), up)

@@ -43,6 +43,8 @@ def _add_triangulate(sub):
                    help="keep only points seen from the tool axis (drops vertical walls and undercuts)")
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
+    p.add_argument("--report", default=None, metavar="DIR",
+                   help="write DIR/report.html: summary, parameters, pictures and a 3D view, opens offline")
     p.add_argument("--quiet", action="store_true", help="no progress display and no summary")
 
 
@@ -75,6 +77,17 @@ def _add_check(sub):
     p.add_argument("--up", default="+z", help="the tool axis of the cloud, as given to triangulate")
     _add_input_options(p)
     p.add_argument("--quiet", action="store_true", help="no summary")
+
+
+def _add_render(sub):
+    p = sub.add_parser("render", help="pictures of a mesh: shaded view, triangles, and error against a cloud")
+    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh")
+    p.add_argument("--cloud", default=None, help="a cloud to map the vertical error of")
+    p.add_argument("-o", "--output", required=True, help="output PNG")
+    p.add_argument("--precision", type=float, default=None, help="error colour scale and histogram line")
+    p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
+    _add_input_options(p)
+    p.add_argument("--up", default="+z", help="the tool axis of the cloud")
 
 
 def _add_sample(sub):
@@ -232,10 +245,11 @@ def cmd_triangulate(args):
             regular=args.regular,
             progress=progress,
         )
-        del cloud
         t0 = time.perf_counter()
         result.to_stl(args.output, ascii=args.ascii)
         t_write = time.perf_counter() - t0
+        if not args.report:
+            del cloud
     finally:
         progress.stop()
     stats = result.stats
@@ -259,6 +273,10 @@ def cmd_triangulate(args):
     stats["peak_memory_mb"] = _peak_memory_mb()
     if args.json:
         _write_json(args.json, stats)
+    if args.report:
+        from .report import write_report
+
+        write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
     if not args.quiet:
         _summary(stats, args.output)
     return 0
@@ -274,6 +292,24 @@ def cmd_check(args):
     if not args.quiet:
         print_report(report)
     return 0 if report["passed"] else 1
+
+
+def cmd_render(args):
+    from .check import mesh_with_origin
+    from .condition import to_up
+    from .read import read_cloud
+    from .render import render
+
+    _check_output(args.output, [args.mesh] + ([args.cloud] if args.cloud else []))
+    facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
+    verts, idx = np.unique(facets.reshape(-1, 3), axis=0, return_inverse=True)
+    cloud = None
+    if args.cloud:
+        cloud = to_up(read_cloud(args.cloud, **_load_options(args)), args.up)
+        cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    render(verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision,
+           title=os.path.basename(args.mesh))
+    return 0
 
 
 def cmd_sample(args):
@@ -297,10 +333,12 @@ def main(argv=None):
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_triangulate(sub)
     _add_check(sub)
+    _add_render(sub)
     _add_sample(sub)
     args = parser.parse_args(argv)
     try:
-        return {"triangulate": cmd_triangulate, "check": cmd_check, "sample": cmd_sample}[args.command](args)
+        commands = {"triangulate": cmd_triangulate, "check": cmd_check, "render": cmd_render, "sample": cmd_sample}
+        return commands[args.command](args)
     except ScanmeshError as exc:
         msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always
         print(f"scanmesh {args.command}: {msg[:400]}", file=sys.stderr)
