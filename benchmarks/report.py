@@ -237,5 +237,10 @@ def write_report(res, out):
         lines.append("")
     for png in _plots(res, out):
         lines += [f"![{png}]({png})", ""]
+    pictures = [(n, res[n]["picture"]) for n in ("first", "second", "mask") if res.get(n, {}).get("picture")]
+    if pictures:
+        lines += ["## The meshes (drawn by `scanmesh render`)", ""]
+        for name, png in pictures:
+            lines += [f"![{name}]({png})", ""]
     with open(os.path.join(out, "REPORT.md"), "w") as fh:
         fh.write("\n".join(lines))

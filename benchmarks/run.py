@@ -338,7 +338,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="about 1 M points per surface")
     ap.add_argument("--out", default=None, help="results folder (default benchmarks/results/<scale>)")
-    ap.add_argument("--skip", default="", help="comma list of sections to skip: tables,regular,sweeps,peers,scaling,targets")
+    ap.add_argument("--skip", default="",
+                    help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,scaling "
+                         "(the other sections of an earlier results.json are kept)")
     args = ap.parse_args()
     scale = "quick" if args.quick else "full"
     out = args.out or os.path.join(HERE, "results", scale)
@@ -347,6 +349,13 @@ def main():
     skip = set(filter(None, args.skip.split(",")))
     sizes = {name: (1_000_000 if args.quick else spec["n"]) for name, spec in SAMPLES.items()}
     res = dict(machine=machine(), scale=scale, sizes=sizes)
+    previous = os.path.join(out, "results.json")
+    if skip and os.path.exists(previous):
+        # a partial run updates the sections it runs and keeps the others
+        with open(previous) as fh:
+            old = json.load(fh)
+        old.update(machine=res["machine"])
+        res = old
     scanmesh.triangulate(sample("first", 20000), precision=0.05, nseg=(2, 2))  # compile before timing
 
     if "targets" not in skip:
@@ -406,6 +415,16 @@ def main():
                 peers.append(row)
                 log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
             sec["peers"] = dict(precision=p, spacing=spacing, rows=peers)
+        if "pictures" not in skip:
+            # the same pictures `scanmesh render` draws, for one case of each surface
+            from scanmesh.render import render
+
+            case, p = spec["cases"][1], spec["precisions"][-1]
+            r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
+            png = f"mesh-{name}.png"
+            render(r.vertices + np.asarray(r.stats["origin"]), r.triangles, os.path.join(out, png), cloud=cloud,
+                   precision=p, title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm")
+            sec["picture"] = png
         with open(os.path.join(out, "results.json"), "w") as fh:
             json.dump(res, fh, indent=1, default=float)
 
