@@ -111,7 +111,8 @@ def _peer_section(name, sec, lines):
         lines.append(f"| {r['name']} | {r['triangles']:,} | {err:.5f} | {100 * r['covered']:.3f}% | "
                      f"{100 * r['overreach']:.2f}% | {_yes(r['valid'])} | {r['seconds']:.2f} | {tr:.2f} | {ti:.2f} |")
         if r is not ours and tr < 1:
-            notes.append(f"{r['name']} needs {100 * (1 - tr):.0f}% fewer triangles than scanmesh here: the next target.")
+            notes.append(f"{r['name']} needs {100 * (1 - tr):.2f}% fewer triangles than scanmesh here ({r['triangles']:,} vs "
+                         f"{ours['triangles']:,}): the next target.")
         if r is not ours and ti < 1:
             notes.append(f"{r['name']} is {1 / ti:.1f}x faster than scanmesh here.")
     lines += [""] + [f"- {n}" for n in notes] + ([""] if notes else [])

@@ -279,14 +279,21 @@ def peer_delaunay_qem(cloud, precision):
 
     # fewer triangles = coarser, so search on 1 / count
     best = None
+    tried = []
     lo, hi = 1.0 / len(tri), 1.0 / 500
     for _ in range(8):
         mid = np.sqrt(lo * hi)
         m = evaluate(1.0 / mid)
+        tried.append(m)
         if m["error"] <= precision:
             best, lo = m, mid
         else:
             hi = mid
+    if best is None:
+        # say why: the finest attempt's checked error and folds
+        m = max(tried, key=lambda r: r["triangles"])
+        return dict(name=label, failed=f"no count met it as a height field; at {m['triangles']:,} triangles the checked "
+                                       f"max error was {m['checked_error']:.4f} with {m['overlaps']} XY overlaps")
     return best
 
 
@@ -411,7 +418,7 @@ def main():
                 except Exception as exc:  # a peer failing is a result to report, not a reason to stop
                     row = dict(name="peer", failed=f"{type(exc).__name__}: {exc}")
                 if row is None:
-                    row = dict(name="peer", failed="no threshold met the precision")
+                    row = dict(name="peer", failed="no threshold tried met the precision")
                 peers.append(row)
                 log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
             sec["peers"] = dict(precision=p, spacing=spacing, rows=peers)
