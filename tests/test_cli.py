@@ -192,3 +192,10 @@ def test_bundled_example_meets_its_precision(tmp_path, capsys):
     assert code == 0, err
     m = json.loads((tmp_path / "e.json").read_text())
     assert m["precision_met"] and m["covered_fraction"] > 0.999
+
+
+def test_unwritable_report_folder_is_refused_before_work(cloud_file, tmp_path, capsys):
+    out = tmp_path / "o.stl"
+    code, _, err = run(["triangulate", cloud_file, "-o", out, "--report", tmp_path / "no" / "such" / "dir", "--quiet"],
+                       capsys)
+    assert code == 2 and "--report" in err and not out.exists()

@@ -128,6 +128,15 @@ def _check_output(out, inputs):
         raise ScanmeshError(f"cannot write {out}: it is a folder")
 
 
+def _check_report_folder(folder):
+    folder = os.path.abspath(folder)
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise ScanmeshError(f"--report {folder}: exists and is not a folder")
+    parent = folder if os.path.isdir(folder) else os.path.dirname(folder)
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        raise ScanmeshError(f"--report {folder}: cannot create or write there")
+
+
 def _write_json(path, data):
     from .write import _atomic_write
 
@@ -235,6 +244,8 @@ def cmd_triangulate(args):
     _check_output(args.output, [args.cloud])
     if args.json:
         _check_output(args.json, [args.cloud, args.output])
+    if args.report:
+        _check_report_folder(args.report)
     progress = _Progress(args.precision, args.quiet)
     try:
         t0 = time.perf_counter()
