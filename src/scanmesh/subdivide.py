@@ -360,7 +360,7 @@ def cut_corner(t, k, dist, px, py, pz, vx, vy, tv, tn, ts, tc, tplane, terr, tst
         _commit_neighbour(n0, s2, s1, c2, tq1, t, n0b, 3, tv, tn, ts, tc, tplane, terr, tstat, tflag, queue, ctr,
                           tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c)
     if n2 >= 0:
-        _commit_neighbour(n2, s1, s3, c1, t, tq2 if diag_a else tq2, n2b, 5, tv, tn, ts, tc, tplane, terr, tstat,
+        _commit_neighbour(n2, s1, s3, c1, t, tq2, n2b, 5, tv, tn, ts, tc, tplane, terr, tstat,
                           tflag, queue, ctr, tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c)
     return True
 
