@@ -411,14 +411,15 @@ def main():
             ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
             spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
             peers = [ours]
-            for fn in (lambda: peer_delatin(cloud, p, spacing), lambda: peer_martini(cloud, p, spacing),
-                       lambda: peer_delaunay_qem(cloud, p)):
+            for label, fn in (("pydelatin (greedy insertion, raster)", lambda: peer_delatin(cloud, p, spacing)),
+                              ("pymartini (RTIN, raster)", lambda: peer_martini(cloud, p, spacing)),
+                              ("Delaunay + QEM decimation", lambda: peer_delaunay_qem(cloud, p))):
                 try:
                     row = fn()
                 except Exception as exc:  # a peer failing is a result to report, not a reason to stop
-                    row = dict(name="peer", failed=f"{type(exc).__name__}: {exc}")
+                    row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
                 if row is None:
-                    row = dict(name="peer", failed="no threshold tried met the precision")
+                    row = dict(name=label, failed="no threshold tried met the precision")
                 peers.append(row)
                 log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
             sec["peers"] = dict(precision=p, spacing=spacing, rows=peers)
