@@ -236,7 +236,6 @@ def _condition(cloud, args):
 
 
 def cmd_triangulate(args):
-    from .condition import to_up
     from .pipeline import triangulate
     from .read import load
 
@@ -251,7 +250,6 @@ def cmd_triangulate(args):
         t0 = time.perf_counter()
         cloud, meta = load(args.cloud, **_load_options(args))
         points_read = len(cloud)
-        to_up(cloud[:1], args.up)  # refuse a bad --up before any work
         cloud, removed = _condition(cloud, args)
         t_read = time.perf_counter() - t0
         result = triangulate(

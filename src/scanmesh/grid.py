@@ -87,10 +87,9 @@ def assign_points(x, y, z, centre, gx, gy, cstart, cpts, clo, cw, cnx, cny, px, 
             c1 = cell_of(bx1, clo[0], cw[0], cnx)
             d0 = cell_of(by0, clo[1], cw[1], cny)
             d1 = cell_of(by1, clo[1], cw[1], cny)
-            kl = ts[2 * r]
-            ku = ts[2 * r + 1]
-            nl = 0
-            nu = 0
+            # next free slot (fill pass) or count so far (count pass) of the lower, upper triangle
+            k0 = ts[2 * r] if pas == 1 else 0
+            k1 = ts[2 * r + 1] if pas == 1 else 0
             for cj in range(d0, d1 + 1):
                 for ci in range(c0, c1 + 1):
                     c = cj * cnx + ci
@@ -102,23 +101,16 @@ def assign_points(x, y, z, centre, gx, gy, cstart, cpts, clo, cw, cnx, cny, px, 
                             continue
                         # cross product against the diagonal (bx0,by0)->(bx1,by1):
                         # right of it is the lower triangle, on or left the upper
-                        o = (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0)
-                        if o < 0.0:
-                            if pas == 0:
-                                nl += 1
-                            else:
-                                px[kl] = xx
-                                py[kl] = yy
-                                pz[kl] = z[p] - cz
-                                kl += 1
+                        lower = (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0) < 0.0
+                        k = k0 if lower else k1
+                        if pas == 1:
+                            px[k] = xx
+                            py[k] = yy
+                            pz[k] = z[p] - cz
+                        if lower:
+                            k0 += 1
                         else:
-                            if pas == 0:
-                                nu += 1
-                            else:
-                                px[ku] = xx
-                                py[ku] = yy
-                                pz[ku] = z[p] - cz
-                                ku += 1
+                            k1 += 1
             if pas == 0:
-                count[2 * r] = nl
-                count[2 * r + 1] = nu
+                count[2 * r] = k0
+                count[2 * r + 1] = k1

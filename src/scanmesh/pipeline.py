@@ -122,9 +122,10 @@ def _as_cloud(points):
     if not np.issubdtype(pts.dtype, np.number):
         raise InputError(f"points must be numeric, got {pts.dtype}")
     pts = np.ascontiguousarray(pts, dtype=np.float64)
-    finite = np.isfinite(pts).all(axis=1)
-    dropped = int(len(pts) - finite.sum())
-    if dropped:
+    dropped = 0
+    if not np.isfinite(pts.sum()):  # one cheap pass; the row mask only when something is off
+        finite = np.isfinite(pts).all(axis=1)
+        dropped = int(len(pts) - finite.sum())
         pts = pts[finite]
     if len(pts) < 3:
         raise InputError(f"need at least 3 usable points, got {len(pts)}")
