@@ -3,6 +3,8 @@
 The result is a counting sort: ``cell_pts[cell_start[c]:cell_start[c+1]]``
 are the indices of the points in cell ``c = j * n_x + i``.  The grid stage
 then tests each triangle only against the points of the cells it overlaps.
+The cells also give the noise estimate (``noise_estimate``): quadratic
+surfaces fitted to patches of neighbouring cells.
 """
 
 import numpy as np
@@ -53,6 +55,130 @@ class Cells:
             x, y, centre[0], centre[1], lo[0], lo[1], self.width[0], self.width[1], nx, ny, self.pts
         )
 
-    def sizes(self):
-        """Number of points in each cell, shaped (n_y, n_x)."""
-        return np.diff(self.start).reshape(self.ny, self.nx)
+
+
+@njit(**NUMBA_OPTS)
+def _solve6(a, b):
+    """Solve the 6x6 system a x = b in place by Gaussian elimination; False when singular."""
+    n = 6
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if abs(a[piv, col]) <= 1e-12 * (abs(a[0, 0]) + 1e-300):
+            return False
+        for k in range(n):
+            a[col, k], a[piv, k] = a[piv, k], a[col, k]
+        b[col], b[piv] = b[piv], b[col]
+        for r in range(col + 1, n):
+            f = a[r, col] / a[col, col]
+            for k in range(col, n):
+                a[r, k] -= f * a[col, k]
+            b[r] -= f * b[col]
+    for col in range(n - 1, -1, -1):
+        s = b[col]
+        for k in range(col + 1, n):
+            s -= a[col, k] * b[k]
+        b[col] = s / a[col, col]
+    return True
+
+
+@njit(**NUMBA_OPTS)
+def patch_noise(x, y, z, centre, cstart, cpts, nx, ny, g, stride, cap, min_points, out):
+    """RMS residual of a quadratic surface over patches of g x g cells (every ``stride``-th patch).
+
+    At most ``cap`` points of a patch are used, spread over its cells.
+    Writes one value per patch examined into ``out`` (NaN when the patch has
+    fewer than ``min_points`` points or they do not span a quadratic); returns
+    how many were written.
+    """
+    px = np.empty(cap)
+    py = np.empty(cap)
+    pz = np.empty(cap)
+    a = np.empty((6, 6))
+    b = np.empty(6)
+    phi = np.empty(6)
+    npx = (nx + g - 1) // g
+    npy = (ny + g - 1) // g
+    written = 0
+    for patch in range(0, npx * npy, stride):
+        if written >= out.shape[0]:
+            break
+        pi = patch % npx
+        pj = patch // npx
+        total = 0
+        for cj in range(pj * g, min((pj + 1) * g, ny)):
+            for ci in range(pi * g, min((pi + 1) * g, nx)):
+                c = cj * nx + ci
+                total += cstart[c + 1] - cstart[c]
+        out[written] = np.nan
+        written += 1
+        if total < min_points:
+            continue
+        step = max(1, total // cap)
+        n = 0
+        seen = 0
+        for cj in range(pj * g, min((pj + 1) * g, ny)):
+            for ci in range(pi * g, min((pi + 1) * g, nx)):
+                c = cj * nx + ci
+                for q in range(cstart[c], cstart[c + 1]):
+                    if seen % step == 0 and n < cap:
+                        p = cpts[q]
+                        px[n] = x[p] - centre[0]
+                        py[n] = y[p] - centre[1]
+                        pz[n] = z[p] - centre[2]
+                        n += 1
+                    seen += 1
+        if n < min_points:
+            continue
+        mx = px[:n].mean()
+        my = py[:n].mean()
+        mz = pz[:n].mean()
+        sc = max(np.sqrt(((px[:n] - mx) ** 2 + (py[:n] - my) ** 2).mean()), 1e-300)
+        a[:, :] = 0.0
+        b[:] = 0.0
+        for i in range(n):
+            u = (px[i] - mx) / sc
+            v = (py[i] - my) / sc
+            phi[0], phi[1], phi[2], phi[3], phi[4], phi[5] = 1.0, u, v, u * u, u * v, v * v
+            for r in range(6):
+                b[r] += phi[r] * (pz[i] - mz)
+                for k in range(6):
+                    a[r, k] += phi[r] * phi[k]
+        if not _solve6(a, b):
+            continue
+        s = 0.0
+        for i in range(n):
+            u = (px[i] - mx) / sc
+            v = (py[i] - my) / sc
+            r = (pz[i] - mz) - (b[0] + b[1] * u + b[2] * v + b[3] * u * u + b[4] * u * v + b[5] * v * v)
+            s += r * r
+        out[written - 1] = np.sqrt(s / (n - 6))
+    return written
+
+
+def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, sigmas):
+    """(noise RMS, supported precision): the median quadratic-patch residual, and sigmas times it.
+
+    Quadratics over a few point spacings leave only the scatter of the
+    points, so a noise-free cloud gives (nearly) zero; the supported
+    precision is rounded up to two significant digits.
+    """
+    occupied = np.count_nonzero(np.diff(cells.start))
+    per_cell = len(cloud) / max(occupied, 1)
+    g = max(1, int(round(np.sqrt(patch_points / per_cell))))
+    npatch = ((cells.nx + g - 1) // g) * ((cells.ny + g - 1) // g)
+    stride = max(1, npatch // max_patches)
+    out = np.empty(max_patches + 1)
+    n = patch_noise(cloud[:, 0], cloud[:, 1], cloud[:, 2], centre, cells.start, cells.pts, cells.nx, cells.ny,
+                    g, stride, 2 * patch_points, min_points, out)
+    vals = out[:n][np.isfinite(out[:n])]
+    if len(vals) == 0:
+        return 0.0, 0.0
+    sigma = float(np.median(vals))
+    supported = sigmas * sigma
+    if supported > 0:
+        digits = 1 - int(np.floor(np.log10(supported)))
+        supported = float(np.ceil(supported * 10.0**digits) / 10.0**digits)
+    return sigma, supported

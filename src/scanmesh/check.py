@@ -444,8 +444,8 @@ def mesh_with_origin(mesh_path, origin=None, with_normals=False):
     return facets + np.asarray(origin, dtype=np.float64), origin
 
 
-def check_files(mesh_path, cloud_path, precision=None, origin=None, up="+z", load_options=None):
-    """Read a mesh and a cloud and measure one against the other.
+def check_files(mesh_path, cloud, precision=None, origin=None, up="+z", load_options=None):
+    """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
     A scanmesh STL that was written relative to a local origin says so in its
     header; that origin is added back (``origin`` overrides it).
@@ -453,12 +453,16 @@ def check_files(mesh_path, cloud_path, precision=None, origin=None, up="+z", loa
     if precision is not None and not (precision > 0):
         raise ScanmeshError(f"precision must be > 0, got {precision}")
     facets, normals, origin = mesh_with_origin(mesh_path, origin, with_normals=True)
-    from .condition import to_up
+    if isinstance(cloud, (str, os.PathLike)):
+        from .condition import to_up
 
-    cloud = to_up(read_cloud(cloud_path, **(load_options or {})), up)
+        cloud_name = os.path.abspath(cloud)
+        cloud = to_up(read_cloud(cloud, **(load_options or {})), up)
+    else:
+        cloud_name = None
     report = check_mesh(facets + np.asarray(origin, dtype=np.float64), cloud, precision=precision, normals=normals)
     report["mesh"] = os.path.abspath(mesh_path)
-    report["cloud"] = os.path.abspath(cloud_path)
+    report["cloud"] = cloud_name
     report["origin"] = list(origin)
     return report
 

@@ -2,10 +2,13 @@
 
     scanmesh triangulate CLOUD -o OUT.stl [params] [--json METRICS.json]
     scanmesh check MESH.stl CLOUD [--precision P] [--json OUT.json]
+    scanmesh render MESH [--cloud CLOUD] -o view.png
     scanmesh sample NAME -n N -o CLOUD
 
-Expected failures print one line on stderr and exit 2; nothing is left
-half-written.
+Exit status: 0 done (for triangulate: every covered point within the
+precision), 1 done but not met (triangulate: the mesh is written and one line
+on stderr says why; check: the mesh fails), 2 refused (one line on stderr,
+nothing half-written).
 """
 
 import argparse
@@ -21,7 +24,7 @@ from .errors import ScanmeshError
 
 def _add_triangulate(sub):
     p = sub.add_parser("triangulate", help="turn a point cloud into an STL within a vertical tolerance")
-    p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ or NPY point cloud")
+    p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57 or PNG/GeoTIFF DEM point cloud")
     p.add_argument("-o", "--output", required=True, help="output STL path")
     p.add_argument("--precision", type=float, default=0.05, help="max vertical error in mm (default 0.05)")
     p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
@@ -33,14 +36,12 @@ def _add_triangulate(sub):
     p.add_argument("--ratio-height", type=float, default=10.0, help="T_height/P_height limit (default 10)")
     p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
     p.add_argument("--regular", action="store_true", help="stop after the initial regular triangulation")
+    p.add_argument("--method", default="ours", choices=["ours", "paper"],
+                   help="ours (default: meets the precision on any height field) or the paper's method exactly")
+    p.add_argument("--min-hole", type=float, default=None, metavar="D",
+                   help="empty regions enclosed by data narrower than D stay meshed (default 10 point spacings)")
     _add_input_options(p)
-    p.add_argument("--up", default="+z",
-                   help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)")
-    p.add_argument("--dedupe", action="store_true", help="collapse exactly repeated points")
-    p.add_argument("--remove-outliers", action="store_true",
-                   help="drop statistical outliers (mean distance to 8 neighbours > mean + 2 sigma)")
-    p.add_argument("--top-surface", action="store_true",
-                   help="keep only points seen from the tool axis (drops vertical walls and undercuts)")
+    _add_condition_options(p)
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
     p.add_argument("--report", default=None, metavar="DIR",
@@ -55,6 +56,18 @@ def _add_input_options(p):
                    help="rasters: how a pixel holds its height (auto: grey for one band, Terrain-RGB for RGB)")
     p.add_argument("--pixel-size", type=float, default=None,
                    help="rasters: ground size of a pixel (default: the GeoTIFF's, else 1)")
+
+
+def _add_condition_options(p):
+    p.add_argument("--up", default="+z",
+                   help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)")
+    p.add_argument("--dedupe", action="store_true", help="collapse exactly repeated points")
+    p.add_argument("--remove-outliers", action="store_true",
+                   help="drop statistical outliers (mean distance to 8 neighbours > mean + 2 sigma), "
+                        "and the gross outliers the mesher names")
+    p.add_argument("--top-surface", action="store_true",
+                   help="keep only points seen from the tool axis (drops vertical walls and undercuts, "
+                        "and the points the mesher finds no height field can hold)")
 
 
 def _load_options(args):
@@ -74,8 +87,8 @@ def _add_check(sub):
     p.add_argument("--precision", type=float, default=None, help="fail (exit 1) when the max error exceeds this")
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
-    p.add_argument("--up", default="+z", help="the tool axis of the cloud, as given to triangulate")
     _add_input_options(p)
+    _add_condition_options(p)
     p.add_argument("--quiet", action="store_true", help="no summary")
 
 
@@ -191,14 +204,50 @@ def _summary(stats, path):
         t.add_row("Points removed", ", ".join(f"{k} {v:,}" for k, v in removed.items()))
     if stats.get("units"):
         t.add_row("Coordinate units", str(stats["units"]))
-    if not stats["precision_met"]:
+    if stats["non_height_field_points"] or stats["outlier_points"]:
+        t.add_row("Points no height field holds", _named_text(stats))
+    if stats.get("pinned_points"):
+        t.add_row("Points pinned as vertices", f"{stats['pinned_points']:,}")
+    if stats.get("min_hole") is not None and stats.get("gaps_meshed") is not None:
+        t.add_row("Holes", f"{stats['holes_opened']} opened; {stats['gaps_meshed']} gaps narrower than "
+                           f"--min-hole {stats['min_hole']:.4g} ({10:g} point spacings by default) stay meshed")
+    if stats["precision_below_noise"] or not stats["precision_met"]:
         t.add_row("Precision the data supports", f"about {stats['supported_precision']:g} (noise RMS "
-                                                 f"{stats['noise_rms']:.3g} from the local plane fits)")
+                                                 f"{stats['noise_rms']:.3g} from local quadratic fits)")
     if any(stats["origin"]):
         t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats["origin"]))
     stages = "  ".join(f"{k} {v:.2f}" for k, v in stats["stage_seconds"].items())
     t.add_row("Processing time", f"{stats['seconds']:.2f} s  ({stages})")
     Console().print(t)
+
+
+def _named_text(stats):
+    parts = []
+    if stats["non_height_field_points"]:
+        parts.append(f"{stats['non_height_field_points']:,} at the same XY as points more than twice the precision "
+                     "away in z (walls, overhangs): --top-surface drops them")
+    if stats["outlier_points"]:
+        parts.append(f"{stats['outlier_points']:,} gross outliers: --remove-outliers drops them")
+    return "; ".join(parts)
+
+
+def _miss_reason(stats):
+    """One line: why the precision was not met."""
+    unit = stats.get("units") or ""
+    named_kept = stats["non_height_field_points"] + stats["outlier_points"] - stats["named_points_removed"]
+    if stats["triangles"] == 0:
+        return "the mesh has no triangle"
+    if stats["covered_fraction"] < 0.999:
+        return (f"only {100 * stats['covered_fraction']:.2f}% of the points are covered"
+                + ("" if stats["method"] != "paper" else " (the paper's method filters sparse triangles)"))
+    if named_kept and stats["named_max_error"] >= stats["error"] - 1e-12:
+        worst = stats["named_worst"][0] if stats["named_worst"] else None
+        at = f", worst at {worst[0]:.6g},{worst[1]:.6g},{worst[2]:.6g}" if worst else ""
+        return f"error {stats['error']:.5g} {unit} on points no height field holds ({_named_text(stats)}){at}"
+    if stats["triangle_cap_reached"]:
+        return f"error {stats['error']:.5g} {unit}: the triangle cap was reached"
+    return (f"error {stats['error']:.5g} {unit} in {stats['unreachable_triangles']} triangles "
+            f"({stats['unreachable_points']} points) that could not be refined further")
 
 
 def _peak_memory_mb():
@@ -232,6 +281,8 @@ def _condition(cloud, args):
         cloud, removed["outliers"] = condition.remove_outliers(cloud)
     if args.top_surface:
         cloud, removed["hidden"] = condition.top_surface(cloud)
+        if args.precision is not None:
+            cloud, removed["same_xy"] = condition.drop_same_xy(cloud, args.precision)
     return cloud, removed
 
 
@@ -252,6 +303,14 @@ def cmd_triangulate(args):
         points_read = len(cloud)
         cloud, removed = _condition(cloud, args)
         t_read = time.perf_counter() - t0
+
+        def progress_and_warn(stage, **info):
+            if stage == "noise" and not args.quiet and args.precision < info["supported_precision"]:
+                print(f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
+                      f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
+                      file=sys.stderr)
+            progress(stage, **info)
+
         result = triangulate(
             cloud,
             precision=args.precision,
@@ -263,7 +322,11 @@ def cmd_triangulate(args):
             ratio_height=args.ratio_height,
             origin=_parse_origin(args.origin),
             regular=args.regular,
-            progress=progress,
+            method=args.method,
+            min_hole=args.min_hole,
+            remove_non_height_field=args.top_surface,
+            remove_outliers=args.remove_outliers,
+            progress=progress_and_warn,
         )
         t0 = time.perf_counter()
         result.to_stl(args.output, ascii=args.ascii)
@@ -288,6 +351,7 @@ def cmd_triangulate(args):
             stats[key] = meta[key]
     stats["parameters"].update(up=args.up, dedupe=args.dedupe, remove_outliers=args.remove_outliers,
                                top_surface=args.top_surface, classes=args.classes, returns=args.returns)
+    removed["named_by_mesher"] = stats["named_points_removed"]
     stats["output"] = os.path.abspath(args.output)
     stats["parameters"]["ascii"] = bool(args.ascii)
     stats["peak_memory_mb"] = _peak_memory_mb()
@@ -299,14 +363,20 @@ def cmd_triangulate(args):
         write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
     if not args.quiet:
         _summary(stats, args.output)
+    if not stats["precision_met"]:
+        print(f"scanmesh triangulate: precision {stats['precision']:g} not met: {_miss_reason(stats)}", file=sys.stderr)
+        return 1
     return 0
 
 
 def cmd_check(args):
     from .check import check_files, print_report
 
-    report = check_files(args.mesh, args.cloud, precision=args.precision, origin=_parse_origin(args.origin),
-                         up=args.up, load_options=_load_options(args))
+    from .read import read_cloud
+
+    cloud, _ = _condition(read_cloud(args.cloud, **_load_options(args)), args)
+    report = check_files(args.mesh, cloud, precision=args.precision, origin=_parse_origin(args.origin))
+    report["cloud"] = os.path.abspath(args.cloud)
     if args.json:
         _write_json(args.json, report)
     if not args.quiet:

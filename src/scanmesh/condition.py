@@ -29,6 +29,12 @@ OUTLIER_MULTIPLIER = 2.0
 TOP_CELL_SPACINGS = 3.0  # ~9 points a cell: a cell with no point of the top surface is rare (e^-9)
 TOP_TOLERANCE_CELLS = 2.0
 
+# name_points: a pin candidate is a gross outlier when it is this far off the
+# plane of its neighbours, in their own scatter and in precisions
+OUTLIER_SIGMAS = 10.0
+OUTLIER_PRECISIONS = 10.0
+OUTLIER_RELIEF = 0.5
+
 
 def to_up(points, up):
     """Rotate the cloud so the tool axis ``up`` ("+z", "-z", "+y", ...) becomes +Z."""
@@ -88,3 +94,106 @@ def top_surface(points):
     keep = np.empty(len(points), bool)
     keep[order] = points[order, 2] >= cell_top - TOP_TOLERANCE_CELLS * cell
     return points[keep], int((~keep).sum())
+
+
+def drop_same_xy(points, precision):
+    """Drop the lower point of every pair at (nearly) the same XY whose z differ by more than 2 * precision.
+
+    No height field holds both within the precision (a wall, an overhang,
+    coordinates rounded to float32); seen from the tool axis the upper one is
+    the surface.  "Nearly" is SAME_XY_SPACINGS mean point spacings (over the
+    XY bounding box), the mesher's own test.  ``--top-surface`` runs this
+    after ``top_surface`` when a precision is known, in triangulate and
+    check alike, so both read the same cloud.
+    """
+    from scipy.spatial import cKDTree
+
+    from .tolerances import SAME_XY_SPACINGS
+
+    if len(points) < 2:
+        return points, 0
+    ext = points[:, :2].max(axis=0) - points[:, :2].min(axis=0)
+    r = SAME_XY_SPACINGS * np.sqrt(max(ext[0] * ext[1], 0.0) / len(points))
+    pairs = cKDTree(points[:, :2]).query_pairs(r, output_type="ndarray") if r > 0 else np.empty((0, 2), int)
+    exact = _same_xy_groups(points)
+    pairs = np.concatenate([pairs.reshape(-1, 2), exact]) if len(exact) else pairs.reshape(-1, 2)
+    i, j = pairs[:, 0], pairs[:, 1]
+    far = np.abs(points[i, 2] - points[j, 2]) > 2.0 * precision
+    lower = np.where(points[i, 2] < points[j, 2], i, j)[far]
+    keep = np.ones(len(points), bool)
+    keep[lower] = False
+    return points[keep], int((~keep).sum())
+
+
+def _same_xy_groups(points):
+    """Pairs (each point, the highest point of its exact-XY group) where a group has several points."""
+    order = np.lexsort((points[:, 2], points[:, 1], points[:, 0]))
+    xy = points[order, :2]
+    new = np.r_[True, (xy[1:] != xy[:-1]).any(axis=1)]
+    group = np.cumsum(new) - 1
+    last = np.r_[np.flatnonzero(new)[1:] - 1, len(order) - 1]  # the highest z of each group (sorted by z last)
+    top = order[last[group]]
+    mine = order != top
+    return np.column_stack([order[mine], top[mine]])
+
+
+# what name_points says of a point
+KEPT, NON_HEIGHT_FIELD, OUTLIER = 0, 1, 2
+
+
+def name_points(cand, cand_index, local, local_index, precision, r_same_xy, k, relief):
+    """Which candidate points no height field within ``precision`` can hold.
+
+    ``cand`` (C, 3) are the points refinement would pin next (rows
+    ``cand_index`` of the mesh's points), ``local`` (L, 3) the points around
+    them (rows ``local_index``).  A candidate is
+
+    - NON_HEIGHT_FIELD when another point lies within ``r_same_xy`` in XY and
+      more than twice the precision away in z (a wall, an overhang, rounded
+      coordinates): no surface z = f(x, y) passes within the precision of both;
+    - OUTLIER when it lies far off the plane of its ``k`` nearest neighbours:
+      more than OUTLIER_SIGMAS times their own scatter about that plane and
+      more than OUTLIER_PRECISIONS precisions and more than OUTLIER_RELIEF of
+      the cloud's ``relief`` (its z range): a spike no scan of a surface makes;
+    - KEPT otherwise.
+
+    Returns (kind, pin_z): the int8 codes, and the height to pin a kept
+    candidate at, the middle of the z range of the points at its XY (its own
+    z when it is alone there), so that all of them are within the precision.
+    """
+    from scipy.spatial import cKDTree
+
+    kind = np.zeros(len(cand), np.int8)
+    pin_z = cand[:, 2].copy()
+    if len(cand) == 0 or len(local) < 2:
+        return kind, pin_z
+    kk = min(k + 1, len(local))
+    dist, nbr = cKDTree(local[:, :2]).query(cand[:, :2], k=kk)
+    nbr = nbr.reshape(len(cand), kk)
+    dist = dist.reshape(len(cand), kk)
+    other = local_index[nbr] != cand_index[:, None]
+    dz = np.abs(local[nbr, 2] - cand[:, 2:3])
+    same = other & (dist <= r_same_xy)
+    kind[(same & (dz > 2.0 * precision)).any(axis=1)] = NON_HEIGHT_FIELD
+    zs = np.where(same, local[nbr, 2], cand[:, 2:3])
+    pin_z = 0.5 * (zs.min(axis=1) + zs.max(axis=1))
+    if kk >= 5:
+        # plane through the neighbours (the candidate left out), in coordinates centred on the candidate
+        w = other.astype(np.float64)
+        dx = local[nbr, 0] - cand[:, 0:1]
+        dy = local[nbr, 1] - cand[:, 1:2]
+        z = local[nbr, 2] - cand[:, 2:3]
+        basis = np.stack([np.ones_like(dx), dx, dy], axis=2) * w[:, :, None]
+        ata = np.einsum("nki,nkj->nij", basis, basis) + 1e-12 * np.eye(3)
+        atb = np.einsum("nki,nk->ni", basis, z * w)
+        ok = np.linalg.cond(ata) < 1e12
+        coef = np.zeros((len(cand), 3))
+        coef[ok] = np.linalg.solve(ata[ok], atb[ok][:, :, None])[:, :, 0]
+        resid = (z - np.einsum("nki,ni->nk", basis, coef)) * w
+        dof = np.maximum(w.sum(axis=1) - 3.0, 1.0)
+        scatter = np.sqrt((resid**2).sum(axis=1) / dof)
+        off = np.abs(coef[:, 0])  # the candidate sits at (0, 0): its offset from the plane
+        spike = (ok & (off > OUTLIER_SIGMAS * scatter) & (off > OUTLIER_PRECISIONS * precision)
+                 & (off > OUTLIER_RELIEF * relief))
+        kind[spike & (kind == KEPT)] = OUTLIER
+    return kind, pin_z

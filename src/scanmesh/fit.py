@@ -1,4 +1,4 @@
-"""Stage: fit. Least-squares planes (paper 3.5, eq. 1-2) and vertex unification.
+"""Stage: fit. Least-squares planes (paper 3.5, eq. 1-2) and vertex heights (unification).
 
 A triangle's points occupy one contiguous range ``[start, start + count)`` of
 the point arrays, so every kernel here is a loop over a slice.
@@ -7,32 +7,27 @@ Per-triangle statistics (``tstat`` columns, see ``ST_*``) are gathered in the
 same pass as the plane sums: the nearest point to each vertex and side
 midpoint (section 3.7), the farthest point from each vertex (category 1) and
 the z range of the points (quality, 3.9).
+
+Vertex heights are one function per rule: the paper's z_max / z_min / z_avg
+of the incident planes (``vertex_heights``) and our least-squares heights
+over shared vertices (``lsq_heights``), which need no plane per triangle and
+hold pinned vertices at their points' heights.  ``unify`` picks among rules.
 """
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 from numba import njit, prange
 
-from .tolerances import COLLINEAR_REL, MIN_POINTS_FIT, NUMBA_OPTS
-
-# tstat columns
-ST_NEAR_S = 0  # 0..2: distance from vertex k to its nearest point
-ST_NEAR_M = 3  # 3..5: distance from midpoint of side k (v[k] -> v[k+1]) to its nearest point
-ST_FAR_S = 6  # 6..8: distance from vertex k to its farthest point
-ST_ZMIN = 9
-ST_ZMAX = 10
-ST_LEVERAGE = 11  # 11..13: leverage of vertex k in the plane fit (prediction variance / noise variance)
-N_STAT = 14
-
-# fit status
-FIT_EMPTY = 0  # no point
-FIT_DEGENERATE = 1  # fewer than 3 points, or all collinear in XY
-FIT_OK = 2
+from .layout import FILTERED, FIT_DEGENERATE, FIT_EMPTY, FIT_OK, N_STAT, ST_LEVERAGE, ST_ZMAX, ST_ZMIN
+from .tolerances import COLLINEAR_REL, LSQ_PRIOR_WEIGHT, MAX_LEVERAGE, MIN_POINTS_FIT, NUMBA_OPTS
 
 # vertex height rules (paper 3.5: one rule for all vertices); Z_LSQ is ours
 Z_MAX, Z_MIN, Z_AVG, Z_LSQ = 0, 1, 2, 3
 Z_RULE_NAMES = ("z_max", "z_min", "z_avg", "z_lsq")
+PAPER_RULES = (Z_MAX, Z_MIN, Z_AVG)
 
 
 @njit(**NUMBA_OPTS)
@@ -168,13 +163,13 @@ def vertex_heights(nt, nv, tv, tplane, tstat, tflag, vx, vy, rule, zshift, max_l
     cnt = np.zeros(nv, np.int32)
     best_h = np.full(nv, np.inf)
     for t in range(nt):
-        if tflag[t] & 1:
+        if tflag[t] & FILTERED:
             continue
         for k in range(3):
             v = tv[t, k]
             best_h[v] = min(best_h[v], tstat[t, ST_LEVERAGE + k])
     for t in range(nt):
-        if tflag[t] & 1:
+        if tflag[t] & FILTERED:
             continue
         a = tplane[t, 0]
         b = tplane[t, 1]
@@ -219,7 +214,7 @@ def facet_plane(x0, y0, z0, x1, y1, z1, x2, y2, z2):
 def c0_errors(nt, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
     """Per-triangle mesh (C0) error: max |z - mesh(x, y)| over its points."""
     for t in prange(nt):
-        if tflag[t] & 1:
+        if tflag[t] & FILTERED:
             out_err[t] = 0.0
             continue
         i0 = tv[t, 0]
@@ -235,15 +230,15 @@ def c0_errors(nt, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag):
-    """Fit every triangle; filter those with too few or collinear points (paper 3.4)."""
+def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag, strict):
+    """Fit every triangle; with ``strict`` (the paper, 3.4) filter those with too few or collinear points."""
     for t in prange(nt):
         a = tv[t, 0]
         b = tv[t, 1]
         c = tv[t, 2]
         st, err = fit_range(px, py, pz, ts[t], tc[t], vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], tplane[t], tstat[t])
         terr[t] = err
-        tflag[t] = 0 if st == FIT_OK else 1
+        tflag[t] = FILTERED if (strict and st != FIT_OK) else 0
 
 
 @njit(parallel=True, **NUMBA_OPTS)
@@ -259,7 +254,7 @@ def local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out
             out_m[t, k] = 0.0
         for k in range(3):
             out_r[t, k] = 0.0
-        if tflag[t] & 1:
+        if tflag[t] & FILTERED:
             continue
         i0 = tv[t, 0]
         i1 = tv[t, 1]
@@ -302,36 +297,126 @@ def snap_all(z, zshift):
         z[i] = snap(z[i], zshift)
 
 
-def lsq_heights(nt, nv, tv, ts, tc, tflag, vx, vy, px, py, pz, z_prior, weight, zshift):
+def hinge_rows(tv, tn, live, vx, vy):
+    """Sparse rows (E, V) of the hinge residuals of the interior sides of the live triangles.
+
+    For side a -> b of t = (a, b, c) with the live neighbour (b, a, d), the
+    residual is z_d minus the plane of t at d: zero for any plane, so a prior
+    on it bends the mesh as little as it can without biasing planar data.
+    """
+    rows, cols, vals = [], [], []
+    e = 0
+    idx = np.flatnonzero(live)
+    for k in range(3):
+        t = idx
+        n = tn[t, k]
+        ok = n >= 0
+        ok[ok] = live[n[ok]] & (n[ok] > t[ok])  # each side once
+        t, n = t[ok], n[ok]
+        a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+        d = np.full(len(t), -1, np.int64)
+        for j in range(3):
+            hit = (tv[n, j] == b) & (tv[n, (j + 1) % 3] == a)
+            d[hit] = tv[n[hit], (j + 2) % 3]
+        x0, y0, x1, y1, x2, y2 = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+        den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        l1 = ((vx[d] - x0) * (y2 - y0) - (x2 - x0) * (vy[d] - y0)) / den
+        l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
+        r = e + np.arange(len(t))
+        rows += [r, r, r, r]
+        cols += [d, a, b, c]
+        vals += [np.ones(len(t)), -(1.0 - l1 - l2), -l1, -l2]
+        e += len(t)
+    if e == 0:
+        return None
+    return scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                   shape=(e, len(vx))).tocsr()
+
+
+def lsq_heights(nt, nv, tv, tn, ts, tc, tflag, vx, vy, px, py, pz, vpin, zshift, weight=LSQ_PRIOR_WEIGHT):
     """Vertex heights minimising the squared vertical residual of every covered point.
 
     The mesh is linear on each triangle, so the residuals are linear in the
     vertex heights; the normal equations are sparse (a vertex couples with its
-    neighbours).  A weak pull of relative strength ``weight`` towards
-    ``z_prior`` keeps the system definite where a vertex sees few points.
+    neighbours).  Vertices pinned (``vpin`` not NaN) keep their height.  A
+    weak hinge prior of relative strength ``weight`` (``hinge_rows``: zero on
+    a plane) keeps the system definite: a vertex with no point near it takes
+    its height from its neighbours, so a triangle with 0, 1 or 2 points needs
+    no plane of its own.
     """
     m = np.zeros((nt, 6))
     r = np.zeros((nt, 3))
     local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, m, r)
-    live = np.flatnonzero((tflag[:nt] & 1) == 0)
+    live_mask = (tflag[:nt] & FILTERED) == 0
+    live = np.flatnonzero(live_mask)
     tri = tv[live].astype(np.int64)
     a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
-    rows = np.concatenate([tri[:, a].ravel(), tri[:, b[a != b]].ravel()])
-    cols = np.concatenate([tri[:, b].ravel(), tri[:, a[a != b]].ravel()])
-    off = m[live][:, a != b]
-    data = np.concatenate([m[live].ravel(), off.ravel()])
+    upper = a != b
+    rows = np.concatenate([tri[:, a].ravel(), tri[:, b[upper]].ravel()])
+    cols = np.concatenate([tri[:, b].ravel(), tri[:, a[upper]].ravel()])
+    data = np.concatenate([m[live].ravel(), m[live][:, upper].ravel()])
     mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(nv, nv)).tocsr()
     rhs = np.bincount(tri.ravel(), weights=r[live].ravel(), minlength=nv)
     diag = mat.diagonal()
-    used = diag > 0
-    eps = weight * (float(np.median(diag[used])) if used.any() else 1.0)
-    reg = np.where(used, eps, 1.0)
-    mat = mat + scipy.sparse.diags(reg)
-    rhs = rhs + reg * np.where(used, z_prior, 0.0)
-    z = scipy.sparse.linalg.spsolve(mat.tocsc(), rhs)
-    z = np.where(used, z, 0.0)
+    has_points = diag > 0
+    eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
+    hinge = hinge_rows(tv[:nt].astype(np.int64), tn[:nt].astype(np.int64), live_mask, vx[:nv], vy[:nv])
+    if hinge is not None:
+        mat = mat + eps * (hinge.T @ hinge)
+    in_mesh = np.zeros(nv, bool)
+    in_mesh[tri.ravel()] = True
+    # a vertex outside the live mesh gets 0; a tiny pull to 0 keeps a mesh without any data definite
+    mat = (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr()
+    pinned = ~np.isnan(vpin[:nv]) & in_mesh
+    z = np.zeros(nv)
+    z[pinned] = vpin[:nv][pinned]
+    free = np.flatnonzero(~pinned)
+    if pinned.any():
+        fixed = np.flatnonzero(pinned)
+        rhs_free = rhs[free] - mat[free][:, fixed] @ z[fixed]
+        z[free] = scipy.sparse.linalg.spsolve(mat[free][:, free].tocsc(), rhs_free)
+    else:
+        z[:] = scipy.sparse.linalg.spsolve(mat.tocsc(), rhs)
+    z[~in_mesh] = 0.0
     snap_all(z, zshift)
     return z
+
+
+class Heights(NamedTuple):
+    """Vertex heights of one unification, and the mesh (C0) error they give."""
+
+    vz: np.ndarray  # (V,) vertex z, centred, float32-exact once shifted
+    err_t: np.ndarray  # (T,) max |z - mesh(x, y)| over each triangle's points
+    error: float  # the mesh error: the max of err_t over live triangles
+    rule: int  # the Z_* rule that won
+
+
+def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE):
+    """Vertex unification (paper 3.5, stages 1 and 3): one height rule for all vertices.
+
+    Each rule of ``rules`` gives a candidate; the one with the lowest mesh
+    error wins.  The paper uses ``PAPER_RULES`` (z_max, z_min, z_avg of the
+    incident planes); ours is least squares with pinned vertices.  A plane
+    whose leverage at a vertex exceeds ``max_leverage`` is left out of that
+    vertex's paper candidates when a better one exists (``np.inf`` turns the
+    guard off, as the paper has it).
+    """
+    nt, nv = mesh.nt, mesh.nv
+    best = None
+    for rule in rules:
+        if rule == Z_LSQ:
+            vz = lsq_heights(nt, nv, mesh.tv, mesh.tn, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px,
+                             mesh.py, mesh.pz, mesh.vpin, zshift)
+        else:
+            vz = np.zeros(nv)
+            vertex_heights(nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift,
+                           max_leverage, vz)
+        err_t = np.zeros(nt)
+        c0_errors(nt, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
+        err = float(err_t.max()) if nt else 0.0
+        if best is None or err < best.error:
+            best = Heights(vz, err_t, err, rule)
+    return best
 
 
 @njit(parallel=True, **NUMBA_OPTS)
@@ -339,7 +424,7 @@ def plane_rms(nt, ts, tc, tflag, tplane, px, py, pz, out):
     """RMS residual of each unfiltered triangle's points about its own plane."""
     for t in prange(nt):
         out[t] = 0.0
-        if (tflag[t] & 1) or tc[t] == 0:
+        if (tflag[t] & FILTERED) or tc[t] == 0:
             continue
         a = tplane[t, 0]
         b = tplane[t, 1]

@@ -6,6 +6,9 @@ and ``tn[t, k]`` is the triangle across it (-1 on the outline).  The
 triangulation is conforming at all times, filtered triangles included, so a
 side has exactly one triangle on each side of it.
 
+Vertex ``v`` is at ``(vx[v], vy[v])``; ``vpin[v]`` is its fixed height when
+it was inserted at a data point (a pin) and NaN when its height is free.
+
 Points live in ``px, py, pz`` (centred float64), sorted so that triangle
 ``t`` owns the contiguous range ``[ts[t], ts[t] + tc[t])``.  A split only
 partitions its parent's range in place: points are never rescanned.
@@ -13,19 +16,7 @@ partitions its parent's range in place: points are never rescanned.
 
 import numpy as np
 
-from .fit import N_STAT
-
-# tflag bits
-FILTERED = 1  # dropped from the output (paper 3.4 / categories 1, 2, 4 / quality)
-STUCK = 2  # a split was refused (child too small or with too few points)
-FORCED = 4  # stage 3 asks for a category-5 split (its C0 error > precision)
-QUEUED = 8  # waiting in the subdivision queue
-
-# ctr slots (counters shared with the kernels)
-C_NV, C_NT, C_QHEAD, C_QLEN = 0, 1, 2, 3
-C_CAT = 4  # 4..8: splits done per category 1..5
-C_REFUSED = 9  # splits refused
-N_CTR = 10
+from .layout import C_NT, C_NV, C_QHEAD, C_QLEN, FILTERED, N_CTR, N_STAT
 
 
 class Mesh:
@@ -35,6 +26,7 @@ class Mesh:
         self.px, self.py, self.pz = px, py, pz
         self.vx = np.zeros(vcap)
         self.vy = np.zeros(vcap)
+        self.vpin = np.full(vcap, np.nan)
         self.tv = np.full((tcap, 3), -1, np.int32)
         self.tn = np.full((tcap, 3), -1, np.int32)
         self.ts = np.zeros(tcap, np.int64)
@@ -43,6 +35,7 @@ class Mesh:
         self.terr = np.zeros(tcap)
         self.tstat = np.zeros((tcap, N_STAT))
         self.tflag = np.zeros(tcap, np.uint8)
+        self.tlast = np.full(tcap, np.inf)  # C0 error before the last forced split (refine)
         self.queue = np.zeros(tcap, np.int32)
         self.ctr = np.zeros(N_CTR, np.int64)
 
@@ -60,6 +53,7 @@ class Mesh:
             cap = max(vneed, 2 * len(self.vx))
             self.vx = _grow(self.vx, cap, 0.0)
             self.vy = _grow(self.vy, cap, 0.0)
+            self.vpin = _grow(self.vpin, cap, np.nan)
         if tneed > len(self.tv):
             cap = max(tneed, 2 * len(self.tv))
             self.tv = _grow(self.tv, cap, -1)
@@ -70,6 +64,7 @@ class Mesh:
             self.terr = _grow(self.terr, cap, 0.0)
             self.tstat = _grow(self.tstat, cap, 0.0)
             self.tflag = _grow(self.tflag, cap, 0)
+            self.tlast = _grow(self.tlast, cap, np.inf)
             # the ring buffer is unrolled so its live part starts at 0
             q = self.queue
             head, qlen = int(self.ctr[C_QHEAD]), int(self.ctr[C_QLEN])
@@ -77,6 +72,11 @@ class Mesh:
             self.queue = np.zeros(cap, np.int32)
             self.queue[:qlen] = live
             self.ctr[C_QHEAD] = 0
+
+    def arrays(self):
+        """The tuple M the kernels of moves.py and refine.py take (rebuilt after ``ensure``)."""
+        return (self.px, self.py, self.pz, self.vx, self.vy, self.vpin, self.tv, self.tn, self.ts, self.tc,
+                self.tplane, self.terr, self.tstat, self.tflag, self.tlast, self.queue, self.ctr)
 
     def live(self):
         """Indices of the triangles that are not filtered."""

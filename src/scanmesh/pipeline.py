@@ -1,40 +1,74 @@
-"""The paper's method end to end: cells -> grid -> fit -> subdivide -> quality.
+"""The method end to end: cells -> grid -> fit -> refine -> trim -> quality.
 
 ``triangulate`` validates and casts its inputs once, then runs the stages as
 a straight line, each timed.  Every stage is a function on arrays, so a rule
-(how a vertex gets its height, which split a triangle gets, when to stop) can
-be replaced in one place: ``unify`` for heights, ``subdivide.choose_split``
-for splits, ``_refine`` for the stopping rule.
+can be replaced in one place: ``fit.unify`` (and the rules a ``Method``
+lists) for vertex heights, ``refine.choose_split`` for the paper's splits,
+``refine.wants_split`` for split-or-pin, ``refine.refine`` for the stopping
+rule, ``trim.trim`` for which empty area goes.  ``METHODS`` holds the two
+configurations of the same stages: ours (the default) and the paper's.
 """
 
 import math
 import time
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from . import fit, quality, subdivide
-from .cells import Cells
+from . import fit, quality, refine, trim
+from .cells import Cells, noise_estimate
 from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
-from .mesh import C_CAT, C_NT, C_NV, C_QLEN, C_REFUSED, FILTERED, FORCED, STUCK, Mesh
+from .layout import C_CAT, C_NT, C_NV, C_PINS, C_REFUSED, FILTERED, Params
+from .mesh import Mesh
 from .tolerances import (
     AREA_FLOOR_REL,
-    FLAT_Z_REL,
-    FLOAT32_HALF_ULP,
-    LSQ_PRIOR_WEIGHT,
     CLOSE_MIN_SPACINGS,
     COLLINEAR_REL,
-    MAX_LEVERAGE,
     DEFAULT_SEG_LENGTH,
+    FLAT_Z_REL,
+    FLOAT32_HALF_ULP,
+    GRID_PAD_SPACINGS,
+    MAX_LEVERAGE,
     MAX_ROUNDS,
+    MAX_ROUNDS_PINNED,
+    MIN_COVERED_FRACTION,
+    MIN_HOLE_SPACINGS,
     MIN_POINTS_PER_RECTANGLE,
+    NOISE_MAX_PATCHES,
     NOISE_MIN_POINTS,
+    NOISE_PATCH_POINTS,
     NOISE_SIGMAS,
     ORIGIN_FRACTION_OF_PRECISION,
+    SAME_XY_SPACINGS,
 )
 from .write import write_stl
 
 CATEGORY_NAMES = ("cat1_corner_kept", "cat2_corner_cut", "cat3_midpoint", "cat4_far_corner_cut", "cat5_longest_side")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One configuration of the stages (``--method``)."""
+
+    rules: tuple  # vertex height rules that compete in unify (fit.Z_*)
+    max_leverage: float  # fit.unify's leverage guard (inf: off)
+    strict: bool  # a child must hold 3 points off a line (the paper's termination)
+    lepp: bool  # category 5 by longest-edge propagation (else the paper's plain split)
+    close_floor: bool  # a nearest point under CLOSE_MIN_SPACINGS always counts as close
+    pins: bool  # pin the worst point where a split does not pay (our guarantee)
+    trim: bool  # empty triangles by outline and hole width (else the paper's filtering)
+    quality_filter: bool  # filter boundary triangles by T_height / P_height
+    max_rounds: int
+
+
+METHODS = {
+    "ours": Method(rules=(fit.Z_LSQ,), max_leverage=MAX_LEVERAGE, strict=False, lepp=True, close_floor=True,
+                   pins=True, trim=True, quality_filter=False, max_rounds=MAX_ROUNDS_PINNED),
+    "paper": Method(rules=fit.PAPER_RULES, max_leverage=np.inf, strict=True, lepp=False, close_floor=False,
+                    pins=False, trim=False, quality_filter=True, max_rounds=MAX_ROUNDS),
+}
 
 
 class Triangulation:
@@ -57,6 +91,10 @@ class Triangulation:
         self.vertices = vertices
         self.triangles = triangles
         self.stats = stats
+
+    def facets(self):
+        """(T, 3, 3) float64 facet corners in the cloud's frame (the origin added back)."""
+        return self.vertices[self.triangles] + np.asarray(self.stats["origin"], dtype=np.float64)
 
     def to_stl(self, path, ascii=False):
         s = self.stats
@@ -102,7 +140,11 @@ def default_cells(extent):
     return max(1, int(round(200 * ex / ey))), 200
 
 
-def _check_params(precision, area_min, percent_subd, ratio_height):
+def _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole):
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if min_hole is not None and not (np.isfinite(min_hole) and min_hole >= 0):
+        raise ParameterError(f"min-hole must be >= 0, got {min_hole}")
     if not (np.isfinite(precision) and precision > 0):
         raise ParameterError(f"precision must be a positive number of mm, got {precision}")
     if not (np.isfinite(area_min) and area_min >= 0):
@@ -132,110 +174,152 @@ def _as_cloud(points):
     return pts, dropped
 
 
-def unify(mesh, zshift, max_leverage=MAX_LEVERAGE, lsq=True):
-    """Stage 1/3 vertex unification: one height rule for all vertices.
-
-    Tries the paper's z_max, z_min and z_avg and, when ``lsq``, the
-    least-squares heights (robust where triangles hold few points); keeps the
-    candidate with the lowest mesh error.  Returns (vertex z, per-triangle C0
-    error, mesh error, rule index).
-    """
-    nt, nv = mesh.nt, mesh.nv
-    best = None
-    z_avg = None
-    for rule in (fit.Z_MAX, fit.Z_MIN, fit.Z_AVG, fit.Z_LSQ):
-        vz = np.zeros(nv)
-        if rule == fit.Z_LSQ:
-            if not lsq:
-                break
-            vz = fit.lsq_heights(
-                nt, nv, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz,
-                z_avg, LSQ_PRIOR_WEIGHT, zshift,
-            )
-        else:
-            fit.vertex_heights(
-                nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, max_leverage, vz
-            )
-        if rule == fit.Z_AVG:
-            z_avg = vz
-        err_t = np.zeros(nt)
-        fit.c0_errors(nt, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
-        err = float(err_t.max()) if nt else 0.0
-        if best is None or err < best[2]:
-            best = (vz, err_t, err, rule)
-    return best
 
 
-def _noise_estimate(mesh, live):
-    """Noise of the data from the residuals of the local plane fits.
+class Frame(NamedTuple):
+    """Where the cloud is: everything inside runs in coordinates centred on ``centre``."""
 
-    The median RMS residual over triangles with enough points to tell noise
-    from shape; ``NOISE_SIGMAS`` times it is the precision the data supports
-    (a max over millions of points of Gaussian noise reaches about 5 sigma).
-    """
-    rms = np.zeros(mesh.nt)
-    fit.plane_rms(mesh.nt, mesh.ts, mesh.tc, mesh.tflag, mesh.tplane, mesh.px, mesh.py, mesh.pz, rms)
-    counts = mesh.tc[live]
-    pick = live[counts >= NOISE_MIN_POINTS] if (counts >= NOISE_MIN_POINTS).any() else live
-    if len(pick) == 0:
-        return 0.0, 0.0
-    sigma = float(np.median(rms[pick]))
-    supported = NOISE_SIGMAS * sigma
-    if supported > 0:
-        digits = 1 - int(math.floor(math.log10(supported)))
-        supported = math.ceil(supported * 10**digits) / 10**digits  # two significant digits, rounded up
-    return sigma, supported
+    pmin: np.ndarray
+    pmax: np.ndarray
+    centre: np.ndarray
+    lo: np.ndarray  # pmin - centre
+    hi: np.ndarray  # pmax - centre
+    extent: np.ndarray
+    origin: tuple  # subtracted from the written coordinates
+    shift: np.ndarray  # centre - origin: centred -> written coordinates
 
 
-def _run_stage2(mesh, prm, progress, round_no):
-    """Run the subdivision queue to its end, growing arrays and reporting progress."""
-    while True:
-        code = subdivide.run_queue(
-            mesh.px, mesh.py, mesh.pz, mesh.vx, mesh.vy, mesh.tv, mesh.tn, mesh.ts, mesh.tc, mesh.tplane,
-            mesh.terr, mesh.tstat, mesh.tflag, mesh.queue, mesh.ctr, prm, 20000,
+def frame(cloud, precision, origin):
+    pmin = cloud.min(axis=0)
+    pmax = cloud.max(axis=0)
+    centre = 0.5 * (pmin + pmax)
+    extent = pmax - pmin
+    sample = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]
+    cov = np.cov(sample.T)
+    tr = float(np.trace(cov))
+    if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
+        raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
+    if origin is None:
+        origin = choose_origin(pmin, pmax, precision)
+    origin = tuple(float(v) for v in origin)
+    return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, extent, origin, centre - np.array(origin))
+
+
+def bucket_cells(cloud, fr, cells):
+    """Cells (3.1) and the mean point spacing over the occupied ones (holes and cutouts left out)."""
+    n = len(cloud)
+    ncx, ncy = _pair(cells, "cells", int) or default_cells(fr.extent[:2])
+    if ncx < 1 or ncy < 1:
+        raise ParameterError(f"cells must be >= 1 in each direction, got {ncx}x{ncy}")
+    if ncx * ncy > 10 * n + 10**6:
+        raise ParameterError(f"cells {ncx}x{ncy} is far more than the {n} points need")
+    cel = Cells(cloud[:, 0], cloud[:, 1], fr.centre, fr.lo, fr.hi, ncx, ncy)
+    occupied_area = np.count_nonzero(np.diff(cel.start)) * cel.width[0] * cel.width[1]
+    return cel, float(np.sqrt(occupied_area / n)), occupied_area
+
+
+def grid_size(fr, nseg, seg_length, occupied_area, n):
+    """Nseg_x, Nseg_y (3.3): given, or from the segment length (lengthened for sparse clouds)."""
+    if nseg is not None:
+        nsx, nsy = _pair(nseg, "nseg", int)
+    else:
+        lx, ly = _pair(DEFAULT_SEG_LENGTH if seg_length is None else seg_length, "seg-length", float)
+        if not (lx > 0 and ly > 0):
+            raise ParameterError(f"seg-length must be > 0, got {seg_length}")
+        if seg_length is None:
+            grow = max(1.0, math.sqrt(MIN_POINTS_PER_RECTANGLE * occupied_area / n / (lx * ly)))
+            lx, ly = lx * grow, ly * grow
+        nsx = max(1, int(round(fr.extent[0] / lx)))
+        nsy = max(1, int(round(fr.extent[1] / ly)))
+    if nsx < 1 or nsy < 1:
+        raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
+    grid_bytes = 2 * nsx * nsy * 200
+    if grid_bytes > 8 * 2**30:
+        raise ParameterError(
+            f"nseg {nsx}x{nsy} needs about {grid_bytes / 2**30:.0f} GiB for the initial grid alone; use fewer segments"
         )
-        if code == subdivide.NEED_SPACE:
-            mesh.ensure(mesh.nv + subdivide.ROOM_VERTICES + 1024, mesh.nt + subdivide.ROOM_TRIANGLES + 1024)
-        elif code == subdivide.PAUSED:
-            if progress:
-                progress("subdivide", triangles=mesh.nt, round=round_no, queue=int(mesh.ctr[C_QLEN]))
-        else:
-            return code
+    return nsx, nsy
 
 
-def _push_all(mesh, idx):
-    subdivide.push_many(idx.astype(np.int64), mesh.tflag, mesh.queue, mesh.ctr)
+def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
+    """The regular grid (3.3) over the bounding box grown by ``pad``, every point assigned to its triangle."""
+    gx = grid_lines(fr.lo[0] - pad, fr.hi[0] + pad, nsx, fr.shift[0])
+    gy = grid_lines(fr.lo[1] - pad, fr.hi[1] + pad, nsy, fr.shift[1])
+    tv0, tn0 = grid_topology(nsx, nsy)
+    nt0, nv0 = len(tv0), (nsx + 1) * (nsy + 1)
+    n = len(cloud)
+    mesh = Mesh(np.empty(n), np.empty(n), np.empty(n), vcap=2 * nv0 + 1024, tcap=2 * nt0 + 1024)
+    mesh.tv[:nt0] = tv0
+    mesh.tn[:nt0] = tn0
+    mesh.vx[:nv0] = np.tile(gx, nsy + 1)
+    mesh.vy[:nv0] = np.repeat(gy, nsx + 1)
+    mesh.ctr[C_NV] = nv0
+    mesh.ctr[C_NT] = nt0
+    assign_points(
+        cloud[:, 0], cloud[:, 1], cloud[:, 2], fr.centre, gx, gy, cel.start, cel.pts,
+        np.array(cel.lo), np.array(cel.width), cel.nx, cel.ny, mesh.px, mesh.py, mesh.pz, mesh.ts, mesh.tc,
+    )
+    return mesh
 
 
-def _refine(mesh, prm, precision, zshift, progress, rounds_log):
-    """Stages 2 and 3: subdivide, unify, and split the triangles still above precision.
+def refine_params(fr, precision, area_min, percent_subd, spacing, n_points, nt0, method):
+    return Params(
+        precision=float(precision), area_min=float(area_min), percent=float(percent_subd),
+        area_floor=AREA_FLOOR_REL * float(fr.extent[0] * fr.extent[1]),
+        xshift=float(fr.shift[0]), yshift=float(fr.shift[1]), zshift=float(fr.shift[2]),
+        tcap_limit=float(4 * n_points + 4 * nt0),  # a hard cap on triangles makes termination unconditional
+        min_close=CLOSE_MIN_SPACINGS * spacing if method.close_floor else 0.0,
+        strict=1.0 if method.strict else 0.0, lepp=1.0 if method.lepp else 0.0,
+    )
 
-    Stops when the mesh error meets the precision, when no triangle above it
-    can be split any more (reported as unreachable), or after MAX_ROUNDS.
-    Returns the final (vz, per-triangle C0 error, error, rule, capped).
-    """
-    _push_all(mesh, mesh.live())
-    capped = False
-    round_no = 0
-    while True:
-        code = _run_stage2(mesh, prm, progress, round_no)
-        capped = code == subdivide.CAPPED
-        vz, err_t, err, rule = unify(mesh, zshift)
-        live = mesh.live()
-        rounds_log.append(
-            dict(round=round_no, triangles=int(len(live)), error=err, rule=fit.Z_RULE_NAMES[rule])
-        )
-        if progress:
-            progress("unify", triangles=len(live), round=round_no, error=err)
-        if err <= precision or capped or round_no >= MAX_ROUNDS:
-            return vz, err_t, err, rule, capped
-        flags = mesh.tflag[live]
-        bad = live[(err_t[live] > precision) & ((flags & STUCK) == 0)]
-        if len(bad) == 0:
-            return vz, err_t, err, rule, capped
-        mesh.tflag[bad] |= FORCED
-        _push_all(mesh, bad)
-        round_no += 1
+
+class NamedReport(NamedTuple):
+    """The points refinement named, measured against the final mesh."""
+
+    non_height_field: int
+    outliers: int
+    removed: int  # named points removed on request (--top-surface / --remove-outliers)
+    error: float  # max vertical error of the named points kept
+    worst: list  # the worst few kept, as [x, y, z, error] in the cloud's frame
+    owners: np.ndarray  # the triangle holding each named point (-1: none)
+
+
+def measure_named(mesh, named, vz, fr, remove_non_height_field, remove_outliers):
+    from .condition import NON_HEIGHT_FIELD, OUTLIER
+
+    live = mesh.live()
+    owner = trim.locate(mesh, live, named.xyz[:, 0], named.xyz[:, 1])
+    removed = ((named.kind == NON_HEIGHT_FIELD) & remove_non_height_field) | ((named.kind == OUTLIER) & remove_outliers)
+    err = np.zeros(len(owner))
+    ok = owner >= 0
+    if ok.any():
+        v = mesh.tv[owner[ok]]
+        x, y = named.xyz[ok, 0], named.xyz[ok, 1]
+        # barycentric interpolation of the vertex heights at each named point
+        x0, y0, x1, y1, x2, y2 = mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]], mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
+        d = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        l1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / d
+        l2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / d
+        zm = (1 - l1 - l2) * vz[v[:, 0]] + l1 * vz[v[:, 1]] + l2 * vz[v[:, 2]]
+        err[ok] = np.abs(named.xyz[ok, 2] - zm)
+    kept = ok & ~removed
+    order = np.flatnonzero(kept)[np.argsort(-err[kept], kind="stable")][:5]
+    worst = [[*(named.xyz[i] + fr.centre).tolist(), float(err[i])] for i in order]
+    return NamedReport(int((named.kind == NON_HEIGHT_FIELD).sum()), int((named.kind == OUTLIER).sum()),
+                       int(removed.sum()), float(err[kept].max()) if kept.any() else 0.0, worst,
+                       np.where(removed, -1, owner))
+
+
+def output_arrays(mesh, vz, fr):
+    """Used vertices only, in output coordinates (float32-exact), and the live triangles."""
+    live = mesh.live()
+    tri = mesh.tv[live].astype(np.int64)
+    used, inverse = np.unique(tri.ravel(), return_inverse=True)
+    vertices = np.empty((len(used), 3))
+    vertices[:, 0] = mesh.vx[used] + fr.shift[0]
+    vertices[:, 1] = mesh.vy[used] + fr.shift[1]
+    vertices[:, 2] = vz[used] + fr.shift[2]
+    return vertices.astype(np.float32).astype(np.float64), inverse.reshape(-1, 3).astype(np.int64)
 
 
 def triangulate(
@@ -250,6 +334,10 @@ def triangulate(
     ratio_height=10.0,
     origin=None,
     regular=False,
+    method="ours",
+    min_hole=None,
+    remove_non_height_field=False,
+    remove_outliers=False,
     progress=None,
 ):
     """Triangulate a height-field point cloud so every covered point is within ``precision``.
@@ -260,25 +348,37 @@ def triangulate(
         The cloud (x, y, z), Z being the tool axis.  Non-finite rows are
         dropped and counted.
     precision : float
-        Largest allowed vertical distance (mm) between a covered point and
-        the mesh.
+        Largest allowed vertical distance between a covered point and the mesh.
     cells : (int, int) or "NXxNY", optional
         Bucketing cells n_x, n_y; default 200 along the longer side.
     nseg : (int, int) or "NXxNY", optional
         Initial grid rectangles Nseg_x, Nseg_y; default from ``seg_length``.
     seg_length : float or (float, float), optional
-        Target initial segment lengths L_x, L_y (mm), used when ``nseg`` is
-        None.  Default 5 mm, lengthened for sparse clouds so the initial
-        rectangles hold at least ``MIN_POINTS_PER_RECTANGLE`` points on average.
+        Target initial segment lengths L_x, L_y, used when ``nseg`` is None.
+        Default 5, lengthened for sparse clouds so the initial rectangles hold
+        at least ``MIN_POINTS_PER_RECTANGLE`` points on average.
     area_min, percent_subd, ratio_height : float
-        area_min_tr (mm^2), percent_subd (fraction) and ratio_height of Table 1.
+        area_min_tr, percent_subd and ratio_height of Table 1 (ratio_height
+        filters only with ``method="paper"``).
     origin : (float, float, float), optional
         Subtracted from the output coordinates; default chosen so float32
         holds the precision (zero unless the coordinates are UTM-sized).
     regular : bool
         Stop after the initial regular triangulation (the tables' first rows).
+    method : {"ours", "paper"}
+        "paper" runs the published method exactly (three height candidates,
+        children need three points, no pins); "ours" adds least-squares
+        heights, pinned points and the hole rules, and meets the precision on
+        any height field.
+    min_hole : float, optional
+        Empty regions enclosed by data and narrower than this stay meshed;
+        default ``MIN_HOLE_SPACINGS`` mean point spacings.
+    remove_non_height_field, remove_outliers : bool
+        Leave the points refinement names as non-height-field (walls) or as
+        gross outliers out of the error (they are counted as removed).
     progress : callable, optional
-        Called as ``progress(stage, **info)`` during long stages.
+        Called as ``progress(stage, **info)`` during long stages; stage
+        "noise" comes before meshing with ``supported_precision``.
 
     Returns
     -------
@@ -286,185 +386,146 @@ def triangulate(
     """
     t_start = time.perf_counter()
     seconds = {}
-    _check_params(precision, area_min, percent_subd, ratio_height)
+    _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
+    meth = METHODS[method]
     cloud, dropped = _as_cloud(points)
     n_points = len(cloud)
+    fr = frame(cloud, precision, origin)
 
-    # bounding box and centre: everything inside runs in centred float64
-    pmin = cloud.min(axis=0)
-    pmax = cloud.max(axis=0)
-    centre = 0.5 * (pmin + pmax)
-    lo = pmin - centre
-    hi = pmax - centre
-    extent = pmax - pmin
-    cov = np.cov(cloud[:: max(1, n_points // 100000), :2].T)
-    tr = float(np.trace(cov))
-    if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
-        raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
-    scale = float(max(extent[0], extent[1]))
-    if origin is None:
-        origin = choose_origin(pmin, pmax, precision)
-    origin = tuple(float(v) for v in origin)
-    shift = centre - np.array(origin)
-
-    # cells (3.1)
     t0 = time.perf_counter()
-    ncx, ncy = _pair(cells, "cells", int) or default_cells(extent[:2])
-    if ncx < 1 or ncy < 1:
-        raise ParameterError(f"cells must be >= 1 in each direction, got {ncx}x{ncy}")
-    if ncx * ncy > 10 * n_points + 10**6:
-        raise ParameterError(f"cells {ncx}x{ncy} is far more than the {n_points} points need")
-    cel = Cells(cloud[:, 0], cloud[:, 1], centre, lo, hi, ncx, ncy)
-    # mean point spacing over the occupied cells (holes and cutouts left out)
-    occupied_area = np.count_nonzero(np.diff(cel.start)) * cel.width[0] * cel.width[1]
-    spacing = float(np.sqrt(occupied_area / n_points))
+    cel, spacing, occupied_area = bucket_cells(cloud, fr, cells)
+    noise, supported = noise_estimate(cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS,
+                                      NOISE_MAX_PATCHES, NOISE_SIGMAS)
+    if progress:
+        progress("noise", noise_rms=noise, supported_precision=supported)
     seconds["cells"] = time.perf_counter() - t0
 
-    # initial grid (3.3) and point assignment
     t0 = time.perf_counter()
-    if nseg is not None:
-        nsx, nsy = _pair(nseg, "nseg", int)
-    else:
-        lx, ly = _pair(DEFAULT_SEG_LENGTH if seg_length is None else seg_length, "seg-length", float)
-        if not (lx > 0 and ly > 0):
-            raise ParameterError(f"seg-length must be > 0 mm, got {seg_length}")
-        if seg_length is None:
-            # a sparse cloud: lengthen the default so rectangles are not mostly empty
-            grow = max(1.0, math.sqrt(MIN_POINTS_PER_RECTANGLE * occupied_area / n_points / (lx * ly)))
-            lx, ly = lx * grow, ly * grow
-        nsx = max(1, int(round(extent[0] / lx)))
-        nsy = max(1, int(round(extent[1] / ly)))
-    if nsx < 1 or nsy < 1:
-        raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
-    grid_bytes = 2 * nsx * nsy * 200
-    if grid_bytes > 8 * 2**30:
-        raise ParameterError(
-            f"nseg {nsx}x{nsy} needs about {grid_bytes / 2**30:.0f} GiB for the initial grid alone; use fewer segments"
-        )
-    gx = grid_lines(lo[0], hi[0], nsx, shift[0])
-    gy = grid_lines(lo[1], hi[1], nsy, shift[1])
-    tv0, tn0 = grid_topology(nsx, nsy)
-    nt0 = len(tv0)
-    nv0 = (nsx + 1) * (nsy + 1)
-    px = np.empty(n_points)
-    py = np.empty(n_points)
-    pz = np.empty(n_points)
-    mesh = Mesh(px, py, pz, vcap=2 * nv0 + 1024, tcap=2 * nt0 + 1024)
-    mesh.tv[:nt0] = tv0
-    mesh.tn[:nt0] = tn0
-    mesh.vx[:nv0] = np.tile(gx, nsy + 1)
-    mesh.vy[:nv0] = np.repeat(gy, nsx + 1)
-    mesh.ctr[C_NV] = nv0
-    mesh.ctr[C_NT] = nt0
-    assign_points(
-        cloud[:, 0], cloud[:, 1], cloud[:, 2], centre, gx, gy, cel.start, cel.pts,
-        np.array(cel.lo), np.array(cel.width), ncx, ncy, px, py, pz, mesh.ts, mesh.tc,
-    )
+    nsx, nsy = grid_size(fr, nseg, seg_length, occupied_area, n_points)
+    # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
+    mesh = initial_mesh(cloud, fr, cel, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+    nt0 = mesh.nt
     del cel
     seconds["grid"] = time.perf_counter() - t0
 
     # planes and filtering (3.4-3.5)
     t0 = time.perf_counter()
-    fit.fit_all(nt0, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, px, py, pz, mesh.tplane, mesh.terr, mesh.tstat, mesh.tflag)
-    zshift = float(shift[2])
-    vz, err_t, err, rule = unify(mesh, zshift)
-    regular_error = err
-    regular_triangles = int(len(mesh.live()))
+    fit.fit_all(nt0, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane, mesh.terr,
+                mesh.tstat, mesh.tflag, meth.strict)
+    zshift = float(fr.shift[2])
+    h = fit.unify(mesh, zshift, meth.rules, meth.max_leverage)
+    regular_error, regular_triangles = h.error, int(len(mesh.live()))
     if regular_triangles == 0:
         raise InputError(
-            f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: use a coarser --nseg or a denser cloud"
+            f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: "
+            + ("use a coarser --nseg or a denser cloud" if nsx * nsy > 1 else "the cloud is too sparse")
         )
     seconds["fit"] = time.perf_counter() - t0
     if progress:
-        progress("grid", triangles=regular_triangles, round=0, error=err)
+        progress("grid", triangles=regular_triangles, round=0, error=h.error)
 
-    # adaptive subdivision (3.6-3.10)
+    # adaptive subdivision (3.6-3.10) and our pinned points
     t0 = time.perf_counter()
-    rounds_log = []
-    capped = False
-    bbox_area = float(extent[0] * extent[1])
-    if not regular and err > precision:
-        prm = np.zeros(subdivide.N_PRM)
-        prm[subdivide.P_PRECISION] = precision
-        prm[subdivide.P_AREA_MIN] = area_min
-        prm[subdivide.P_PERCENT] = percent_subd
-        prm[subdivide.P_AREA_FLOOR] = AREA_FLOOR_REL * bbox_area
-        prm[subdivide.P_XSHIFT] = shift[0]
-        prm[subdivide.P_YSHIFT] = shift[1]
-        # a hard cap on triangles makes termination unconditional
-        prm[subdivide.P_TCAP_LIMIT] = 4 * n_points + 4 * nt0
-        prm[subdivide.P_MIN_CLOSE] = CLOSE_MIN_SPACINGS * spacing
-        vz, err_t, err, rule, capped = _refine(mesh, prm, precision, zshift, progress, rounds_log)
+    prm = refine_params(fr, precision, area_min, percent_subd, spacing, n_points, nt0, meth)
+    written = np.abs(np.r_[fr.pmin - fr.origin, fr.pmax - fr.origin]).max()  # float32 resolution of the output
+    r_same_xy = max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
+    rounds, capped = [], False
+    named = refine.Named(np.empty((0, 3)), np.empty(0, np.int8))
+    if not regular and h.error > precision:
+        zs = np.sort(cloud[:: max(1, n_points // 100000), 2])
+        relief = float(zs[int(0.99 * (len(zs) - 1))] - zs[int(0.01 * (len(zs) - 1))])  # robust z range
+        res = refine.refine(mesh, prm, meth, zshift, r_same_xy, relief, progress)
+        h, rounds, capped, named = res.heights, res.rounds, res.capped, res.named
     seconds["subdivide"] = time.perf_counter() - t0
 
-    # quality of boundary triangles (3.9)
+    # trim empty area, then the quality of boundary triangles (3.9)
     t0 = time.perf_counter()
-    nt = mesh.nt
-    zext = float(extent[2])
-    removed, ratio_max = quality.filter_poor(
-        nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, vz, ratio_height, FLAT_Z_REL * max(zext, scale)
-    )
+    nr = measure_named(mesh, named, h.vz, fr, remove_non_height_field, remove_outliers)
+    min_hole_used = MIN_HOLE_SPACINGS * spacing if min_hole is None else float(min_hole)
+    keep = np.zeros(mesh.nt, bool)
+    keep[nr.owners[nr.owners >= 0]] = True
+    tr = trim.trim(mesh, keep, min_hole_used, lambda tris: refine.local_points(mesh, tris)) if meth.trim else None
+    flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
+    removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
+                                             ratio_height if meth.quality_filter else np.inf, flat)
     live = mesh.live()
-    err_live = err_t[live]
-    error = float(err_live.max()) if len(live) else 0.0
-    unreachable = err_live > precision
+    err_live = h.err_t[live]
     seconds["quality"] = time.perf_counter() - t0
 
-    # output arrays: used vertices only, in output coordinates
-    tri = mesh.tv[live].astype(np.int64)
-    used, inverse = np.unique(tri.ravel(), return_inverse=True)
-    triangles = inverse.reshape(-1, 3).astype(np.int64)
-    vertices = np.empty((len(used), 3))
-    vertices[:, 0] = mesh.vx[used] + shift[0]
-    vertices[:, 1] = mesh.vy[used] + shift[1]
-    vertices[:, 2] = vz[used] + shift[2]
-    vertices = vertices.astype(np.float32).astype(np.float64)
-    covered = int(mesh.tc[live].sum())
-    noise, supported = _noise_estimate(mesh, live)
-
-    cats = {name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)}
+    vertices, triangles = output_arrays(mesh, h.vz, fr)
     seconds["total"] = time.perf_counter() - t_start
-    stats = dict(
+    stats = _stats(locals())
+    return Triangulation(vertices, triangles, stats)
+
+
+def _stats(v):
+    """The metrics of SPEC from the stages' results (``v``: triangulate's locals)."""
+    mesh, nr, tr, prm = v["mesh"], v["nr"], v["tr"], v["prm"]
+    live, err_live, precision, n_points = v["live"], v["err_live"], float(v["precision"]), v["n_points"]
+    error = max(float(err_live.max()) if len(live) else 0.0, nr.error)
+    unreachable = err_live > precision
+    kept = n_points - nr.removed
+    covered = int(mesh.tc[live].sum()) + int((nr.owners >= 0).sum())
+    covered_fraction = covered / kept if kept else 0.0
+    seconds = v["seconds"]
+    fr = v["fr"]
+    nsx, nsy = v["nsx"], v["nsy"]
+    return dict(
+        method=v["method"],
         points=n_points,
-        points_dropped_nonfinite=dropped,
+        points_dropped_nonfinite=v["dropped"],
         points_covered=covered,
-        points_uncovered=n_points - covered,
-        covered_fraction=covered / n_points,
-        triangles=int(len(triangles)),
-        vertices=int(len(vertices)),
+        points_uncovered=kept - covered,
+        covered_fraction=covered_fraction,
+        triangles=int(len(v["triangles"])),
+        vertices=int(len(v["vertices"])),
         error=error,
-        precision=float(precision),
-        precision_met=bool(error <= precision),
-        ratio_height_max=float(ratio_max),
-        quality_filtered=int(removed),
+        precision=precision,
+        # met: every covered point within the precision, and the mesh covers the data
+        precision_met=bool(error <= precision and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0),
+        ratio_height_max=float(v["ratio_max"]),
+        quality_filtered=int(v["removed"]),
         unreachable_triangles=int(unreachable.sum()),
         unreachable_max_error=float(err_live[unreachable].max()) if unreachable.any() else 0.0,
         unreachable_points=int(mesh.tc[live][unreachable].sum()),
-        triangle_cap_reached=bool(capped),
-        noise_rms=noise,
-        supported_precision=supported,
-        regular_error=regular_error,
-        regular_triangles=regular_triangles,
-        vertex_rule=fit.Z_RULE_NAMES[rule],
-        rounds=rounds_log,
-        splits=cats,
+        non_height_field_points=nr.non_height_field,
+        outlier_points=nr.outliers,
+        named_points_removed=nr.removed,
+        named_max_error=nr.error,
+        named_worst=nr.worst,
+        pinned_points=int(mesh.ctr[C_PINS]),
+        triangle_cap_reached=bool(v["capped"]),
+        noise_rms=v["noise"],
+        supported_precision=v["supported"],
+        precision_below_noise=bool(precision < v["supported"]),
+        min_hole=v["min_hole_used"],
+        holes_opened=tr.holes_opened if tr else None,
+        gaps_meshed=tr.gaps_meshed if tr else None,
+        gap_widest=tr.gap_widest if tr else None,
+        trimmed_triangles=tr.trimmed if tr else None,
+        regular_error=v["regular_error"],
+        regular_triangles=v["regular_triangles"],
+        vertex_rule=fit.Z_RULE_NAMES[v["h"].rule],
+        rounds=[dict(r, rule=fit.Z_RULE_NAMES[r["rule"]]) for r in v["rounds"]],
+        splits={name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)},
         splits_refused=int(mesh.ctr[C_REFUSED]),
-        origin=list(origin),
-        point_spacing=spacing,
-        bbox_min=[float(v) for v in pmin],
-        bbox_max=[float(v) for v in pmax],
+        origin=list(fr.origin),
+        point_spacing=v["spacing"],
+        bbox_min=[float(c) for c in fr.pmin],
+        bbox_max=[float(c) for c in fr.pmax],
         seconds=seconds["total"],
-        stage_seconds={k: v for k, v in seconds.items() if k != "total"},
+        stage_seconds={k: t for k, t in seconds.items() if k != "total"},
         parameters=dict(
-            precision=float(precision),
-            cells=[int(ncx), int(ncy)],
+            precision=precision,
+            method=v["method"],
+            cells=[int(c) for c in (_pair(v["cells"], "cells", int) or default_cells(fr.extent[:2]))],
             nseg=[int(nsx), int(nsy)],
-            seg_length=[float(extent[0] / nsx), float(extent[1] / nsy)],
-            area_min=float(area_min),
-            percent_subd=float(percent_subd),
-            ratio_height=float(ratio_height),
-            regular=bool(regular),
-            origin=list(origin),
+            seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
+            area_min=float(v["area_min"]),
+            percent_subd=float(v["percent_subd"]),
+            ratio_height=float(v["ratio_height"]),
+            min_hole=v["min_hole_used"],
+            regular=bool(v["regular"]),
+            origin=list(fr.origin),
         ),
     )
-    return Triangulation(vertices, triangles, stats)

@@ -4,13 +4,16 @@ T_height is the z range of a triangle's three vertices, P_height the z range
 of its points.  A boundary triangle (a side with no unfiltered triangle across
 it) whose ratio exceeds ratio_height is filtered; its neighbours then become
 boundary triangles and are examined in turn, until nothing changes.
+
+Only ``--method paper`` filters here: our default never drops a triangle that
+holds data (an exactly flat patch has P_height 0 and would go), so it calls
+``filter_poor`` with no limit and only reports the largest ratio.
 """
 
 import numpy as np
 from numba import njit
 
-from .fit import ST_ZMAX, ST_ZMIN
-from .mesh import FILTERED
+from .layout import FILTERED, ST_ZMAX, ST_ZMIN
 from .tolerances import NUMBA_OPTS
 
 
@@ -58,8 +61,9 @@ def filter_poor(nt, tv, tn, tflag, tstat, vz, ratio_limit, flat):
                 if n >= 0 and not (tflag[n] & FILTERED) and top < stack.shape[0]:
                     stack[top] = n
                     top += 1
+    # the ratio reported: over boundary triangles whose points span some height
     worst = 0.0
     for t in range(nt):
-        if not (tflag[t] & FILTERED) and is_boundary(t, tn, tflag):
+        if not (tflag[t] & FILTERED) and is_boundary(t, tn, tflag) and tstat[t, ST_ZMAX] - tstat[t, ST_ZMIN] > flat:
             worst = max(worst, height_ratio(t, tv, vz, tstat, flat))
     return removed, worst

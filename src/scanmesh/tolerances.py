@@ -20,12 +20,44 @@ MIN_POINTS_FIT = 3
 # 3.6e-6 mm^2 on an 89 x 40 mm part, i.e. edges of a few micrometres).
 AREA_FLOOR_REL = 1e-9
 
+# No move makes a child whose height is under this fraction of its longest
+# side (the referee reads a vertex within 1e-5 edge lengths of an edge as a
+# T-junction; this keeps a margin of 10 below that).
+SLIVER_REL = 1e-4
+
 # A split point must lie at least this fraction of the side length away from
 # both ends of the side it is inserted on (categories 1 and 2).
 SIDE_MARGIN_REL = 1e-3
 
 # Stage 3 gives up after this many unify/refine rounds (each round is reported).
+# The paper's loop converges in a few rounds or not at all; ours pins at most
+# one point per triangle a round, so it may need more rounds on noisy data.
 MAX_ROUNDS = 60
+MAX_ROUNDS_PINNED = 400
+
+# Our stage 3 (refine.wants_split): a triangle above the precision gets a
+# category-5 split while it holds at least SPLIT_MIN_POINTS points and its
+# last forced split brought its error down to SPLIT_GAIN of what it was;
+# otherwise its worst point is pinned as a vertex.
+SPLIT_MIN_POINTS = 8
+SPLIT_GAIN = 0.9
+
+# A pin that falls within this many sqrt(area floor) of a free vertex pins
+# that vertex instead (the point is closer to it than any triangle may be thin).
+PIN_SNAP_FLOORS = 10.0
+
+# Points "at the same XY" for the non-height-field test (condition.name_points):
+# closer than this many mean point spacings, but never closer than the float32
+# resolution of the output.  A surface z = f(x, y) through two such points
+# with z apart by more than twice the precision would be steeper than
+# 2 * precision / (0.1 * spacing): a wall, not a part surface.
+SAME_XY_SPACINGS = 0.1
+# neighbours the outlier test fits its local plane to
+NAME_NEIGHBOURS = 12
+
+# Holes (trim.py): an empty region enclosed by data and narrower than this
+# many mean point spacings is a sampling gap and stays meshed (--min-hole).
+MIN_HOLE_SPACINGS = 10.0
 
 # Float32 output: coordinates are written relative to a local origin when the
 # half-ulp of float32 at the largest coordinate exceeds this fraction of the
@@ -62,12 +94,27 @@ LEPP_MAX_PATH = 256
 # every triangle above area_min_tr, so it changes nothing there.
 CLOSE_MIN_SPACINGS = 4.0
 
-# Noise estimate (reported as noise_rms and supported_precision): the median
-# plane-fit RMS over triangles with at least this many points, times this.
-NOISE_MIN_POINTS = 20
+# Noise estimate (reported as noise_rms and supported_precision): quadratic
+# surfaces are fitted to patches of about NOISE_PATCH_POINTS neighbouring
+# points (a quadratic over a few point spacings leaves no shape residual a
+# scan can resolve); the median RMS residual over the patches with at least
+# NOISE_MIN_POINTS points is the noise, NOISE_SIGMAS times it the precision
+# the data supports (a max over millions of Gaussian samples reaches ~5 sigma).
+NOISE_PATCH_POINTS = 48
+NOISE_MIN_POINTS = 12
+NOISE_MAX_PATCHES = 4000
 NOISE_SIGMAS = 5.0
+
+# Our grid (not the paper's) covers the bounding box grown by this many mean
+# point spacings: a point pinned within float32 rounding of the outline would
+# make a sliver that reads as a T-junction.
+GRID_PAD_SPACINGS = 0.5
 
 # Default initial grid (Table 1): 5 mm segments, lengthened for sparse clouds
 # so an initial rectangle holds at least this many points on average.
 DEFAULT_SEG_LENGTH = 5.0
 MIN_POINTS_PER_RECTANGLE = 100
+
+# A run meets its precision only when the mesh also covers the data: at
+# least this fraction of the kept points lies in a written triangle.
+MIN_COVERED_FRACTION = 0.999

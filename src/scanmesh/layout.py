@@ -1,0 +1,46 @@
+"""The array layouts every kernel shares: flag bits, counter slots, stat columns.
+
+One module so that fit, refine and quality name the same bits the same way
+and none of them has to import another to learn them.
+"""
+
+from collections import namedtuple
+
+# tflag bits (uint8 per triangle)
+FILTERED = 1  # dropped from the output (paper 3.4 / categories 1, 2, 4 / trimming / quality)
+STUCK = 2  # no move could be made on it (a split and a pin were refused)
+FORCED = 4  # stage 3 asks for a category-5 split (its C0 error > precision)
+QUEUED = 8  # waiting in the subdivision queue
+
+# ctr slots (int64 counters shared with the kernels)
+C_NV, C_NT, C_QHEAD, C_QLEN = 0, 1, 2, 3
+C_CAT = 4  # 4..8: splits done per category 1..5
+C_REFUSED = 9  # splits refused
+C_PINS = 10  # pinned-point insertions
+N_CTR = 11
+
+# tstat columns (float64 per triangle), filled by fit.fit_range
+ST_NEAR_S = 0  # 0..2: distance from vertex k to its nearest point
+ST_NEAR_M = 3  # 3..5: distance from midpoint of side k (v[k] -> v[k+1]) to its nearest point
+ST_FAR_S = 6  # 6..8: distance from vertex k to its farthest point
+ST_ZMIN = 9
+ST_ZMAX = 10
+ST_LEVERAGE = 11  # 11..13: leverage of vertex k in the plane fit (prediction variance / noise variance)
+N_STAT = 14
+
+# fit status of a triangle's points
+FIT_EMPTY = 0  # no point
+FIT_DEGENERATE = 1  # fewer than 3 points, or all collinear in XY
+FIT_OK = 2
+
+# run_queue / pin_worst return codes
+DONE, NEED_SPACE, PAUSED, CAPPED = 0, 1, 2, 3
+
+# Parameters of the refinement kernels (numba takes a namedtuple of floats).
+# strict: 1.0 for the paper's termination (a child must hold 3 points off a
+# line), 0.0 for ours (any child is legitimate); lepp: 1.0 for longest-edge
+# propagation in category 5, 0.0 for the paper's plain split.
+Params = namedtuple(
+    "Params",
+    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp",
+)

@@ -1,0 +1,555 @@
+"""Conforming topology moves on the mesh arrays (the kernels of refine.py).
+
+Every move also splits the triangle across every side it puts a new vertex
+on, so the triangulation is conforming after every move (no T-junction, ever):
+
+split_side (categories 3 and 5, and a pin that falls on a side): a new
+vertex m on side a->b of t::
+
+            c                       c
+           / \\                     /|\\
+          /   \\                   / | \\
+         /  t  \\                 /t1|t2\\
+        a-------b      ->       a---m---b
+         \\  n  /                 \\n2|n1/
+          \\   /                   \\ | /
+            d                       d
+
+cut_corner (categories 1, 2, 4): points C2 on S1->S2 and C1 on S3->S1 at the
+same distance from S1 cut t into the corner K = (S1, C2, C1) and the
+quadrilateral (C2, S2, S3, C1), which is split along its shorter diagonal.
+
+insert_star (a pin inside t): a new vertex m cuts t into (a, b, m), (b, c, m)
+and (c, a, m).
+
+A move first partitions the affected point ranges and fits every child; it
+is refused (nothing is changed) when a child would be smaller than the area
+floor or a sliver (``fine``), or, with ``prm.strict`` (the paper's termination), would hold points it
+cannot fit a plane to.
+
+Kernels take the mesh arrays as one tuple ``M`` (see ``Mesh.arrays``) and the
+scratch rows of the children being built as ``S`` (see ``scratch``).
+"""
+
+import numpy as np
+from numba import njit
+
+from .fit import fit_range, snap
+from .layout import C_CAT, C_NT, C_NV, C_QHEAD, C_QLEN, FILTERED, FIT_DEGENERATE, FIT_OK, N_STAT, QUEUED
+from .tolerances import LEPP_MAX_PATH, LONGEST_TIE_REL, NUMBA_OPTS, PIN_SNAP_FLOORS, SIDE_MARGIN_REL, SLIVER_REL
+
+# room one pop of the queue may need: a LEPP path of splits (2 triangles and
+# 1 vertex each) plus a fallback split or a corner cut
+ROOM_TRIANGLES = 2 * LEPP_MAX_PATH + 8
+ROOM_VERTICES = LEPP_MAX_PATH + 4
+
+# scratch child rows: 0-2 children of t, 3-4 first neighbour, 5-6 second
+N_TMP = 7
+
+
+def scratch():
+    """The scratch tuple S: fitted children waiting to be committed, and two cut lines."""
+    return (np.zeros((N_TMP, 3)), np.zeros((N_TMP, N_STAT)), np.zeros(N_TMP), np.zeros(N_TMP, np.int64),
+            np.zeros(N_TMP, np.int64), np.zeros(N_TMP, np.int64), np.zeros(4), np.zeros(4))
+
+
+@njit(**NUMBA_OPTS)
+def orient(ax, ay, bx, by, cx, cy):
+    """Twice the signed area of (a, b, c): > 0 when c is left of a -> b."""
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(**NUMBA_OPTS)
+def fine(ax, ay, bx, by, cx, cy, floor):
+    """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and
+    not a sliver (its height at least SLIVER_REL of its longest side, which a referee
+    would otherwise read as a vertex on an edge, a T-junction)."""
+    o = orient(ax, ay, bx, by, cx, cy)
+    longest2 = max((bx - ax) ** 2 + (by - ay) ** 2, (cx - bx) ** 2 + (cy - by) ** 2, (ax - cx) ** 2 + (ay - cy) ** 2)
+    return o >= 2.0 * floor and o >= SLIVER_REL * longest2
+
+
+@njit(**NUMBA_OPTS)
+def push(t, tflag, queue, ctr):
+    if tflag[t] & QUEUED:
+        return
+    tflag[t] |= QUEUED
+    queue[(ctr[C_QHEAD] + ctr[C_QLEN]) % queue.shape[0]] = t
+    ctr[C_QLEN] += 1
+
+
+@njit(**NUMBA_OPTS)
+def pop(tflag, queue, ctr):
+    t = queue[ctr[C_QHEAD]]
+    ctr[C_QHEAD] = (ctr[C_QHEAD] + 1) % queue.shape[0]
+    ctr[C_QLEN] -= 1
+    tflag[t] &= ~QUEUED
+    return t
+
+
+@njit(**NUMBA_OPTS)
+def swap_points(px, py, pz, i, j):
+    px[i], px[j] = px[j], px[i]
+    py[i], py[j] = py[j], py[i]
+    pz[i], pz[j] = pz[j], pz[i]
+
+
+@njit(**NUMBA_OPTS)
+def partition(px, py, pz, s, c, l1, l2, has_l2):
+    """Three-way in-place partition of points [s, s+c).
+
+    Region 0: left of or on line l1 (ax, ay, bx, by); region 1: otherwise left
+    of or on l2 (or everything else when has_l2 is False); region 2: the rest.
+    Returns the sizes of regions 0 and 1.
+    """
+    lo = s
+    mid = s
+    hi = s + c - 1
+    while mid <= hi:
+        x = px[mid]
+        y = py[mid]
+        if orient(l1[0], l1[1], l1[2], l1[3], x, y) >= 0.0:
+            r = 0
+        elif (not has_l2) or orient(l2[0], l2[1], l2[2], l2[3], x, y) >= 0.0:
+            r = 1
+        else:
+            r = 2
+        if r == 0:
+            swap_points(px, py, pz, lo, mid)
+            lo += 1
+            mid += 1
+        elif r == 1:
+            mid += 1
+        else:
+            swap_points(px, py, pz, mid, hi)
+            hi -= 1
+    return lo - s, hi + 1 - lo
+
+
+@njit(**NUMBA_OPTS)
+def star_region(mx, my, ax, ay, bx, by, cx, cy, x, y):
+    """Which child of the star (a, b, m), (b, c, m), (c, a, m) holds (x, y): 0, 1 or 2.
+
+    The rays m->a, m->b, m->c cut t into three wedges; a point on a ray goes
+    to the first wedge that has it, so every point has exactly one owner.
+    """
+    if orient(bx, by, mx, my, x, y) >= 0.0 and orient(mx, my, ax, ay, x, y) >= 0.0:
+        return 0
+    if orient(cx, cy, mx, my, x, y) >= 0.0 and orient(mx, my, bx, by, x, y) >= 0.0:
+        return 1
+    return 2
+
+
+@njit(**NUMBA_OPTS)
+def partition_star(px, py, pz, s, c, mx, my, ax, ay, bx, by, cx, cy):
+    """Three-way in-place partition of points [s, s+c) into the wedges of star_region."""
+    lo = s
+    mid = s
+    hi = s + c - 1
+    while mid <= hi:
+        r = star_region(mx, my, ax, ay, bx, by, cx, cy, px[mid], py[mid])
+        if r == 0:
+            swap_points(px, py, pz, lo, mid)
+            lo += 1
+            mid += 1
+        elif r == 1:
+            mid += 1
+        else:
+            swap_points(px, py, pz, mid, hi)
+            hi -= 1
+    return lo - s, hi + 1 - lo
+
+
+@njit(**NUMBA_OPTS)
+def fit_child(M, S, row, s, c, ax, ay, bx, by, cx, cy):
+    """Fit the points [s, s+c) of a future child (a, b, c) into scratch row ``row``."""
+    px, py, pz = M[0], M[1], M[2]
+    tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c = S[0], S[1], S[2], S[3], S[4], S[5]
+    st, err = fit_range(px, py, pz, s, c, ax, ay, bx, by, cx, cy, tmp_plane[row], tmp_stat[row])
+    tmp_err[row] = err
+    tmp_st[row] = st
+    tmp_s[row] = s
+    tmp_c[row] = c
+
+
+@njit(**NUMBA_OPTS)
+def set_triangle(tv, tn, t, a, b, c, n0, n1, n2):
+    tv[t, 0] = a
+    tv[t, 1] = b
+    tv[t, 2] = c
+    tn[t, 0] = n0
+    tn[t, 1] = n1
+    tn[t, 2] = n2
+
+
+@njit(**NUMBA_OPTS)
+def relink(tn, n, old, new):
+    """Make triangle n point at ``new`` where it pointed at ``old``."""
+    if n < 0:
+        return
+    for k in range(3):
+        if tn[n, k] == old:
+            tn[n, k] = new
+            return
+
+
+@njit(**NUMBA_OPTS)
+def store(M, S, t, row, parent_filtered, strict, last):
+    """Copy a fitted child into slot t and queue it.
+
+    A child of a filtered triangle stays filtered; with ``strict`` (the
+    paper) so is a child without a plane of its own.  ``last`` is the parent's
+    error before its forced split (refine's "did the split help" test).
+    """
+    ts, tc, tplane, terr, tstat, tflag, tlast, queue, ctr = M[8], M[9], M[10], M[11], M[12], M[13], M[14], M[15], M[16]
+    tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c = S[0], S[1], S[2], S[3], S[4], S[5]
+    ts[t] = tmp_s[row]
+    tc[t] = tmp_c[row]
+    for k in range(3):
+        tplane[t, k] = tmp_plane[row, k]
+    for k in range(N_STAT):
+        tstat[t, k] = tmp_stat[row, k]
+    terr[t] = tmp_err[row]
+    tlast[t] = last
+    tflag[t] = tflag[t] & QUEUED
+    if parent_filtered or (strict and tmp_st[row] != FIT_OK):
+        tflag[t] |= FILTERED
+    push(t, tflag, queue, ctr)
+
+
+@njit(**NUMBA_OPTS)
+def new_triangle(M):
+    """Index of a fresh triangle slot (its flags cleared)."""
+    tflag, ctr = M[13], M[16]
+    t = ctr[C_NT]
+    ctr[C_NT] += 1
+    tflag[t] = 0
+    return t
+
+
+@njit(**NUMBA_OPTS)
+def new_vertex(M, x, y, pin_z):
+    """Index of a new vertex at (x, y); ``pin_z`` is its fixed height (NaN: free)."""
+    vx, vy, vpin, ctr = M[3], M[4], M[5], M[16]
+    m = ctr[C_NV]
+    ctr[C_NV] += 1
+    vx[m] = x
+    vy[m] = y
+    vpin[m] = pin_z
+    return m
+
+
+@njit(**NUMBA_OPTS)
+def child_ok(S, row, parent_filtered, strict):
+    return parent_filtered or not strict or S[3][row] != FIT_DEGENERATE
+
+
+@njit(**NUMBA_OPTS)
+def side_index(tv, n, p, q):
+    """Index k of side p -> q in triangle n."""
+    for k in range(3):
+        if tv[n, k] == p and tv[n, (k + 1) % 3] == q:
+            return k
+    return -1
+
+
+@njit(**NUMBA_OPTS)
+def split_in_two(M, S, prm, t, k, mx, my, row):
+    """Partition and fit the two children of t split at m on its side k.
+
+    Children: (a, m, c) in ``row``, (m, b, c) in ``row + 1``, with side k =
+    a -> b and c opposite.  Returns False when the split would break a child.
+    """
+    vx, vy, tv, ts, tc, tflag = M[3], M[4], M[6], M[8], M[9], M[13]
+    a = tv[t, k]
+    b = tv[t, (k + 1) % 3]
+    c = tv[t, (k + 2) % 3]
+    xa, ya, xb, yb, xc, yc = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+    if not (fine(xa, ya, mx, my, xc, yc, prm.area_floor) and fine(mx, my, xb, yb, xc, yc, prm.area_floor)):
+        return False
+    line = S[6]
+    line[0], line[1], line[2], line[3] = mx, my, xc, yc
+    c0, c1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line, False)
+    fit_child(M, S, row, ts[t], c0, xa, ya, mx, my, xc, yc)
+    fit_child(M, S, row + 1, ts[t] + c0, c1, mx, my, xb, yb, xc, yc)
+    filt = (tflag[t] & FILTERED) != 0
+    strict = prm.strict > 0.0
+    return child_ok(S, row, filt, strict) and child_ok(S, row + 1, filt, strict)
+
+
+@njit(**NUMBA_OPTS)
+def commit_in_two(M, S, prm, t, k, m, partner_first, partner_second, second, row):
+    """Rewrite t as (a, m, c) and create ``second`` = (m, b, c) from rows ``row``, ``row + 1``.
+
+    ``partner_first`` / ``partner_second`` are the triangles across a -> m
+    and m -> b (the other side's halves).
+    """
+    tv, tn, tflag, tlast = M[6], M[7], M[13], M[14]
+    a = tv[t, k]
+    b = tv[t, (k + 1) % 3]
+    c = tv[t, (k + 2) % 3]
+    o_bc = tn[t, (k + 1) % 3]
+    o_ca = tn[t, (k + 2) % 3]
+    filt = (tflag[t] & FILTERED) != 0
+    last = tlast[t]
+    set_triangle(tv, tn, t, a, m, c, partner_first, second, o_ca)
+    set_triangle(tv, tn, second, m, b, c, partner_second, o_bc, t)
+    relink(tn, o_bc, t, second)
+    strict = prm.strict > 0.0
+    store(M, S, t, row, filt, strict, last)
+    store(M, S, second, row + 1, filt, strict, last)
+
+
+@njit(**NUMBA_OPTS)
+def split_side(M, S, prm, t, k, mx, my, pin_z):
+    """Insert a vertex at (mx, my) on side k of t and on the same side of its neighbour."""
+    tv, tn = M[6], M[7]
+    a = tv[t, k]
+    b = tv[t, (k + 1) % 3]
+    n = tn[t, k]
+    if not split_in_two(M, S, prm, t, k, mx, my, 0):
+        return False
+    kn = -1
+    if n >= 0:
+        kn = side_index(tv, n, b, a)
+        if kn < 0 or not split_in_two(M, S, prm, n, kn, mx, my, 3):
+            return False
+    m = new_vertex(M, mx, my, pin_z)
+    t2 = new_triangle(M)
+    n2 = new_triangle(M) if n >= 0 else -1
+    # t = (a, m, c) faces n's second half (m, a, d); t2 = (m, b, c) faces n's first (b, m, d)
+    commit_in_two(M, S, prm, t, k, m, n2, n, t2, 0)
+    if n >= 0:
+        commit_in_two(M, S, prm, n, kn, m, t2, t, n2, 3)
+    return True
+
+
+@njit(**NUMBA_OPTS)
+def split_midpoint(M, S, prm, t, k):
+    """split_side at the midpoint of side k (snapped to its float32 output position)."""
+    vx, vy, tv = M[3], M[4], M[6]
+    a = tv[t, k]
+    b = tv[t, (k + 1) % 3]
+    mx = snap(0.5 * (vx[a] + vx[b]), prm.xshift)
+    my = snap(0.5 * (vy[a] + vy[b]), prm.yshift)
+    return split_side(M, S, prm, t, k, mx, my, np.nan)
+
+
+@njit(**NUMBA_OPTS)
+def cut_corner(M, S, prm, t, k, dist):
+    """Cut the corner at vertex k of t with C2, C1 at ``dist`` from it on both sides."""
+    vx, vy, tv, tn, ts, tc, tflag, tlast = M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[14]
+    s1 = tv[t, k]
+    s2 = tv[t, (k + 1) % 3]
+    s3 = tv[t, (k + 2) % 3]
+    n0 = tn[t, k]  # across S1 -> S2
+    n1 = tn[t, (k + 1) % 3]  # across S2 -> S3
+    n2 = tn[t, (k + 2) % 3]  # across S3 -> S1
+    x1, y1, x2, y2, x3, y3 = vx[s1], vy[s1], vx[s2], vy[s2], vx[s3], vy[s3]
+    l12 = np.hypot(x2 - x1, y2 - y1)
+    l13 = np.hypot(x3 - x1, y3 - y1)
+    if not (dist > SIDE_MARGIN_REL * max(l12, l13)) or dist > (1.0 - SIDE_MARGIN_REL) * min(l12, l13):
+        return False
+    c2x = snap(x1 + dist * (x2 - x1) / l12, prm.xshift)
+    c2y = snap(y1 + dist * (y2 - y1) / l12, prm.yshift)
+    c1x = snap(x1 + dist * (x3 - x1) / l13, prm.xshift)
+    c1y = snap(y1 + dist * (y3 - y1) / l13, prm.yshift)
+    diag_a = np.hypot(x3 - c2x, y3 - c2y) <= np.hypot(x2 - c1x, y2 - c1y)  # C2-S3 shorter than C1-S2
+    line, line2 = S[6], S[7]
+    # children of t: K = (S1, C2, C1) in row 0, Q1 row 1, Q2 row 2
+    if diag_a:
+        q1 = (c2x, c2y, x2, y2, x3, y3)
+        q2 = (c2x, c2y, x3, y3, c1x, c1y)
+        line2[0], line2[1], line2[2], line2[3] = x3, y3, c2x, c2y
+    else:
+        q1 = (c2x, c2y, x2, y2, c1x, c1y)
+        q2 = (x2, y2, x3, y3, c1x, c1y)
+        line2[0], line2[1], line2[2], line2[3] = x2, y2, c1x, c1y
+    if not (fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor)
+            and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor)
+            and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor)):
+        return False
+    line[0], line[1], line[2], line[3] = c2x, c2y, c1x, c1y
+    ck, cq1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line2, True)
+    s = ts[t]
+    fit_child(M, S, 0, s, ck, x1, y1, c2x, c2y, c1x, c1y)
+    fit_child(M, S, 1, s + ck, cq1, q1[0], q1[1], q1[2], q1[3], q1[4], q1[5])
+    fit_child(M, S, 2, s + ck + cq1, tc[t] - ck - cq1, q2[0], q2[1], q2[2], q2[3], q2[4], q2[5])
+    filt = (tflag[t] & FILTERED) != 0
+    strict = prm.strict > 0.0
+    if not (child_ok(S, 0, filt, strict) and child_ok(S, 1, filt, strict) and child_ok(S, 2, filt, strict)):
+        return False
+    k0 = side_index(tv, n0, s2, s1) if n0 >= 0 else -1
+    k2 = side_index(tv, n2, s1, s3) if n2 >= 0 else -1
+    if n0 >= 0 and (k0 < 0 or not split_in_two(M, S, prm, n0, k0, c2x, c2y, 3)):
+        return False
+    if n2 >= 0 and (k2 < 0 or not split_in_two(M, S, prm, n2, k2, c1x, c1y, 5)):
+        return False
+    # commit: vertices C2, C1; triangles K (= t), Q1, Q2, and the neighbours' second halves
+    c2 = new_vertex(M, c2x, c2y, np.nan)
+    c1 = new_vertex(M, c1x, c1y, np.nan)
+    tq1 = new_triangle(M)
+    tq2 = new_triangle(M)
+    n0b = new_triangle(M) if n0 >= 0 else -1
+    n2b = new_triangle(M) if n2 >= 0 else -1
+    if diag_a:
+        set_triangle(tv, tn, t, s1, c2, c1, n0b, tq2, n2)
+        set_triangle(tv, tn, tq1, c2, s2, s3, n0, n1, tq2)
+        set_triangle(tv, tn, tq2, c2, s3, c1, tq1, n2b, t)
+        relink(tn, n1, t, tq1)
+    else:
+        set_triangle(tv, tn, t, s1, c2, c1, n0b, tq1, n2)
+        set_triangle(tv, tn, tq1, c2, s2, c1, n0, tq2, t)
+        set_triangle(tv, tn, tq2, s2, s3, c1, n1, n2b, tq1)
+        relink(tn, n1, t, tq2)
+    last = tlast[t]
+    store(M, S, t, 0, filt, strict, last)
+    store(M, S, tq1, 1, filt, strict, last)
+    store(M, S, tq2, 2, filt, strict, last)
+    if n0 >= 0:
+        commit_in_two(M, S, prm, n0, k0, c2, tq1, t, n0b, 3)
+    if n2 >= 0:
+        commit_in_two(M, S, prm, n2, k2, c1, t, tq2, n2b, 5)
+    return True
+
+
+@njit(**NUMBA_OPTS)
+def longest_side(vx, vy, tv, t):
+    """(index, length) of the longest side of t; ties go to the lowest index."""
+    best = -1.0
+    k = 0
+    for j in range(3):
+        a = tv[t, j]
+        b = tv[t, (j + 1) % 3]
+        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+        if length > best * (1.0 + LONGEST_TIE_REL):
+            best = length
+            k = j
+    return k, best
+
+
+@njit(**NUMBA_OPTS)
+def split_longest(M, S, prm, t):
+    """Category 5: split t at the midpoint of its longest side.
+
+    With ``prm.lepp`` the neighbour across that side is split there too only
+    once that side is its longest as well: until then the neighbour is first
+    split at its own longest side, and so on along the longest-edge
+    propagation path (Rivara's LEPP bisection), which keeps triangles from
+    turning into slivers.  When a split on the path is refused (a sparse
+    neighbour), or without ``prm.lepp`` (the paper), t is split directly at
+    its longest side, else at its other sides, longest first.  Returns False
+    when every one of these is refused.
+    """
+    vx, vy, tv, tn, ctr = M[3], M[4], M[6], M[7], M[16]
+    if prm.lepp > 0.0:
+        path = np.empty(LEPP_MAX_PATH, np.int64)
+        top = 0
+        path[0] = t
+        while top >= 0:
+            u = path[top]
+            k, length = longest_side(vx, vy, tv, u)
+            n = tn[u, k]
+            if n >= 0 and top + 1 < LEPP_MAX_PATH:
+                kn, ln = longest_side(vx, vy, tv, n)
+                if tn[n, kn] != u and ln > length * (1.0 + LONGEST_TIE_REL):
+                    path[top + 1] = n
+                    top += 1
+                    continue
+            if not split_midpoint(M, S, prm, u, k):
+                break
+            if top > 0:
+                ctr[C_CAT + 4] += 1  # the propagation splits count as category 5 too
+            top -= 1
+        if top < 0:
+            return True
+    # plain splits of t itself, longest side first
+    length = np.empty(3)
+    for j in range(3):
+        a = tv[t, j]
+        b = tv[t, (j + 1) % 3]
+        length[j] = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+    for k in np.argsort(-length, kind="mergesort"):
+        if split_midpoint(M, S, prm, t, k):
+            return True
+    return False
+
+
+@njit(**NUMBA_OPTS)
+def insert_star(M, S, prm, t, mx, my, pin_z):
+    """Insert a vertex at (mx, my) strictly inside t: children (a, b, m), (b, c, m), (c, a, m)."""
+    vx, vy, tv, tn, ts, tc, tflag, tlast = M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[14]
+    a = tv[t, 0]
+    b = tv[t, 1]
+    c = tv[t, 2]
+    xa, ya, xb, yb, xc, yc = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+    if not (fine(xa, ya, xb, yb, mx, my, prm.area_floor) and fine(xb, yb, xc, yc, mx, my, prm.area_floor)
+            and fine(xc, yc, xa, ya, mx, my, prm.area_floor)):
+        return False
+    s = ts[t]
+    c0, c1 = partition_star(M[0], M[1], M[2], s, tc[t], mx, my, xa, ya, xb, yb, xc, yc)
+    fit_child(M, S, 0, s, c0, xa, ya, xb, yb, mx, my)
+    fit_child(M, S, 1, s + c0, c1, xb, yb, xc, yc, mx, my)
+    fit_child(M, S, 2, s + c0 + c1, tc[t] - c0 - c1, xc, yc, xa, ya, mx, my)
+    n0, n1, n2 = tn[t, 0], tn[t, 1], tn[t, 2]
+    filt = (tflag[t] & FILTERED) != 0
+    last = tlast[t]
+    m = new_vertex(M, mx, my, pin_z)
+    t1 = new_triangle(M)
+    t2 = new_triangle(M)
+    set_triangle(tv, tn, t, a, b, m, n0, t1, t2)
+    set_triangle(tv, tn, t1, b, c, m, n1, t2, t)
+    set_triangle(tv, tn, t2, c, a, m, n2, t, t1)
+    relink(tn, n1, t, t1)
+    relink(tn, n2, t, t2)
+    store(M, S, t, 0, filt, False, last)
+    store(M, S, t1, 1, filt, False, last)
+    store(M, S, t2, 2, filt, False, last)
+    return True
+
+
+@njit(**NUMBA_OPTS)
+def insert_point(M, S, prm, t, x, y, z):
+    """Pin the point (x, y, z) of t as a vertex at its own height, conformingly.
+
+    Inside t: a 1-to-3 split; on (or too close to) a side: a side split there
+    (2 + 2 with the neighbour); at a free vertex: that vertex is pinned.
+    Returns False when none of these can be made (the point coincides with a
+    vertex already pinned elsewhere: no height field holds both).
+    """
+    vx, vy, vpin, tv = M[3], M[4], M[5], M[6]
+    mx = snap(x, prm.xshift)
+    my = snap(y, prm.yshift)
+    mz = snap(z, prm.zshift)
+    if insert_star(M, S, prm, t, mx, my, mz):
+        return True
+    # too close to a side: put the vertex on the side nearest to the point, at its foot
+    best = -1
+    dmin = np.inf
+    for k in range(3):
+        a = tv[t, k]
+        b = tv[t, (k + 1) % 3]
+        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
+        d = abs(orient(vx[a], vy[a], vx[b], vy[b], mx, my)) / length
+        if d < dmin:
+            dmin = d
+            best = k
+    a = tv[t, best]
+    b = tv[t, (best + 1) % 3]
+    ex, ey = vx[b] - vx[a], vy[b] - vy[a]
+    u = ((mx - vx[a]) * ex + (my - vy[a]) * ey) / (ex * ex + ey * ey)
+    if SIDE_MARGIN_REL < u < 1.0 - SIDE_MARGIN_REL:
+        fx = snap(vx[a] + u * ex, prm.xshift)
+        fy = snap(vy[a] + u * ey, prm.yshift)
+        if split_side(M, S, prm, t, best, fx, fy, mz):
+            return True
+    # at a vertex: pin the nearest one if it is still free
+    v = tv[t, 0]
+    for k in range(1, 3):
+        w = tv[t, k]
+        if np.hypot(vx[w] - mx, vy[w] - my) < np.hypot(vx[v] - mx, vy[v] - my):
+            v = w
+    if np.isnan(vpin[v]) and np.hypot(vx[v] - mx, vy[v] - my) <= PIN_SNAP_FLOORS * np.sqrt(prm.area_floor):
+        vpin[v] = mz
+        return True
+    return False

@@ -1,0 +1,359 @@
+"""Stage: refine. Adaptive subdivision (paper 3.6-3.10, stages 2 and 3) and pinned points.
+
+Stage 2 (``run_queue``) pops triangles and gives each the paper's split
+(``choose_split``: categories 1-4 by which vertices and side midpoints have
+points near them, category 5 at the longest side when its plane misses the
+precision).  Stage 3 (``refine``) unifies the vertex heights, and sends the
+triangles whose mesh error is still above the precision back:
+
+- to a category-5 split while splitting pays (the triangle holds enough
+  points and its last split lowered its error: ``wants_split``);
+- otherwise, our guarantee: its worst point is pinned as a vertex at the
+  point's own z (``pin_worst``), unless ``condition.name_points`` finds it is
+  a point no height field can hold (a wall, a gross outlier), which is then
+  taken out of the mesh's points and named.
+
+Each pin satisfies one point for good and a triangle may hold 0, 1 or 2
+points, so refinement ends on any height field with every covered point
+within the precision.  ``--method paper`` turns pins off and keeps the
+paper's termination (children must hold 3 points off a line).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from . import condition
+from .fit import Heights, facet_plane, unify
+from .layout import (
+    C_CAT,
+    C_NT,
+    C_NV,
+    C_PINS,
+    C_QLEN,
+    C_REFUSED,
+    CAPPED,
+    DONE,
+    FILTERED,
+    FORCED,
+    NEED_SPACE,
+    PAUSED,
+    ST_FAR_S,
+    ST_NEAR_M,
+    ST_NEAR_S,
+    STUCK,
+)
+from .moves import (
+    ROOM_TRIANGLES,
+    ROOM_VERTICES,
+    cut_corner,
+    insert_point,
+    orient,
+    pop,
+    push,
+    scratch,
+    split_longest,
+    split_midpoint,
+    swap_points,
+)
+from .tolerances import NAME_NEIGHBOURS, NUMBA_OPTS, SPLIT_GAIN, SPLIT_MIN_POINTS
+
+
+@njit(**NUMBA_OPTS)
+def choose_split(t, vx, vy, tv, tstat, area_min, percent, min_close):
+    """Which of categories 1-4 applies to t (paper 3.7-3.8), as (category, vertex or side, distance).
+
+    Returns category 0 when none applies.  Side k runs v[k] -> v[k+1]; the
+    distance is where C1/C2 go from the vertex (categories 1, 2, 4).  No
+    threshold is taken below ``min_close`` (a few point spacings): a gap
+    smaller than that is sampling, not an empty region.
+    """
+    x0, y0 = vx[tv[t, 0]], vy[tv[t, 0]]
+    x1, y1 = vx[tv[t, 1]], vy[tv[t, 1]]
+    x2, y2 = vx[tv[t, 2]], vy[tv[t, 2]]
+    area = 0.5 * orient(x0, y0, x1, y1, x2, y2)
+    if area < area_min:
+        return 0, -1, 0.0
+    side = np.empty(3)
+    side[0] = np.hypot(x1 - x0, y1 - y0)
+    side[1] = np.hypot(x2 - x1, y2 - y1)
+    side[2] = np.hypot(x0 - x2, y0 - y2)
+    nclose = 0
+    last_close = -1
+    last_far = -1
+    for k in range(3):
+        # eq. 3 and 5: vertex k touches sides k and k-1
+        thr = max(percent * max(side[k], side[(k + 2) % 3]), min_close)
+        if tstat[t, ST_NEAR_S + k] <= thr:
+            nclose += 1
+            last_close = k
+        else:
+            last_far = k
+    if nclose == 1:
+        # category 1: points cluster at vertex k; cut at R / cos(half angle)
+        k = last_close
+        xs, ys = vx[tv[t, k]], vy[tv[t, k]]
+        xb, yb = vx[tv[t, (k + 1) % 3]], vy[tv[t, (k + 1) % 3]]
+        xc, yc = vx[tv[t, (k + 2) % 3]], vy[tv[t, (k + 2) % 3]]
+        lb = np.hypot(xb - xs, yb - ys)
+        lc = np.hypot(xc - xs, yc - ys)
+        ux = (xb - xs) / lb + (xc - xs) / lc
+        uy = (yb - ys) / lb + (yc - ys) / lc
+        cos_half = ((xb - xs) / lb * ux + (yb - ys) / lb * uy) / np.hypot(ux, uy)
+        return 1, k, tstat[t, ST_FAR_S + k] / cos_half
+    if nclose == 2:
+        # category 2: points are far from vertex k only
+        return 2, last_far, tstat[t, ST_NEAR_S + last_far]
+    if nclose == 0:
+        # category 4: category 2 at the vertex whose nearest point is farthest
+        k = 0
+        for j in range(1, 3):
+            if tstat[t, ST_NEAR_S + j] > tstat[t, ST_NEAR_S + k]:
+                k = j
+        return 4, k, tstat[t, ST_NEAR_S + k]
+    # category 3: all vertices close; the midpoint farthest beyond its threshold (eq. 4 and 6)
+    best = -1
+    worst = 1.0
+    for k in range(3):
+        thr = max(percent * side[k], min_close)
+        r = tstat[t, ST_NEAR_M + k] / thr if thr > 0.0 else 0.0
+        if r > worst:
+            worst = r
+            best = k
+    if best >= 0:
+        return 3, best, 0.0
+    return 0, -1, 0.0
+
+
+@njit(**NUMBA_OPTS)
+def run_queue(M, S, prm, max_splits):
+    """Stage 2: pop triangles and split them until the queue is empty.
+
+    Returns DONE, NEED_SPACE (the caller grows the arrays and calls again),
+    PAUSED (after max_splits, so the caller can show progress) or CAPPED (the
+    triangle cap was reached; the caller reports it).
+    """
+    vx, vy, tv, tc, terr, tstat, tflag, queue, ctr = M[3], M[4], M[6], M[9], M[11], M[12], M[13], M[15], M[16]
+    done = 0
+    while ctr[C_QLEN] > 0:
+        # one pop may split a whole propagation path, then t itself
+        if ctr[C_NT] + ROOM_TRIANGLES > tv.shape[0] or ctr[C_NV] + ROOM_VERTICES > vx.shape[0]:
+            return NEED_SPACE
+        if ctr[C_NT] + ROOM_TRIANGLES > prm.tcap_limit:
+            return CAPPED
+        if done >= max_splits:
+            return PAUSED
+        t = pop(tflag, queue, ctr)
+        forced = (tflag[t] & FORCED) != 0
+        tflag[t] &= ~FORCED
+        if (tflag[t] & FILTERED) or tc[t] == 0:
+            continue
+        ok = False
+        cat, k, dist = choose_split(t, vx, vy, tv, tstat, prm.area_min, prm.percent, prm.min_close)
+        if cat == 3:
+            ok = split_midpoint(M, S, prm, t, k)
+        elif cat != 0:
+            ok = cut_corner(M, S, prm, t, k, dist)
+        if not ok and (terr[t] > prm.precision or forced):
+            cat = 5
+            ok = split_longest(M, S, prm, t)
+            if not ok:
+                tflag[t] |= STUCK
+                ctr[C_REFUSED] += 1
+        if ok:
+            ctr[C_CAT + cat - 1] += 1
+            done += 1
+    return DONE
+
+
+@njit(**NUMBA_OPTS)
+def push_many(idx, tflag, queue, ctr):
+    for t in idx:
+        push(t, tflag, queue, ctr)
+
+
+@njit(**NUMBA_OPTS)
+def worst_point(M, vz, t):
+    """(index, |error|) of the point of t farthest from the mesh; (-1, 0) when t is empty."""
+    px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
+    i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
+    a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
+    best = -1
+    worst = 0.0
+    for i in range(ts[t], ts[t] + tc[t]):
+        e = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        if e > worst:
+            worst = e
+            best = i
+    return best, worst
+
+
+@njit(**NUMBA_OPTS)
+def worst_points(M, vz, tris):
+    """worst_point of each triangle of ``tris``."""
+    idx = np.empty(tris.shape[0], np.int64)
+    err = np.empty(tris.shape[0])
+    for j in range(tris.shape[0]):
+        idx[j], err[j] = worst_point(M, vz, tris[j])
+    return idx, err
+
+
+@njit(**NUMBA_OPTS)
+def take_out(M, tris, idx):
+    """Take point idx[j] out of triangle tris[j]'s range (it moves to a slot no triangle owns)."""
+    px, py, pz, ts, tc = M[0], M[1], M[2], M[8], M[9]
+    for j in range(tris.shape[0]):
+        t = tris[j]
+        last = ts[t] + tc[t] - 1
+        swap_points(px, py, pz, idx[j], last)
+        tc[t] -= 1
+
+
+@njit(**NUMBA_OPTS)
+def pin_worst(M, S, prm, tris, vz, cand, cand_z):
+    """Pin the worst point of each triangle of ``tris`` still above the precision.
+
+    ``vz`` holds the current heights and room for the new vertices; a pinned
+    vertex's height is written into it, so later triangles of the same pass
+    see the mesh as it now is.  When the worst point is still ``cand[j]`` it
+    is pinned at ``cand_z[j]`` (the middle of the points at its XY), else at
+    its own z.  Returns the number of pins made; a triangle whose pin is
+    refused is marked STUCK.
+    """
+    vpin, tv, tc, tflag, ctr = M[5], M[6], M[9], M[13], M[16]
+    made = 0
+    for j in range(tris.shape[0]):
+        t = tris[j]
+        if (tflag[t] & FILTERED) or tc[t] == 0:
+            continue
+        i, e = worst_point(M, vz, t)
+        if e <= prm.precision:
+            continue
+        z = cand_z[j] if i == cand[j] else M[2][i]
+        if insert_point(M, S, prm, t, M[0][i], M[1][i], z):
+            for k in range(3):
+                v = tv[t, k]
+                if not np.isnan(vpin[v]):
+                    vz[v] = vpin[v]
+            made += 1
+            ctr[C_PINS] += 1
+        else:
+            tflag[t] |= STUCK
+    return made
+
+
+class Named(NamedTuple):
+    """Points taken out of the mesh because no height field can hold them (centred coordinates)."""
+
+    xyz: np.ndarray  # (K, 3)
+    kind: np.ndarray  # (K,) condition.NON_HEIGHT_FIELD or condition.OUTLIER
+
+
+class Refinement(NamedTuple):
+    heights: Heights  # the final unification
+    capped: bool  # the triangle cap stopped refinement
+    rounds: list  # one dict per stage-3 round: triangles, error, rule
+    named: Named
+
+
+def run_stage2(mesh, S, prm, progress, round_no):
+    """Run the subdivision queue to its end, growing arrays and reporting progress."""
+    while True:
+        code = run_queue(mesh.arrays(), S, prm, 20000)
+        if code == NEED_SPACE:
+            mesh.ensure(mesh.nv + ROOM_VERTICES + 1024, mesh.nt + ROOM_TRIANGLES + 1024)
+        elif code == PAUSED:
+            if progress:
+                progress("subdivide", triangles=mesh.nt, round=round_no, queue=int(mesh.ctr[C_QLEN]))
+        else:
+            return code
+
+
+def push_all(mesh, idx):
+    push_many(np.asarray(idx, np.int64), mesh.tflag, mesh.queue, mesh.ctr)
+
+
+def wants_split(mesh, tris, err_t, prm):
+    """Which of the triangles ``tris`` above the precision get a category-5 split (the rest a pin).
+
+    A split pays while the triangle holds enough points to shape its
+    children and its last forced split lowered its error by SPLIT_GAIN.
+    """
+    v = mesh.tv[tris]
+    area = 0.5 * orient(mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]],
+                        mesh.vx[v[:, 2]], mesh.vy[v[:, 2]])
+    return ((mesh.tc[tris] >= SPLIT_MIN_POINTS) & (err_t[tris] <= SPLIT_GAIN * mesh.tlast[tris])
+            & (area >= 8.0 * prm.area_floor))
+
+
+def local_points(mesh, tris):
+    """Indices of the points of every live triangle sharing a vertex with ``tris``."""
+    nt = mesh.nt
+    near_v = np.zeros(mesh.nv, bool)
+    near_v[mesh.tv[tris].ravel()] = True
+    near = np.flatnonzero(near_v[mesh.tv[:nt]].any(axis=1) & ((mesh.tflag[:nt] & FILTERED) == 0))
+    counts = mesh.tc[near]
+    starts = np.repeat(mesh.ts[near] - np.cumsum(counts) + counts, counts)
+    return starts + np.arange(int(counts.sum()))
+
+
+def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
+    """Pin the worst point of each triangle of ``tris``, or name it when no height field holds it."""
+    M = mesh.arrays()
+    idx, _ = worst_points(M, vz, tris)
+    has = idx >= 0
+    tris, idx = tris[has], idx[has]
+    near = local_points(mesh, tris)
+    cand = np.column_stack([mesh.px[idx], mesh.py[idx], mesh.pz[idx]])
+    local = np.column_stack([mesh.px[near], mesh.py[near], mesh.pz[near]])
+    kind, pin_z = condition.name_points(cand, idx, local, near, prm.precision, r_same_xy, NAME_NEIGHBOURS, relief)
+    out = kind != condition.KEPT
+    if out.any():
+        named.append((cand[out], kind[out]))
+        take_out(M, tris[out], idx[out])
+    keep = ~out
+    mesh.ensure(mesh.nv + int(keep.sum()) + 16, mesh.nt + 2 * int(keep.sum()) + 16)
+    room = np.zeros(len(mesh.vx))
+    room[: len(vz)] = vz
+    return pin_worst(mesh.arrays(), S, prm, tris[keep].astype(np.int64), room, idx[keep], pin_z[keep]) + int(out.sum())
+
+
+def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
+    """Stages 2 and 3: subdivide, unify, and act on the triangles still above precision.
+
+    Stops when the mesh error meets the precision, when nothing more can be
+    done (every triangle above it is STUCK), when the triangle cap is
+    reached, or after ``method.max_rounds`` rounds.
+    """
+    S = scratch()
+    push_all(mesh, mesh.live())
+    rounds, named = [], []
+    round_no = 0
+    while True:
+        capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
+        h = unify(mesh, zshift, method.rules, method.max_leverage)
+        live = mesh.live()
+        rounds.append(dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule,
+                           pins=int(mesh.ctr[C_PINS])))
+        if progress:
+            progress("unify", triangles=len(live), round=round_no, error=h.error)
+        if h.error <= prm.precision or capped or round_no >= method.max_rounds:
+            break
+        bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+        if len(bad) == 0:
+            break
+        split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
+        forced = bad[split]
+        mesh.tlast[forced] = h.err_t[forced]
+        mesh.tflag[forced] |= FORCED
+        push_all(mesh, forced)
+        if method.pins and not split.all():
+            pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
+        round_no += 1
+    if named:
+        xyz = np.concatenate([n[0] for n in named])
+        kind = np.concatenate([n[1] for n in named])
+    else:
+        xyz, kind = np.empty((0, 3)), np.empty(0, np.int8)
+    return Refinement(h, capped, rounds, Named(xyz, kind))
