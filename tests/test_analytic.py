@@ -91,15 +91,61 @@ def test_points_far_from_every_vertex_give_category_4():
     assert r.stats["splits"]["cat4_far_corner_cut"] >= 1
 
 
-def test_precision_below_point_spacing_is_reported_not_looped():
-    # noise of 0.05 mm cannot be met at 0.001 mm: the run ends and says where
+def test_precision_below_the_noise_is_still_met_and_said():
+    # noise of 0.05 mm at 0.001 mm: the run says so before meshing and goes on to meet it (by pins)
     rng = np.random.default_rng(5)
     cloud = plane_cloud(5000)
     cloud[:, 2] += rng.normal(0, 0.05, len(cloud))
-    r = scanmesh.triangulate(cloud, precision=0.001, nseg=(2, 2))
+    seen = {}
+    r = scanmesh.triangulate(cloud, precision=0.001, nseg=(2, 2), progress=lambda stage, **kw: seen.setdefault(stage, kw))
     s = r.stats
-    assert not s["precision_met"]
-    assert s["unreachable_triangles"] > 0
-    assert s["unreachable_max_error"] == pytest.approx(s["error"])
-    assert s["covered_fraction"] > 0.99
-    assert referee(r, cloud)["valid"]
+    assert seen["noise"]["supported_precision"] > 0.001  # said before meshing
+    assert s["precision_below_noise"]
+    assert s["precision_met"] and s["pinned_points"] > 0.5 * len(cloud)
+    rep = referee(r, cloud, 0.001)
+    assert rep["passed"] and rep["covered_fraction"] == 1.0, rep
+
+
+def bumpy(n, seed):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, 50, (n, 2))
+    z = 3 * np.sin(xy[:, 0] / 4) * np.cos(xy[:, 1] / 5) + 0.5 * np.sin(xy[:, 0] + xy[:, 1])
+    return np.column_stack([xy, z])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sparse_bumpy_cloud_at_a_tight_precision_meets_it_everywhere(seed):
+    # 2,000 points, features a few points wide: most triangles end with 0-2 points
+    cloud = bumpy(2000, seed)
+    r = scanmesh.triangulate(cloud, precision=0.001)
+    rep = referee(r, cloud, 0.001)
+    assert rep["passed"], rep
+    assert rep["covered_fraction"] == 1.0
+    assert r.stats["unreachable_triangles"] == 0 and r.stats["precision_met"]
+
+
+def test_full_raster_is_covered_and_met():
+    # a lattice (every child of a lattice triangle gets 1-2 collinear points: the paper's method stalls)
+    y, x = np.mgrid[0:60, 0:80]
+    z = np.round(20 * np.sin(x / 9.0) * np.cos(y / 7.0))  # integer heights, flat terraces included
+    cloud = np.column_stack([x.ravel() + 0.5, y.ravel() + 0.5, z.ravel()]).astype(float)
+    r = scanmesh.triangulate(cloud, precision=0.5)
+    rep = referee(r, cloud, 0.5)
+    assert rep["passed"] and rep["covered_fraction"] == 1.0 and rep["holes"] == 0, rep
+    paper = scanmesh.triangulate(cloud, precision=0.5, method="paper").stats
+    assert not paper["precision_met"]  # the published termination cannot get there
+
+
+def test_pinholes_stay_meshed_and_real_holes_open():
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(0, 40, (60000, 2))
+    spacing = np.sqrt(40 * 40 / 60000)
+    keep = np.hypot(xy[:, 0] - 12, xy[:, 1] - 20) > 5.0  # a real hole, 10 mm across
+    keep &= np.hypot(xy[:, 0] - 30, xy[:, 1] - 20) > 2 * spacing  # a sampling gap, 4 spacings across
+    cloud = np.column_stack([xy[keep], 0.05 * xy[keep, 0] + 0.02 * np.sin(xy[keep, 1])])
+    r = scanmesh.triangulate(cloud, precision=0.01)
+    rep = referee(r, cloud, 0.01)
+    assert rep["passed"], rep
+    # the real hole, and only it (4 area / perimeter of its jagged polygon reads below its 10 mm)
+    assert rep["holes"] == 1 and rep["hole_narrowest"] > 6.0
+    assert r.stats["holes_opened"] == 1

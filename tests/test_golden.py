@@ -14,12 +14,15 @@ def first_200k():
     return sample("first", 200000, seed=0)
 
 
-def test_golden_first_200k(first_200k):
-    r = scanmesh.triangulate(first_200k, precision=0.05, nseg=(5, 5))
+@pytest.mark.parametrize("method", ["ours", "paper"])
+def test_golden_first_200k(first_200k, method):
+    r = scanmesh.triangulate(first_200k, precision=0.05, nseg=(5, 5), method=method)
     s = r.stats
-    assert (s["triangles"], s["vertices"]) == GOLDEN["triangles_vertices"]
-    assert s["error"] == pytest.approx(GOLDEN["error"], abs=1e-12)
-    assert s["points_covered"] == GOLDEN["points_covered"]
+    g = GOLDEN[method]
+    assert (s["triangles"], s["vertices"]) == g["triangles_vertices"]
+    # numpy and scipy are not pinned: the error may move in its last digits, the counts may not
+    assert s["error"] == pytest.approx(g["error"], rel=1e-9)
+    assert s["points_covered"] == g["points_covered"]
 
 
 def test_rerun_is_byte_identical(first_200k, tmp_path):
@@ -35,5 +38,10 @@ def test_input_array_is_not_modified(first_200k):
     assert np.array_equal(before, first_200k)
 
 
-# measured on this fixture; a change here means the method changed: say why in the commit
-GOLDEN = dict(triangles_vertices=(2325, 1208), error=0.049423941984207964, points_covered=200000)
+# measured on this fixture; a change here means the method changed: say why in the commit.
+# The paper's method misses 0.05 here (200 k points are 70x sparser than its clouds: planes of a few
+# points extrapolate), which is what it does as published.
+GOLDEN = {
+    "ours": dict(triangles_vertices=(2358, 1220), error=0.049945378278764885, points_covered=200000),
+    "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
+}

@@ -1,69 +1,73 @@
-"""Real scans from ../shared/data: triangulate, then verify with the referee.
+"""Real scans from ../shared/data: the precision is met, as the referee measures it.
 
-Skipped cleanly when the folder is absent.  Precisions are the ones each
-data set can support (its units: feet, metres); the point is that the run
-ends, the mesh is a valid height field, and the referee agrees with the
-mesher's report.
+Skipped cleanly when the folder is absent.  Each case runs the command a user
+would (`scanmesh triangulate`, then `scanmesh check` on the written STL with
+the same options) at the precision of the issue's table, in the cloud's own
+units (feet for autzen, metres for the rest).
 """
 
+import json
 import os
 
-import numpy as np
 import pytest
 
-import scanmesh
-from scanmesh import condition
-from scanmesh.check import check_mesh
+from scanmesh.cli import main
 from scanmesh.read import load
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
 
 CASES = {
-    # name: (file, load options, conditioning, up, precision, expected units)
-    "autzen-ground": ("autzen-trim/autzen_trim.laz", dict(classes=[2]), (), "+z", 1.0, "foot"),
-    "autzen-last-returns": ("autzen-trim/autzen_trim.laz", dict(returns="last"), ("top",), "+z", 2.0, "foot"),
-    "hexbin": ("pdal-hexbin-crop/hexbin-crop.las", dict(classes=[2]), (), "+z", 1.0, "metre"),
-    "isprs-ground": ("isprs-samp11/samp11-utm-ground.pcd", {}, ("dedupe",), "+z", 1.0, None),
-    "isprs-full": ("isprs-samp11/samp11-utm.pcd", {}, ("dedupe", "outliers", "top"), "+z", 2.0, None),
-    "fuji": ("fuji-terrain-rgb/fuji.png", dict(pixel_size=30.0), (), "+z", 10.0, None),
-    "mug": ("pcl-mug-stereo/table_scene_mug_stereo_textured.pcd", {}, ("top",), "-z", 0.005, None),
+    # name: (file, precision, options for both commands)
+    "autzen-ground": ("autzen-trim/autzen_trim.laz", 0.5, ["--classes", "2"]),
+    "hexbin-ground": ("pdal-hexbin-crop/hexbin-crop.las", 0.25, ["--classes", "2"]),
+    "isprs-ground": ("isprs-samp11/samp11-utm-ground.pcd", 0.5, ["--top-surface"]),
+    "fuji-30m": ("fuji-terrain-rgb/fuji.png", 5.0, ["--pixel-size", "30"]),
+    "mug": ("pcl-mug-stereo/table_scene_mug_stereo_textured.pcd", 0.005, ["--up=-z", "--top-surface"]),
 }
 
 
+def _run(argv):
+    return main([str(a) for a in argv])
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_real_scan_is_triangulated_and_verified(name):
-    path, opts, steps, up, precision, units = CASES[name]
-    path = os.path.join(DATA, path)
+def test_real_scan_meets_its_precision(name, tmp_path, capsys):
+    rel, precision, opts = CASES[name]
+    path = os.path.join(DATA, rel)
     if not os.path.exists(path):
         pytest.skip(f"{path} not present")
-    pts, meta = load(path, **opts)
-    assert meta["units"] == units
-    pts = condition.to_up(pts, up)
-    pts, nonfinite = condition.drop_nonfinite(pts)
-    if "dedupe" in steps:
-        pts, _ = condition.collapse_duplicates(pts)
-    if "outliers" in steps:
-        pts, _ = condition.remove_outliers(pts)
-    if "top" in steps:
-        pts, _ = condition.top_surface(pts)
-    r = scanmesh.triangulate(pts, precision=precision)
-    s = r.stats
-    c = check_mesh(r.vertices[r.triangles] + np.asarray(s["origin"]), pts, precision=precision)
-    assert c["valid"], c
-    assert c["triangles"] == s["triangles"]
-    assert abs(c["max_error"] - s["error"]) < 1e-6 * max(1.0, s["error"])
-    assert c["points_covered"] >= s["points_covered"] - 10
-    assert s["covered_fraction"] > 0.9
-    if not s["precision_met"]:
-        # honest about where and by how much
-        assert s["unreachable_triangles"] > 0 and s["unreachable_max_error"] >= s["error"] - 1e-9
-        assert s["supported_precision"] > 0
+    stl, tj, cj = tmp_path / "m.stl", tmp_path / "t.json", tmp_path / "c.json"
+    code = _run(["triangulate", path, "-o", stl, "--precision", precision, "--json", tj, "--quiet", *opts])
+    t = json.loads(tj.read_text())
+    assert code == 0, capsys.readouterr().err
+    assert _run(["check", stl, path, "--precision", precision, "--json", cj, "--quiet", *opts]) == 0
+    c = json.loads(cj.read_text())
+    assert c["passed"] and c["max_error"] <= precision
+    assert c["covered_fraction"] >= 0.999
+    assert c["hole_narrowest"] is None or c["hole_narrowest"] >= t["min_hole"] * (1 - 1e-6)
+    assert c["triangles"] == t["triangles"]
+
+
+def test_isprs_ground_names_its_float32_twins_without_top_surface(tmp_path, capsys):
+    # northing stored as float32 (0.5 m steps): 38 XY positions hold points more than 1 m apart in z
+    path = os.path.join(DATA, CASES["isprs-ground"][0])
+    if not os.path.exists(path):
+        pytest.skip(f"{path} not present")
+    tj = tmp_path / "t.json"
+    code = _run(["triangulate", path, "-o", tmp_path / "m.stl", "--precision", 0.5, "--json", tj, "--quiet"])
+    t = json.loads(tj.read_text())
+    assert code == 1
+    assert "--top-surface" in capsys.readouterr().err
+    assert t["non_height_field_points"] >= 38
+    assert t["error"] == pytest.approx(t["named_max_error"])  # only they miss
 
 
 def test_mug_has_nans_counted():
-    path = os.path.join(DATA, "pcl-mug-stereo/table_scene_mug_stereo_textured.pcd")
+    path = os.path.join(DATA, CASES["mug"][0])
     if not os.path.exists(path):
         pytest.skip("mug not present")
     pts, _ = load(path)
+    from scanmesh import condition
+
     kept, dropped = condition.drop_nonfinite(pts)
     assert dropped == 97920 and len(kept) == 307200 - 97920

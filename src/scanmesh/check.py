@@ -10,7 +10,10 @@ vertices welded by exact coordinates, and then measured:
   taken: max, RMS, the worst point, covered fraction, points over precision;
 - validity: XY overlaps between facets, T-junctions, degenerate facets,
   facets facing down, stored normals that disagree with the vertex order;
-- overreach: the share of mesh area over XY regions with no points.
+- overreach: the share of mesh area over XY regions with no points;
+- holes: the interior boundary loops (clockwise seen from +Z, as a hole in a
+  counter-clockwise mesh runs), each with its area and width (4 area /
+  perimeter: the diameter of a round hole).
 """
 
 import os
@@ -311,6 +314,43 @@ def _occupancy(pts, centre, x0, y0, w, nx, ny, out):
 # ---------------------------------------------------------------- measuring
 
 
+def boundary_loops(verts, tri):
+    """Holes of a mesh: (area, width, perimeter) of each clockwise loop of boundary edges.
+
+    Boundary edges (used by one facet) are grouped by the vertices they share;
+    a group's signed area (shoelace over its directed edges) is negative for
+    a hole and positive for an outline.
+    """
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    _, inv, uses = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    b = e[uses[inv.ravel()] == 1]
+    if len(b) == 0:
+        return []
+    # union-find over the boundary vertices
+    parent = np.arange(len(verts))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, c in b:
+        ra, rc = root(a), root(c)
+        if ra != rc:
+            parent[max(ra, rc)] = min(ra, rc)
+    group = np.array([root(a) for a in b[:, 0]])
+    x, y = verts[:, 0], verts[:, 1]
+    cross = x[b[:, 0]] * y[b[:, 1]] - x[b[:, 1]] * y[b[:, 0]]
+    length = np.hypot(x[b[:, 1]] - x[b[:, 0]], y[b[:, 1]] - y[b[:, 0]])
+    ids, g = np.unique(group, return_inverse=True)
+    area = 0.5 * np.bincount(g, weights=cross, minlength=len(ids))
+    perim = np.bincount(g, weights=length, minlength=len(ids))
+    holes = area < 0
+    return [(float(-a), float(-4 * a / p), float(p)) for a, p in zip(area[holes], perim[holes])]
+
+
 def _grid_for(xmin, ymin, xmax, ymax, n_items):
     """A square bucket grid over a box with about two items per bucket."""
     ex = max(xmax - xmin, 1e-12)
@@ -399,6 +439,7 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     in_mesh = gown >= 0
     overreach = float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 
+    holes = sorted(boundary_loops(v, tri), key=lambda h: h[1])
     over = int((abs_err > precision).sum()) if precision is not None else None
     valid = overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and int(degenerate.sum()) == 0 and int(down.sum()) == 0 and normals_bad == 0
     passed = valid and (precision is None or max_error <= precision)
@@ -425,6 +466,9 @@ def check_mesh(facets, cloud, precision=None, normals=None):
         mesh_area=float(np.abs(area_xy).sum()),
         mesh_area_3d=float(area3.sum()),
         overreach_fraction=overreach,
+        holes=len(holes),
+        hole_narrowest=holes[0][1] if holes else None,
+        hole_sizes=[dict(area=a, width=w) for a, w, _ in holes[:20]],
         valid=bool(valid),
         passed=bool(passed),
     )
@@ -483,4 +527,9 @@ def print_report(r):
     t.add_row("Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}")
     t.add_row("Degenerate / downward / bad normals", f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}")
     t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
+    if r["holes"]:
+        sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
+        t.add_row("Holes (interior loops)", f"{r['holes']}; narrowest widths {sizes}")
+    else:
+        t.add_row("Holes (interior loops)", "none")
     Console().print(t)

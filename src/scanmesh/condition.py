@@ -35,6 +35,11 @@ OUTLIER_SIGMAS = 10.0
 OUTLIER_PRECISIONS = 10.0
 OUTLIER_RELIEF = 0.5
 
+# A pair of points nearly at the same XY is a wall, not a surface, when the
+# slope between them exceeds this (89.4 degrees): a height field could still pass
+# through both, but only as a cliff the scan cannot have seen from above.
+MAX_HEIGHT_FIELD_SLOPE = 100.0
+
 
 def to_up(points, up):
     """Rotate the cloud so the tool axis ``up`` ("+z", "-z", "+y", ...) becomes +Z."""
@@ -97,7 +102,8 @@ def top_surface(points):
 
 
 def drop_same_xy(points, precision):
-    """Drop the lower point of every pair at (nearly) the same XY whose z differ by more than 2 * precision.
+    """Drop the lower point of every pair at (nearly) the same XY whose z differ by more than 2 * precision
+    (and by more than MAX_HEIGHT_FIELD_SLOPE times their XY distance).
 
     No height field holds both within the precision (a wall, an overhang,
     coordinates rounded to float32); seen from the tool axis the upper one is
@@ -118,7 +124,8 @@ def drop_same_xy(points, precision):
     exact = _same_xy_groups(points)
     pairs = np.concatenate([pairs.reshape(-1, 2), exact]) if len(exact) else pairs.reshape(-1, 2)
     i, j = pairs[:, 0], pairs[:, 1]
-    far = np.abs(points[i, 2] - points[j, 2]) > 2.0 * precision
+    dz = np.abs(points[i, 2] - points[j, 2])
+    far = (dz > 2.0 * precision) & (dz > MAX_HEIGHT_FIELD_SLOPE * np.hypot(*(points[i, :2] - points[j, :2]).T))
     lower = np.where(points[i, 2] < points[j, 2], i, j)[far]
     keep = np.ones(len(points), bool)
     keep[lower] = False
@@ -141,16 +148,18 @@ def _same_xy_groups(points):
 KEPT, NON_HEIGHT_FIELD, OUTLIER = 0, 1, 2
 
 
-def name_points(cand, cand_index, local, local_index, precision, r_same_xy, k, relief):
+def name_points(cand, cand_index, local, local_index, precision, r_same_xy, r_pin, k, relief):
     """Which candidate points no height field within ``precision`` can hold.
 
     ``cand`` (C, 3) are the points refinement would pin next (rows
     ``cand_index`` of the mesh's points), ``local`` (L, 3) the points around
     them (rows ``local_index``).  A candidate is
 
-    - NON_HEIGHT_FIELD when another point lies within ``r_same_xy`` in XY and
-      more than twice the precision away in z (a wall, an overhang, rounded
-      coordinates): no surface z = f(x, y) passes within the precision of both;
+    - NON_HEIGHT_FIELD when another point lies within ``r_same_xy`` in XY,
+      more than twice the precision away in z and steeper than
+      MAX_HEIGHT_FIELD_SLOPE from it (a wall, an overhang, rounded
+      coordinates): no part surface z = f(x, y) passes within the precision
+      of both;
     - OUTLIER when it lies far off the plane of its ``k`` nearest neighbours:
       more than OUTLIER_SIGMAS times their own scatter about that plane and
       more than OUTLIER_PRECISIONS precisions and more than OUTLIER_RELIEF of
@@ -158,8 +167,9 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, k, r
     - KEPT otherwise.
 
     Returns (kind, pin_z): the int8 codes, and the height to pin a kept
-    candidate at, the middle of the z range of the points at its XY (its own
-    z when it is alone there), so that all of them are within the precision.
+    candidate at: the middle of the z range of the points within ``r_pin``
+    (closer than any two vertices may be, so one vertex serves them all),
+    its own z when it is alone there.
     """
     from scipy.spatial import cKDTree
 
@@ -174,8 +184,10 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, k, r
     other = local_index[nbr] != cand_index[:, None]
     dz = np.abs(local[nbr, 2] - cand[:, 2:3])
     same = other & (dist <= r_same_xy)
-    kind[(same & (dz > 2.0 * precision)).any(axis=1)] = NON_HEIGHT_FIELD
-    zs = np.where(same, local[nbr, 2], cand[:, 2:3])
+    wall = same & (dz > 2.0 * precision) & (dz > MAX_HEIGHT_FIELD_SLOPE * dist)
+    kind[wall.any(axis=1)] = NON_HEIGHT_FIELD
+    # pooled: data points only (local_index >= 0; pinned vertices come in as -1 - v)
+    zs = np.where(other & (dist <= r_pin) & (local_index[nbr] >= 0), local[nbr, 2], cand[:, 2:3])
     pin_z = 0.5 * (zs.min(axis=1) + zs.max(axis=1))
     if kk >= 5:
         # plane through the neighbours (the candidate left out), in coordinates centred on the candidate

@@ -127,6 +127,20 @@ def partition(px, py, pz, s, c, l1, l2, has_l2):
 
 
 @njit(**NUMBA_OPTS)
+def all_left(px, py, s, c, ax, ay, bx, by):
+    """Whether every point of [s, s+c) is left of or on the line a -> b.
+
+    A vertex put on a side is snapped to its float32 position, which can move
+    the new side across a point lying within rounding of the old one; the
+    move is then refused, so a point is always inside the triangle owning it.
+    """
+    for i in range(s, s + c):
+        if orient(ax, ay, bx, by, px[i], py[i]) < 0.0:
+            return False
+    return True
+
+
+@njit(**NUMBA_OPTS)
 def star_region(mx, my, ax, ay, bx, by, cx, cy, x, y):
     """Which child of the star (a, b, m), (b, c, m), (c, a, m) holds (x, y): 0, 1 or 2.
 
@@ -270,6 +284,8 @@ def split_in_two(M, S, prm, t, k, mx, my, row):
     line = S[6]
     line[0], line[1], line[2], line[3] = mx, my, xc, yc
     c0, c1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line, False)
+    if not (all_left(M[0], M[1], ts[t], c0, xa, ya, mx, my) and all_left(M[0], M[1], ts[t] + c0, c1, mx, my, xb, yb)):
+        return False
     fit_child(M, S, row, ts[t], c0, xa, ya, mx, my, xc, yc)
     fit_child(M, S, row + 1, ts[t] + c0, c1, mx, my, xb, yb, xc, yc)
     filt = (tflag[t] & FILTERED) != 0
@@ -301,19 +317,41 @@ def commit_in_two(M, S, prm, t, k, m, partner_first, partner_second, second, row
 
 
 @njit(**NUMBA_OPTS)
+def float32_step(v, shift, step):
+    """The float32 output position ``step`` (-1, 0, +1) ulps from the float32-exact ``v``."""
+    if step == 0:
+        return v
+    return np.float64(np.nextafter(np.float32(v + shift), np.float32(step * np.inf))) - shift
+
+
+@njit(**NUMBA_OPTS)
 def split_side(M, S, prm, t, k, mx, my, pin_z):
-    """Insert a vertex at (mx, my) on side k of t and on the same side of its neighbour."""
+    """Insert a vertex at (mx, my) on side k of t and on the same side of its neighbour.
+
+    (mx, my) is float32-exact, so it lies on the side only to within rounding;
+    when that puts a point of t or of the neighbour outside its child (points
+    exactly on the side: lattice data), the eight float32 positions around it
+    are tried in turn, the first that keeps every point inside wins.
+    """
     tv, tn = M[6], M[7]
     a = tv[t, k]
     b = tv[t, (k + 1) % 3]
     n = tn[t, k]
-    if not split_in_two(M, S, prm, t, k, mx, my, 0):
+    kn = side_index(tv, n, b, a) if n >= 0 else -1
+    if n >= 0 and kn < 0:
         return False
-    kn = -1
-    if n >= 0:
-        kn = side_index(tv, n, b, a)
-        if kn < 0 or not split_in_two(M, S, prm, n, kn, mx, my, 3):
-            return False
+    found = False
+    for trial in range(9):
+        x = float32_step(mx, prm.xshift, trial % 3 - 1 if trial > 0 else 0)
+        y = float32_step(my, prm.yshift, trial // 3 - 1 if trial > 0 else 0)
+        if trial == 4:
+            continue  # (0, 0): the first trial
+        if split_in_two(M, S, prm, t, k, x, y, 0) and (n < 0 or split_in_two(M, S, prm, n, kn, x, y, 3)):
+            found = True
+            mx, my = x, y
+            break
+    if not found:
+        return False
     m = new_vertex(M, mx, my, pin_z)
     t2 = new_triangle(M)
     n2 = new_triangle(M) if n >= 0 else -1
@@ -372,9 +410,16 @@ def cut_corner(M, S, prm, t, k, dist):
     line[0], line[1], line[2], line[3] = c2x, c2y, c1x, c1y
     ck, cq1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line2, True)
     s = ts[t]
+    # the new sides on S1 -> S2 and S3 -> S1 (see all_left): K's two, and the quadrilateral's
+    cq2 = tc[t] - ck - cq1
+    if not (all_left(M[0], M[1], s, ck, x1, y1, c2x, c2y) and all_left(M[0], M[1], s, ck, c1x, c1y, x1, y1)):
+        return False
+    if not (all_left(M[0], M[1], s + ck, cq1 + cq2, c2x, c2y, x2, y2)
+            and all_left(M[0], M[1], s + ck, cq1 + cq2, x3, y3, c1x, c1y)):
+        return False
     fit_child(M, S, 0, s, ck, x1, y1, c2x, c2y, c1x, c1y)
     fit_child(M, S, 1, s + ck, cq1, q1[0], q1[1], q1[2], q1[3], q1[4], q1[5])
-    fit_child(M, S, 2, s + ck + cq1, tc[t] - ck - cq1, q2[0], q2[1], q2[2], q2[3], q2[4], q2[5])
+    fit_child(M, S, 2, s + ck + cq1, cq2, q2[0], q2[1], q2[2], q2[3], q2[4], q2[5])
     filt = (tflag[t] & FILTERED) != 0
     strict = prm.strict > 0.0
     if not (child_ok(S, 0, filt, strict) and child_ok(S, 1, filt, strict) and child_ok(S, 2, filt, strict)):

@@ -262,13 +262,13 @@ def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
     return mesh
 
 
-def refine_params(fr, precision, area_min, percent_subd, spacing, n_points, nt0, method):
+def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method):
     return Params(
         precision=float(precision), area_min=float(area_min), percent=float(percent_subd),
         area_floor=AREA_FLOOR_REL * float(fr.extent[0] * fr.extent[1]),
         xshift=float(fr.shift[0]), yshift=float(fr.shift[1]), zshift=float(fr.shift[2]),
         tcap_limit=float(4 * n_points + 4 * nt0),  # a hard cap on triangles makes termination unconditional
-        min_close=CLOSE_MIN_SPACINGS * spacing if method.close_floor else 0.0,
+        min_close=min_close if method.close_floor else 0.0,
         strict=1.0 if method.strict else 0.0, lepp=1.0 if method.lepp else 0.0,
     )
 
@@ -426,7 +426,10 @@ def triangulate(
 
     # adaptive subdivision (3.6-3.10) and our pinned points
     t0 = time.perf_counter()
-    prm = refine_params(fr, precision, area_min, percent_subd, spacing, n_points, nt0, meth)
+    # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
+    min_hole_used = MIN_HOLE_SPACINGS * spacing if min_hole is None else float(min_hole)
+    min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole_used)
+    prm = refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, meth)
     written = np.abs(np.r_[fr.pmin - fr.origin, fr.pmax - fr.origin]).max()  # float32 resolution of the output
     r_same_xy = max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
     rounds, capped = [], False
@@ -441,10 +444,9 @@ def triangulate(
     # trim empty area, then the quality of boundary triangles (3.9)
     t0 = time.perf_counter()
     nr = measure_named(mesh, named, h.vz, fr, remove_non_height_field, remove_outliers)
-    min_hole_used = MIN_HOLE_SPACINGS * spacing if min_hole is None else float(min_hole)
     keep = np.zeros(mesh.nt, bool)
     keep[nr.owners[nr.owners >= 0]] = True
-    tr = trim.trim(mesh, keep, min_hole_used, lambda tris: refine.local_points(mesh, tris)) if meth.trim else None
+    tr = trim.trim(mesh, keep, min_hole_used) if meth.trim else None
     flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
     removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
                                              ratio_height if meth.quality_filter else np.inf, flat)

@@ -57,7 +57,7 @@ from .moves import (
     split_midpoint,
     swap_points,
 )
-from .tolerances import NAME_NEIGHBOURS, NUMBA_OPTS, SPLIT_GAIN, SPLIT_MIN_POINTS
+from .tolerances import NAME_NEIGHBOURS, NUMBA_OPTS, PIN_SNAP_FLOORS, SPLIT_GAIN, SPLIT_MIN_POINTS
 
 
 @njit(**NUMBA_OPTS)
@@ -211,26 +211,33 @@ def take_out(M, tris, idx):
 
 
 @njit(**NUMBA_OPTS)
-def pin_worst(M, S, prm, tris, vz, cand, cand_z):
+def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first):
     """Pin the worst point of each triangle of ``tris`` still above the precision.
 
     ``vz`` holds the current heights and room for the new vertices; a pinned
     vertex's height is written into it, so later triangles of the same pass
-    see the mesh as it now is.  When the worst point is still ``cand[j]`` it
-    is pinned at ``cand_z[j]`` (the middle of the points at its XY), else at
-    its own z.  Returns the number of pins made; a triangle whose pin is
-    refused is marked STUCK.
+    see the mesh as it now is.  When the worst point is still the candidate
+    ``cand[j]`` (slot) at ``cand_xyz[j]`` it is pinned at ``cand_z[j]`` (the middle of the points at its XY), else at
+    its own z.  Where the pin would make a sliver, t gets a category-5 split
+    instead and the next round pins again; when that is refused too, t is
+    marked STUCK.  Starts at ``tris[first]``; returns (moves made, where it
+    stopped): short of the end when the arrays need to grow.
     """
-    vpin, tv, tc, tflag, ctr = M[5], M[6], M[9], M[13], M[16]
+    vx, vpin, tv, tc, tflag, ctr = M[3], M[5], M[6], M[9], M[13], M[16]
     made = 0
-    for j in range(tris.shape[0]):
+    for j in range(first, tris.shape[0]):
+        if ctr[C_NT] + ROOM_TRIANGLES > tv.shape[0] or ctr[C_NV] + ROOM_VERTICES > vx.shape[0]:
+            return made, j  # the caller grows the arrays and resumes at j
         t = tris[j]
         if (tflag[t] & FILTERED) or tc[t] == 0:
             continue
         i, e = worst_point(M, vz, t)
         if e <= prm.precision:
             continue
-        z = cand_z[j] if i == cand[j] else M[2][i]
+        # an earlier move of this pass may have reordered t's points: the same slot, the same point?
+        c = cand[j]
+        same = i == c and M[0][i] == cand_xyz[j, 0] and M[1][i] == cand_xyz[j, 1] and M[2][i] == cand_xyz[j, 2]
+        z = cand_z[j] if same else M[2][i]
         if insert_point(M, S, prm, t, M[0][i], M[1][i], z):
             for k in range(3):
                 v = tv[t, k]
@@ -238,9 +245,13 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_z):
                     vz[v] = vpin[v]
             made += 1
             ctr[C_PINS] += 1
+        elif split_longest(M, S, prm, t):
+            # the pin would make a sliver here: change the geometry, the next round pins again
+            ctr[C_CAT + 4] += 1
+            made += 1
         else:
             tflag[t] |= STUCK
-    return made
+    return made, tris.shape[0]
 
 
 class Named(NamedTuple):
@@ -287,12 +298,17 @@ def wants_split(mesh, tris, err_t, prm):
             & (area >= 8.0 * prm.area_floor))
 
 
-def local_points(mesh, tris):
-    """Indices of the points of every live triangle sharing a vertex with ``tris``."""
+def local_triangles(mesh, tris):
+    """The live triangles sharing a vertex with ``tris``."""
     nt = mesh.nt
     near_v = np.zeros(mesh.nv, bool)
     near_v[mesh.tv[tris].ravel()] = True
-    near = np.flatnonzero(near_v[mesh.tv[:nt]].any(axis=1) & ((mesh.tflag[:nt] & FILTERED) == 0))
+    return np.flatnonzero(near_v[mesh.tv[:nt]].any(axis=1) & ((mesh.tflag[:nt] & FILTERED) == 0))
+
+
+def local_points(mesh, tris):
+    """Indices of the points of every live triangle sharing a vertex with ``tris``."""
+    near = local_triangles(mesh, tris)
     counts = mesh.tc[near]
     starts = np.repeat(mesh.ts[near] - np.cumsum(counts) + counts, counts)
     return starts + np.arange(int(counts.sum()))
@@ -307,16 +323,28 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     near = local_points(mesh, tris)
     cand = np.column_stack([mesh.px[idx], mesh.py[idx], mesh.pz[idx]])
     local = np.column_stack([mesh.px[near], mesh.py[near], mesh.pz[near]])
-    kind, pin_z = condition.name_points(cand, idx, local, near, prm.precision, r_same_xy, NAME_NEIGHBOURS, relief)
+    # the pinned vertices around stand for the points they were pinned at (indices -1 - v: no point's)
+    pv = np.unique(mesh.tv[local_triangles(mesh, tris)].ravel())
+    pv = pv[~np.isnan(mesh.vpin[pv])]
+    local = np.vstack([local, np.column_stack([mesh.vx[pv], mesh.vy[pv], mesh.vpin[pv]])])
+    near = np.concatenate([near, -1 - pv])
+    r_pin = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)  # insert_point's own resolution
+    kind, pin_z = condition.name_points(cand, idx, local, near, prm.precision, r_same_xy, r_pin, NAME_NEIGHBOURS,
+                                        relief)
     out = kind != condition.KEPT
     if out.any():
         named.append((cand[out], kind[out]))
         take_out(M, tris[out], idx[out])
     keep = ~out
-    mesh.ensure(mesh.nv + int(keep.sum()) + 16, mesh.nt + 2 * int(keep.sum()) + 16)
-    room = np.zeros(len(mesh.vx))
-    room[: len(vz)] = vz
-    return pin_worst(mesh.arrays(), S, prm, tris[keep].astype(np.int64), room, idx[keep], pin_z[keep]) + int(out.sum())
+    tris, idx, cand, pin_z = tris[keep].astype(np.int64), idx[keep], cand[keep], pin_z[keep]
+    made, j = 0, 0
+    while j < len(tris):
+        mesh.ensure(mesh.nv + 2 * len(tris) + ROOM_VERTICES + 1024, mesh.nt + 3 * len(tris) + ROOM_TRIANGLES + 1024)
+        room = np.zeros(len(mesh.vx))
+        room[: len(vz)] = vz
+        done, j = pin_worst(mesh.arrays(), S, prm, tris, room, idx, cand, pin_z, j)
+        made, vz = made + done, room
+    return made + int(out.sum())
 
 
 def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):

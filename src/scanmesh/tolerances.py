@@ -22,8 +22,9 @@ AREA_FLOOR_REL = 1e-9
 
 # No move makes a child whose height is under this fraction of its longest
 # side (the referee reads a vertex within 1e-5 edge lengths of an edge as a
-# T-junction; this keeps a margin of 10 below that).
-SLIVER_REL = 1e-4
+# T-junction; this keeps a margin of 100 below that, and a child this thin
+# would block the next pin on its long side).
+SLIVER_REL = 1e-3
 
 # A split point must lie at least this fraction of the side length away from
 # both ends of the side it is inserted on (categories 1 and 2).
@@ -44,7 +45,7 @@ SPLIT_GAIN = 0.9
 
 # A pin that falls within this many sqrt(area floor) of a free vertex pins
 # that vertex instead (the point is closer to it than any triangle may be thin).
-PIN_SNAP_FLOORS = 10.0
+PIN_SNAP_FLOORS = 1.0
 
 # Points "at the same XY" for the non-height-field test (condition.name_points):
 # closer than this many mean point spacings, but never closer than the float32

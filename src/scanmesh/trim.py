@@ -7,7 +7,7 @@ data has gaps.  Here the empty triangles are grouped into connected regions
 - a region that reaches the outline of the grid is outside the part: it goes,
   so the outline follows the data (notches of the outline are not holes);
 - a region enclosed by data is a hole when it is at least ``min_hole`` wide
-  (twice the largest distance from it to the nearest point): it opens;
+  (4 area / perimeter: the diameter of a round hole): it opens;
 - a narrower enclosed region is a sampling gap (random sampling leaves gaps
   a few spacings wide): it stays meshed, its heights from its neighbours.
 
@@ -118,43 +118,37 @@ class Trim(NamedTuple):
     gap_widest: float  # the widest of those
 
 
-def trim(mesh, keep, min_hole, nearest_points):
+def trim(mesh, keep, min_hole):
     """Filter the empty triangles outside the outline and in holes (see module doc).
 
-    ``keep`` marks triangles that must stay (they hold a named point);
-    ``nearest_points(tris)`` gives the indices of the points around triangles
-    (refine.local_points), to measure how wide an enclosed region is.
+    ``keep`` marks triangles that must stay (they hold a named point).  An
+    enclosed region's width is 4 area / perimeter of its polygon (the
+    diameter of a round hole), the measure ``scanmesh check`` reports.
     """
     nt = mesh.nt
-    tn, tflag = mesh.tn[:nt], mesh.tflag[:nt]
+    tv, tn, tflag = mesh.tv[:nt], mesh.tn[:nt], mesh.tflag[:nt]
     live = (tflag & FILTERED) == 0
     empty = live & (mesh.tc[:nt] == 0) & ~keep[:nt]
     label, count = empty_regions(nt, tn, empty)
     if count == 0:
         return Trim(0, 0, 0, 0.0)
+    lab = np.maximum(label, 0)
     # a region reaches the outline through a side on it or a side facing a filtered triangle
     nb = np.where(tn >= 0, tn, 0)
     outward = ((tn < 0) | ((tflag[nb] & FILTERED) != 0)).any(axis=1)
     outside = np.zeros(count, bool)
     outside[label[empty & outward]] = True
-    width = np.zeros(count)
-    enclosed = np.flatnonzero(empty & ~outside[np.maximum(label, 0)])
-    if len(enclosed):
-        near = nearest_points(enclosed)
-        v = mesh.tv[enclosed]
-        # sample each enclosed triangle at its centroid and its side midpoints
-        sx = np.concatenate([mesh.vx[v].mean(axis=1), 0.5 * (mesh.vx[v] + mesh.vx[np.roll(v, -1, axis=1)]).T.ravel()])
-        sy = np.concatenate([mesh.vy[v].mean(axis=1), 0.5 * (mesh.vy[v] + mesh.vy[np.roll(v, -1, axis=1)]).T.ravel()])
-        owner = np.tile(label[enclosed], 4)
-        if len(near):
-            from scipy.spatial import cKDTree
-
-            d, _ = cKDTree(np.column_stack([mesh.px[near], mesh.py[near]])).query(np.column_stack([sx, sy]))
-        else:
-            d = np.full(len(sx), np.inf)
-        np.maximum.at(width, owner, 2.0 * d)
+    # area and perimeter of each region: its sides facing a triangle of another region or none
+    x, y = mesh.vx[tv], mesh.vy[tv]
+    area = 0.5 * ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]))
+    side = np.hypot(np.roll(x, -1, axis=1) - x, np.roll(y, -1, axis=1) - y)
+    across = np.where(tn >= 0, label[nb], -1)
+    rim = empty[:, None] & (across != label[:, None])
+    region_area = np.bincount(lab[empty], weights=area[empty], minlength=count)
+    region_perim = np.bincount(np.repeat(lab, 3)[rim.ravel()], weights=side.ravel()[rim.ravel()], minlength=count)
+    width = 4.0 * region_area / np.maximum(region_perim, 1e-300)
     opened = ~outside & (width >= min_hole)
     gaps = ~outside & ~opened
-    drop = empty & (outside | opened)[np.maximum(label, 0)]
+    drop = empty & (outside | opened)[lab]
     mesh.tflag[:nt][drop] |= FILTERED
     return Trim(int(drop.sum()), int(opened.sum()), int(gaps.sum()), float(width[gaps].max()) if gaps.any() else 0.0)
