@@ -25,6 +25,21 @@ def cell_of(v, lo, width, n):
 
 
 @njit(**NUMBA_OPTS)
+def bounds(cloud):
+    """(min, max) of an (N, 3) cloud in one pass (numpy's axis-0 reductions stride through it)."""
+    lo = cloud[0].copy()
+    hi = cloud[0].copy()
+    for p in range(1, cloud.shape[0]):
+        for k in range(3):
+            v = cloud[p, k]
+            if v < lo[k]:
+                lo[k] = v
+            elif v > hi[k]:
+                hi[k] = v
+    return lo, hi
+
+
+@njit(**NUMBA_OPTS)
 def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):
     n = x.shape[0]
     cell = np.empty(n, np.int32)

@@ -22,7 +22,7 @@ import scipy.sparse.linalg
 from numba import njit, prange
 
 from .layout import FILTERED, FIT_DEGENERATE, FIT_EMPTY, FIT_OK, N_STAT, ST_LEVERAGE, ST_ZMAX, ST_ZMIN
-from .tolerances import COLLINEAR_REL, LSQ_PRIOR_WEIGHT, MAX_LEVERAGE, MIN_POINTS_FIT, NUMBA_OPTS
+from .tolerances import COLLINEAR_REL, LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, MAX_LEVERAGE, MIN_POINTS_FIT, NUMBA_OPTS
 
 # vertex height rules (paper 3.5: one rule for all vertices); Z_LSQ is ours
 Z_MAX, Z_MIN, Z_AVG, Z_LSQ = 0, 1, 2, 3
@@ -333,7 +333,27 @@ def hinge_rows(tv, tn, live, vx, vy):
                                    shape=(e, len(vx))).tocsr()
 
 
-def lsq_heights(nt, nv, tv, tn, ts, tc, tflag, vx, vy, px, py, pz, vpin, zshift, weight=LSQ_PRIOR_WEIGHT):
+def solve_spd(mat, rhs, guess=None):
+    """Solve the symmetric positive definite ``mat`` x = ``rhs``.
+
+    With a guess (the previous round's heights), conjugate gradients with a
+    Jacobi preconditioner, which converges in a few dozen steps when a round
+    changed the mesh only locally; else, or when they do not converge, a
+    sparse LU factorisation in symmetric mode.  The mesh error is measured
+    afterwards on the heights found, so the tolerance only costs optimality.
+    """
+    if guess is not None:
+        inv_diag = 1.0 / mat.diagonal()
+        pre = scipy.sparse.linalg.LinearOperator(mat.shape, matvec=lambda v: inv_diag * v, dtype=np.float64)
+        x, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=LSQ_CG_RTOL, maxiter=LSQ_CG_MAXITER, M=pre)
+        if info == 0:
+            return x
+    lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec="MMD_AT_PLUS_A", options=dict(SymmetricMode=True))
+    return lu.solve(rhs)
+
+
+def lsq_heights(nt, nv, tv, tn, ts, tc, tflag, vx, vy, px, py, pz, vpin, zshift, weight=LSQ_PRIOR_WEIGHT,
+                guess=None):
     """Vertex heights minimising the squared vertical residual of every covered point.
 
     The mesh is linear on each triangle, so the residuals are linear in the
@@ -371,12 +391,13 @@ def lsq_heights(nt, nv, tv, tn, ts, tc, tflag, vx, vy, px, py, pz, vpin, zshift,
     z = np.zeros(nv)
     z[pinned] = vpin[:nv][pinned]
     free = np.flatnonzero(~pinned)
+    g = None if guess is None else guess[free]
     if pinned.any():
         fixed = np.flatnonzero(pinned)
         rhs_free = rhs[free] - mat[free][:, fixed] @ z[fixed]
-        z[free] = scipy.sparse.linalg.spsolve(mat[free][:, free].tocsc(), rhs_free)
+        z[free] = solve_spd(mat[free][:, free].tocsr(), rhs_free, g)
     else:
-        z[:] = scipy.sparse.linalg.spsolve(mat.tocsc(), rhs)
+        z[:] = solve_spd(mat, rhs, g)
     z[~in_mesh] = 0.0
     snap_all(z, zshift)
     return z
@@ -391,7 +412,35 @@ class Heights(NamedTuple):
     rule: int  # the Z_* rule that won
 
 
-def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE):
+def extend_heights(mesh, vz):
+    """A guess of every vertex height from ``vz`` of the vertices that existed then.
+
+    New vertices take their pin, or the mean of their known neighbours' heights
+    (twice over, for vertices two steps from a known one): the start of the
+    next least-squares solve.
+    """
+    nv, nt = mesh.nv, mesh.nt
+    z = np.zeros(nv)
+    known = np.zeros(nv, bool)
+    z[: len(vz)] = vz[:nv]
+    known[: len(vz)] = True
+    pinned = ~np.isnan(mesh.vpin[:nv])
+    z[pinned] = mesh.vpin[:nv][pinned]
+    known |= pinned
+    tri = mesh.tv[:nt][(mesh.tflag[:nt] & FILTERED) == 0]
+    for _ in range(2):
+        k = known[tri]
+        tri_mean = (z[tri] * k).sum(axis=1) / np.maximum(k.sum(axis=1), 1)
+        has = k.any(axis=1)
+        acc = np.bincount(tri.ravel(), weights=np.repeat(np.where(has, tri_mean, 0.0), 3), minlength=nv)
+        cnt = np.bincount(tri.ravel(), weights=np.repeat(has.astype(float), 3), minlength=nv)
+        new = ~known & (cnt > 0)
+        z[new] = acc[new] / cnt[new]
+        known |= new
+    return z
+
+
+def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None):
     """Vertex unification (paper 3.5, stages 1 and 3): one height rule for all vertices.
 
     Each rule of ``rules`` gives a candidate; the one with the lowest mesh
@@ -399,14 +448,15 @@ def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE):
     incident planes); ours is least squares with pinned vertices.  A plane
     whose leverage at a vertex exceeds ``max_leverage`` is left out of that
     vertex's paper candidates when a better one exists (``np.inf`` turns the
-    guard off, as the paper has it).
+    guard off, as the paper has it).  ``guess`` (the previous heights, see
+    ``extend_heights``) starts the least-squares solve.
     """
     nt, nv = mesh.nt, mesh.nv
     best = None
     for rule in rules:
         if rule == Z_LSQ:
             vz = lsq_heights(nt, nv, mesh.tv, mesh.tn, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px,
-                             mesh.py, mesh.pz, mesh.vpin, zshift)
+                             mesh.py, mesh.pz, mesh.vpin, zshift, guess=guess)
         else:
             vz = np.zeros(nv)
             vertex_heights(nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift,

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import fit, quality, refine, trim
-from .cells import Cells, noise_estimate
+from .cells import Cells, bounds, noise_estimate
 from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
 from .layout import C_CAT, C_NT, C_NV, C_PINS, C_REFUSED, FILTERED, Params
@@ -190,8 +190,7 @@ class Frame(NamedTuple):
 
 
 def frame(cloud, precision, origin):
-    pmin = cloud.min(axis=0)
-    pmax = cloud.max(axis=0)
+    pmin, pmax = bounds(cloud)
     centre = 0.5 * (pmin + pmax)
     extent = pmax - pmin
     sample = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from . import condition
-from .fit import Heights, facet_plane, unify
+from .fit import Heights, extend_heights, facet_plane, unify
 from .layout import (
     C_CAT,
     C_NT,
@@ -358,9 +358,11 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     push_all(mesh, mesh.live())
     rounds, named = [], []
     round_no = 0
+    h = None
     while True:
         capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
-        h = unify(mesh, zshift, method.rules, method.max_leverage)
+        guess = None if h is None else extend_heights(mesh, h.vz)
+        h = unify(mesh, zshift, method.rules, method.max_leverage, guess)
         live = mesh.live()
         rounds.append(dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule,
                            pins=int(mesh.ctr[C_PINS])))

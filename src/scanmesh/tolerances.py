@@ -81,6 +81,10 @@ MAX_LEVERAGE = 1.0
 # relative weight of the pull towards the paper's z_avg that keeps the sparse
 # system definite where a vertex sees few points.
 LSQ_PRIOR_WEIGHT = 1e-6
+# Later rounds solve by conjugate gradients from the previous heights (a
+# round changes the mesh locally); past this many steps, a direct solve.
+LSQ_CG_RTOL = 1e-12
+LSQ_CG_MAXITER = 300
 
 # Category 5 uses longest-edge propagation: sides within this relative length
 # count as equally long, and a propagation path is at most this long.
