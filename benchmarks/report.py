@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 
-from run import PAPER, PAPER_REDUCTION, PAPER_TIME, PAPER_TRIANGLES
+from paper import PAPER, PAPER_REDUCTION, PAPER_TIME, PAPER_TRIANGLES
 
 
 def _yes(ok):
@@ -34,6 +34,11 @@ def _table_section(name, sec, lines):
         if k > 0:
             p = spec["precisions"][k - 1]
             lines.append("| Paper's triangles | " + " | ".join(f"{t:,}" for t in PAPER_TRIANGLES[name][p]) + " |")
+        paper = sec.get("table_paper")
+        if k > 0 and paper:
+            pc = [paper[i * len(spec["precisions"]) + k - 1] for i in range(len(spec["cases"]))]
+            lines.append("| `--method paper`: error, triangles | " + " | ".join(
+                f"{c['error']:.5f}{'' if c['met'] else ' (not met)'}, {c['triangles']:,}" for c in pc) + " |")
         lines.append("| Ratio T_height/P_height | " + " | ".join(f"{c['ratio']:.2f}" for c in cells) + " |")
         lines.append("| Covered points | " + " | ".join(f"{100 * c['covered']:.3f}%" for c in cells) + " |")
         if k > 0:
@@ -116,6 +121,35 @@ def _peer_section(name, sec, lines):
         if r is not ours and ti < 1:
             notes.append(f"{r['name']} is {1 / ti:.1f}x faster than scanmesh here.")
     lines += [""] + [f"- {n}" for n in notes] + ([""] if notes else [])
+
+
+def _real_section(res, lines):
+    rows = res.get("real")
+    if not rows:
+        return
+    lines += ["## Real scans (`../shared/data`), every mesh checked against its cloud", "",
+              "Each cloud as the CLI reads it (LAS class 2 = ground; `--top-surface` where named), at the precision "
+              "in the cloud's own units. scanmesh runs with default parameters, both methods; the greedy Delaunay "
+              "insertion peer (`benchmarks/peers.py`) inserts the worst point of every triangle until all are "
+              "within the precision; pydelatin runs on a raster's own pixels, its threshold lowered until the "
+              "referee agrees.", "",
+              "| cloud | precision | points | mesher | triangles | checked max error | met | covered | overreach | "
+              "holes | time (s) | triangles / ours |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        ours = row["peers"][0]
+        for q in row["peers"]:
+            head = f"| {row['name']} | {row['precision']:g} | {row['points']:,} |"
+            if "failed" in q:
+                lines.append(f"{head} {q['name']} | failed: {q['failed']} | | | | | | | |")
+                continue
+            err = q.get("checked_error", q["error"])
+            met = err <= row["precision"] and q["valid"] and q["covered"] >= 0.999
+            holes = q.get("holes", "")
+            lines.append(f"{head} {q['name']} | {q['triangles']:,} | {err:.5g} | {_yes(met)} | {100 * q['covered']:.3f}% "
+                         f"| {100 * q['overreach']:.2f}% | {holes} | {q['seconds']:.2f} | "
+                         f"{q['triangles'] / ours['triangles']:.2f} |")
+    lines.append("")
 
 
 def _plots(res, out):
@@ -228,6 +262,7 @@ def write_report(res, out):
                   "still checked against the whole cloud. Raster peers bridge holes and cutouts: see overreach.", ""]
         for name in ("first", "second", "mask"):
             _peer_section(name, res.get(name, {}), lines)
+    _real_section(res, lines)
     if res.get("scaling"):
         lines += ["## Scaling (`first`, 0.005 mm, Nseg 100x50, whole command)", "",
                   "| points | wall (s) | inside (s) | peak memory (MB) | / cloud array | triangles | reported error |",

@@ -24,30 +24,24 @@ import scanmesh
 from scanmesh.check import check_mesh
 from scanmesh.samples import SAMPLES, sample
 
+from paper import PAPER
+from peers import greedy_insertion
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-# the paper's experiments (section 4): Nseg cases, precisions, fixed parameters
-PAPER = {
-    "first": dict(cases=[(2, 2), (5, 5), (20, 10), (100, 50)], precisions=[0.05, 0.01, 0.005],
-                  params=dict(cells=(200, 100), area_min=0.05, percent_subd=0.30)),
-    "second": dict(cases=[(20, 10), (60, 30), (100, 50), (140, 70)], precisions=[0.05, 0.01, 0.005],
-                   params=dict(cells=(200, 100), area_min=0.05, percent_subd=0.30)),
-    "mask": dict(cases=[(25, 25), (80, 80), (100, 100), (200, 200)], precisions=[0.5, 0.1, 0.05],
-                 params=dict(cells=(100, 100), area_min=0.05, percent_subd=0.20)),
-}
-# the paper's triangle counts (Tables 3, 7, 9) and reductions (Tables 4, 8), for comparison
-PAPER_TRIANGLES = {
-    "first": {0.05: [6195, 5923, 4992, 10190], 0.01: [29093, 28889, 24026, 23090], 0.005: [58108, 55641, 47874, 47567]},
-    "second": {0.05: [9810, 9448, 10743, 17101], 0.01: [44220, 42974, 43700, 41250], 0.005: [103595, 100224, 99332, 98439]},
-    "mask": {0.5: [7319, 13429, 18969, 61911], 0.1: [30203, 29932, 32375, 68919], 0.05: [60988, 57441, 58432, 83125]},
-}
-PAPER_REDUCTION = {"first": [76.76, 77.43, 80.85, 80.97], "second": [72.54, 73.43, 73.97, 73.90]}
-PAPER_TIME = {
-    "first": {0.05: [55, 39, 21, 1], 0.01: [74, 58, 37, 10], 0.005: [102, 80, 53, 27]},
-    "second": {0.05: [43, 18, 7, 3], 0.01: [74, 52, 37, 26], 0.005: [161, 138, 115, 99]},
-    "mask": {0.5: [28, 7, 5, 0], 0.1: [69, 24, 22, 19], 0.05: [106, 55, 52, 43]},
-}
 PEER_PRECISION = {"first": 0.01, "second": 0.05, "mask": 0.1}
+GREEDY_MAX_POINTS = 2_000_000  # the batch greedy peer locates every point in every pass (scipy)
+SHARED_DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
+# the real scans of ../shared/data: (label, file, precision, load options, up axis, --top-surface)
+REAL = [
+    ("autzen ground (LAZ, ft)", "autzen-trim/autzen_trim.laz", 0.5, dict(classes=[2]), "+z", False),
+    ("hexbin ground (LAS, m)", "pdal-hexbin-crop/hexbin-crop.las", 0.25, dict(classes=[2]), "+z", False),
+    ("ISPRS samp11 ground (PCD, m, --top-surface)", "isprs-samp11/samp11-utm-ground.pcd", 0.5, {}, "+z", True),
+    ("mug stereo scan (PCD, m, --up=-z --top-surface)", "pcl-mug-stereo/table_scene_mug_stereo_textured.pcd", 0.005,
+     {}, "-z", True),
+    ("Fuji Terrain-RGB, 30 m pixels (m)", "fuji-terrain-rgb/fuji.png", 30.0, dict(pixel_size=30.0), "+z", False),
+    ("Fuji Terrain-RGB, 30 m pixels (m)", "fuji-terrain-rgb/fuji.png", 5.0, dict(pixel_size=30.0), "+z", False),
+]
 DELAUNAY_MAX_POINTS = 2_000_000  # scipy's Qhull takes ~35 s per 2 M random points
 
 
@@ -309,6 +303,70 @@ def _peer_row(name, c, sec, threshold):
 # ---------------------------------------------------------------- the CLI, as a user runs it
 
 
+def peer_greedy(cloud, precision):
+    """The greedy Delaunay insertion peer (peers.py) on the points themselves."""
+    if len(cloud) > GREEDY_MAX_POINTS:
+        return dict(name="greedy Delaunay insertion (points)",
+                    failed=f"not run above {GREEDY_MAX_POINTS:,} points (a scipy pass per insertion batch)")
+    t = time.perf_counter()
+    v, tri = greedy_insertion(cloud, precision)
+    sec = time.perf_counter() - t
+    return _peer_row("greedy Delaunay insertion (points)", referee(v, tri, cloud, precision), sec, precision)
+
+
+def peer_delatin_raster(z, pixel, cloud, precision):
+    """pydelatin on a raster's own pixels (its home ground), threshold lowered until the referee agrees."""
+    from pydelatin import Delatin
+
+    ny = z.shape[0]
+    thr = precision
+    for _ in range(12):
+        t = time.perf_counter()
+        d = Delatin(z.astype(np.float32), max_error=thr)
+        sec = time.perf_counter() - t
+        v = d.vertices.astype(np.float64)
+        xyz = np.column_stack([(v[:, 0] + 0.5) * pixel, (ny - 0.5 - v[:, 1]) * pixel, v[:, 2]])
+        c = referee(xyz, orient_up(xyz, d.triangles), cloud, precision)
+        if c["max_error"] <= precision:
+            return _peer_row("pydelatin (the raster's own pixels)", c, sec, thr)
+        thr *= 0.97
+    return None
+
+
+def real_data():
+    """Ours, the greedy insertion peer and (rasters) pydelatin on the scans of ../shared/data."""
+    from scanmesh import condition
+    from scanmesh.read import load
+
+    rows = []
+    for label, rel, p, opts, up, top in REAL:
+        path = os.path.join(SHARED_DATA, rel)
+        if not os.path.exists(path):
+            continue
+        pts, meta = load(path, **opts)
+        pts, _ = condition.drop_nonfinite(condition.to_up(pts, up))
+        if top:
+            pts, _ = condition.top_surface(pts)
+            pts, _ = condition.drop_same_xy(pts, p)
+        row = dict(name=label, precision=p, points=len(pts), units=meta.get("units"), peers=[])
+        for method in ("ours", "paper"):
+            t = time.perf_counter()
+            r = scanmesh.triangulate(pts, precision=p, method=method, remove_non_height_field=top)
+            sec = time.perf_counter() - t
+            c = referee(r.vertices, r.triangles, pts, p, r.stats["origin"])
+            row["peers"].append(dict(_peer_row(f"scanmesh --method {method}", c, sec, p), holes=c["holes"],
+                                     narrowest=c["hole_narrowest"]))
+        row["peers"].append(peer_greedy(pts, p))
+        if meta["format"] in ("png", "tiff"):
+            ny, nx = meta["raster_shape"]
+            z = pts[:, 2].reshape(ny, nx)
+            row["peers"].append(peer_delatin_raster(z, meta["pixel_size"], pts, p)
+                                or dict(name="pydelatin (the raster's own pixels)", failed="no threshold met it"))
+        log("real", label, p, [(q.get("name"), q.get("triangles"), q.get("checked_error")) for q in row["peers"]])
+        rows.append(row)
+    return rows
+
+
 def run_cli(cloud_path, precision, nseg, out_dir, extra=()):
     stl = os.path.join(out_dir, "cli.stl")
     js = os.path.join(out_dir, "cli.json")
@@ -346,7 +404,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="about 1 M points per surface")
     ap.add_argument("--out", default=None, help="results folder (default benchmarks/results/<scale>)")
     ap.add_argument("--skip", default="",
-                    help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,scaling "
+                    help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,real,scaling "
                          "(the other sections of an earlier results.json are kept)")
     args = ap.parse_args()
     scale = "quick" if args.quick else "full"
@@ -381,7 +439,7 @@ def main():
         extent = np.ptp(cloud[:, :2], axis=0)
         sec = res.setdefault(name, {})
         if "tables" not in skip:
-            rows = []
+            rows, paper_rows = [], []
             for case in spec["cases"]:
                 reg = measure(cloud, spec["precisions"][0], nseg=case, regular=True, **spec["params"])
                 reg["kind"] = "regular"
@@ -391,7 +449,11 @@ def main():
                     m["kind"] = "adaptive"
                     rows.append(m)
                     log(name, case, p, {k: m[k] for k in ("triangles", "error", "seconds", "covered", "unreachable")})
+                    m = measure(cloud, p, nseg=case, method="paper", **spec["params"])
+                    m["kind"] = "paper"
+                    paper_rows.append(m)
             sec["table"] = rows
+            sec["table_paper"] = paper_rows
         if "regular" not in skip and name != "mask":
             sec["smallest_regular"] = {}
             for p in spec["precisions"]:
@@ -411,7 +473,8 @@ def main():
             ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
             spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
             peers = [ours]
-            for label, fn in (("pydelatin (greedy insertion, raster)", lambda: peer_delatin(cloud, p, spacing)),
+            for label, fn in (("greedy Delaunay insertion (points)", lambda: peer_greedy(cloud, p)),
+                              ("pydelatin (greedy insertion, raster)", lambda: peer_delatin(cloud, p, spacing)),
                               ("pymartini (RTIN, raster)", lambda: peer_martini(cloud, p, spacing)),
                               ("Delaunay + QEM decimation", lambda: peer_delaunay_qem(cloud, p))):
                 try:
@@ -436,6 +499,8 @@ def main():
         with open(os.path.join(out, "results.json"), "w") as fh:
             json.dump(res, fh, indent=1, default=float)
 
+    if "real" not in skip:
+        res["real"] = real_data()
     if "scaling" not in skip:
         rows = []
         counts = [250_000, 500_000, 1_000_000] if args.quick else [1_000_000, 4_000_000, 13_936_807, 25_000_000]

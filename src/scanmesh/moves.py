@@ -36,7 +36,15 @@ from numba import njit
 
 from .fit import fit_range, snap
 from .layout import C_CAT, C_NT, C_NV, C_QHEAD, C_QLEN, FILTERED, FIT_DEGENERATE, FIT_OK, N_STAT, QUEUED
-from .tolerances import LEPP_MAX_PATH, LONGEST_TIE_REL, NUMBA_OPTS, PIN_SNAP_FLOORS, SIDE_MARGIN_REL, SLIVER_REL
+from .tolerances import (
+    CUT_SLIVER_REL,
+    LEPP_MAX_PATH,
+    LONGEST_TIE_REL,
+    NUMBA_OPTS,
+    PIN_SNAP_FLOORS,
+    SIDE_MARGIN_REL,
+    SLIVER_REL,
+)
 
 # room one pop of the queue may need: a LEPP path of splits (2 triangles and
 # 1 vertex each) plus a fallback split or a corner cut
@@ -60,13 +68,13 @@ def orient(ax, ay, bx, by, cx, cy):
 
 
 @njit(**NUMBA_OPTS)
-def fine(ax, ay, bx, by, cx, cy, floor):
+def fine(ax, ay, bx, by, cx, cy, floor, rel=SLIVER_REL):
     """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and
-    not a sliver (its height at least SLIVER_REL of its longest side, which a referee
+    not a sliver (its height at least ``rel`` of its longest side, which a referee
     would otherwise read as a vertex on an edge, a T-junction)."""
     o = orient(ax, ay, bx, by, cx, cy)
     longest2 = max((bx - ax) ** 2 + (by - ay) ** 2, (cx - bx) ** 2 + (cy - by) ** 2, (ax - cx) ** 2 + (ay - cy) ** 2)
-    return o >= 2.0 * floor and o >= SLIVER_REL * longest2
+    return o >= 2.0 * floor and o >= rel * longest2
 
 
 @njit(**NUMBA_OPTS)
@@ -403,9 +411,12 @@ def cut_corner(M, S, prm, t, k, dist):
         q1 = (c2x, c2y, x2, y2, c1x, c1y)
         q2 = (x2, y2, x3, y3, c1x, c1y)
         line2[0], line2[1], line2[2], line2[3] = x2, y2, c1x, c1y
-    if not (fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor)
-            and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor)
-            and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor)):
+    # a cut is optional (the category falls through to a split): it may not leave a needle behind,
+    # which no later split or pin could enter without a sliver
+    rel = CUT_SLIVER_REL if prm.strict == 0.0 else SLIVER_REL
+    if not (fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor, rel)
+            and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor, rel)
+            and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor, rel)):
         return False
     line[0], line[1], line[2], line[3] = c2x, c2y, c1x, c1y
     ck, cq1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line2, True)

@@ -25,6 +25,10 @@ AREA_FLOOR_REL = 1e-9
 # T-junction; this keeps a margin of 100 below that, and a child this thin
 # would block the next pin on its long side).
 SLIVER_REL = 1e-3
+# Our corner cuts (categories 1, 2, 4) are optional moves: their children must
+# be this far from a sliver, so a cut never leaves a needle that no later
+# split or pin can enter (the paper's method keeps SLIVER_REL).
+CUT_SLIVER_REL = 0.02
 
 # A split point must lie at least this fraction of the side length away from
 # both ends of the side it is inserted on (categories 1 and 2).
