@@ -211,9 +211,10 @@ def facet_plane(x0, y0, z0, x1, y1, z1, x2, y2, z2):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def c0_errors(nt, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
-    """Per-triangle mesh (C0) error: max |z - mesh(x, y)| over its points."""
-    for t in prange(nt):
+def c0_errors(tris, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
+    """Mesh (C0) error of each triangle of ``tris``: max |z - mesh(x, y)| over its points."""
+    for j in prange(tris.shape[0]):
+        t = tris[j]
         if tflag[t] & FILTERED:
             out_err[t] = 0.0
             continue
@@ -242,18 +243,19 @@ def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag, stri
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out_r):
-    """Per-triangle blocks of the least-squares system for vertex heights.
+def local_normal_equations(tris, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out_r):
+    """Blocks of the least-squares system for vertex heights, one per triangle of ``tris``.
 
-    With barycentric coordinates l_a of each point, out_m[t] holds the upper
-    triangle of sum(l_a l_b) (order 00, 01, 02, 11, 12, 22) and out_r[t]
-    sum(l_a z).
+    With barycentric coordinates l_a of each point, out_m[j] holds the upper
+    triangle of sum(l_a l_b) (order 00, 01, 02, 11, 12, 22) and out_r[j]
+    sum(l_a z), for t = tris[j].
     """
-    for t in prange(nt):
+    for j in prange(tris.shape[0]):
+        t = tris[j]
         for k in range(6):
-            out_m[t, k] = 0.0
+            out_m[j, k] = 0.0
         for k in range(3):
-            out_r[t, k] = 0.0
+            out_r[j, k] = 0.0
         if tflag[t] & FILTERED:
             continue
         i0 = tv[t, 0]
@@ -280,15 +282,15 @@ def local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out
             r0 += l0 * z
             r1 += l1 * z
             r2 += l2 * z
-        out_m[t, 0] = m00
-        out_m[t, 1] = m01
-        out_m[t, 2] = m02
-        out_m[t, 3] = m11
-        out_m[t, 4] = m12
-        out_m[t, 5] = m22
-        out_r[t, 0] = r0
-        out_r[t, 1] = r1
-        out_r[t, 2] = r2
+        out_m[j, 0] = m00
+        out_m[j, 1] = m01
+        out_m[j, 2] = m02
+        out_m[j, 3] = m11
+        out_m[j, 4] = m12
+        out_m[j, 5] = m22
+        out_r[j, 0] = r0
+        out_r[j, 1] = r1
+        out_r[j, 2] = r2
 
 
 @njit(**NUMBA_OPTS)
@@ -297,21 +299,24 @@ def snap_all(z, zshift):
         z[i] = snap(z[i], zshift)
 
 
-def hinge_rows(tv, tn, live, vx, vy):
-    """Sparse rows (E, V) of the hinge residuals of the interior sides of the live triangles.
+def hinge_rows(tv, tn, tris, live, vx, vy):
+    """Sparse rows (E, V) of the hinge residuals of the sides of ``tris`` with a live triangle across.
 
     For side a -> b of t = (a, b, c) with the live neighbour (b, a, d), the
     residual is z_d minus the plane of t at d: zero for any plane, so a prior
     on it bends the mesh as little as it can without biasing planar data.
+    Each side is taken once (from its lower-numbered triangle when both are in ``tris``).
     """
     rows, cols, vals = [], [], []
     e = 0
-    idx = np.flatnonzero(live)
+    in_tris = np.zeros(len(live), bool)
+    in_tris[tris] = True
     for k in range(3):
-        t = idx
+        t = tris
         n = tn[t, k]
         ok = n >= 0
-        ok[ok] = live[n[ok]] & (n[ok] > t[ok])  # each side once
+        nk = n[ok]
+        ok[ok] = live[nk] & ((nk > t[ok]) | ~in_tris[nk])
         t, n = t[ok], n[ok]
         a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
         d = np.full(len(t), -1, np.int64)
@@ -352,54 +357,71 @@ def solve_spd(mat, rhs, guess=None):
     return lu.solve(rhs)
 
 
-def lsq_heights(nt, nv, tv, tn, ts, tc, tflag, vx, vy, px, py, pz, vpin, zshift, weight=LSQ_PRIOR_WEIGHT,
-                guess=None):
+def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR_WEIGHT):
     """Vertex heights minimising the squared vertical residual of every covered point.
 
     The mesh is linear on each triangle, so the residuals are linear in the
     vertex heights; the normal equations are sparse (a vertex couples with its
-    neighbours).  Vertices pinned (``vpin`` not NaN) keep their height.  A
+    neighbours).  Pinned vertices (``vpin`` not NaN) keep their height.  A
     weak hinge prior of relative strength ``weight`` (``hinge_rows``: zero on
     a plane) keeps the system definite: a vertex with no point near it takes
     its height from its neighbours, so a triangle with 0, 1 or 2 points needs
     no plane of its own.
+
+    Local mode (refine's later rounds): only the triangles ``tris`` take part,
+    and the vertices where ``held`` is True keep their ``guess`` heights;
+    ``guess`` also starts the iterative solve.  Returns the (V,) heights,
+    float32-snapped, with held vertices unchanged.
     """
-    m = np.zeros((nt, 6))
-    r = np.zeros((nt, 3))
-    local_normal_equations(nt, tv, ts, tc, tflag, vx, vy, px, py, pz, m, r)
-    live_mask = (tflag[:nt] & FILTERED) == 0
-    live = np.flatnonzero(live_mask)
-    tri = tv[live].astype(np.int64)
+    nt, nv = mesh.nt, mesh.nv
+    live_mask = (mesh.tflag[:nt] & FILTERED) == 0
+    if tris is None:
+        tris = np.flatnonzero(live_mask)
+    tris = np.asarray(tris, np.int64)
+    m = np.zeros((len(tris), 6))
+    r = np.zeros((len(tris), 3))
+    local_normal_equations(tris, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz,
+                           m, r)
+    tri = mesh.tv[tris].astype(np.int64)
     a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
     upper = a != b
     rows = np.concatenate([tri[:, a].ravel(), tri[:, b[upper]].ravel()])
     cols = np.concatenate([tri[:, b].ravel(), tri[:, a[upper]].ravel()])
-    data = np.concatenate([m[live].ravel(), m[live][:, upper].ravel()])
+    data = np.concatenate([m.ravel(), m[:, upper].ravel()])
     mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(nv, nv)).tocsr()
-    rhs = np.bincount(tri.ravel(), weights=r[live].ravel(), minlength=nv)
-    diag = mat.diagonal()
-    has_points = diag > 0
-    eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
-    hinge = hinge_rows(tv[:nt].astype(np.int64), tn[:nt].astype(np.int64), live_mask, vx[:nv], vy[:nv])
+    rhs = np.bincount(tri.ravel(), weights=r.ravel(), minlength=nv)
+    if held is None or mesh.lsq_eps is None:
+        diag = mat.diagonal()
+        has_points = diag > 0
+        mesh.lsq_eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
+    eps = mesh.lsq_eps
+    hinge = hinge_rows(mesh.tv[:nt].astype(np.int64), mesh.tn[:nt].astype(np.int64), tris, live_mask,
+                       mesh.vx[:nv], mesh.vy[:nv])
     if hinge is not None:
         mat = mat + eps * (hinge.T @ hinge)
     in_mesh = np.zeros(nv, bool)
     in_mesh[tri.ravel()] = True
-    # a vertex outside the live mesh gets 0; a tiny pull to 0 keeps a mesh without any data definite
+    if hinge is not None:
+        in_mesh[np.unique(hinge.indices)] = True
+    # a tiny pull to 0 keeps a mesh without any data definite
     mat = (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr()
-    pinned = ~np.isnan(vpin[:nv]) & in_mesh
-    z = np.zeros(nv)
-    z[pinned] = vpin[:nv][pinned]
-    free = np.flatnonzero(~pinned)
-    g = None if guess is None else guess[free]
-    if pinned.any():
-        fixed = np.flatnonzero(pinned)
-        rhs_free = rhs[free] - mat[free][:, fixed] @ z[fixed]
-        z[free] = solve_spd(mat[free][:, free].tocsr(), rhs_free, g)
-    else:
-        z[:] = solve_spd(mat, rhs, g)
-    z[~in_mesh] = 0.0
+    pinned = ~np.isnan(mesh.vpin[:nv])
+    z = np.zeros(nv) if guess is None else guess[:nv].copy()
+    z[pinned] = mesh.vpin[:nv][pinned]
+    fixed = pinned | ~in_mesh
+    if held is not None:
+        fixed |= held[:nv]
+    free = np.flatnonzero(~fixed)
+    if len(free):
+        g = None if guess is None else guess[free]
+        sub = mat[free]
+        rhs_free = rhs[free] - sub[:, np.flatnonzero(fixed)] @ z[fixed]
+        z[free] = solve_spd(sub[:, free].tocsr(), rhs_free, g)
+    if held is None:
+        z[~in_mesh] = 0.0
     snap_all(z, zshift)
+    if held is not None:
+        z[held[:nv]] = guess[:nv][held[:nv]]
     return z
 
 
@@ -412,6 +434,39 @@ class Heights(NamedTuple):
     rule: int  # the Z_* rule that won
 
 
+@njit(**NUMBA_OPTS)
+def _extend(tv, tflag, nt, vpin, z, known):
+    """Fill the unknown heights of z from the mean of the known vertices of their triangles, twice."""
+    acc = np.zeros(z.shape[0])
+    cnt = np.zeros(z.shape[0])
+    for _ in range(2):
+        acc[:] = 0.0
+        cnt[:] = 0.0
+        for t in range(nt):
+            if tflag[t] & FILTERED:
+                continue
+            s = 0.0
+            k = 0
+            unknown = False
+            for j in range(3):
+                v = tv[t, j]
+                if known[v]:
+                    s += z[v]
+                    k += 1
+                else:
+                    unknown = True
+            if unknown and k > 0:
+                for j in range(3):
+                    v = tv[t, j]
+                    if not known[v]:
+                        acc[v] += s / k
+                        cnt[v] += 1.0
+        for v in range(z.shape[0]):
+            if not known[v] and cnt[v] > 0.0:
+                z[v] = acc[v] / cnt[v]
+                known[v] = True
+
+
 def extend_heights(mesh, vz):
     """A guess of every vertex height from ``vz`` of the vertices that existed then.
 
@@ -419,28 +474,21 @@ def extend_heights(mesh, vz):
     (twice over, for vertices two steps from a known one): the start of the
     next least-squares solve.
     """
-    nv, nt = mesh.nv, mesh.nt
+    nv = mesh.nv
     z = np.zeros(nv)
-    known = np.zeros(nv, bool)
-    z[: len(vz)] = vz[:nv]
-    known[: len(vz)] = True
+    known = np.zeros(nv, np.bool_)
+    k = min(len(vz), nv)
+    z[:k] = vz[:k]
+    known[:k] = True
     pinned = ~np.isnan(mesh.vpin[:nv])
     z[pinned] = mesh.vpin[:nv][pinned]
     known |= pinned
-    tri = mesh.tv[:nt][(mesh.tflag[:nt] & FILTERED) == 0]
-    for _ in range(2):
-        k = known[tri]
-        tri_mean = (z[tri] * k).sum(axis=1) / np.maximum(k.sum(axis=1), 1)
-        has = k.any(axis=1)
-        acc = np.bincount(tri.ravel(), weights=np.repeat(np.where(has, tri_mean, 0.0), 3), minlength=nv)
-        cnt = np.bincount(tri.ravel(), weights=np.repeat(has.astype(float), 3), minlength=nv)
-        new = ~known & (cnt > 0)
-        z[new] = acc[new] / cnt[new]
-        known |= new
+    if not known.all():
+        _extend(mesh.tv, mesh.tflag, mesh.nt, mesh.vpin, z, known)
     return z
 
 
-def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None):
+def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None, local=None):
     """Vertex unification (paper 3.5, stages 1 and 3): one height rule for all vertices.
 
     Each rule of ``rules`` gives a candidate; the one with the lowest mesh
@@ -450,19 +498,32 @@ def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None):
     vertex's paper candidates when a better one exists (``np.inf`` turns the
     guard off, as the paper has it).  ``guess`` (the previous heights, see
     ``extend_heights``) starts the least-squares solve.
+
+    ``local`` = (previous Heights, free vertex mask, the live triangles
+    touching a free vertex): least squares only, the vertices outside the
+    mask held, and only those triangles measured again (refine's later rounds, where a round changes a
+    few places).
     """
     nt, nv = mesh.nt, mesh.nv
+    if local is not None:
+        prev, free, touch = local
+        vz = lsq_heights(mesh, zshift, tris=touch, held=~free, guess=guess)
+        err_t = np.zeros(nt)
+        err_t[: len(prev.err_t)] = prev.err_t[:nt]
+        c0_errors(touch, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz,
+                  err_t)
+        return Heights(vz, err_t, float(err_t.max()) if nt else 0.0, Z_LSQ)  # filtered triangles hold 0
     best = None
+    every = np.arange(nt)
     for rule in rules:
         if rule == Z_LSQ:
-            vz = lsq_heights(nt, nv, mesh.tv, mesh.tn, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px,
-                             mesh.py, mesh.pz, mesh.vpin, zshift, guess=guess)
+            vz = lsq_heights(mesh, zshift, guess=guess)
         else:
             vz = np.zeros(nv)
             vertex_heights(nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift,
                            max_leverage, vz)
         err_t = np.zeros(nt)
-        c0_errors(nt, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
+        c0_errors(every, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
         err = float(err_t.max()) if nt else 0.0
         if best is None or err < best.error:
             best = Heights(vz, err_t, err, rule)

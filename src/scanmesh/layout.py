@@ -11,13 +11,15 @@ FILTERED = 1  # dropped from the output (paper 3.4 / categories 1, 2, 4 / trimmi
 STUCK = 2  # no move could be made on it (a split and a pin were refused)
 FORCED = 4  # stage 3 asks for a category-5 split (its C0 error > precision)
 QUEUED = 8  # waiting in the subdivision queue
+DIRTY = 16  # changed since the last unification (refine re-solves the heights around it)
 
 # ctr slots (int64 counters shared with the kernels)
 C_NV, C_NT, C_QHEAD, C_QLEN = 0, 1, 2, 3
 C_CAT = 4  # 4..8: splits done per category 1..5
 C_REFUSED = 9  # splits refused
 C_PINS = 10  # pinned-point insertions
-N_CTR = 11
+C_PEND = 11  # end of the used part of the point arrays (moves that remake several triangles append there)
+N_CTR = 12
 
 # tstat columns (float64 per triangle), filled by fit.fit_range
 ST_NEAR_S = 0  # 0..2: distance from vertex k to its nearest point
@@ -35,6 +37,8 @@ FIT_OK = 2
 
 # run_queue / pin_worst return codes
 DONE, NEED_SPACE, PAUSED, CAPPED = 0, 1, 2, 3
+# insert_cavity return codes
+REFUSED, MADE, NEED_POINTS = 0, 1, 2
 
 # Parameters of the refinement kernels (numba takes a namedtuple of floats).
 # strict: 1.0 for the paper's termination (a child must hold 3 points off a

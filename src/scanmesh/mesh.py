@@ -11,18 +11,24 @@ it was inserted at a data point (a pin) and NaN when its height is free.
 
 Points live in ``px, py, pz`` (centred float64), sorted so that triangle
 ``t`` owns the contiguous range ``[ts[t], ts[t] + tc[t])``.  A split only
-partitions its parent's range in place: points are never rescanned.
+partitions its parent's range in place: points are never rescanned.  A move
+that remakes several triangles at once (a cavity insertion) copies their
+points to the end of the used part, ``[0, ctr[C_PEND])``, and partitions them
+there; the ranges it leaves are dead until ``ensure_points`` compacts.
 """
 
 import numpy as np
 
-from .layout import C_NT, C_NV, C_QHEAD, C_QLEN, FILTERED, N_CTR, N_STAT
+from numba import njit
+
+from .layout import C_NT, C_NV, C_PEND, C_QHEAD, C_QLEN, FILTERED, N_CTR, N_STAT
+from .tolerances import NUMBA_OPTS
 
 
 class Mesh:
     """Arrays of the triangulation under construction (see module doc)."""
 
-    def __init__(self, px, py, pz, vcap, tcap):
+    def __init__(self, px, py, pz, vcap, tcap, used=None):
         self.px, self.py, self.pz = px, py, pz
         self.vx = np.zeros(vcap)
         self.vy = np.zeros(vcap)
@@ -38,6 +44,8 @@ class Mesh:
         self.tlast = np.full(tcap, np.inf)  # C0 error before the last forced split (refine)
         self.queue = np.zeros(tcap, np.int32)
         self.ctr = np.zeros(N_CTR, np.int64)
+        self.ctr[C_PEND] = len(px) if used is None else used
+        self.lsq_eps = None  # the least-squares prior weight, fixed by the first global solve
 
     @property
     def nv(self):
@@ -73,6 +81,22 @@ class Mesh:
             self.queue[:qlen] = live
             self.ctr[C_QHEAD] = 0
 
+    def ensure_points(self, extra):
+        """Room for ``extra`` more points at the end: compact the live ranges (in place), growing if need be."""
+        if int(self.ctr[C_PEND]) + extra <= len(self.px):
+            return
+        nt = self.nt
+        used = int(self.tc[:nt].sum())
+        order = np.argsort(self.ts[:nt], kind="stable")
+        if used + extra <= len(self.px):
+            _compact(self.px, self.py, self.pz, self.ts, self.tc, order, self.px, self.py, self.pz)
+        else:
+            cap = used + extra + max(len(self.px) // 4, 4096)
+            out = [np.empty(cap), np.empty(cap), np.empty(cap)]
+            _compact(self.px, self.py, self.pz, self.ts, self.tc, order, out[0], out[1], out[2])
+            self.px, self.py, self.pz = out
+        self.ctr[C_PEND] = used
+
     def arrays(self):
         """The tuple M the kernels of moves.py and refine.py take (rebuilt after ``ensure``)."""
         return (self.px, self.py, self.pz, self.vx, self.vy, self.vpin, self.tv, self.tn, self.ts, self.tc,
@@ -82,6 +106,24 @@ class Mesh:
         """Indices of the triangles that are not filtered."""
         nt = self.nt
         return np.flatnonzero((self.tflag[:nt] & FILTERED) == 0)
+
+
+@njit(**NUMBA_OPTS)
+def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
+    """Copy the triangles' ranges, in ``order`` of their starts, to the front of q* and point ts there.
+
+    q* may be p* itself: each range moves to a start no later than its own, so
+    a forward copy never overwrites a point before it is read.
+    """
+    k = 0
+    for t in order:
+        s = ts[t]
+        ts[t] = k
+        for i in range(s, s + tc[t]):
+            qx[k] = px[i]
+            qy[k] = py[i]
+            qz[k] = pz[i]
+            k += 1
 
 
 def _grow(a, cap, fill):

@@ -19,8 +19,14 @@ cut_corner (categories 1, 2, 4): points C2 on S1->S2 and C1 on S3->S1 at the
 same distance from S1 cut t into the corner K = (S1, C2, C1) and the
 quadrilateral (C2, S2, S3, C1), which is split along its shorter diagonal.
 
-insert_star (a pin inside t): a new vertex m cuts t into (a, b, m), (b, c, m)
-and (c, a, m).
+insert_cavity (a pin, ours): Bowyer-Watson; the triangles around t whose
+circumcircle holds the new vertex m are remade as a fan around m, so pinned
+points grow well-shaped triangles as greedy insertion does.  Their points go
+to the end of the point arrays (see mesh.py), the one move that does not
+partition in place.
+
+insert_star (a pin where the cavity is refused): a new vertex m cuts t into
+(a, b, m), (b, c, m) and (c, a, m).
 
 A move first partitions the affected point ranges and fits every child; it
 is refused (nothing is changed) when a child would be smaller than the area
@@ -35,11 +41,28 @@ import numpy as np
 from numba import njit
 
 from .fit import fit_range, snap
-from .layout import C_CAT, C_NT, C_NV, C_QHEAD, C_QLEN, FILTERED, FIT_DEGENERATE, FIT_OK, N_STAT, QUEUED
+from .layout import (
+    C_CAT,
+    C_NT,
+    C_NV,
+    C_PEND,
+    C_QHEAD,
+    C_QLEN,
+    DIRTY,
+    FILTERED,
+    FIT_DEGENERATE,
+    FIT_OK,
+    MADE,
+    N_STAT,
+    NEED_POINTS,
+    QUEUED,
+    REFUSED,
+)
 from .tolerances import (
     CUT_SLIVER_REL,
     LEPP_MAX_PATH,
     LONGEST_TIE_REL,
+    MAX_CAVITY,
     NUMBA_OPTS,
     PIN_SNAP_FLOORS,
     SIDE_MARGIN_REL,
@@ -233,7 +256,7 @@ def store(M, S, t, row, parent_filtered, strict, last):
         tstat[t, k] = tmp_stat[row, k]
     terr[t] = tmp_err[row]
     tlast[t] = last
-    tflag[t] = tflag[t] & QUEUED
+    tflag[t] = (tflag[t] & QUEUED) | DIRTY
     if parent_filtered or (strict and tmp_st[row] != FIT_OK):
         tflag[t] |= FILTERED
     push(t, tflag, queue, ctr)
@@ -607,5 +630,158 @@ def insert_point(M, S, prm, t, x, y, z):
             v = w
     if np.isnan(vpin[v]) and np.hypot(vx[v] - mx, vy[v] - my) <= PIN_SNAP_FLOORS * np.sqrt(prm.area_floor):
         vpin[v] = mz
+        M[13][t] |= DIRTY
         return True
     return False
+
+
+@njit(**NUMBA_OPTS)
+def incircle(ax, ay, bx, by, cx, cy, dx, dy):
+    """> 0 when d lies inside the circumcircle of the counter-clockwise (a, b, c)."""
+    adx, ady = ax - dx, ay - dy
+    bdx, bdy = bx - dx, by - dy
+    cdx, cdy = cx - dx, cy - dy
+    ad = adx * adx + ady * ady
+    bd = bdx * bdx + bdy * bdy
+    cd = cdx * cdx + cdy * cdy
+    return adx * (bdy * cd - bd * cdy) - ady * (bdx * cd - bd * cdx) + ad * (bdx * cdy - bdy * cdx)
+
+
+@njit(**NUMBA_OPTS)
+def cavity_boundary(tv, tn, cav, ncav, in_cav, ea, eb, en, eo):
+    """The sides of the cavity's triangles that face outside it: a -> b, the triangle across, the owner."""
+    ne = 0
+    for j in range(ncav):
+        t = cav[j]
+        for k in range(3):
+            n = tn[t, k]
+            if n < 0 or not in_cav[n]:
+                ea[ne] = tv[t, k]
+                eb[ne] = tv[t, (k + 1) % 3]
+                en[ne] = n
+                eo[ne] = t
+                ne += 1
+    return ne
+
+
+@njit(**NUMBA_OPTS)
+def insert_cavity(M, prm, t, x, y, z, in_cav):
+    """Pin (x, y, z) of t as a vertex by Bowyer-Watson: remake its Delaunay cavity as a fan.
+
+    The cavity is t and the live triangles around it, across sides, whose
+    circumcircle holds the point (at most MAX_CAVITY); it is shrunk, last
+    added first, until it is a disc with no vertex inside and every fan
+    triangle (a side of its outline and the new vertex) is ``fine``.  Its
+    points are copied to the end of the point arrays and partitioned there
+    among the fan triangles.  Returns MADE, REFUSED (the caller falls back to
+    ``insert_point``) or NEED_POINTS (the caller makes room and calls again).
+    ``in_cav`` is a scratch flag per triangle, all False, left all False.
+    """
+    px, py, pz, vx, vy, vpin, tv, tn, ts, tc = M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9]
+    tplane, terr, tstat, tflag, tlast, queue, ctr = M[10], M[11], M[12], M[13], M[14], M[15], M[16]
+    mx = snap(x, prm.xshift)
+    my = snap(y, prm.yshift)
+    mz = snap(z, prm.zshift)
+    cav = np.empty(MAX_CAVITY, np.int64)
+    cav[0] = t
+    ncav = 1
+    in_cav[t] = True
+    head = 0
+    while head < ncav and ncav < MAX_CAVITY:
+        u = cav[head]
+        head += 1
+        for k in range(3):
+            n = tn[u, k]
+            if n < 0 or in_cav[n] or (tflag[n] & FILTERED) or ncav >= MAX_CAVITY:
+                continue
+            a, b, c = tv[n, 0], tv[n, 1], tv[n, 2]
+            if incircle(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], mx, my) > 0.0:
+                cav[ncav] = n
+                ncav += 1
+                in_cav[n] = True
+    ea = np.empty(MAX_CAVITY + 2, np.int64)
+    eb = np.empty(MAX_CAVITY + 2, np.int64)
+    en = np.empty(MAX_CAVITY + 2, np.int64)
+    eo = np.empty(MAX_CAVITY + 2, np.int64)
+    ok = False
+    ne = 0
+    while True:
+        ne = cavity_boundary(tv, tn, cav, ncav, in_cav, ea, eb, en, eo)
+        ok = ne == ncav + 2 and ne <= MAX_CAVITY + 2  # a disc with no vertex inside it
+        if ok:
+            for j in range(ne):
+                if not fine(vx[ea[j]], vy[ea[j]], vx[eb[j]], vy[eb[j]], mx, my, prm.area_floor):
+                    ok = False
+                    break
+        if ok or ncav == 1:
+            break
+        ncav -= 1
+        in_cav[cav[ncav]] = False
+    if ok:
+        total = 0
+        for j in range(ncav):
+            total += tc[cav[j]]
+        if ctr[C_PEND] + total > px.shape[0]:
+            ok = False
+            for j in range(ncav):
+                in_cav[cav[j]] = False
+            return NEED_POINTS
+    for j in range(ncav):
+        in_cav[cav[j]] = False
+    if not ok:
+        return REFUSED
+    # order the outline as a counter-clockwise cycle: edge j + 1 starts where edge j ends
+    for j in range(ne - 1):
+        for i in range(j + 1, ne):
+            if ea[i] == eb[j]:
+                ea[j + 1], ea[i] = ea[i], ea[j + 1]
+                eb[j + 1], eb[i] = eb[i], eb[j + 1]
+                en[j + 1], en[i] = en[i], en[j + 1]
+                eo[j + 1], eo[i] = eo[i], eo[j + 1]
+                break
+    # copy the cavity's points to the end, by fan triangle (counting sort)
+    count = np.zeros(ne + 1, np.int64)
+    for pas in range(2):
+        if pas == 1:
+            for j in range(ne):
+                count[j + 1] += count[j]
+            fill = count[:ne].copy()
+            base = ctr[C_PEND]
+        for c in range(ncav):
+            u = cav[c]
+            for i in range(ts[u], ts[u] + tc[u]):
+                w = 0
+                for j in range(ne):
+                    # fan triangle j = (a_j, b_j, m): between the rays m -> a_j (on) and m -> b_j (not on)
+                    if (orient(mx, my, vx[ea[j]], vy[ea[j]], px[i], py[i]) >= 0.0
+                            and orient(mx, my, vx[eb[j]], vy[eb[j]], px[i], py[i]) < 0.0):
+                        w = j
+                        break
+                if pas == 0:
+                    count[w + 1] += 1
+                else:
+                    k = base + fill[w]
+                    px[k], py[k], pz[k] = px[i], py[i], pz[i]
+                    fill[w] += 1
+    ctr[C_PEND] += count[ne]
+    # slots: the cavity's triangles, then two new ones
+    slot = np.empty(ne, np.int64)
+    for j in range(ncav):
+        slot[j] = cav[j]
+    m = new_vertex(M, mx, my, mz)
+    slot[ncav] = new_triangle(M)
+    slot[ncav + 1] = new_triangle(M)
+    for j in range(ne):
+        s = slot[j]
+        a, b = ea[j], eb[j]
+        set_triangle(tv, tn, s, a, b, m, en[j], slot[(j + 1) % ne], slot[(j - 1) % ne])
+        if en[j] >= 0:  # by the side itself: a slot may be reused by another part of the outline
+            tn[en[j], side_index(tv, en[j], b, a)] = s
+        ts[s] = base + count[j]
+        tc[s] = count[j + 1] - count[j]
+        st, err = fit_range(px, py, pz, ts[s], tc[s], vx[a], vy[a], vx[b], vy[b], mx, my, tplane[s], tstat[s])
+        terr[s] = err
+        tlast[s] = np.inf
+        tflag[s] = (tflag[s] & QUEUED) | DIRTY
+        push(s, tflag, queue, ctr)
+    return MADE

@@ -41,6 +41,8 @@ from .tolerances import (
     NOISE_PATCH_POINTS,
     NOISE_SIGMAS,
     ORIGIN_FRACTION_OF_PRECISION,
+    POINT_ROOM_DIV,
+    POINT_ROOM_MIN,
     SAME_XY_SPACINGS,
 )
 from .write import write_stl
@@ -247,7 +249,8 @@ def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
     tv0, tn0 = grid_topology(nsx, nsy)
     nt0, nv0 = len(tv0), (nsx + 1) * (nsy + 1)
     n = len(cloud)
-    mesh = Mesh(np.empty(n), np.empty(n), np.empty(n), vcap=2 * nv0 + 1024, tcap=2 * nt0 + 1024)
+    cap = n + max(POINT_ROOM_MIN, n // POINT_ROOM_DIV)  # room for the points of cavity insertions
+    mesh = Mesh(np.empty(cap), np.empty(cap), np.empty(cap), vcap=2 * nv0 + 1024, tcap=2 * nt0 + 1024, used=n)
     mesh.tv[:nt0] = tv0
     mesh.tn[:nt0] = tn0
     mesh.vx[:nv0] = np.tile(gx, nsy + 1)

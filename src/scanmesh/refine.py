@@ -27,6 +27,10 @@ from numba import njit
 from . import condition
 from .fit import Heights, extend_heights, facet_plane, unify
 from .layout import (
+    DIRTY,
+    MADE,
+    NEED_POINTS,
+    REFUSED,
     C_CAT,
     C_NT,
     C_NV,
@@ -48,6 +52,7 @@ from .moves import (
     ROOM_TRIANGLES,
     ROOM_VERTICES,
     cut_corner,
+    insert_cavity,
     insert_point,
     orient,
     pop,
@@ -57,7 +62,19 @@ from .moves import (
     split_midpoint,
     swap_points,
 )
-from .tolerances import NAME_NEIGHBOURS, NUMBA_OPTS, PIN_SNAP_FLOORS, SPLIT_GAIN, SPLIT_MIN_POINTS
+from .tolerances import (
+    LOCAL_MAX_FRACTION,
+    LOCAL_RINGS,
+    NAME_NEIGHBOURS,
+    NUMBA_OPTS,
+    PIN_SNAP_FLOORS,
+    POINT_ROOM_DIV,
+    POINT_ROOM_MIN,
+    SPLIT_GAIN,
+    SPLIT_MIN_POINTS,
+    WORST_FIRST,
+    WORST_FIRST_ROUNDS,
+)
 
 
 @njit(**NUMBA_OPTS)
@@ -208,20 +225,22 @@ def take_out(M, tris, idx):
         last = ts[t] + tc[t] - 1
         swap_points(px, py, pz, idx[j], last)
         tc[t] -= 1
+        M[13][t] |= DIRTY
 
 
 @njit(**NUMBA_OPTS)
-def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first):
+def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
     """Pin the worst point of each triangle of ``tris`` still above the precision.
 
     ``vz`` holds the current heights and room for the new vertices; a pinned
     vertex's height is written into it, so later triangles of the same pass
-    see the mesh as it now is.  When the worst point is still the candidate
-    ``cand[j]`` (slot) at ``cand_xyz[j]`` it is pinned at ``cand_z[j]`` (the middle of the points at its XY), else at
-    its own z.  Where the pin would make a sliver, t gets a category-5 split
+    see the mesh as it now is.  The worst point must still be the candidate
+    ``cand[j]`` (slot) at ``cand_xyz[j]``: it is pinned at ``cand_z[j]`` (the
+    middle of the points at its XY); else t is left for the next round.  Where the pin would make a sliver, t gets a category-5 split
     instead and the next round pins again; when that is refused too, t is
     marked STUCK.  Starts at ``tris[first]``; returns (moves made, where it
-    stopped): short of the end when the arrays need to grow.
+    stopped): j short of the end when the arrays need to grow, -1 - j when
+    the point arrays need room for a cavity.
     """
     vx, vpin, tv, tc, tflag, ctr = M[3], M[5], M[6], M[9], M[13], M[16]
     made = 0
@@ -237,8 +256,15 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first):
         # an earlier move of this pass may have reordered t's points: the same slot, the same point?
         c = cand[j]
         same = i == c and M[0][i] == cand_xyz[j, 0] and M[1][i] == cand_xyz[j, 1] and M[2][i] == cand_xyz[j, 2]
-        z = cand_z[j] if same else M[2][i]
-        if insert_point(M, S, prm, t, M[0][i], M[1][i], z):
+        if not same:
+            continue  # t changed under this pass: the next round names or pins its worst point afresh
+        z = cand_z[j]
+        made_cavity = REFUSED
+        if prm.lepp > 0.0:  # ours: Delaunay insertion first
+            made_cavity = insert_cavity(M, prm, t, M[0][i], M[1][i], z, in_cav)
+            if made_cavity == NEED_POINTS:
+                return made, -1 - j  # the caller makes room in the point arrays and resumes at j
+        if made_cavity == MADE or insert_point(M, S, prm, t, M[0][i], M[1][i], z):
             for k in range(3):
                 v = tv[t, k]
                 if not np.isnan(vpin[v]):
@@ -298,12 +324,22 @@ def wants_split(mesh, tris, err_t, prm):
             & (area >= 8.0 * prm.area_floor))
 
 
+@njit(**NUMBA_OPTS)
+def _sharing(tv, tflag, nt, nv, tris):
+    near = np.zeros(nv, np.bool_)
+    for t in tris:
+        for k in range(3):
+            near[tv[t, k]] = True
+    mark = np.zeros(nt, np.bool_)
+    for t in range(nt):
+        if not (tflag[t] & FILTERED) and (near[tv[t, 0]] or near[tv[t, 1]] or near[tv[t, 2]]):
+            mark[t] = True
+    return np.flatnonzero(mark)
+
+
 def local_triangles(mesh, tris):
     """The live triangles sharing a vertex with ``tris``."""
-    nt = mesh.nt
-    near_v = np.zeros(mesh.nv, bool)
-    near_v[mesh.tv[tris].ravel()] = True
-    return np.flatnonzero(near_v[mesh.tv[:nt]].any(axis=1) & ((mesh.tflag[:nt] & FILTERED) == 0))
+    return _sharing(mesh.tv, mesh.tflag, mesh.nt, mesh.nv, np.asarray(tris, np.int64))
 
 
 def local_points(mesh, tris):
@@ -342,9 +378,58 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
         mesh.ensure(mesh.nv + 2 * len(tris) + ROOM_VERTICES + 1024, mesh.nt + 3 * len(tris) + ROOM_TRIANGLES + 1024)
         room = np.zeros(len(mesh.vx))
         room[: len(vz)] = vz
-        done, j = pin_worst(mesh.arrays(), S, prm, tris, room, idx, cand, pin_z, j)
+        in_cav = np.zeros(len(mesh.tv), np.bool_)
+        done, j = pin_worst(mesh.arrays(), S, prm, tris, room, idx, cand, pin_z, j, in_cav)
         made, vz = made + done, room
+        if j < 0:
+            j = -1 - j
+            mesh.ensure_points(max(len(mesh.px) // POINT_ROOM_DIV, POINT_ROOM_MIN))
     return made + int(out.sum())
+
+
+@njit(**NUMBA_OPTS)
+def grow_free(tv, tflag, nt, nv, rings):
+    """Vertices within ``rings`` rings of the DIRTY triangles (clearing the bit), and the live triangles
+    touching one; returns (free mask, touching triangles, number of DIRTY triangles)."""
+    free = np.zeros(nv, np.bool_)
+    ndirty = 0
+    for t in range(nt):
+        if tflag[t] & DIRTY:
+            tflag[t] &= ~DIRTY
+            if not (tflag[t] & FILTERED):
+                ndirty += 1
+                for k in range(3):
+                    free[tv[t, k]] = True
+    mark = np.zeros(nt, np.bool_)
+    for r in range(rings + 1):
+        for t in range(nt):
+            if mark[t] or (tflag[t] & FILTERED):
+                continue
+            if free[tv[t, 0]] or free[tv[t, 1]] or free[tv[t, 2]]:
+                mark[t] = True
+        if r < rings:
+            for t in range(nt):
+                if mark[t]:
+                    for k in range(3):
+                        free[tv[t, k]] = True
+    return free, np.flatnonzero(mark), ndirty
+
+
+def reunify(mesh, zshift, method, h):
+    """The heights after a round: all over again, or (ours, few changes) only around what changed.
+
+    The vertices within LOCAL_RINGS rings of the triangles the round made
+    (DIRTY) are solved again, the others keep their heights, and only the
+    triangles touching a solved vertex are measured again: the error is
+    still exact, the heights are the least-squares ones of that region.
+    """
+    nt = mesh.nt
+    free, touch, ndirty = grow_free(mesh.tv, mesh.tflag, nt, mesh.nv, LOCAL_RINGS)
+    guess = None if h is None else extend_heights(mesh, h.vz)
+    if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
+        return unify(mesh, zshift, method.rules, method.max_leverage, guess)
+    # the touching triangles' vertices outside the rings stay as they are
+    return unify(mesh, zshift, guess=guess, local=(h, free, touch))
 
 
 def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
@@ -361,8 +446,7 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     h = None
     while True:
         capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
-        guess = None if h is None else extend_heights(mesh, h.vz)
-        h = unify(mesh, zshift, method.rules, method.max_leverage, guess)
+        h = reunify(mesh, zshift, method, h)
         live = mesh.live()
         rounds.append(dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule,
                            pins=int(mesh.ctr[C_PINS])))
@@ -370,7 +454,12 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
             progress("unify", triangles=len(live), round=round_no, error=h.error)
         if h.error <= prm.precision or capped or round_no >= method.max_rounds:
             break
+        # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
+        # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
         bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+        if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
+            keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
+            bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
         if len(bad) == 0:
             break
         split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)

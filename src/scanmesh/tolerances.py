@@ -46,6 +46,25 @@ MAX_ROUNDS_PINNED = 400
 # otherwise its worst point is pinned as a vertex.
 SPLIT_MIN_POINTS = 8
 SPLIT_GAIN = 0.9
+# Stage 3 acts on the worst WORST_FIRST of the triangles above the precision
+# each round (1: all of them, the paper's batch), so refinement goes worst
+# first as greedy insertion does: fixing the worst often fixes its neighbours
+# (measured: 10-25% fewer triangles on the real scans than the batch).  After
+# WORST_FIRST_ROUNDS rounds it acts on all of them.
+WORST_FIRST = 0.1
+WORST_FIRST_ROUNDS = 200
+# After a round that changed at most LOCAL_MAX_FRACTION of the triangles, the
+# heights are solved again only within LOCAL_RINGS rings of the changes.
+LOCAL_MAX_FRACTION = 0.25
+LOCAL_RINGS = 2
+
+# A pin remakes at most this many triangles around it (its Delaunay cavity).
+MAX_CAVITY = 32
+# The point arrays hold this much room past the cloud for the points cavity
+# insertions copy (compacted in place when it runs out): N / POINT_ROOM_DIV,
+# at least POINT_ROOM_MIN points.
+POINT_ROOM_DIV = 64
+POINT_ROOM_MIN = 65536
 
 # A pin that falls within this many sqrt(area floor) of a free vertex pins
 # that vertex instead (the point is closer to it than any triangle may be thin).
