@@ -199,3 +199,65 @@ def test_unwritable_report_folder_is_refused_before_work(cloud_file, tmp_path, c
     code, _, err = run(["triangulate", cloud_file, "-o", out, "--report", tmp_path / "no" / "such" / "dir", "--quiet"],
                        capsys)
     assert code == 2 and "--report" in err and not out.exists()
+
+
+def test_exit_status_says_met_missed_or_refused(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 20, (20000, 2))
+    cloud = np.column_stack([xy, 0.1 * xy[:, 0]])
+    good = tmp_path / "good.npy"
+    np.save(good, cloud)
+    spikes = np.column_stack([rng.uniform(2, 18, (3, 2)), np.full(3, 900.0)])
+    spiky = tmp_path / "spiky.npy"
+    np.save(spiky, np.vstack([cloud, spikes]))
+    stl, js = tmp_path / "o.stl", tmp_path / "o.json"
+    # 0: met
+    code, _, err = run(["triangulate", good, "-o", stl, "--precision", "0.01", "--quiet"], capsys)
+    assert code == 0 and err == ""
+    # 1: the mesh is written, one line says why (and which option drops the culprits)
+    code, _, err = run(["triangulate", spiky, "-o", stl, "--precision", "0.01", "--quiet", "--json", js], capsys)
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1 and "--remove-outliers" in lines[0] and "900" in lines[0]
+    assert stl.exists() and json.loads(js.read_text())["outlier_points"] == 3
+    # ... and the option does drop them
+    code, _, err = run(["triangulate", spiky, "-o", stl, "--precision", "0.01", "--quiet", "--remove-outliers"], capsys)
+    assert code == 0, err
+    # 2: refused, nothing written
+    stl.unlink()
+    code, _, err = run(["triangulate", good, "-o", stl, "--precision", "-1"], capsys)
+    assert code == 2 and not stl.exists()
+
+
+def test_noise_warning_comes_before_meshing(tmp_path, capsys):
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 20, (8000, 2))
+    cloud = np.column_stack([xy, 0.1 * xy[:, 0] + rng.normal(0, 0.05, len(xy))])
+    path = tmp_path / "noisy.npy"
+    np.save(path, cloud)
+    code, out, err = run(["triangulate", path, "-o", tmp_path / "o.stl", "--precision", "0.002"], capsys)
+    assert code == 0, err  # met all the same, by pins
+    assert "below the noise" in err and "supports about" in err
+
+
+def test_paper_method_is_selectable_and_reported(cloud_file, tmp_path, capsys):
+    js = tmp_path / "p.json"
+    code, _, err = run(["triangulate", cloud_file, "-o", tmp_path / "p.stl", "--precision", "0.2", "--nseg", "9x4",
+                        "--method", "paper", "--json", js, "--quiet"], capsys)
+    m = json.loads(js.read_text())
+    assert m["method"] == "paper" and m["parameters"]["method"] == "paper" and m["pinned_points"] == 0
+    assert m["vertex_rule"] in ("z_max", "z_min", "z_avg")
+    assert code == (0 if m["precision_met"] else 1)
+
+
+def test_check_reports_holes(tmp_path, capsys):
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(0, 40, (60000, 2))
+    xy = xy[np.hypot(xy[:, 0] - 20, xy[:, 1] - 20) > 6]
+    path = tmp_path / "holed.npy"
+    np.save(path, np.column_stack([xy, 0.05 * xy[:, 1]]))
+    stl, cj = tmp_path / "h.stl", tmp_path / "c.json"
+    assert run(["triangulate", path, "-o", stl, "--precision", "0.01", "--quiet"], capsys)[0] == 0
+    code, out, _ = run(["check", stl, path, "--precision", "0.01", "--json", cj], capsys)
+    c = json.loads(cj.read_text())
+    # one hole, 12 mm across in the data; the category cuts leave rim triangles reaching into it
+    assert code == 0 and c["holes"] == 1 and 4 < c["hole_narrowest"] < 12.5 and "Holes" in out

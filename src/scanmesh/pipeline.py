@@ -436,7 +436,7 @@ def triangulate(
     r_same_xy = max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
     rounds, capped = [], False
     named = refine.Named(np.empty((0, 3)), np.empty(0, np.int8))
-    if not regular and h.error > precision:
+    if not regular:  # stage 2 recovers outlines and holes even where the grid already meets the precision
         zs = np.sort(cloud[:: max(1, n_points // 100000), 2])
         relief = float(zs[int(0.99 * (len(zs) - 1))] - zs[int(0.01 * (len(zs) - 1))])  # robust z range
         res = refine.refine(mesh, prm, meth, zshift, r_same_xy, relief, progress)
