@@ -1,0 +1,131 @@
+"""Kernels against their plain NumPy twins (tests/naive.py) on small inputs."""
+
+import numpy as np
+import pytest
+
+import naive
+import scanmesh
+from scanmesh import fit, moves
+from scanmesh.layout import FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
+from scanmesh.mesh import Mesh
+
+
+def test_fit_range_is_least_squares():
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0, 1, 200), rng.uniform(0, 1, 200)
+    z = 0.3 * x - 0.7 * y + 2 + rng.normal(0, 0.01, 200)
+    plane, stat = np.zeros(3), np.zeros(N_STAT)
+    st, err = fit.fit_range(x, y, z, 0, 200, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, plane, stat)
+    ref = naive.plane_fit(x, y, z)
+    assert st == FIT_OK and np.allclose(plane, ref, atol=1e-10)
+    assert err == pytest.approx(np.abs(z - (ref[0] * x + ref[1] * y + ref[2])).max(), abs=1e-10)
+    assert stat[ST_NEAR_S] == pytest.approx(np.hypot(x, y).min())
+    assert (stat[ST_ZMIN], stat[ST_ZMAX]) == (z.min(), z.max())
+
+
+def test_partition_matches_boolean_masks():
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-1, 1, (500, 3))
+    px, py, pz = (p[:, k].copy() for k in range(3))
+    l1, l2 = np.array([0.0, -1, 0.2, 1]), np.array([-1.0, 0.1, 1, -0.3])
+    c0, c1 = moves.partition(px, py, pz, 0, 500, l1, l2, True)
+    r0 = naive.orient(l1[:2], l1[2:], p) >= 0
+    r1 = ~r0 & (naive.orient(l2[:2], l2[2:], p) >= 0)
+    assert (c0, c1) == (r0.sum(), r1.sum())
+    got = np.column_stack([px, py, pz])
+    for part, mask in ((got[:c0], r0), (got[c0:c0 + c1], r1), (got[c0 + c1:], ~r0 & ~r1)):
+        assert sorted(map(tuple, part)) == sorted(map(tuple, p[mask]))
+
+
+def test_star_partition_gives_each_point_one_wedge():
+    rng = np.random.default_rng(2)
+    a, b, c, m = np.array([0.0, 0]), np.array([4.0, 0]), np.array([1.0, 3]), np.array([1.5, 1.0])
+    lam = rng.dirichlet([1, 1, 1], 400)
+    q = lam @ np.array([a, b, c])
+    q = np.vstack([q, [m, a, b, c, 0.5 * (a + m)]])  # points on the rays and at the corners too
+    px, py, pz = q[:, 0].copy(), q[:, 1].copy(), np.arange(len(q), dtype=float)
+    c0, c1 = moves.partition_star(px, py, pz, 0, len(q), *m, *a, *b, *c)
+    parts = [(0, c0, (a, b, m)), (c0, c0 + c1, (b, c, m)), (c0 + c1, len(q), (c, a, m))]
+    assert sum(hi - lo for lo, hi, _ in parts) == len(q)
+    for lo, hi, tri in parts:
+        pts = np.column_stack([px[lo:hi], py[lo:hi]])
+        for u, v in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            assert (naive.orient(u, v, pts) >= -1e-12).all()  # inside (or on) its own child
+
+
+def test_incircle_matches_the_circumcircle():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        t = rng.uniform(0, 1, (3, 2))
+        if naive.orient(t[0], t[1], t[2:3])[0] < 0:
+            t = t[::-1]
+        d = rng.uniform(-0.5, 1.5, 2)
+        ax, ay, bx, by, cx, cy = t.ravel()
+        # circumcentre
+        den = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+        ux = ((ax**2 + ay**2) * (by - cy) + (bx**2 + by**2) * (cy - ay) + (cx**2 + cy**2) * (ay - by)) / den
+        uy = ((ax**2 + ay**2) * (cx - bx) + (bx**2 + by**2) * (ax - cx) + (cx**2 + cy**2) * (bx - ax)) / den
+        inside = np.hypot(d[0] - ux, d[1] - uy) < np.hypot(ax - ux, ay - uy)
+        assert (moves.incircle(ax, ay, bx, by, cx, cy, *d) > 0) == inside
+
+
+def test_lsq_heights_match_a_dense_least_squares():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 6, (3000, 2))
+    z = np.sin(xy[:, 0]) + 0.3 * xy[:, 1] ** 2
+    cloud = np.column_stack([xy, z])
+    r = scanmesh.triangulate(cloud, precision=10.0, nseg=(3, 2), regular=True)
+    v, tri = r.vertices, r.triangles
+    ref = naive.mesh_heights_lsq(v[:, :2], tri, cloud)
+    assert np.allclose(v[:, 2], ref, atol=1e-5)  # float32 output, hinge prior of weight 1e-6
+    assert r.stats["error"] == pytest.approx(naive.c0_error(v, tri, cloud), abs=1e-6)
+
+
+def test_lsq_heights_keep_pins_and_solve_the_rest():
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(0, 1, (400, 2))
+    px, py = xy[:, 0].copy(), xy[:, 1].copy()
+    pz = 2 * px - py + 0.1 * np.sin(6 * px)
+    mesh = Mesh(px, py, pz, vcap=16, tcap=16)
+    mesh.vx[:4], mesh.vy[:4] = [0, 1, 1, 0], [0, 0, 1, 1]
+    mesh.tv[:2] = [[0, 1, 2], [0, 2, 3]]
+    mesh.tn[:2] = [[-1, -1, 1], [0, -1, -1]]
+    lower = px > py
+    order = np.argsort(~lower, kind="stable")
+    mesh.px[:], mesh.py[:], mesh.pz[:] = px[order], py[order], pz[order]
+    mesh.ts[:2], mesh.tc[:2] = [0, lower.sum()], [lower.sum(), (~lower).sum()]
+    mesh.ctr[0], mesh.ctr[1] = 4, 2
+    mesh.vpin[1] = 5.0
+    z = fit.lsq_heights(mesh, 0.0)
+    pts = np.column_stack([mesh.px, mesh.py, mesh.pz])
+    ref = naive.mesh_heights_lsq(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]]), pts,
+                                 pinned={1: 5.0})
+    # the pin sits 3 above the data's plane, so the hinge prior (weight 1e-6) pulls its neighbours ~1e-5
+    assert z[1] == 5.0 and np.allclose(z, ref, atol=1e-4)
+
+
+def test_c0_errors_match_a_python_loop():
+    rng = np.random.default_rng(6)
+    cloud = np.column_stack([rng.uniform(0, 10, (4000, 2)), rng.normal(0, 1, 4000)])
+    r = scanmesh.triangulate(cloud, precision=10.0, nseg=(4, 3), regular=True)
+    assert r.stats["error"] == pytest.approx(naive.c0_error(r.vertices, r.triangles, cloud), abs=1e-6)
+
+
+def test_compaction_keeps_every_triangles_points():
+    rng = np.random.default_rng(7)
+    n = 1000
+    p = rng.uniform(0, 1, (n + 200, 3))
+    mesh = Mesh(p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy(), vcap=8, tcap=8, used=n + 200)
+    # three triangles with ranges scattered through the arrays, dead slots between them
+    mesh.ctr[1] = 3
+    mesh.ts[:3], mesh.tc[:3] = [900, 100, 500], [50, 300, 200]
+    before = [set(map(tuple, p[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    cap = len(mesh.px)
+    mesh.ensure_points(2000 - 550)  # 550 live + 1450 do not fit in 1200: the arrays grow
+    after = [set(zip(mesh.px[s:s + c], mesh.py[s:s + c], mesh.pz[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    assert before == after and int(mesh.ctr[11]) == 550 and len(mesh.px) > cap
+    cap = len(mesh.px)
+    mesh.ctr[11] = cap  # the rest used up (dead): compacted in place this time
+    mesh.ensure_points(100)
+    again = [set(zip(mesh.px[s:s + c], mesh.py[s:s + c], mesh.pz[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    assert again == before and len(mesh.px) == cap and int(mesh.ctr[11]) == 550
