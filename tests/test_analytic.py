@@ -8,15 +8,19 @@ from conftest import plane_cloud
 from helpers import lower_triangle_points, referee, square_with_triangle_layout
 
 
-def test_plane_is_met_by_the_initial_grid_without_splits():
-    cloud = plane_cloud()
+@pytest.mark.parametrize("method", ["paper", "ours"])
+def test_plane_is_met_by_the_initial_grid_without_splits(method):
+    cloud = plane_cloud(4000)  # sparse enough that a vertex star holds under COARSEN_MAX_POINTS points
     # the only error left is the float32 rounding of the written vertices
-    r = scanmesh.triangulate(cloud, precision=1e-5, nseg=(4, 2))
+    r = scanmesh.triangulate(cloud, precision=1e-5, nseg=(4, 2), method=method)
     assert r.stats["error"] < 2e-6
     assert sum(r.stats["splits"].values()) == 0
-    assert r.stats["triangles"] == 2 * 4 * 2
-    assert r.stats["vertices"] == 5 * 3
     assert r.stats["covered_fraction"] == 1.0
+    if method == "paper":
+        assert (r.stats["triangles"], r.stats["vertices"]) == (2 * 4 * 2, 5 * 3)
+    else:
+        # coarsening merges the grid's interior vertices away; the outline's 12 stay
+        assert r.stats["triangles"] < 2 * 4 * 2 and r.stats["collapsed_edges"] > 0
 
 
 def test_grid_counts_match_table_3_case_1():

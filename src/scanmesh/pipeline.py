@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import fit, quality, refine, trim
+from . import fit, optimise, quality, refine, trim
 from .cells import Cells, bounds, noise_estimate
 from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
@@ -63,13 +63,14 @@ class Method:
     trim: bool  # empty triangles by outline and hole width (else the paper's filtering)
     quality_filter: bool  # filter boundary triangles by T_height / P_height
     max_rounds: int
+    coarsen: bool  # error-bounded edge collapses after refinement (optimise.coarsen)
 
 
 METHODS = {
     "ours": Method(rules=(fit.Z_LSQ,), max_leverage=MAX_LEVERAGE, strict=False, lepp=True, close_floor=True,
-                   pins=True, trim=True, quality_filter=False, max_rounds=MAX_ROUNDS_PINNED),
+                   pins=True, trim=True, quality_filter=False, max_rounds=MAX_ROUNDS_PINNED, coarsen=True),
     "paper": Method(rules=fit.PAPER_RULES, max_leverage=np.inf, strict=True, lepp=False, close_floor=False,
-                    pins=False, trim=False, quality_filter=True, max_rounds=MAX_ROUNDS),
+                    pins=False, trim=False, quality_filter=True, max_rounds=MAX_ROUNDS, coarsen=False),
 }
 
 
@@ -449,12 +450,26 @@ def triangulate(
     keep = np.zeros(mesh.nt, bool)
     keep[nr.owners[nr.owners >= 0]] = True
     tr = trim.trim(mesh, keep, min_hole_used) if meth.trim else None
+    seconds["quality"] = time.perf_counter() - t0
+
+    # optimise: fewer triangles, the outline (fixed by trim) and every point's bound kept
+    t0 = time.perf_counter()
+    collapsed = 0
+    if meth.coarsen and not regular:
+        collapsed = optimise.coarsen(mesh, h.vz, prm)
+        err_t = np.zeros(mesh.nt)
+        fit.c0_errors(np.arange(mesh.nt), mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, h.vz, mesh.px,
+                      mesh.py, mesh.pz, err_t)
+        h = fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule)
+        nr = measure_named(mesh, named, h.vz, fr, remove_non_height_field, remove_outliers)
+    seconds["optimise"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
     removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
                                              ratio_height if meth.quality_filter else np.inf, flat)
     live = mesh.live()
     err_live = h.err_t[live]
-    seconds["quality"] = time.perf_counter() - t0
+    seconds["quality"] += time.perf_counter() - t0
 
     vertices, triangles = output_arrays(mesh, h.vz, fr)
     seconds["total"] = time.perf_counter() - t_start
@@ -498,6 +513,7 @@ def _stats(v):
         named_max_error=nr.error,
         named_worst=nr.worst,
         pinned_points=int(mesh.ctr[C_PINS]),
+        collapsed_edges=int(v["collapsed"]),
         triangle_cap_reached=bool(v["capped"]),
         noise_rms=v["noise"],
         supported_precision=v["supported"],

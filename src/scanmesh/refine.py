@@ -68,7 +68,6 @@ from .tolerances import (
     NAME_NEIGHBOURS,
     NUMBA_OPTS,
     PIN_SNAP_FLOORS,
-    POINT_ROOM_DIV,
     POINT_ROOM_MIN,
     SPLIT_GAIN,
     SPLIT_MIN_POINTS,
@@ -383,7 +382,7 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
         made, vz = made + done, room
         if j < 0:
             j = -1 - j
-            mesh.ensure_points(max(len(mesh.px) // POINT_ROOM_DIV, POINT_ROOM_MIN))
+            mesh.ensure_points(POINT_ROOM_MIN)  # compacts in place while the room allows
     return made + int(out.sum())
 
 

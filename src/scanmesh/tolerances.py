@@ -58,6 +58,13 @@ WORST_FIRST_ROUNDS = 200
 LOCAL_MAX_FRACTION = 0.25
 LOCAL_RINGS = 2
 
+# Coarsening (optimise.coarsen): passes of edge collapses, the largest vertex
+# star it looks at, and the most points a collapse may move (each collapse
+# copies its star's points; on dense clouds this bounds the pass's time).
+COARSEN_PASSES = 3
+COARSEN_MAX_STAR = 24
+COARSEN_MAX_POINTS = 2000
+
 # A pin remakes at most this many triangles around it (its Delaunay cavity).
 MAX_CAVITY = 32
 # The point arrays hold this much room past the cloud for the points cavity
