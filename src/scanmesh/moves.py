@@ -684,7 +684,7 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
     ``insert_point``) or NEED_POINTS (the caller makes room and calls again).
     ``in_cav`` is a scratch flag per triangle, all False, left all False.
     """
-    px, py, pz, vx, vy, vpin, tv, tn, ts, tc = M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9]
+    px, py, pz, vx, vy, tv, tn, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[7], M[8], M[9]
     tplane, terr, tstat, tflag, tlast, queue, ctr = M[10], M[11], M[12], M[13], M[14], M[15], M[16]
     mx = snap(x, prm.xshift)
     my = snap(y, prm.yshift)

@@ -20,7 +20,7 @@ from . import fit, optimise, quality, refine, trim
 from .cells import Cells, bounds, noise_estimate
 from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
-from .layout import C_CAT, C_NT, C_NV, C_PINS, C_REFUSED, FILTERED, Params
+from .layout import C_CAT, C_NT, C_NV, C_PINS, C_REFUSED, Params
 from .mesh import Mesh
 from .tolerances import (
     AREA_FLOOR_REL,
@@ -479,7 +479,7 @@ def triangulate(
 
 def _stats(v):
     """The metrics of SPEC from the stages' results (``v``: triangulate's locals)."""
-    mesh, nr, tr, prm = v["mesh"], v["nr"], v["tr"], v["prm"]
+    mesh, nr, tr = v["mesh"], v["nr"], v["tr"]
     live, err_live, precision, n_points = v["live"], v["err_live"], float(v["precision"]), v["n_points"]
     error = max(float(err_live.max()) if len(live) else 0.0, nr.error)
     unreachable = err_live > precision

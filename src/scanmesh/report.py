@@ -8,7 +8,6 @@ offline, from a file, with nothing fetched.
 
 import base64
 import html
-import io
 import json
 import os
 
