@@ -467,43 +467,73 @@ def triangulate(
     flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
     removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
                                              ratio_height if meth.quality_filter else np.inf, flat)
-    live = mesh.live()
-    err_live = h.err_t[live]
     seconds["quality"] += time.perf_counter() - t0
 
     vertices, triangles = output_arrays(mesh, h.vz, fr)
     seconds["total"] = time.perf_counter() - t_start
-    stats = _stats(locals())
-    return Triangulation(vertices, triangles, stats)
+    facts = RunFacts(
+        method=method, points=n_points, dropped=dropped, spacing=spacing, noise=noise, supported=supported,
+        regular_error=regular_error, regular_triangles=regular_triangles, rounds=rounds, capped=capped,
+        collapsed=collapsed, quality_filtered=removed, ratio_max=ratio_max, min_hole=min_hole_used, seconds=seconds,
+        nseg=(nsx, nsy), cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]), area_min=area_min,
+        percent_subd=percent_subd, ratio_height=ratio_height, regular=regular,
+    )
+    return Triangulation(vertices, triangles, _stats(mesh, fr, h, nr, tr, float(precision), len(vertices), facts))
 
 
-def _stats(v):
-    """The metrics of SPEC from the stages' results (``v``: triangulate's locals)."""
-    mesh, nr, tr = v["mesh"], v["nr"], v["tr"]
-    live, err_live, precision, n_points = v["live"], v["err_live"], float(v["precision"]), v["n_points"]
+class RunFacts(NamedTuple):
+    """What a run measured and used, besides the stages' own results (for the stats)."""
+
+    method: str
+    points: int
+    dropped: int
+    spacing: float
+    noise: float
+    supported: float
+    regular_error: float
+    regular_triangles: int
+    rounds: list
+    capped: bool
+    collapsed: int
+    quality_filtered: int
+    ratio_max: float
+    min_hole: float
+    seconds: dict
+    nseg: tuple
+    cells: tuple
+    area_min: float
+    percent_subd: float
+    ratio_height: float
+    regular: bool
+
+
+def _stats(mesh, fr, h, nr, tr, precision, n_vertices, f):
+    """The metrics of SPEC (the JSON's keys) from the stages' results and the run's facts ``f``."""
+    live = mesh.live()
+    err_live = h.err_t[live]
+    n_points = f.points
     error = max(float(err_live.max()) if len(live) else 0.0, nr.error)
     unreachable = err_live > precision
     kept = n_points - nr.removed
     covered = int(mesh.tc[live].sum()) + int((nr.owners >= 0).sum())
     covered_fraction = covered / kept if kept else 0.0
-    seconds = v["seconds"]
-    fr = v["fr"]
-    nsx, nsy = v["nsx"], v["nsy"]
+    seconds = f.seconds
+    nsx, nsy = f.nseg
     return dict(
-        method=v["method"],
+        method=f.method,
         points=n_points,
-        points_dropped_nonfinite=v["dropped"],
+        points_dropped_nonfinite=f.dropped,
         points_covered=covered,
         points_uncovered=kept - covered,
         covered_fraction=covered_fraction,
-        triangles=int(len(v["triangles"])),
-        vertices=int(len(v["vertices"])),
+        triangles=int(len(live)),
+        vertices=int(n_vertices),
         error=error,
         precision=precision,
         # met: every covered point within the precision, and the mesh covers the data
         precision_met=bool(error <= precision and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0),
-        ratio_height_max=float(v["ratio_max"]),
-        quality_filtered=int(v["removed"]),
+        ratio_height_max=float(f.ratio_max),
+        quality_filtered=int(f.quality_filtered),
         unreachable_triangles=int(unreachable.sum()),
         unreachable_max_error=float(err_live[unreachable].max()) if unreachable.any() else 0.0,
         unreachable_points=int(mesh.tc[live][unreachable].sum()),
@@ -513,39 +543,39 @@ def _stats(v):
         named_max_error=nr.error,
         named_worst=nr.worst,
         pinned_points=int(mesh.ctr[C_PINS]),
-        collapsed_edges=int(v["collapsed"]),
-        triangle_cap_reached=bool(v["capped"]),
-        noise_rms=v["noise"],
-        supported_precision=v["supported"],
-        precision_below_noise=bool(precision < v["supported"]),
-        min_hole=v["min_hole_used"],
+        collapsed_edges=int(f.collapsed),
+        triangle_cap_reached=bool(f.capped),
+        noise_rms=f.noise,
+        supported_precision=f.supported,
+        precision_below_noise=bool(precision < f.supported),
+        min_hole=f.min_hole,
         holes_opened=tr.holes_opened if tr else None,
         gaps_meshed=tr.gaps_meshed if tr else None,
         gap_widest=tr.gap_widest if tr else None,
         trimmed_triangles=tr.trimmed if tr else None,
-        regular_error=v["regular_error"],
-        regular_triangles=v["regular_triangles"],
-        vertex_rule=fit.Z_RULE_NAMES[v["h"].rule],
-        rounds=[dict(r, rule=fit.Z_RULE_NAMES[r["rule"]]) for r in v["rounds"]],
+        regular_error=f.regular_error,
+        regular_triangles=f.regular_triangles,
+        vertex_rule=fit.Z_RULE_NAMES[h.rule],
+        rounds=[dict(r, rule=fit.Z_RULE_NAMES[r["rule"]]) for r in f.rounds],
         splits={name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)},
         splits_refused=int(mesh.ctr[C_REFUSED]),
         origin=list(fr.origin),
-        point_spacing=v["spacing"],
+        point_spacing=f.spacing,
         bbox_min=[float(c) for c in fr.pmin],
         bbox_max=[float(c) for c in fr.pmax],
         seconds=seconds["total"],
         stage_seconds={k: t for k, t in seconds.items() if k != "total"},
         parameters=dict(
             precision=precision,
-            method=v["method"],
-            cells=[int(c) for c in (_pair(v["cells"], "cells", int) or default_cells(fr.extent[:2]))],
+            method=f.method,
+            cells=[int(c) for c in f.cells],
             nseg=[int(nsx), int(nsy)],
             seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
-            area_min=float(v["area_min"]),
-            percent_subd=float(v["percent_subd"]),
-            ratio_height=float(v["ratio_height"]),
-            min_hole=v["min_hole_used"],
-            regular=bool(v["regular"]),
+            area_min=float(f.area_min),
+            percent_subd=float(f.percent_subd),
+            ratio_height=float(f.ratio_height),
+            min_hole=f.min_hole,
+            regular=bool(f.regular),
             origin=list(fr.origin),
         ),
     )
