@@ -91,13 +91,6 @@ def orient(ax, ay, bx, by, cx, cy):
 
 
 @njit(**NUMBA_OPTS)
-def inside(vx, vy, a, b, c, x, y):
-    """Whether (x, y) is in (or on) the counter-clockwise triangle of vertices a, b, c."""
-    return (orient(vx[a], vy[a], vx[b], vy[b], x, y) >= 0.0 and orient(vx[b], vy[b], vx[c], vy[c], x, y) >= 0.0
-            and orient(vx[c], vy[c], vx[a], vy[a], x, y) >= 0.0)
-
-
-@njit(**NUMBA_OPTS)
 def fine(ax, ay, bx, by, cx, cy, floor, rel=SLIVER_REL):
     """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and
     not a sliver (its height at least ``rel`` of its longest side, which a referee
