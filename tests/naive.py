@@ -56,3 +56,33 @@ def c0_error(vxyz, tri, points):
                 worst = max(worst, abs(p[2] - lam @ vxyz[t, 2]))
                 break
     return worst
+
+
+def grid_owner(x, y, gx, gy):
+    """The grid triangle of each point by the documented rule: the half-open rectangle (the outer
+    slabs open outward), then lower (2r) when strictly right of its diagonal, else upper (2r + 1)."""
+    nsx, nsy = len(gx) - 1, len(gy) - 1
+    i = np.clip(np.searchsorted(gx, x, side="right") - 1, 0, nsx - 1)
+    j = np.clip(np.searchsorted(gy, y, side="right") - 1, 0, nsy - 1)
+    cross = (gx[i + 1] - gx[i]) * (y - gy[j]) - (gy[j + 1] - gy[j]) * (x - gx[i])
+    return 2 * (j * nsx + i) + (cross >= 0)
+
+
+def filter_poor(tv, tn, filtered, vz, zmin, zmax, limit, flat):
+    """The quality filter as a plain loop: drop boundary triangles with T_height / P_height > limit until stable."""
+    filtered = filtered.copy()
+
+    def ratio(t):
+        th = vz[tv[t]].max() - vz[tv[t]].min()
+        ph = zmax[t] - zmin[t]
+        return 0.0 if th <= flat else th / max(ph, flat)
+
+    changed = True
+    while changed:
+        changed = False
+        for t in range(len(tv)):
+            boundary = any(n < 0 or filtered[n] for n in tn[t])
+            if not filtered[t] and boundary and ratio(t) > limit:
+                filtered[t] = True
+                changed = True
+    return filtered

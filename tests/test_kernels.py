@@ -129,3 +129,48 @@ def test_compaction_keeps_every_triangles_points():
     mesh.ensure_points(100)
     again = [set(zip(mesh.px[s:s + c], mesh.py[s:s + c], mesh.pz[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
     assert again == before and len(mesh.px) == cap and int(mesh.ctr[11]) == 550
+
+
+def _grid_mesh(cloud, nseg, method="paper"):
+    from scanmesh import pipeline
+
+    fr = pipeline.frame(cloud, 0.05, None)
+    cel, spacing, _ = pipeline.bucket_cells(cloud, fr, None)
+    mesh = pipeline.initial_mesh(cloud, fr, cel, *nseg, 0.0)
+    return mesh, fr
+
+
+def test_assign_points_matches_the_ownership_rule():
+    rng = np.random.default_rng(8)
+    cloud = np.column_stack([rng.uniform(0, 30, (5000, 2)), rng.normal(0, 1, 5000)])
+    cloud[:50, :2] = np.round(cloud[:50, :2] / 6.0) * 6.0  # points on grid lines and corners too
+    mesh, fr = _grid_mesh(cloud, (5, 4))
+    nt = mesh.nt
+    owner = np.repeat(np.arange(nt), mesh.tc[:nt])
+    got = np.column_stack([mesh.px, mesh.py])[: mesh.tc[:nt].sum()]
+    gx = np.unique(mesh.vx[: mesh.nv])
+    gy = np.unique(mesh.vy[: mesh.nv])
+    assert mesh.tc[:nt].sum() == len(cloud)
+    assert np.array_equal(naive.grid_owner(got[:, 0], got[:, 1], gx, gy), owner)
+
+
+def test_filter_poor_matches_a_python_loop():
+    from scanmesh import quality
+    from scanmesh.layout import FILTERED
+
+    rng = np.random.default_rng(9)
+    xy = rng.uniform(0, 20, (3000, 2))
+    xy = xy[np.hypot(xy[:, 0] - 10, xy[:, 1] - 10) > 4]  # a hole: boundary triangles inside
+    cloud = np.column_stack([xy, np.where(xy[:, 0] > 10, 2.0, 0.0) + 0.01 * xy[:, 1]])  # a step
+    mesh, fr = _grid_mesh(cloud, (6, 6))
+    nt = mesh.nt
+    fit.fit_all(nt, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane, mesh.terr,
+                mesh.tstat, mesh.tflag, True)
+    h = fit.unify(mesh, float(fr.shift[2]), fit.PAPER_RULES, np.inf)
+    before = (mesh.tflag[:nt] & FILTERED) != 0
+    ref = naive.filter_poor(mesh.tv[:nt], mesh.tn[:nt], before, h.vz, mesh.tstat[:nt, ST_ZMIN], mesh.tstat[:nt, ST_ZMAX],
+                            1.5, 1e-9)
+    removed, _ = quality.filter_poor(nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz, 1.5, 1e-9)
+    after = (mesh.tflag[:nt] & FILTERED) != 0
+    assert removed > 0  # the step and the hole leave poor boundary triangles: the test is not vacuous
+    assert removed == int(ref.sum() - before.sum()) and np.array_equal(after, ref)
