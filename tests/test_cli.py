@@ -261,3 +261,15 @@ def test_check_reports_holes(tmp_path, capsys):
     c = json.loads(cj.read_text())
     # one hole, 12 mm across in the data; the category cuts leave rim triangles reaching into it
     assert code == 0 and c["holes"] == 1 and 4 < c["hole_narrowest"] < 12.5 and "Holes" in out
+
+
+def test_stl_header_says_the_clouds_unit(tmp_path, capsys):
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "autzen-trim", "autzen_trim.laz")
+    if not os.path.exists(path):
+        pytest.skip("autzen not present")
+    stl = tmp_path / "a.stl"
+    run(["triangulate", path, "-o", stl, "--precision", "2", "--classes", "2", "--quiet"], capsys)
+    head = stl.read_bytes()[:80]
+    assert head.startswith(b"scanmesh STL, units ft.") and b"origin" in head
+    code, _, _ = run(["check", stl, path, "--precision", "2", "--classes", "2", "--quiet"], capsys)
+    assert code == 0  # the origin still reads back

@@ -329,7 +329,7 @@ def cmd_triangulate(args):
             progress=progress_and_warn,
         )
         t0 = time.perf_counter()
-        result.to_stl(args.output, ascii=args.ascii)
+        result.to_stl(args.output, ascii=args.ascii, units=meta.get("units"))
         t_write = time.perf_counter() - t0
         if not args.report:
             del cloud

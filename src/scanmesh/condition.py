@@ -103,7 +103,8 @@ def top_surface(points):
 
 def drop_same_xy(points, precision):
     """Drop the lower point of every pair at (nearly) the same XY whose z differ by more than 2 * precision
-    (and by more than MAX_HEIGHT_FIELD_SLOPE times their XY distance).
+    (and by more than MAX_HEIGHT_FIELD_SLOPE times their XY distance, unless they are closer than the
+    mesher's resolution: the same rule as ``name_points``).
 
     No height field holds both within the precision (a wall, an overhang,
     coordinates rounded to float32); seen from the tool axis the upper one is
@@ -114,18 +115,21 @@ def drop_same_xy(points, precision):
     """
     from scipy.spatial import cKDTree
 
-    from .tolerances import SAME_XY_SPACINGS
+    from .tolerances import AREA_FLOOR_REL, PIN_SNAP_FLOORS, SAME_XY_SPACINGS
 
     if len(points) < 2:
         return points, 0
     ext = points[:, :2].max(axis=0) - points[:, :2].min(axis=0)
     r = SAME_XY_SPACINGS * np.sqrt(max(ext[0] * ext[1], 0.0) / len(points))
+    r_pin = PIN_SNAP_FLOORS * np.sqrt(AREA_FLOOR_REL * max(ext[0] * ext[1], 0.0))  # the mesher's resolution
+    r = max(r, r_pin)
     pairs = cKDTree(points[:, :2]).query_pairs(r, output_type="ndarray") if r > 0 else np.empty((0, 2), int)
     exact = _same_xy_groups(points)
     pairs = np.concatenate([pairs.reshape(-1, 2), exact]) if len(exact) else pairs.reshape(-1, 2)
     i, j = pairs[:, 0], pairs[:, 1]
     dz = np.abs(points[i, 2] - points[j, 2])
-    far = (dz > 2.0 * precision) & (dz > MAX_HEIGHT_FIELD_SLOPE * np.hypot(*(points[i, :2] - points[j, :2]).T))
+    d = np.hypot(*(points[i, :2] - points[j, :2]).T)
+    far = (dz > 2.0 * precision) & ((dz > MAX_HEIGHT_FIELD_SLOPE * d) | (d <= r_pin))
     lower = np.where(points[i, 2] < points[j, 2], i, j)[far]
     keep = np.ones(len(points), bool)
     keep[lower] = False
@@ -155,11 +159,11 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, r_pi
     ``cand_index`` of the mesh's points), ``local`` (L, 3) the points around
     them (rows ``local_index``).  A candidate is
 
-    - NON_HEIGHT_FIELD when another point lies within ``r_same_xy`` in XY,
-      more than twice the precision away in z and steeper than
+    - NON_HEIGHT_FIELD when another point lies more than twice the precision
+      away in z, within ``r_same_xy`` in XY and steeper than
       MAX_HEIGHT_FIELD_SLOPE from it (a wall, an overhang, rounded
-      coordinates): no part surface z = f(x, y) passes within the precision
-      of both;
+      coordinates), or within ``r_pin`` (closer than two vertices may be):
+      no surface z = f(x, y) of ours passes within the precision of both;
     - OUTLIER when it lies far off the plane of its ``k`` nearest neighbours:
       more than OUTLIER_SIGMAS times their own scatter about that plane and
       more than OUTLIER_PRECISIONS precisions and more than OUTLIER_RELIEF of
@@ -184,7 +188,9 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, r_pi
     other = local_index[nbr] != cand_index[:, None]
     dz = np.abs(local[nbr, 2] - cand[:, 2:3])
     same = other & (dist <= r_same_xy)
-    wall = same & (dz > 2.0 * precision) & (dz > MAX_HEIGHT_FIELD_SLOPE * dist)
+    apart = dz > 2.0 * precision
+    # a wall, or a pair closer than one vertex can resolve (r_pin), whatever its slope
+    wall = (same & apart & (dz > MAX_HEIGHT_FIELD_SLOPE * dist)) | (other & (dist <= r_pin) & apart)
     kind[wall.any(axis=1)] = NON_HEIGHT_FIELD
     # pooled: data points only (local_index >= 0; pinned vertices come in as -1 - v)
     zs = np.where(other & (dist <= r_pin) & (local_index[nbr] >= 0), local[nbr, 2], cand[:, 2:3])

@@ -99,11 +99,12 @@ class Triangulation:
         """(T, 3, 3) float64 facet corners in the cloud's frame (the origin added back)."""
         return self.vertices[self.triangles] + np.asarray(self.stats["origin"], dtype=np.float64)
 
-    def to_stl(self, path, ascii=False):
+    def to_stl(self, path, ascii=False, units=None):
+        """Write the STL; ``units`` is the cloud's unit for the header (default mm)."""
         s = self.stats
         # the origin goes first: the header holds 80 characters and check reads it back
         note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s["origin"]), s["precision"], s["error"])
-        write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note)
+        write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note, units=units)
 
 
 def _pair(value, name, kind):

@@ -36,8 +36,13 @@ def stl_facets(vertices, triangles):
     return f
 
 
-def header_text(note):
-    text = ("scanmesh STL, units mm. " + note).encode("ascii", "replace")[:80]
+SHORT_UNITS = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}
+
+
+def header_text(note, units=None):
+    """The 80-byte binary STL header: the cloud's unit (mm unless the file says otherwise), then the note."""
+    unit = SHORT_UNITS.get(units, units) or "mm"
+    text = (f"scanmesh STL, units {unit}. " + note).encode("ascii", "replace")[:80]
     return text.ljust(80, b" ")
 
 
@@ -67,7 +72,7 @@ def _atomic_write(path, write):
         raise
 
 
-def write_stl(path, vertices, triangles, ascii=False, note=""):
+def write_stl(path, vertices, triangles, ascii=False, note="", units=None):
     """Write facets (vertices (V, 3), triangles (T, 3)) as an STL file."""
     facets = stl_facets(np.asarray(vertices), np.asarray(triangles))
     normals = facet_normals(facets).astype(np.float32)
@@ -76,7 +81,7 @@ def write_stl(path, vertices, triangles, ascii=False, note=""):
         rec = np.zeros(len(facets), STL_RECORD)
         rec["normal"] = normals
         rec["v"] = facets
-        fh.write(header_text(note))
+        fh.write(header_text(note, units))
         fh.write(np.uint32(len(facets)).tobytes())
         fh.write(rec.tobytes())
 
