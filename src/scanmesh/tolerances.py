@@ -107,9 +107,10 @@ FLAT_Z_REL = 1e-12
 # the regime where fitted planes extrapolate wildly.
 MAX_LEVERAGE = 1.0
 
-# Least-squares vertex heights (our fourth candidate, fit.lsq_heights): the
-# relative weight of the pull towards the paper's z_avg that keeps the sparse
-# system definite where a vertex sees few points.
+# Least-squares vertex heights (ours, fit.lsq_heights): the weight, relative
+# to the median data weight of a vertex, of the hinge prior (each interior
+# side's bend) that keeps the system definite where a vertex sees few points
+# or none; zero on any plane, so planar data is not biased.
 LSQ_PRIOR_WEIGHT = 1e-6
 # Later rounds solve by conjugate gradients from the previous heights (a
 # round changes the mesh locally); past this many steps, a direct solve.
@@ -126,7 +127,9 @@ LEPP_MAX_PATH = 256
 # spacings is chance, not an empty region: at 4 spacings the chance that a
 # 45-degree corner of a densely covered triangle looks empty is about 0.2%.
 # On the paper's dense clouds this floor is below percent_subd * side for
-# every triangle above area_min_tr, so it changes nothing there.
+# every triangle above area_min_tr, so it changes nothing there.  Ours raises
+# it to half of --min-hole (pipeline: a corner emptier than that could not
+# hold a hole that opens); --method paper has no floor.
 CLOSE_MIN_SPACINGS = 4.0
 
 # Noise estimate (reported as noise_rms and supported_precision): quadratic
