@@ -341,9 +341,8 @@ def local_triangles(mesh, tris):
     return _sharing(mesh.tv, mesh.tflag, mesh.nt, mesh.nv, np.asarray(tris, np.int64))
 
 
-def local_points(mesh, tris):
-    """Indices of the points of every live triangle sharing a vertex with ``tris``."""
-    near = local_triangles(mesh, tris)
+def points_of(mesh, near):
+    """Indices of the points of the triangles ``near``."""
     counts = mesh.tc[near]
     starts = np.repeat(mesh.ts[near] - np.cumsum(counts) + counts, counts)
     return starts + np.arange(int(counts.sum()))
@@ -355,11 +354,12 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     idx, _ = worst_points(M, vz, tris)
     has = idx >= 0
     tris, idx = tris[has], idx[has]
-    near = local_points(mesh, tris)
+    around = local_triangles(mesh, tris)
+    near = points_of(mesh, around)
     cand = np.column_stack([mesh.px[idx], mesh.py[idx], mesh.pz[idx]])
     local = np.column_stack([mesh.px[near], mesh.py[near], mesh.pz[near]])
     # the pinned vertices around stand for the points they were pinned at (indices -1 - v: no point's)
-    pv = np.unique(mesh.tv[local_triangles(mesh, tris)].ravel())
+    pv = np.unique(mesh.tv[around].ravel())
     pv = pv[~np.isnan(mesh.vpin[pv])]
     local = np.vstack([local, np.column_stack([mesh.vx[pv], mesh.vy[pv], mesh.vpin[pv]])])
     near = np.concatenate([near, -1 - pv])
