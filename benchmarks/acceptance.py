@@ -22,7 +22,7 @@ from scanmesh.samples import sample
 
 
 def checked(result, cloud, precision):
-    facets = result.vertices[result.triangles] + np.asarray(result.stats["origin"])
+    facets = result.vertices[result.triangles] + np.asarray(result.stats.origin)
     return check_mesh(facets, cloud, precision=precision)
 
 
@@ -32,7 +32,7 @@ def smallest_regular(cloud, precision, aspect=89.0 / 40.0):
         nseg = (max(1, round(aspect * k)), k)
         r = scanmesh.triangulate(cloud, precision=precision, nseg=nseg, regular=True)
         c = checked(r, cloud, precision)
-        return c["max_error"] <= precision and c["valid"], r.stats["triangles"], nseg
+        return c["max_error"] <= precision and c["valid"], r.stats.triangles, nseg
 
     lo, hi = 1, 8
     while not ok(hi)[0]:
@@ -64,7 +64,7 @@ def main():
         sec = time.perf_counter() - t
         c = checked(r, cloud, p)
         reg = smallest_regular(cloud, p)
-        ratio = r.stats["triangles"] / reg[1] if reg else float("nan")
+        ratio = r.stats.triangles / reg[1] if reg else float("nan")
         reg_txt = f"{reg[2][0]}x{reg[2][1]}: {reg[1]}" if reg else "none up to 4096"
         print(f"| {len(cloud):,} | {p} | {c['triangles']:,} | {c['max_error']:.6f} | {100 * c['covered_fraction']:.3f}% "
               f"| {c['valid']} (overlaps {c['overlaps']}, T {c['t_junctions']}, down {c['downward_facets']}) "
@@ -77,8 +77,8 @@ def main():
     s = r.stats
     print(f"\n{len(small):,} points at 0.005: {sec:.2f} s, {c['triangles']:,} triangles, checked max error "
           f"{c['max_error']:.6f}, covered {100 * c['covered_fraction']:.3f}%, valid {c['valid']}; "
-          f"reported unreachable: {s['unreachable_triangles']} triangles ({s['unreachable_points']} points), "
-          f"max {s['unreachable_max_error']:.6f}")
+          f"reported unreachable: {s.unreachable_triangles} triangles ({s.unreachable_points} points), "
+          f"max {s.unreachable_max_error:.6f}")
 
 
 if __name__ == "__main__":

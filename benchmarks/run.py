@@ -67,13 +67,13 @@ def measure(cloud, precision, **kw):
     t = time.perf_counter()
     r = scanmesh.triangulate(cloud, precision=precision, **kw)
     sec = time.perf_counter() - t
-    c = referee(r.vertices, r.triangles, cloud, precision, r.stats["origin"])
+    c = referee(r.vertices, r.triangles, cloud, precision, r.stats.origin)
     return dict(
-        precision=precision, nseg=r.stats["parameters"]["nseg"], seconds=sec, triangles=c["triangles"],
+        precision=precision, nseg=r.stats.parameters["nseg"], seconds=sec, triangles=c["triangles"],
         vertices=c["vertices"], error=c["max_error"], rms=c["rms_error"], covered=c["covered_fraction"],
-        overreach=c["overreach_fraction"], valid=c["valid"], ratio=r.stats["ratio_height_max"],
-        unreachable=r.stats["unreachable_triangles"], met=c["max_error"] <= precision,
-        reported_error=r.stats["error"],
+        overreach=c["overreach_fraction"], valid=c["valid"], ratio=r.stats.ratio_height_max,
+        unreachable=r.stats.unreachable_triangles, met=c["max_error"] <= precision,
+        reported_error=r.stats.error,
     )
 
 
@@ -353,7 +353,7 @@ def real_data():
             t = time.perf_counter()
             r = scanmesh.triangulate(pts, precision=p, method=method, remove_non_height_field=top)
             sec = time.perf_counter() - t
-            c = referee(r.vertices, r.triangles, pts, p, r.stats["origin"])
+            c = referee(r.vertices, r.triangles, pts, p, r.stats.origin)
             row["peers"].append(dict(_peer_row(f"scanmesh --method {method}", c, sec, p), holes=c["holes"],
                                      narrowest=c["hole_narrowest"]))
         row["peers"].append(peer_greedy(pts, p))
@@ -493,7 +493,7 @@ def main():
             case, p = spec["cases"][1], spec["precisions"][-1]
             r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
             png = f"mesh-{name}.png"
-            render(r.vertices + np.asarray(r.stats["origin"]), r.triangles, os.path.join(out, png), cloud=cloud,
+            render(r.vertices + np.asarray(r.stats.origin), r.triangles, os.path.join(out, png), cloud=cloud,
                    precision=p, title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm")
             sec["picture"] = png
         with open(os.path.join(out, "results.json"), "w") as fh:

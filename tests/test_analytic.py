@@ -13,20 +13,20 @@ def test_plane_is_met_by_the_initial_grid_without_splits(method):
     cloud = plane_cloud(4000)  # sparse enough that a vertex star holds under COARSEN_MAX_POINTS points
     # the only error left is the float32 rounding of the written vertices
     r = scanmesh.triangulate(cloud, precision=1e-5, nseg=(4, 2), method=method)
-    assert r.stats["error"] < 2e-6
-    assert sum(r.stats["splits"].values()) == 0
-    assert r.stats["covered_fraction"] == 1.0
+    assert r.stats.error < 2e-6
+    assert sum(r.stats.splits.values()) == 0
+    assert r.stats.covered_fraction == 1.0
     if method == "paper":
-        assert (r.stats["triangles"], r.stats["vertices"]) == (2 * 4 * 2, 5 * 3)
+        assert (r.stats.triangles, r.stats.vertices) == (2 * 4 * 2, 5 * 3)
     else:
         # coarsening merges the grid's interior vertices away; the outline's 12 stay
-        assert r.stats["triangles"] < 2 * 4 * 2 and r.stats["collapsed_edges"] > 0
+        assert r.stats.triangles < 2 * 4 * 2 and r.stats.collapsed_edges > 0
 
 
 def test_grid_counts_match_table_3_case_1():
     # 2x2 rectangles give 8 triangles and 9 vertices
     r = scanmesh.triangulate(plane_cloud(), precision=1.0, nseg=(2, 2), regular=True)
-    assert (r.stats["triangles"], r.stats["vertices"]) == (8, 9)
+    assert (r.stats.triangles, r.stats.vertices) == (8, 9)
 
 
 def paraboloid(n, seed=0, curvature=0.02):
@@ -41,16 +41,16 @@ def test_paraboloid_meets_each_precision(precision):
     r = scanmesh.triangulate(cloud, precision=precision, nseg=(4, 4))
     rep = referee(r, cloud, precision)
     assert rep["passed"], rep
-    assert rep["max_error"] == pytest.approx(r.stats["error"], abs=1e-9)
-    assert r.stats["unreachable_triangles"] == 0
+    assert rep["max_error"] == pytest.approx(r.stats.error, abs=1e-9)
+    assert r.stats.unreachable_triangles == 0
 
 
 def test_paraboloid_needs_more_triangles_for_tighter_precision():
     # linear interpolation error of c|x|^2 scales with h^2: a 4x tighter
     # precision needs about 4x the triangles (between 2x and 8x here)
     cloud = paraboloid(60000)
-    n1 = scanmesh.triangulate(cloud, precision=0.02, nseg=(4, 4)).stats["triangles"]
-    n2 = scanmesh.triangulate(cloud, precision=0.005, nseg=(4, 4)).stats["triangles"]
+    n1 = scanmesh.triangulate(cloud, precision=0.02, nseg=(4, 4)).stats.triangles
+    n2 = scanmesh.triangulate(cloud, precision=0.005, nseg=(4, 4)).stats.triangles
     assert 2.0 * n1 < n2 < 8.0 * n1
 
 
@@ -68,7 +68,7 @@ def test_points_near_one_vertex_give_category_1():
     near = np.column_stack([10 + rad * np.cos(ang), rad * np.sin(ang)])
     near = near[near[:, 1] < near[:, 0]]
     r, rep = _splits(square_with_triangle_layout(near))
-    assert r.stats["splits"]["cat1_corner_kept"] >= 1
+    assert r.stats.splits["cat1_corner_kept"] >= 1
     # the empty rest of the lower triangle is not bridged over
     assert rep["overreach_fraction"] < 0.1
 
@@ -77,14 +77,14 @@ def test_empty_corner_gives_category_2():
     pts = lower_triangle_points(6000)
     pts = pts[np.hypot(pts[:, 0] - 10, pts[:, 1]) > 4.0]
     r, rep = _splits(square_with_triangle_layout(pts))
-    assert r.stats["splits"]["cat2_corner_cut"] >= 1
+    assert r.stats.splits["cat2_corner_cut"] >= 1
 
 
 def test_empty_side_gives_category_3():
     pts = lower_triangle_points(6000)
     pts = pts[np.hypot(pts[:, 0] - 5, pts[:, 1]) > 3.8]  # gap at the middle of the bottom side (threshold 3)
     r, rep = _splits(square_with_triangle_layout(pts))
-    assert r.stats["splits"]["cat3_midpoint"] >= 1
+    assert r.stats.splits["cat3_midpoint"] >= 1
 
 
 def test_points_far_from_every_vertex_give_category_4():
@@ -92,7 +92,7 @@ def test_points_far_from_every_vertex_give_category_4():
     blob = np.array([20 / 3, 10 / 3]) + rng.uniform(-1.0, 1.0, (3000, 2))
     blob = blob[blob[:, 1] < blob[:, 0]]
     r, rep = _splits(square_with_triangle_layout(blob))
-    assert r.stats["splits"]["cat4_far_corner_cut"] >= 1
+    assert r.stats.splits["cat4_far_corner_cut"] >= 1
 
 
 def test_precision_below_the_noise_is_still_met_and_said():
@@ -104,8 +104,8 @@ def test_precision_below_the_noise_is_still_met_and_said():
     r = scanmesh.triangulate(cloud, precision=0.001, nseg=(2, 2), progress=lambda stage, **kw: seen.setdefault(stage, kw))
     s = r.stats
     assert seen["noise"]["supported_precision"] > 0.001  # said before meshing
-    assert s["precision_below_noise"]
-    assert s["precision_met"] and s["pinned_points"] > 0.5 * len(cloud)
+    assert s.precision_below_noise
+    assert s.precision_met and s.pinned_points > 0.5 * len(cloud)
     rep = referee(r, cloud, 0.001)
     assert rep["passed"] and rep["covered_fraction"] == 1.0, rep
 
@@ -125,7 +125,7 @@ def test_sparse_bumpy_cloud_at_a_tight_precision_meets_it_everywhere(seed):
     rep = referee(r, cloud, 0.001)
     assert rep["passed"], rep
     assert rep["covered_fraction"] == 1.0
-    assert r.stats["unreachable_triangles"] == 0 and r.stats["precision_met"]
+    assert r.stats.unreachable_triangles == 0 and r.stats.precision_met
 
 
 def test_full_raster_is_covered_and_met():
@@ -137,7 +137,7 @@ def test_full_raster_is_covered_and_met():
     rep = referee(r, cloud, 0.5)
     assert rep["passed"] and rep["covered_fraction"] == 1.0 and rep["holes"] == 0, rep
     paper = scanmesh.triangulate(cloud, precision=0.5, method="paper").stats
-    assert not paper["precision_met"]  # the published termination cannot get there
+    assert not paper.precision_met  # the published termination cannot get there
 
 
 def test_pinholes_stay_meshed_and_real_holes_open():
@@ -152,4 +152,4 @@ def test_pinholes_stay_meshed_and_real_holes_open():
     assert rep["passed"], rep
     # the real hole, and only it (4 area / perimeter of its jagged polygon reads below its 10 mm)
     assert rep["holes"] == 1 and rep["hole_narrowest"] > 6.0
-    assert r.stats["holes_opened"] == 1
+    assert r.stats.holes_opened == 1

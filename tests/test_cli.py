@@ -114,13 +114,13 @@ def test_utm_sized_coordinates_keep_precision(tmp_path, capsys):
     r0 = scanmesh.triangulate(pts, **base)
     shifted = pts + [500000.0, 5400000.0, 300.0]
     r1 = scanmesh.triangulate(shifted, **base)
-    assert r1.stats["origin"] != [0.0, 0.0, 0.0]
-    assert r1.stats["error"] == pytest.approx(r0.stats["error"], abs=2e-4)
+    assert r1.stats.origin != [0.0, 0.0, 0.0]
+    assert r1.stats.error == pytest.approx(r0.stats.error, abs=2e-4)
     write_cloud(tmp_path / "u.npy", shifted)
     r1.to_stl(tmp_path / "u.stl")
     code, _, err = run(["check", tmp_path / "u.stl", tmp_path / "u.npy", "--json", tmp_path / "u.json", "--quiet"], capsys)
     c = json.loads((tmp_path / "u.json").read_text())
-    assert c["max_error"] == pytest.approx(r1.stats["error"], abs=1e-6)
+    assert c["max_error"] == pytest.approx(r1.stats.error, abs=1e-6)
 
 
 BAD_TEXT = {

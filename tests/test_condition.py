@@ -69,11 +69,11 @@ def test_noise_estimate_is_noise_not_shape():
     p = plane(40000)
     p[:, 2] += rng.normal(0, 0.05, len(p))
     s = scanmesh.triangulate(p, precision=0.01, nseg=(4, 4)).stats
-    assert s["noise_rms"] == pytest.approx(0.05, rel=0.3)
-    assert 0.15 <= s["supported_precision"] <= 0.4 and s["precision_below_noise"]
+    assert s.noise_rms == pytest.approx(0.05, rel=0.3)
+    assert 0.15 <= s.supported_precision <= 0.4 and s.precision_below_noise
     # a noise-free curved surface: shape is not noise
     clean = scanmesh.triangulate(sample("first", 200000, seed=0), precision=0.05, nseg=(5, 5)).stats
-    assert clean["supported_precision"] < 0.002 and not clean["precision_below_noise"]
+    assert clean.supported_precision < 0.002 and not clean.precision_below_noise
 
 
 def test_same_xy_pairs_are_named_and_removed_on_request():
@@ -85,10 +85,10 @@ def test_same_xy_pairs_are_named_and_removed_on_request():
     twins[:, 2] += 1.0  # a point at the very XY of another, 1 mm above: no height field holds both at 0.01
     cloud = np.vstack([p, twins])
     s = scanmesh.triangulate(cloud, precision=0.01, nseg=(4, 4)).stats
-    assert s["non_height_field_points"] >= 30 - 2 and not s["precision_met"]
-    assert s["error"] >= 0.98  # kept in the error: they were not removed
+    assert s.non_height_field_points >= 30 - 2 and not s.precision_met
+    assert s.error >= 0.98  # kept in the error: they were not removed
     s = scanmesh.triangulate(cloud, precision=0.01, nseg=(4, 4), remove_non_height_field=True).stats
-    assert s["precision_met"] and s["named_points_removed"] == s["non_height_field_points"]
+    assert s.precision_met and s.named_points_removed == s.non_height_field_points
     kept, removed = condition.drop_same_xy(cloud, 0.01)
     # the lower twin of each pair goes (and a neighbour or two under a raised twin), every raised twin stays
     assert 30 <= removed <= 36 and np.isin(twins[:, 2], kept[:, 2]).all()
@@ -102,7 +102,7 @@ def test_gross_outliers_are_named_not_pinned():
     spikes = np.column_stack([rng.uniform(2, 18, (5, 2)), np.full(5, 500.0)])
     cloud = np.vstack([p, spikes])
     s = scanmesh.triangulate(cloud, precision=0.01, nseg=(4, 4)).stats
-    assert s["outlier_points"] == 5 and not s["precision_met"]
-    assert any(abs(w[2] - 500.0) < 1e-9 for w in s["named_worst"])
+    assert s.outlier_points == 5 and not s.precision_met
+    assert any(abs(w[2] - 500.0) < 1e-9 for w in s.named_worst)
     s = scanmesh.triangulate(cloud, precision=0.01, nseg=(4, 4), remove_outliers=True).stats
-    assert s["precision_met"] and s["named_points_removed"] == 5
+    assert s.precision_met and s.named_points_removed == 5

@@ -19,10 +19,10 @@ def test_golden_first_200k(first_200k, method):
     r = scanmesh.triangulate(first_200k, precision=0.05, nseg=(5, 5), method=method)
     s = r.stats
     g = GOLDEN[method]
-    assert (s["triangles"], s["vertices"]) == g["triangles_vertices"]
+    assert (s.triangles, s.vertices) == g["triangles_vertices"]
     # numpy and scipy are not pinned: the error may move in its last digits, the counts may not
-    assert s["error"] == pytest.approx(g["error"], rel=1e-9)
-    assert s["points_covered"] == g["points_covered"]
+    assert s.error == pytest.approx(g["error"], rel=1e-9)
+    assert s.points_covered == g["points_covered"]
 
 
 def test_rerun_is_byte_identical(first_200k, tmp_path):

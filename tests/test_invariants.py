@@ -36,9 +36,9 @@ def test_random_clouds_give_valid_meshes_within_precision(seed, n, holes, precis
     rep = referee(r, cloud, precision)
     s = r.stats
     # the referee agrees with the mesher's own report
-    assert rep["triangles"] == s["triangles"]
-    assert abs(rep["max_error"] - s["error"]) < 1e-9
-    assert rep["points_covered"] >= s["points_covered"] - 10
+    assert rep["triangles"] == s.triangles
+    assert abs(rep["max_error"] - s.error) < 1e-9
+    assert rep["points_covered"] >= s.points_covered - 10
     # a height field: conforming, no overlap, all normals up, nothing degenerate
     assert rep["t_junctions"] == 0
     assert rep["overlaps"] == 0
@@ -46,10 +46,10 @@ def test_random_clouds_give_valid_meshes_within_precision(seed, n, holes, precis
     assert rep["downward_facets"] == 0
     assert rep["degenerate_facets"] == 0
     # error <= precision on covered points, except where reported unreachable
-    if s["unreachable_triangles"] == 0:
+    if s.unreachable_triangles == 0:
         assert rep["max_error"] <= precision
     else:
-        assert s["unreachable_max_error"] >= rep["max_error"] - 1e-9
+        assert s.unreachable_max_error >= rep["max_error"] - 1e-9
     # uncovered points are only those of filtered triangles, and are counted
-    assert s["points_covered"] + s["points_uncovered"] == s["points"] == len(cloud)
-    assert s["covered_fraction"] > 0.9
+    assert s.points_covered + s.points_uncovered == s.points == len(cloud)
+    assert s.covered_fraction > 0.9

@@ -78,7 +78,7 @@ def test_lsq_heights_match_a_dense_least_squares():
     v, tri = r.vertices, r.triangles
     ref = naive.mesh_heights_lsq(v[:, :2], tri, cloud)
     assert np.allclose(v[:, 2], ref, atol=1e-5)  # float32 output, hinge prior of weight 1e-6
-    assert r.stats["error"] == pytest.approx(naive.c0_error(v, tri, cloud), abs=1e-6)
+    assert r.stats.error == pytest.approx(naive.c0_error(v, tri, cloud), abs=1e-6)
 
 
 def test_lsq_heights_keep_pins_and_solve_the_rest():
@@ -108,7 +108,7 @@ def test_c0_errors_match_a_python_loop():
     rng = np.random.default_rng(6)
     cloud = np.column_stack([rng.uniform(0, 10, (4000, 2)), rng.normal(0, 1, 4000)])
     r = scanmesh.triangulate(cloud, precision=10.0, nseg=(4, 3), regular=True)
-    assert r.stats["error"] == pytest.approx(naive.c0_error(r.vertices, r.triangles, cloud), abs=1e-6)
+    assert r.stats.error == pytest.approx(naive.c0_error(r.vertices, r.triangles, cloud), abs=1e-6)
 
 
 def test_compaction_keeps_every_triangles_points():

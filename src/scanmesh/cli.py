@@ -187,67 +187,67 @@ def _summary(stats, path):
     t = Table(title=f"scanmesh -> {path}", show_header=False)
     t.add_column("", style="bold")
     t.add_column("")
-    ok = "met" if stats["precision_met"] else "NOT met"
-    unit = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}.get(stats.get("units"), stats.get("units") or "mm")
-    t.add_row(f"Error ({unit})", f"{stats['error']:.5f}  (precision {stats['precision']:g}: {ok})")
-    t.add_row("Number of triangles and vertices", f"{stats['triangles']:,}  {stats['vertices']:,}")
-    t.add_row("Ratio T_height/P_height", f"{stats['ratio_height_max']:.2f}")
-    t.add_row("Points covered", f"{stats['points_covered']:,} of {stats['points']:,} ({100 * stats['covered_fraction']:.3f}%)")
-    if stats["unreachable_triangles"]:
+    ok = "met" if stats.precision_met else "NOT met"
+    unit = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}.get(stats.units, stats.units or "mm")
+    t.add_row(f"Error ({unit})", f"{stats.error:.5f}  (precision {stats.precision:g}: {ok})")
+    t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
+    t.add_row("Ratio T_height/P_height", f"{stats.ratio_height_max:.2f}")
+    t.add_row("Points covered", f"{stats.points_covered:,} of {stats.points:,} ({100 * stats.covered_fraction:.3f}%)")
+    if stats.unreachable_triangles:
         t.add_row(
             "Precision not reachable here",
-            f"{stats['unreachable_triangles']} triangles ({stats['unreachable_points']:,} points), "
-            f"max error {stats['unreachable_max_error']:.5f}",
+            f"{stats.unreachable_triangles} triangles ({stats.unreachable_points:,} points), "
+            f"max error {stats.unreachable_max_error:.5f}",
         )
-    removed = {k: v for k, v in stats.get("points_removed", {}).items() if v}
+    removed = {k: v for k, v in stats.points_removed.items() if v}
     if removed:
         t.add_row("Points removed", ", ".join(f"{k} {v:,}" for k, v in removed.items()))
-    if stats.get("units"):
-        t.add_row("Coordinate units", str(stats["units"]))
-    if stats["non_height_field_points"] or stats["outlier_points"]:
+    if stats.units:
+        t.add_row("Coordinate units", str(stats.units))
+    if stats.non_height_field_points or stats.outlier_points:
         t.add_row("Points no height field holds", _named_text(stats))
-    if stats.get("pinned_points"):
-        t.add_row("Points pinned as vertices", f"{stats['pinned_points']:,}")
-    if stats.get("min_hole") is not None and stats.get("gaps_meshed") is not None:
-        t.add_row("Holes", f"{stats['holes_opened']} opened; {stats['gaps_meshed']} gaps narrower than "
-                           f"--min-hole {stats['min_hole']:.4g} ({10:g} point spacings by default) stay meshed")
-    if stats["precision_below_noise"] or not stats["precision_met"]:
-        t.add_row("Precision the data supports", f"about {stats['supported_precision']:g} (noise RMS "
-                                                 f"{stats['noise_rms']:.3g} from local quadratic fits)")
-    if any(stats["origin"]):
-        t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats["origin"]))
-    stages = "  ".join(f"{k} {v:.2f}" for k, v in stats["stage_seconds"].items())
-    t.add_row("Processing time", f"{stats['seconds']:.2f} s  ({stages})")
+    if stats.pinned_points:
+        t.add_row("Points pinned as vertices", f"{stats.pinned_points:,}")
+    if stats.min_hole is not None and stats.gaps_meshed is not None:
+        t.add_row("Holes", f"{stats.holes_opened} opened; {stats.gaps_meshed} gaps narrower than "
+                           f"--min-hole {stats.min_hole:.4g} ({10:g} point spacings by default) stay meshed")
+    if stats.precision_below_noise or not stats.precision_met:
+        t.add_row("Precision the data supports", f"about {stats.supported_precision:g} (noise RMS "
+                                                 f"{stats.noise_rms:.3g} from local quadratic fits)")
+    if any(stats.origin):
+        t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats.origin))
+    stages = "  ".join(f"{k} {v:.2f}" for k, v in stats.stage_seconds.items())
+    t.add_row("Processing time", f"{stats.seconds:.2f} s  ({stages})")
     Console().print(t)
 
 
 def _named_text(stats):
     parts = []
-    if stats["non_height_field_points"]:
-        parts.append(f"{stats['non_height_field_points']:,} at the same XY as points more than twice the precision "
+    if stats.non_height_field_points:
+        parts.append(f"{stats.non_height_field_points:,} at the same XY as points more than twice the precision "
                      "away in z (walls, overhangs): --top-surface drops them")
-    if stats["outlier_points"]:
-        parts.append(f"{stats['outlier_points']:,} gross outliers: --remove-outliers drops them")
+    if stats.outlier_points:
+        parts.append(f"{stats.outlier_points:,} gross outliers: --remove-outliers drops them")
     return "; ".join(parts)
 
 
 def _miss_reason(stats):
     """One line: why the precision was not met."""
-    unit = stats.get("units") or ""
-    named_kept = stats["non_height_field_points"] + stats["outlier_points"] - stats["named_points_removed"]
-    if stats["triangles"] == 0:
+    unit = stats.units or ""
+    named_kept = stats.non_height_field_points + stats.outlier_points - stats.named_points_removed
+    if stats.triangles == 0:
         return "the mesh has no triangle"
-    if stats["covered_fraction"] < 0.999:
-        return (f"only {100 * stats['covered_fraction']:.2f}% of the points are covered"
-                + ("" if stats["method"] != "paper" else " (the paper's method filters sparse triangles)"))
-    if named_kept and stats["named_max_error"] >= stats["error"] - 1e-12:
-        worst = stats["named_worst"][0] if stats["named_worst"] else None
+    if stats.covered_fraction < 0.999:
+        return (f"only {100 * stats.covered_fraction:.2f}% of the points are covered"
+                + ("" if stats.method != "paper" else " (the paper's method filters sparse triangles)"))
+    if named_kept and stats.named_max_error >= stats.error - 1e-12:
+        worst = stats.named_worst[0] if stats.named_worst else None
         at = f", worst at {worst[0]:.6g},{worst[1]:.6g},{worst[2]:.6g}" if worst else ""
-        return f"error {stats['error']:.5g} {unit} on points no height field holds ({_named_text(stats)}){at}"
-    if stats["triangle_cap_reached"]:
-        return f"error {stats['error']:.5g} {unit}: the triangle cap was reached"
-    return (f"error {stats['error']:.5g} {unit} in {stats['unreachable_triangles']} triangles "
-            f"({stats['unreachable_points']} points) that could not be refined further")
+        return f"error {stats.error:.5g} {unit} on points no height field holds ({_named_text(stats)}){at}"
+    if stats.triangle_cap_reached:
+        return f"error {stats.error:.5g} {unit}: the triangle cap was reached"
+    return (f"error {stats.error:.5g} {unit} in {stats.unreachable_triangles} triangles "
+            f"({stats.unreachable_points} points) that could not be refined further")
 
 
 def _peak_memory_mb():
@@ -336,35 +336,35 @@ def cmd_triangulate(args):
     finally:
         progress.stop()
     stats = result.stats
-    stats["stage_seconds"] = {"read": t_read, **stats["stage_seconds"], "write": t_write}
-    stats["seconds"] = time.perf_counter() - t_start
-    stats["input"] = os.path.abspath(args.cloud)
-    stats["input_format"] = meta["format"]
-    stats["units"] = meta.get("units")
-    stats["points_read"] = points_read
-    stats["points_removed"] = removed
-    stats["points_dropped_nonfinite"] += removed.get("nonfinite", 0)
+    stats.stage_seconds = {"read": t_read, **stats.stage_seconds, "write": t_write}
+    stats.seconds = time.perf_counter() - t_start
+    stats.input = os.path.abspath(args.cloud)
+    stats.input_format = meta["format"]
+    stats.units = meta.get("units")
+    stats.points_read = points_read
+    stats.points_removed = removed
+    stats.points_dropped_nonfinite += removed.get("nonfinite", 0)
     if "points_filtered_out" in meta:
-        stats["points_removed"]["las_filter"] = meta["points_filtered_out"]
+        stats.points_removed["las_filter"] = meta["points_filtered_out"]
     for key in ("dem_encoding", "pixel_size", "raster_shape"):
         if key in meta:
-            stats[key] = meta[key]
-    stats["parameters"].update(up=args.up, dedupe=args.dedupe, remove_outliers=args.remove_outliers,
+            setattr(stats, key, meta[key])
+    stats.parameters.update(up=args.up, dedupe=args.dedupe, remove_outliers=args.remove_outliers,
                                top_surface=args.top_surface, classes=args.classes, returns=args.returns)
-    removed["named_by_mesher"] = stats["named_points_removed"]
-    stats["output"] = os.path.abspath(args.output)
-    stats["parameters"]["ascii"] = bool(args.ascii)
-    stats["peak_memory_mb"] = _peak_memory_mb()
+    removed["named_by_mesher"] = stats.named_points_removed
+    stats.output = os.path.abspath(args.output)
+    stats.parameters["ascii"] = bool(args.ascii)
+    stats.peak_memory_mb = _peak_memory_mb()
     if args.json:
-        _write_json(args.json, stats)
+        _write_json(args.json, stats.to_json())
     if args.report:
         from .report import write_report
 
         write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
     if not args.quiet:
         _summary(stats, args.output)
-    if not stats["precision_met"]:
-        print(f"scanmesh triangulate: precision {stats['precision']:g} not met: {_miss_reason(stats)}", file=sys.stderr)
+    if not stats.precision_met:
+        print(f"scanmesh triangulate: precision {stats.precision:g} not met: {_miss_reason(stats)}", file=sys.stderr)
         return 1
     return 0
 

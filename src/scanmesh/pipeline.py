@@ -11,16 +11,17 @@ configurations of the same stages: ours (the default) and the paper's.
 
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from . import fit, optimise, quality, refine, trim
+from . import fit, optimise, quality, refine, stats, trim
 from .cells import Cells, bounds, noise_estimate
 from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
-from .layout import C_CAT, C_NT, C_NV, C_PINS, C_REFUSED, Params
+from .layout import C_NT, C_NV, Params
 from .mesh import Mesh
 from .tolerances import (
     AREA_FLOOR_REL,
@@ -46,9 +47,6 @@ from .tolerances import (
     SAME_XY_SPACINGS,
 )
 from .write import write_stl
-
-CATEGORY_NAMES = ("cat1_corner_kept", "cat2_corner_cut", "cat3_midpoint", "cat4_far_corner_cut", "cat5_longest_side")
-
 
 @dataclass(frozen=True)
 class Method:
@@ -81,13 +79,14 @@ class Triangulation:
     ----------
     vertices : (V, 3) float64 array
         Vertex coordinates as written to the STL (float32-exact values,
-        relative to ``stats["origin"]``).
+        relative to ``stats.origin``).
     triangles : (T, 3) int64 array
         Vertex indices of each facet, counter-clockwise seen from +Z.
-    stats : dict
+    stats : stats.Stats
         The metrics of SPEC (points, points_covered, triangles, vertices,
         error, precision, ratio_height_max, unreachable_triangles, seconds,
-        per-stage seconds) and every parameter used.
+        per-stage seconds) and every parameter used; ``stats.to_json()``
+        is the JSON of ``--json``.
     """
 
     def __init__(self, vertices, triangles, stats):
@@ -97,13 +96,13 @@ class Triangulation:
 
     def facets(self):
         """(T, 3, 3) float64 facet corners in the cloud's frame (the origin added back)."""
-        return self.vertices[self.triangles] + np.asarray(self.stats["origin"], dtype=np.float64)
+        return self.vertices[self.triangles] + np.asarray(self.stats.origin, dtype=np.float64)
 
     def to_stl(self, path, ascii=False, units=None):
         """Write the STL; ``units`` is the cloud's unit for the header (default mm)."""
         s = self.stats
         # the origin goes first: the header holds 80 characters and check reads it back
-        note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s["origin"]), s["precision"], s["error"])
+        note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s.origin), s.precision, s.error)
         write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note, units=units)
 
 
@@ -326,6 +325,59 @@ def output_arrays(mesh, vz, fr):
     return vertices.astype(np.float32).astype(np.float64), inverse.reshape(-1, 3).astype(np.int64)
 
 
+class _Clock:
+    """Seconds per stage: ``with clock("fit"):`` adds the block's time to ``clock.seconds["fit"]``."""
+
+    def __init__(self):
+        self.start = time.perf_counter()
+        self.seconds = {}
+
+    @contextmanager
+    def __call__(self, stage):
+        t0 = time.perf_counter()
+        yield
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
+
+    def total(self):
+        return dict(self.seconds, total=time.perf_counter() - self.start)
+
+
+def regular_heights(mesh, fr, meth, nsx, nsy):
+    """Planes of the initial triangles (3.4-3.5) and the first vertex heights."""
+    fit.fit_all(mesh.nt, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane,
+                mesh.terr, mesh.tstat, mesh.tflag, meth.strict)
+    h = fit.unify(mesh, float(fr.shift[2]), meth.rules, meth.max_leverage)
+    if len(mesh.live()) == 0:
+        raise InputError(
+            f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: "
+            + ("use a coarser --nseg or a denser cloud" if nsx * nsy > 1 else "the cloud is too sparse")
+        )
+    return h
+
+
+def robust_relief(cloud):
+    """The z range between the 1st and 99th percentiles (of at most 100,000 points)."""
+    zs = np.sort(cloud[:: max(1, len(cloud) // 100000), 2])
+    return float(zs[int(0.99 * (len(zs) - 1))] - zs[int(0.01 * (len(zs) - 1))])
+
+
+def same_xy_radius(fr, spacing):
+    """Points closer than this in XY are one place to the mesh: a tenth of a spacing, or float32's resolution."""
+    written = np.abs(np.r_[fr.pmin - fr.origin, fr.pmax - fr.origin]).max()
+    return max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
+
+
+def optimise_mesh(mesh, h, prm, meth):
+    """Error-bounded coarsening (ours); the heights' per-triangle errors measured again after it."""
+    if not meth.coarsen:
+        return h, 0
+    collapsed = optimise.coarsen(mesh, h.vz, prm)
+    err_t = np.zeros(mesh.nt)
+    fit.c0_errors(np.arange(mesh.nt), mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, h.vz, mesh.px,
+                  mesh.py, mesh.pz, err_t)
+    return fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule), collapsed
+
+
 def triangulate(
     points,
     precision=0.05,
@@ -343,240 +395,82 @@ def triangulate(
     remove_non_height_field=False,
     remove_outliers=False,
     progress=None,
-):
+) -> Triangulation:
     """Triangulate a height-field point cloud so every covered point is within ``precision``.
 
-    Parameters
-    ----------
-    points : (N, 3) array
-        The cloud (x, y, z), Z being the tool axis.  Non-finite rows are
-        dropped and counted.
-    precision : float
-        Largest allowed vertical distance between a covered point and the mesh.
-    cells : (int, int) or "NXxNY", optional
-        Bucketing cells n_x, n_y; default 200 along the longer side.
-    nseg : (int, int) or "NXxNY", optional
-        Initial grid rectangles Nseg_x, Nseg_y; default from ``seg_length``.
-    seg_length : float or (float, float), optional
-        Target initial segment lengths L_x, L_y, used when ``nseg`` is None.
-        Default 5, lengthened for sparse clouds so the initial rectangles hold
-        at least ``MIN_POINTS_PER_RECTANGLE`` points on average.
-    area_min, percent_subd, ratio_height : float
-        area_min_tr, percent_subd and ratio_height of Table 1 (ratio_height
-        filters only with ``method="paper"``).
-    origin : (float, float, float), optional
-        Subtracted from the output coordinates; default chosen so float32
-        holds the precision (zero unless the coordinates are UTM-sized).
-    regular : bool
-        Stop after the initial regular triangulation (the tables' first rows).
-    method : {"ours", "paper"}
-        "paper" runs the published method exactly (three height candidates,
-        children need three points, no pins); "ours" adds least-squares
-        heights, pinned points and the hole rules, and meets the precision on
-        any height field.
-    min_hole : float, optional
-        Empty regions enclosed by data and narrower than this stay meshed;
-        default ``MIN_HOLE_SPACINGS`` mean point spacings.
-    remove_non_height_field, remove_outliers : bool
-        Leave the points refinement names as non-height-field (walls) or as
-        gross outliers out of the error (they are counted as removed).
-    progress : callable, optional
-        Called as ``progress(stage, **info)`` during long stages; stage
-        "noise" comes before meshing with ``supported_precision``.
+    ``points`` is an (N, 3) array (x, y, z), Z the tool axis; non-finite rows
+    are dropped and counted.  ``precision`` is the largest allowed vertical
+    distance between a covered point and the mesh.  Options (SPEC, Table 1):
 
-    Returns
-    -------
-    Triangulation
+    - ``cells``, ``nseg``: bucketing cells and initial grid rectangles, as
+      (NX, NY) or "NXxNY"; default 200 cells along the longer side, and the
+      grid from ``seg_length`` (default 5, lengthened for sparse clouds so a
+      rectangle holds ``MIN_POINTS_PER_RECTANGLE`` points on average);
+    - ``area_min``, ``percent_subd``, ``ratio_height``: Table 1's
+      area_min_tr, percent_subd and ratio_height (it filters only with
+      ``method="paper"``);
+    - ``origin``: subtracted from the output; default zero unless float32
+      cannot hold the precision there (UTM-sized coordinates);
+    - ``regular``: stop after the initial regular triangulation;
+    - ``method``: "ours" (least-squares heights, pinned points, hole rules:
+      the precision on any height field) or "paper" (the published method);
+    - ``min_hole``: enclosed empty regions narrower than this stay meshed
+      (default ``MIN_HOLE_SPACINGS`` point spacings);
+    - ``remove_non_height_field``, ``remove_outliers``: leave the points
+      refinement names (walls, gross outliers) out of the error;
+    - ``progress``: called as ``progress(stage, **info)``; stage "noise"
+      comes before meshing with ``supported_precision``.
     """
-    t_start = time.perf_counter()
-    seconds = {}
+    clock = _Clock()
     _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
     meth = METHODS[method]
     cloud, dropped = _as_cloud(points)
     n_points = len(cloud)
     fr = frame(cloud, precision, origin)
-
-    t0 = time.perf_counter()
-    cel, spacing, occupied_area = bucket_cells(cloud, fr, cells)
-    noise, supported = noise_estimate(cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS,
-                                      NOISE_MAX_PATCHES, NOISE_SIGMAS)
+    with clock("cells"):
+        cel, spacing, occupied_area = bucket_cells(cloud, fr, cells)
+        noise, supported = noise_estimate(cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS,
+                                          NOISE_MAX_PATCHES, NOISE_SIGMAS)
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
-    seconds["cells"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    nsx, nsy = grid_size(fr, nseg, seg_length, occupied_area, n_points)
-    # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
-    mesh = initial_mesh(cloud, fr, cel, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
-    nt0 = mesh.nt
-    del cel
-    seconds["grid"] = time.perf_counter() - t0
-
-    # planes and filtering (3.4-3.5)
-    t0 = time.perf_counter()
-    fit.fit_all(nt0, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane, mesh.terr,
-                mesh.tstat, mesh.tflag, meth.strict)
-    zshift = float(fr.shift[2])
-    h = fit.unify(mesh, zshift, meth.rules, meth.max_leverage)
+    with clock("grid"):
+        nsx, nsy = grid_size(fr, nseg, seg_length, occupied_area, n_points)
+        # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
+        mesh = initial_mesh(cloud, fr, cel, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+        del cel
+    with clock("fit"):
+        h = regular_heights(mesh, fr, meth, nsx, nsy)
     regular_error, regular_triangles = h.error, int(len(mesh.live()))
-    if regular_triangles == 0:
-        raise InputError(
-            f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: "
-            + ("use a coarser --nseg or a denser cloud" if nsx * nsy > 1 else "the cloud is too sparse")
-        )
-    seconds["fit"] = time.perf_counter() - t0
     if progress:
         progress("grid", triangles=regular_triangles, round=0, error=h.error)
-
-    # adaptive subdivision (3.6-3.10) and our pinned points
-    t0 = time.perf_counter()
     # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
     min_hole_used = MIN_HOLE_SPACINGS * spacing if min_hole is None else float(min_hole)
     min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole_used)
-    prm = refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, meth)
-    written = np.abs(np.r_[fr.pmin - fr.origin, fr.pmax - fr.origin]).max()  # float32 resolution of the output
-    r_same_xy = max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
-    rounds, capped = [], False
-    named = refine.Named(np.empty((0, 3)), np.empty(0, np.int8))
-    if not regular:  # stage 2 recovers outlines and holes even where the grid already meets the precision
-        zs = np.sort(cloud[:: max(1, n_points // 100000), 2])
-        relief = float(zs[int(0.99 * (len(zs) - 1))] - zs[int(0.01 * (len(zs) - 1))])  # robust z range
-        res = refine.refine(mesh, prm, meth, zshift, r_same_xy, relief, progress)
-        h, rounds, capped, named = res.heights, res.rounds, res.capped, res.named
-    seconds["subdivide"] = time.perf_counter() - t0
-
-    # trim empty area, then the quality of boundary triangles (3.9)
-    t0 = time.perf_counter()
-    nr = measure_named(mesh, named, h.vz, fr, remove_non_height_field, remove_outliers)
-    keep = np.zeros(mesh.nt, bool)
-    keep[nr.owners[nr.owners >= 0]] = True
-    tr = trim.trim(mesh, keep, min_hole_used) if meth.trim else None
-    seconds["quality"] = time.perf_counter() - t0
-
-    # optimise: fewer triangles, the outline (fixed by trim) and every point's bound kept
-    t0 = time.perf_counter()
-    collapsed = 0
-    if meth.coarsen and not regular:
-        collapsed = optimise.coarsen(mesh, h.vz, prm)
-        err_t = np.zeros(mesh.nt)
-        fit.c0_errors(np.arange(mesh.nt), mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, h.vz, mesh.px,
-                      mesh.py, mesh.pz, err_t)
-        h = fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule)
-        nr = measure_named(mesh, named, h.vz, fr, remove_non_height_field, remove_outliers)
-    seconds["optimise"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
-    removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
-                                             ratio_height if meth.quality_filter else np.inf, flat)
-    seconds["quality"] += time.perf_counter() - t0
-
+    prm = refine_params(fr, precision, area_min, percent_subd, min_close, n_points, mesh.nt, meth)
+    res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
+    with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
+        if not regular:
+            res = refine.refine(mesh, prm, meth, float(fr.shift[2]), same_xy_radius(fr, spacing),
+                                robust_relief(cloud), progress)
+    with clock("quality"):  # trim empty area (3.9)
+        nr = measure_named(mesh, res.named, res.heights.vz, fr, remove_non_height_field, remove_outliers)
+        keep = np.zeros(mesh.nt, bool)
+        keep[nr.owners[nr.owners >= 0]] = True
+        tr = trim.trim(mesh, keep, min_hole_used) if meth.trim else None
+    with clock("optimise"):  # fewer triangles; the outline (fixed by trim) and every point's bound kept
+        h, collapsed = optimise_mesh(mesh, res.heights, prm, meth) if not regular else (res.heights, 0)
+        if collapsed:
+            nr = measure_named(mesh, res.named, h.vz, fr, remove_non_height_field, remove_outliers)
+    with clock("quality"):  # the quality of boundary triangles (3.9)
+        flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
+        removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
+                                                 ratio_height if meth.quality_filter else np.inf, flat)
     vertices, triangles = output_arrays(mesh, h.vz, fr)
-    seconds["total"] = time.perf_counter() - t_start
-    facts = RunFacts(
+    facts = stats.RunFacts(
         method=method, points=n_points, dropped=dropped, spacing=spacing, noise=noise, supported=supported,
-        regular_error=regular_error, regular_triangles=regular_triangles, rounds=rounds, capped=capped,
-        collapsed=collapsed, quality_filtered=removed, ratio_max=ratio_max, min_hole=min_hole_used, seconds=seconds,
-        nseg=(nsx, nsy), cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]), area_min=area_min,
-        percent_subd=percent_subd, ratio_height=ratio_height, regular=regular,
+        regular_error=regular_error, regular_triangles=regular_triangles, rounds=res.rounds, capped=res.capped,
+        collapsed=collapsed, quality_filtered=removed, ratio_max=ratio_max, min_hole=min_hole_used,
+        seconds=clock.total(), nseg=(nsx, nsy), cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]),
+        area_min=area_min, percent_subd=percent_subd, ratio_height=ratio_height, regular=regular,
     )
-    return Triangulation(vertices, triangles, _stats(mesh, fr, h, nr, tr, float(precision), len(vertices), facts))
-
-
-class RunFacts(NamedTuple):
-    """What a run measured and used, besides the stages' own results (for the stats)."""
-
-    method: str
-    points: int
-    dropped: int
-    spacing: float
-    noise: float
-    supported: float
-    regular_error: float
-    regular_triangles: int
-    rounds: list
-    capped: bool
-    collapsed: int
-    quality_filtered: int
-    ratio_max: float
-    min_hole: float
-    seconds: dict
-    nseg: tuple
-    cells: tuple
-    area_min: float
-    percent_subd: float
-    ratio_height: float
-    regular: bool
-
-
-def _stats(mesh, fr, h, nr, tr, precision, n_vertices, f):
-    """The metrics of SPEC (the JSON's keys) from the stages' results and the run's facts ``f``."""
-    live = mesh.live()
-    err_live = h.err_t[live]
-    n_points = f.points
-    error = max(float(err_live.max()) if len(live) else 0.0, nr.error)
-    unreachable = err_live > precision
-    kept = n_points - nr.removed
-    covered = int(mesh.tc[live].sum()) + int((nr.owners >= 0).sum())
-    covered_fraction = covered / kept if kept else 0.0
-    seconds = f.seconds
-    nsx, nsy = f.nseg
-    return dict(
-        method=f.method,
-        points=n_points,
-        points_dropped_nonfinite=f.dropped,
-        points_covered=covered,
-        points_uncovered=kept - covered,
-        covered_fraction=covered_fraction,
-        triangles=int(len(live)),
-        vertices=int(n_vertices),
-        error=error,
-        precision=precision,
-        # met: every covered point within the precision, and the mesh covers the data
-        precision_met=bool(error <= precision and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0),
-        ratio_height_max=float(f.ratio_max),
-        quality_filtered=int(f.quality_filtered),
-        unreachable_triangles=int(unreachable.sum()),
-        unreachable_max_error=float(err_live[unreachable].max()) if unreachable.any() else 0.0,
-        unreachable_points=int(mesh.tc[live][unreachable].sum()),
-        non_height_field_points=nr.non_height_field,
-        outlier_points=nr.outliers,
-        named_points_removed=nr.removed,
-        named_max_error=nr.error,
-        named_worst=nr.worst,
-        pinned_points=int(mesh.ctr[C_PINS]),
-        collapsed_edges=int(f.collapsed),
-        triangle_cap_reached=bool(f.capped),
-        noise_rms=f.noise,
-        supported_precision=f.supported,
-        precision_below_noise=bool(precision < f.supported),
-        min_hole=f.min_hole,
-        holes_opened=tr.holes_opened if tr else None,
-        gaps_meshed=tr.gaps_meshed if tr else None,
-        gap_widest=tr.gap_widest if tr else None,
-        trimmed_triangles=tr.trimmed if tr else None,
-        regular_error=f.regular_error,
-        regular_triangles=f.regular_triangles,
-        vertex_rule=fit.Z_RULE_NAMES[h.rule],
-        rounds=[dict(r, rule=fit.Z_RULE_NAMES[r["rule"]]) for r in f.rounds],
-        splits={name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)},
-        splits_refused=int(mesh.ctr[C_REFUSED]),
-        origin=list(fr.origin),
-        point_spacing=f.spacing,
-        bbox_min=[float(c) for c in fr.pmin],
-        bbox_max=[float(c) for c in fr.pmax],
-        seconds=seconds["total"],
-        stage_seconds={k: t for k, t in seconds.items() if k != "total"},
-        parameters=dict(
-            precision=precision,
-            method=f.method,
-            cells=[int(c) for c in f.cells],
-            nseg=[int(nsx), int(nsy)],
-            seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
-            area_min=float(f.area_min),
-            percent_subd=float(f.percent_subd),
-            ratio_height=float(f.ratio_height),
-            min_hole=f.min_hole,
-            regular=bool(f.regular),
-            origin=list(fr.origin),
-        ),
-    )
+    return Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, float(precision), len(vertices), facts))

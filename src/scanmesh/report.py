@@ -109,22 +109,22 @@ def write_report(folder, result, cloud, name="mesh"):
     os.makedirs(folder, exist_ok=True)
     s = result.stats
     v = np.asarray(result.vertices, dtype=np.float64)
-    origin = np.asarray(s["origin"])
+    origin = np.asarray(s.origin)
     png_path = os.path.join(folder, "view.png")
-    render(v + origin, result.triangles, png_path, cloud=cloud, precision=s["precision"], title=name)
+    render(v + origin, result.triangles, png_path, cloud=cloud, precision=s.precision, title=name)
     with open(png_path, "rb") as fh:
         png = base64.b64encode(fh.read()).decode()
-    unit = s.get("units") or "mm"
+    unit = s.units or "mm"
     summary = _table([
-        (f"Error ({unit})", f"{s['error']:.5f} (precision {s['precision']:g}: {'met' if s['precision_met'] else 'NOT met'})"),
-        ("Number of triangles and vertices", f"{s['triangles']:,} / {s['vertices']:,}"),
-        ("Ratio T_height/P_height", f"{s['ratio_height_max']:.2f}"),
-        ("Points covered", f"{s['points_covered']:,} of {s['points']:,} ({100 * s['covered_fraction']:.3f}%)"),
-        ("Precision not reachable here", f"{s['unreachable_triangles']} triangles, max error {s['unreachable_max_error']:.5f}"),
-        ("Regular grid error", f"{s['regular_error']:.5f} ({s['regular_triangles']:,} triangles)"),
-        ("Processing time", f"{s['seconds']:.2f} s: " + ", ".join(f"{k} {t:.2f}" for k, t in s["stage_seconds"].items())),
+        (f"Error ({unit})", f"{s.error:.5f} (precision {s.precision:g}: {'met' if s.precision_met else 'NOT met'})"),
+        ("Number of triangles and vertices", f"{s.triangles:,} / {s.vertices:,}"),
+        ("Ratio T_height/P_height", f"{s.ratio_height_max:.2f}"),
+        ("Points covered", f"{s.points_covered:,} of {s.points:,} ({100 * s.covered_fraction:.3f}%)"),
+        ("Precision not reachable here", f"{s.unreachable_triangles} triangles, max error {s.unreachable_max_error:.5f}"),
+        ("Regular grid error", f"{s.regular_error:.5f} ({s.regular_triangles:,} triangles)"),
+        ("Processing time", f"{s.seconds:.2f} s: " + ", ".join(f"{k} {t:.2f}" for k, t in s.stage_seconds.items())),
     ])
-    params = _table(sorted(s["parameters"].items()))
+    params = _table(sorted(s.parameters.items()))
     c = v.mean(axis=0)
     mesh = dict(
         positions=base64.b64encode(v.astype("<f4").tobytes()).decode(),

@@ -1,0 +1,209 @@
+"""The run's metrics (SPEC's JSON keys) as one defined shape: ``Stats``.
+
+``build`` fills it from the stages' results; the CLI adds what only it
+knows (input, unit, read and write times) to the fields marked "CLI".
+``Stats.to_json`` is the JSON the ``--json`` option writes: every metric,
+the CLI's fields when they were set, and no NaN or infinity (JSON has none:
+they are written as null).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .layout import C_CAT, C_PINS, C_REFUSED
+from .tolerances import MIN_COVERED_FRACTION
+
+CATEGORY_NAMES = ("cat1_corner_kept", "cat2_corner_cut", "cat3_midpoint", "cat4_far_corner_cut", "cat5_longest_side")
+
+# set by the CLI only: left out of the JSON while None
+_CLI_FIELDS = ("input", "input_format", "units", "points_read", "points_removed", "output", "peak_memory_mb",
+               "dem_encoding", "pixel_size", "raster_shape")
+
+
+@dataclass
+class Stats:
+    """Every figure of a run; the names are SPEC's (see README's table of the JSON keys)."""
+
+    method: str
+    points: int
+    points_dropped_nonfinite: int
+    points_covered: int
+    points_uncovered: int
+    covered_fraction: float
+    triangles: int
+    vertices: int
+    error: float
+    precision: float
+    precision_met: bool  # every covered point within the precision, and the mesh covers the data
+    ratio_height_max: float
+    quality_filtered: int
+    unreachable_triangles: int
+    unreachable_max_error: float
+    unreachable_points: int
+    non_height_field_points: int
+    outlier_points: int
+    named_points_removed: int
+    named_max_error: float
+    named_worst: list
+    pinned_points: int
+    collapsed_edges: int
+    triangle_cap_reached: bool
+    noise_rms: float
+    supported_precision: float
+    precision_below_noise: bool
+    min_hole: float
+    holes_opened: int | None
+    gaps_meshed: int | None
+    gap_widest: float | None
+    trimmed_triangles: int | None
+    regular_error: float
+    regular_triangles: int
+    vertex_rule: str
+    rounds: list
+    splits: dict
+    splits_refused: int
+    origin: list
+    point_spacing: float
+    bbox_min: list
+    bbox_max: list
+    seconds: float
+    stage_seconds: dict
+    parameters: dict
+    # CLI
+    input: str | None = None
+    input_format: str | None = None
+    units: str | None = None
+    points_read: int | None = None
+    points_removed: dict = field(default_factory=dict)
+    output: str | None = None
+    peak_memory_mb: float | None = None
+    dem_encoding: str | None = None
+    pixel_size: Any = None
+    raster_shape: Any = None
+
+    def to_json(self) -> dict:
+        """A plain dict for ``json.dumps``: non-finite floats become None, unset CLI fields are left out."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in _CLI_FIELDS and (value is None or value == {}):
+                continue
+            out[f.name] = _plain(value)
+        return out
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value
+
+
+class RunFacts(NamedTuple):
+    """What a run measured and used, besides the stages' own results."""
+
+    method: str
+    points: int
+    dropped: int
+    spacing: float
+    noise: float
+    supported: float
+    regular_error: float
+    regular_triangles: int
+    rounds: list
+    capped: bool
+    collapsed: int
+    quality_filtered: int
+    ratio_max: float
+    min_hole: float
+    seconds: dict
+    nseg: tuple
+    cells: tuple
+    area_min: float
+    percent_subd: float
+    ratio_height: float
+    regular: bool
+
+
+def build(mesh, fr, h, nr, tr, precision, n_vertices, f: RunFacts) -> Stats:
+    """The metrics from the mesh, its heights ``h``, the named points ``nr``, the trim ``tr`` and the facts ``f``."""
+    from .fit import Z_RULE_NAMES
+
+    live = mesh.live()
+    err_live = h.err_t[live]
+    error = max(float(err_live.max()) if len(live) else 0.0, nr.error)
+    unreachable = err_live > precision
+    kept = f.points - nr.removed
+    covered = int(mesh.tc[live].sum()) + int((nr.owners >= 0).sum())
+    covered_fraction = covered / kept if kept else 0.0
+    nsx, nsy = f.nseg
+    return Stats(
+        method=f.method,
+        points=f.points,
+        points_dropped_nonfinite=f.dropped,
+        points_covered=covered,
+        points_uncovered=kept - covered,
+        covered_fraction=covered_fraction,
+        triangles=int(len(live)),
+        vertices=int(n_vertices),
+        error=error,
+        precision=precision,
+        precision_met=bool(error <= precision and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0),
+        ratio_height_max=float(f.ratio_max),
+        quality_filtered=int(f.quality_filtered),
+        unreachable_triangles=int(unreachable.sum()),
+        unreachable_max_error=float(err_live[unreachable].max()) if unreachable.any() else 0.0,
+        unreachable_points=int(mesh.tc[live][unreachable].sum()),
+        non_height_field_points=nr.non_height_field,
+        outlier_points=nr.outliers,
+        named_points_removed=nr.removed,
+        named_max_error=nr.error,
+        named_worst=nr.worst,
+        pinned_points=int(mesh.ctr[C_PINS]),
+        collapsed_edges=int(f.collapsed),
+        triangle_cap_reached=bool(f.capped),
+        noise_rms=f.noise,
+        supported_precision=f.supported,
+        precision_below_noise=bool(precision < f.supported),
+        min_hole=f.min_hole,
+        holes_opened=tr.holes_opened if tr else None,
+        gaps_meshed=tr.gaps_meshed if tr else None,
+        gap_widest=tr.gap_widest if tr else None,
+        trimmed_triangles=tr.trimmed if tr else None,
+        regular_error=f.regular_error,
+        regular_triangles=f.regular_triangles,
+        vertex_rule=Z_RULE_NAMES[h.rule],
+        rounds=[dict(r, rule=Z_RULE_NAMES[r["rule"]]) for r in f.rounds],
+        splits={name: int(mesh.ctr[C_CAT + i]) for i, name in enumerate(CATEGORY_NAMES)},
+        splits_refused=int(mesh.ctr[C_REFUSED]),
+        origin=list(fr.origin),
+        point_spacing=f.spacing,
+        bbox_min=[float(c) for c in fr.pmin],
+        bbox_max=[float(c) for c in fr.pmax],
+        seconds=f.seconds["total"],
+        stage_seconds={k: t for k, t in f.seconds.items() if k != "total"},
+        parameters=dict(
+            precision=precision,
+            method=f.method,
+            cells=[int(c) for c in f.cells],
+            nseg=[int(nsx), int(nsy)],
+            seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
+            area_min=float(f.area_min),
+            percent_subd=float(f.percent_subd),
+            ratio_height=float(f.ratio_height),
+            min_hole=f.min_hole,
+            regular=bool(f.regular),
+            origin=list(fr.origin),
+        ),
+    )
