@@ -10,8 +10,6 @@ case.  Prints a Markdown table.
 """
 
 import argparse
-import os
-import tempfile
 import time
 
 import numpy as np
@@ -20,32 +18,11 @@ import scanmesh
 from scanmesh.check import check_mesh
 from scanmesh.samples import sample
 
+from run import smallest_regular  # the same search the benchmark tables use
+
 
 def checked(result, cloud, precision):
-    facets = result.vertices[result.triangles] + np.asarray(result.stats.origin)
-    return check_mesh(facets, cloud, precision=precision)
-
-
-def smallest_regular(cloud, precision, aspect=89.0 / 40.0):
-    """Smallest k with Nseg = (round(aspect k), k) whose regular grid meets precision."""
-    def ok(k):
-        nseg = (max(1, round(aspect * k)), k)
-        r = scanmesh.triangulate(cloud, precision=precision, nseg=nseg, regular=True)
-        c = checked(r, cloud, precision)
-        return c["max_error"] <= precision and c["valid"], r.stats.triangles, nseg
-
-    lo, hi = 1, 8
-    while not ok(hi)[0]:
-        lo, hi = hi, hi * 2
-        if hi > 4096:
-            return None
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if ok(mid)[0]:
-            hi = mid
-        else:
-            lo = mid
-    return ok(hi)
+    return check_mesh(result.facets(), cloud, precision=precision)
 
 
 def main():
@@ -63,9 +40,9 @@ def main():
         r = scanmesh.triangulate(cloud, precision=p, nseg=(20, 10))
         sec = time.perf_counter() - t
         c = checked(r, cloud, p)
-        reg = smallest_regular(cloud, p)
-        ratio = r.stats.triangles / reg[1] if reg else float("nan")
-        reg_txt = f"{reg[2][0]}x{reg[2][1]}: {reg[1]}" if reg else "none up to 4096"
+        reg = smallest_regular(cloud, p, np.ptp(cloud, axis=0), {})
+        ratio = r.stats.triangles / reg["triangles"] if reg else float("nan")
+        reg_txt = f"{reg['nseg'][0]}x{reg['nseg'][1]}: {reg['triangles']}" if reg else "none up to 2048"
         print(f"| {len(cloud):,} | {p} | {c['triangles']:,} | {c['max_error']:.6f} | {100 * c['covered_fraction']:.3f}% "
               f"| {c['valid']} (overlaps {c['overlaps']}, T {c['t_junctions']}, down {c['downward_facets']}) "
               f"| {sec:.2f} | {reg_txt} | {100 * ratio:.1f}% |", flush=True)

@@ -67,7 +67,7 @@ def measure(cloud, precision, **kw):
     t = time.perf_counter()
     r = scanmesh.triangulate(cloud, precision=precision, **kw)
     sec = time.perf_counter() - t
-    c = referee(r.vertices, r.triangles, cloud, precision, r.stats.origin)
+    c = check_mesh(r.facets(), cloud, precision=precision)
     return dict(
         precision=precision, nseg=r.stats.parameters["nseg"], seconds=sec, triangles=c["triangles"],
         vertices=c["vertices"], error=c["max_error"], rms=c["rms_error"], covered=c["covered_fraction"],
@@ -353,7 +353,7 @@ def real_data():
             t = time.perf_counter()
             r = scanmesh.triangulate(pts, precision=p, method=method, remove_non_height_field=top)
             sec = time.perf_counter() - t
-            c = referee(r.vertices, r.triangles, pts, p, r.stats.origin)
+            c = check_mesh(r.facets(), pts, precision=p)
             row["peers"].append(dict(_peer_row(f"scanmesh --method {method}", c, sec, p), holes=c["holes"],
                                      narrowest=c["hole_narrowest"]))
         row["peers"].append(peer_greedy(pts, p))

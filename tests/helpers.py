@@ -7,9 +7,7 @@ from scanmesh.check import check_mesh
 
 def referee(result, cloud, precision=None):
     """Measure a Triangulation against its cloud with the independent checker."""
-    origin = np.asarray(result.stats.origin)
-    facets = (result.vertices[result.triangles]).astype(np.float32).astype(np.float64) + origin
-    return check_mesh(facets, cloud, precision=precision)
+    return check_mesh(result.facets(), cloud, precision=precision)
 
 
 def square_with_triangle_layout(lower_points, n_upper=4000, seed=0):

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from scanmesh.check import check_mesh, read_mesh
+from scanmesh.check import check_mesh
+from scanmesh.read_mesh import read_mesh
 from scanmesh.cli import main
 from scanmesh.write import write_stl
 

@@ -1,8 +1,11 @@
 """`scanmesh check`: an independent referee of any mesh against its cloud.
 
-Nothing here uses the triangulation code: only the cloud readers are
-shared.  The mesh is read from its file (STL binary/ASCII, PLY, OBJ), its
-vertices welded by exact coordinates, and then measured:
+Nothing here uses the triangulation code: only the readers are shared.
+The predicates (point in facet, orientation) are the referee's own copies,
+on purpose: a bug in the mesher's ``trim.locate`` or ``moves`` must not be
+able to hide itself.  The mesh is read from its file (``read_mesh``: STL
+binary/ASCII, PLY, OBJ), its vertices welded by exact coordinates, and then
+measured:
 
 - counts: facets, unique vertices, boundary and non-manifold edges;
 - accuracy: every point whose XY falls in a facet is located over a bucket
@@ -17,13 +20,14 @@ vertices welded by exact coordinates, and then measured:
 """
 
 import os
-import re
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from .errors import InputError, ScanmeshError
 from .read import read_cloud
+from .read_mesh import mesh_with_origin
 from .tolerances import NUMBA_OPTS
 
 # relative tolerances of the referee (of a facet's or edge's own size)
@@ -32,86 +36,6 @@ OVERLAP_REL = 1e-6  # penetration (in edge lengths) beyond which two facets over
 TJUNCTION_REL = 1e-5  # a vertex closer than this (in edge lengths) to an edge lies on it
 NORMAL_DOT_MIN = 0.99  # a stored normal disagrees below this cosine
 OVERREACH_CELL = 3.0  # occupancy cells are this many mean point spacings wide
-
-
-# ---------------------------------------------------------------- reading
-
-
-def read_mesh(path):
-    """Read a triangle mesh as (facets (T, 3, 3) float64, stored normals (T, 3) or None, header text)."""
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise InputError(f"{path}: no such file")
-    with open(path, "rb") as fh:
-        data = fh.read()
-    if not data:
-        raise InputError(f"{path}: the file is empty")
-    ext = os.path.splitext(path)[1].lower()
-    if data[:3] == b"ply":
-        return _read_ply_mesh(path) + ("",)
-    if ext == ".obj":
-        return _read_obj(path, data), None, ""
-    if len(data) >= 84:
-        n = int(np.frombuffer(data, "<u4", 1, 80)[0])
-        if len(data) == 84 + 50 * n:
-            rec = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), n, 84)
-            return rec["v"].astype(np.float64), rec["n"].astype(np.float64), data[:80].decode("ascii", "replace")
-    if data.lstrip()[:5].lower() == b"solid":
-        return _read_ascii_stl(path, data)
-    raise InputError(f"{path}: not a readable mesh (binary STL of wrong length, or unknown format)")
-
-
-_FLOAT = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
-
-
-def _read_ascii_stl(path, data):
-    verts = re.findall(rb"vertex\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
-    norms = re.findall(rb"facet\s+normal\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
-    nfacet = data.count(b"endfacet")
-    if nfacet == 0 or len(verts) != 3 * nfacet or len(norms) != nfacet or b"endsolid" not in data:
-        raise InputError(f"{path}: truncated or malformed ASCII STL")
-    v = np.array(verts, dtype=np.float64).reshape(-1, 3, 3)
-    n = np.array(norms, dtype=np.float64).reshape(-1, 3)
-    return v, n, data.split(b"\n", 1)[0].decode("ascii", "replace")
-
-
-def _read_ply_mesh(path):
-    import plyfile
-
-    try:
-        ply = plyfile.PlyData.read(path)
-        vert = ply["vertex"]
-        xyz = np.column_stack([np.asarray(vert[c], dtype=np.float64) for c in ("x", "y", "z")])
-        faces = ply["face"].data
-        name = faces.dtype.names[0]
-        tri = np.array([list(f) for f in faces[name]])
-    except Exception as exc:
-        raise InputError(f"{path}: unreadable PLY mesh ({exc})") from None
-    if tri.ndim != 2 or tri.shape[1] != 3:
-        raise InputError(f"{path}: PLY mesh faces must be triangles")
-    return xyz[tri], None
-
-
-def _read_obj(path, data):
-    v = []
-    f = []
-    try:
-        for line in data.decode("utf-8", "replace").splitlines():
-            parts = line.split()
-            if not parts:
-                continue
-            if parts[0] == "v":
-                v.append([float(p) for p in parts[1:4]])
-            elif parts[0] == "f":
-                idx = [int(p.split("/")[0]) for p in parts[1:]]
-                for k in range(1, len(idx) - 1):  # fan-triangulate polygons
-                    f.append([idx[0], idx[k], idx[k + 1]])
-        v = np.array(v, dtype=np.float64)
-        f = np.array(f, dtype=np.int64)
-        f = np.where(f > 0, f - 1, len(v) + f)
-        return v[f]
-    except (ValueError, IndexError):
-        raise InputError(f"{path}: unreadable OBJ mesh") from None
 
 
 def weld(facets):
@@ -362,31 +286,49 @@ def _grid_for(xmin, ymin, xmax, ymax, n_items):
     return xmin, ymin, w, nx, ny
 
 
-def check_mesh(facets, cloud, precision=None, normals=None):
-    """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures."""
-    facets = np.asarray(facets, dtype=np.float64)
-    cloud = np.asarray(cloud, dtype=np.float64)
-    if facets.ndim != 3 or facets.shape[1:] != (3, 3) or len(facets) == 0:
-        raise InputError("the mesh has no facets")
-    if not np.isfinite(cloud.sum()):
-        cloud = cloud[np.isfinite(cloud).all(axis=1)]
-    if len(cloud) == 0:
-        raise InputError("the cloud has no finite points")
-    cmin = cloud.min(axis=0)
-    cmax = cloud.max(axis=0)
-    centre = 0.5 * (cmin + cmax)
-    verts, tri = weld(facets)
-    v = verts - centre
-    vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
-    nt = len(tri)
+class FacetIndex(NamedTuple):
+    """Facets bucketed by XY bounding box over a square grid (CSR: ``items[start[c]:start[c + 1]]``)."""
 
-    # topology
+    start: np.ndarray
+    items: np.ndarray
+    x0: float
+    y0: float
+    w: float
+    nx: int
+    ny: int
+
+
+def facet_index(vx, vy, tri):
+    x0, y0, w, nx, ny = _grid_for(vx.min(), vy.min(), vx.max(), vy.max(), len(tri))
+    start, items = _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny)
+    return FacetIndex(start, items, x0, y0, w, nx, ny)
+
+
+def locate(vertices, triangles, points, centre=None, index=None):
+    """Each point's facet (-1: uncovered) and signed vertical error z - mesh(x, y) (0 where uncovered).
+
+    ``vertices`` are relative to ``centre`` (default zero), ``points`` are
+    not; pass ``index`` when it is already built for these facets.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = np.ascontiguousarray(triangles, dtype=np.int64)
+    vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
+    fi = index or facet_index(vx, vy, tri)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    err = np.empty(len(pts))
+    owner = np.empty(len(pts), np.int64)
+    _locate_points(pts, np.zeros(3) if centre is None else np.asarray(centre, np.float64), vx, vy, vz, tri,
+                   fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, err, owner)
+    return owner, err
+
+
+def _facet_faults(v, tri, normals):
+    """Edges and their uses, degenerate and downward facets, stored normals that disagree, XY areas."""
     e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
     edges, uses = np.unique(e, axis=0, return_counts=True)
     repeated = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
     f = v[tri]
     cross = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
-    area3 = 0.5 * np.linalg.norm(cross, axis=1)
     area_xy = 0.5 * cross[:, 2]
     longest = np.max(np.linalg.norm(f - np.roll(f, 1, axis=1), axis=2), axis=1)
     degenerate = repeated | (np.abs(area_xy) <= 1e-12 * np.maximum(longest, 1e-300) ** 2)
@@ -398,33 +340,16 @@ def check_mesh(facets, cloud, precision=None, normals=None):
         has = (nlen > 0) & ~degenerate
         dots = np.einsum("ij,ij->i", normals[has] / nlen[has][:, None], unit[has])
         normals_bad = int((dots < NORMAL_DOT_MIN).sum())
+    return dict(edges=edges, uses=uses, degenerate=int(degenerate.sum()), down=int(down.sum()),
+                normals_bad=normals_bad, area_xy=float(np.abs(area_xy).sum()),
+                area_3d=float(0.5 * np.linalg.norm(cross, axis=1).sum()))
 
-    # locate points
-    x0, y0, w, nx, ny = _grid_for(vx.min(), vy.min(), vx.max(), vy.max(), nt)
-    start, items = _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny)
-    err = np.empty(len(cloud))
-    owner = np.empty(len(cloud), np.int64)
-    _locate_points(cloud, centre, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, err, owner)
-    inside = owner >= 0
-    covered = int(inside.sum())
-    abs_err = np.abs(err)  # uncovered points have err 0
-    if covered:
-        worst = int(np.argmax(abs_err))
-        max_error = float(abs_err[worst])
-        rms = float(np.sqrt(np.dot(err, err) / covered))
-        worst_point = [float(c) for c in cloud[worst]]
-        worst_signed = float(err[worst])
-    else:
-        max_error, rms, worst_point, worst_signed = 0.0, 0.0, None, 0.0
 
-    overlaps = int(_count_overlaps(vx, vy, tri, start, items, x0, y0, w, nx, ny, OVERLAP_REL))
-    vstart, vitems = _bucket_points(vx, vy, x0, y0, w, nx, ny)
-    tj = int(_count_tjunctions(vx, vy, edges, vstart, vitems, x0, y0, w, nx, ny, TJUNCTION_REL))
-
-    # overreach: mesh area over XY cells that hold no point
-    ex, ey = cmax[0] - cmin[0], cmax[1] - cmin[1]
-    spacing = np.sqrt(max(ex * ey, 1e-300) / len(cloud))
-    cw = OVERREACH_CELL * spacing
+def _overreach(v, tri, fi, cloud, centre):
+    """Share of the mesh's XY area over cells (OVERREACH_CELL spacings wide) that hold no point."""
+    vx, vy = v[:, 0], v[:, 1]
+    ex, ey = np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1])
+    cw = OVERREACH_CELL * np.sqrt(max(ex * ey, 1e-300) / len(cloud))
     cnx = int(min(max(np.ceil((vx.max() - vx.min()) / cw), 1), 4096))
     cny = int(min(max(np.ceil((vy.max() - vy.min()) / cw), 1), 4096))
     cw = max((vx.max() - vx.min()) / cnx, (vy.max() - vy.min()) / cny) * (1 + 1e-12)
@@ -432,60 +357,69 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     occ = np.zeros(cnx * cny, np.bool_)
     _occupancy(cloud, centre, cx0, cy0, cw, cnx, cny, occ)
     gx, gy = np.meshgrid(cx0 + (np.arange(cnx) + 0.5) * cw, cy0 + (np.arange(cny) + 0.5) * cw)
-    grid_pts = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
-    gerr = np.empty(len(grid_pts))
-    gown = np.empty(len(grid_pts), np.int64)
-    _locate_points(grid_pts, np.zeros(3), vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, gerr, gown)
-    in_mesh = gown >= 0
-    overreach = float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
+    owner, _ = locate(v, tri, np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)]), index=fi)
+    in_mesh = owner >= 0
+    return float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 
+
+def check_mesh(facets, cloud, precision=None, normals=None):
+    """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures."""
+    facets = np.asarray(facets, dtype=np.float64)
+    cloud = np.asarray(cloud, dtype=np.float64)
+    if facets.ndim != 3 or facets.shape[1:] != (3, 3) or len(facets) == 0:
+        raise InputError("the mesh has no facets")
+    if not np.isfinite(cloud.sum()):
+        cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    if len(cloud) == 0:
+        raise InputError("the cloud has no finite points")
+    centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
+    verts, tri = weld(facets)
+    v = verts - centre
+    vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+    faults = _facet_faults(v, tri, normals)
+    fi = facet_index(vx, vy, tri)
+    owner, err = locate(v, tri, cloud, centre, fi)
+    covered = int((owner >= 0).sum())
+    abs_err = np.abs(err)
+    worst = int(np.argmax(abs_err))
+    overlaps = int(_count_overlaps(vx, vy, tri, fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, OVERLAP_REL))
+    vstart, vitems = _bucket_points(vx, vy, fi.x0, fi.y0, fi.w, fi.nx, fi.ny)
+    tj = int(_count_tjunctions(vx, vy, faults["edges"], vstart, vitems, fi.x0, fi.y0, fi.w, fi.nx, fi.ny,
+                               TJUNCTION_REL))
+    uses = faults["uses"]
     holes = sorted(boundary_loops(v, tri), key=lambda h: h[1])
-    over = int((abs_err > precision).sum()) if precision is not None else None
-    valid = overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and int(degenerate.sum()) == 0 and int(down.sum()) == 0 and normals_bad == 0
-    passed = valid and (precision is None or max_error <= precision)
+    max_error = float(abs_err[worst]) if covered else 0.0
+    valid = (overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and faults["degenerate"] == 0
+             and faults["down"] == 0 and faults["normals_bad"] == 0)
     return dict(
-        triangles=int(nt),
+        triangles=int(len(tri)),
         vertices=int(len(verts)),
-        edges=int(len(edges)),
+        edges=int(len(faults["edges"])),
         boundary_edges=int((uses == 1).sum()),
         non_manifold_edges=int((uses > 2).sum()),
-        degenerate_facets=int(degenerate.sum()),
-        downward_facets=int(down.sum()),
-        normals_disagree=normals_bad,
+        degenerate_facets=faults["degenerate"],
+        downward_facets=faults["down"],
+        normals_disagree=faults["normals_bad"],
         overlaps=overlaps,
         t_junctions=tj,
         points=int(len(cloud)),
         points_covered=covered,
         covered_fraction=covered / len(cloud),
         max_error=max_error,
-        rms_error=rms,
-        worst_point=worst_point,
-        worst_point_signed_error=worst_signed,
+        rms_error=float(np.sqrt(np.dot(err, err) / covered)) if covered else 0.0,
+        worst_point=[float(c) for c in cloud[worst]] if covered else None,
+        worst_point_signed_error=float(err[worst]) if covered else 0.0,
         precision=precision,
-        points_over_precision=over,
-        mesh_area=float(np.abs(area_xy).sum()),
-        mesh_area_3d=float(area3.sum()),
-        overreach_fraction=overreach,
+        points_over_precision=int((abs_err > precision).sum()) if precision is not None else None,
+        mesh_area=faults["area_xy"],
+        mesh_area_3d=faults["area_3d"],
+        overreach_fraction=_overreach(v, tri, fi, cloud, centre),
         holes=len(holes),
         hole_narrowest=holes[0][1] if holes else None,
         hole_sizes=[dict(area=a, width=w) for a, w, _ in holes[:20]],
         valid=bool(valid),
-        passed=bool(passed),
+        passed=bool(valid and (precision is None or max_error <= precision)),
     )
-
-
-_ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
-
-
-def mesh_with_origin(mesh_path, origin=None, with_normals=False):
-    """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
-    facets, normals, header = read_mesh(mesh_path)
-    if origin is None:
-        m = _ORIGIN_RE.search(header or "")
-        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
-    if with_normals:
-        return facets, normals, origin
-    return facets + np.asarray(origin, dtype=np.float64), origin
 
 
 def check_files(mesh_path, cloud, precision=None, origin=None, up="+z", load_options=None):
@@ -509,27 +443,3 @@ def check_files(mesh_path, cloud, precision=None, origin=None, up="+z", load_opt
     report["cloud"] = cloud_name
     report["origin"] = list(origin)
     return report
-
-
-def print_report(r):
-    from rich.console import Console
-    from rich.table import Table
-
-    t = Table(title=f"scanmesh check: {'PASSED' if r['passed'] else 'FAILED'}", show_header=False)
-    t.add_column("", style="bold")
-    t.add_column("")
-    t.add_row("Facets / vertices / boundary edges", f"{r['triangles']:,} / {r['vertices']:,} / {r['boundary_edges']:,}")
-    prec = "" if r["precision"] is None else f"  (precision {r['precision']:g}: {r['points_over_precision']:,} points over)"
-    t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
-    if r["worst_point"] is not None:
-        t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
-    t.add_row("Covered points", f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%)")
-    t.add_row("Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}")
-    t.add_row("Degenerate / downward / bad normals", f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}")
-    t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
-    if r["holes"]:
-        sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
-        t.add_row("Holes (interior loops)", f"{r['holes']}; narrowest widths {sizes}")
-    else:
-        t.add_row("Holes (interior loops)", "none")
-    Console().print(t)

@@ -369,8 +369,33 @@ def cmd_triangulate(args):
     return 0
 
 
+def _print_check(r):
+    """The referee's figures as a table on stdout."""
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"scanmesh check: {'PASSED' if r['passed'] else 'FAILED'}", show_header=False)
+    t.add_column("", style="bold")
+    t.add_column("")
+    t.add_row("Facets / vertices / boundary edges", f"{r['triangles']:,} / {r['vertices']:,} / {r['boundary_edges']:,}")
+    prec = "" if r["precision"] is None else f"  (precision {r['precision']:g}: {r['points_over_precision']:,} points over)"
+    t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
+    if r["worst_point"] is not None:
+        t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
+    t.add_row("Covered points", f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%)")
+    t.add_row("Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}")
+    t.add_row("Degenerate / downward / bad normals", f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}")
+    t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
+    if r["holes"]:
+        sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
+        t.add_row("Holes (interior loops)", f"{r['holes']}; narrowest widths {sizes}")
+    else:
+        t.add_row("Holes (interior loops)", "none")
+    Console().print(t)
+
+
 def cmd_check(args):
-    from .check import check_files, print_report
+    from .check import check_files
 
     from .read import read_cloud
 
@@ -380,12 +405,12 @@ def cmd_check(args):
     if args.json:
         _write_json(args.json, report)
     if not args.quiet:
-        print_report(report)
+        _print_check(report)
     return 0 if report["passed"] else 1
 
 
 def cmd_render(args):
-    from .check import mesh_with_origin
+    from .read_mesh import mesh_with_origin
     from .condition import to_up
     from .read import read_cloud
     from .render import render

@@ -86,19 +86,10 @@ def shaded_view(vertices, triangles, width=1000, height=700, azimuth=-35.0, elev
 
 def point_errors(vertices, triangles, cloud):
     """Signed vertical error of each cloud point against the mesh (NaN where uncovered), via the referee."""
-    from .check import _bucket_facets, _grid_for, _locate_points
+    from .check import locate
 
-    v = np.asarray(vertices, dtype=np.float64)
-    tri = np.ascontiguousarray(triangles, dtype=np.int64)
     centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
-    vv = v - centre
-    vx, vy, vz = (np.ascontiguousarray(vv[:, k]) for k in range(3))
-    x0, y0, w, nx, ny = _grid_for(vx.min(), vy.min(), vx.max(), vy.max(), len(tri))
-    start, items = _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny)
-    err = np.empty(len(cloud))
-    owner = np.empty(len(cloud), np.int64)
-    _locate_points(np.ascontiguousarray(cloud, dtype=np.float64), centre, vx, vy, vz, tri, start, items,
-                   x0, y0, w, nx, ny, err, owner)
+    owner, err = locate(np.asarray(vertices, dtype=np.float64) - centre, triangles, cloud, centre)
     err[owner < 0] = np.nan
     return err
 

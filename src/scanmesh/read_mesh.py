@@ -1,0 +1,105 @@
+"""Reading triangle meshes (STL binary/ASCII, PLY, OBJ) and the local origin a scanmesh STL states.
+
+The referee (`check`) and `render` read meshes through here; the cloud
+readers are in ``read``.
+"""
+
+import os
+import re
+
+import numpy as np
+
+from .errors import InputError
+
+
+def read_mesh(path):
+    """Read a triangle mesh as (facets (T, 3, 3) float64, stored normals (T, 3) or None, header text)."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if not data:
+        raise InputError(f"{path}: the file is empty")
+    ext = os.path.splitext(path)[1].lower()
+    if data[:3] == b"ply":
+        return _read_ply_mesh(path) + ("",)
+    if ext == ".obj":
+        return _read_obj(path, data), None, ""
+    if len(data) >= 84:
+        n = int(np.frombuffer(data, "<u4", 1, 80)[0])
+        if len(data) == 84 + 50 * n:
+            rec = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), n, 84)
+            return rec["v"].astype(np.float64), rec["n"].astype(np.float64), data[:80].decode("ascii", "replace")
+    if data.lstrip()[:5].lower() == b"solid":
+        return _read_ascii_stl(path, data)
+    raise InputError(f"{path}: not a readable mesh (binary STL of wrong length, or unknown format)")
+
+
+_FLOAT = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+
+
+def _read_ascii_stl(path, data):
+    verts = re.findall(rb"vertex\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
+    norms = re.findall(rb"facet\s+normal\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
+    nfacet = data.count(b"endfacet")
+    if nfacet == 0 or len(verts) != 3 * nfacet or len(norms) != nfacet or b"endsolid" not in data:
+        raise InputError(f"{path}: truncated or malformed ASCII STL")
+    v = np.array(verts, dtype=np.float64).reshape(-1, 3, 3)
+    n = np.array(norms, dtype=np.float64).reshape(-1, 3)
+    return v, n, data.split(b"\n", 1)[0].decode("ascii", "replace")
+
+
+def _read_ply_mesh(path):
+    import plyfile
+
+    try:
+        ply = plyfile.PlyData.read(path)
+        vert = ply["vertex"]
+        xyz = np.column_stack([np.asarray(vert[c], dtype=np.float64) for c in ("x", "y", "z")])
+        faces = ply["face"].data
+        name = faces.dtype.names[0]
+        tri = np.array([list(f) for f in faces[name]])
+    except Exception as exc:
+        raise InputError(f"{path}: unreadable PLY mesh ({exc})") from None
+    if tri.ndim != 2 or tri.shape[1] != 3:
+        raise InputError(f"{path}: PLY mesh faces must be triangles")
+    return xyz[tri], None
+
+
+def _read_obj(path, data):
+    v = []
+    f = []
+    try:
+        for line in data.decode("utf-8", "replace").splitlines():
+            parts = line.split()
+            if not parts:
+                continue
+            if parts[0] == "v":
+                v.append([float(p) for p in parts[1:4]])
+            elif parts[0] == "f":
+                idx = [int(p.split("/")[0]) for p in parts[1:]]
+                for k in range(1, len(idx) - 1):  # fan-triangulate polygons
+                    f.append([idx[0], idx[k], idx[k + 1]])
+        v = np.array(v, dtype=np.float64)
+        f = np.array(f, dtype=np.int64)
+        f = np.where(f > 0, f - 1, len(v) + f)
+        return v[f]
+    except (ValueError, IndexError):
+        raise InputError(f"{path}: unreadable OBJ mesh") from None
+
+
+_ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
+
+
+def mesh_with_origin(mesh_path, origin=None, with_normals=False):
+    """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
+    facets, normals, header = read_mesh(mesh_path)
+    if origin is None:
+        m = _ORIGIN_RE.search(header or "")
+        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+    if with_normals:
+        return facets, normals, origin
+    return facets + np.asarray(origin, dtype=np.float64), origin
+
+
