@@ -15,10 +15,9 @@ import time
 import numpy as np
 
 import scanmesh
+from run import smallest_regular  # the same search the benchmark tables use
 from scanmesh.check import check_mesh
 from scanmesh.samples import sample
-
-from run import smallest_regular  # the same search the benchmark tables use
 
 
 def checked(result, cloud, precision):
@@ -30,10 +29,12 @@ def main():
     ap.add_argument("--points", type=float, default=4e6)
     ap.add_argument("--small", type=float, default=1e6)
     args = ap.parse_args()
-    rows = []
     cloud = sample("first", int(args.points), seed=0)
     scanmesh.triangulate(cloud[:10000], precision=0.05, nseg=(2, 2))  # compile outside the timings
-    print(f"| points | precision | triangles | checked max error | covered | valid | seconds | regular grid meeting it | ratio |")
+    print(
+        "| points | precision | triangles | checked max error | covered | valid | seconds "
+        "| regular grid meeting it | ratio |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for p in (0.05, 0.01, 0.005):
         t = time.perf_counter()
@@ -43,19 +44,24 @@ def main():
         reg = smallest_regular(cloud, p, np.ptp(cloud, axis=0), {})
         ratio = r.stats.triangles / reg["triangles"] if reg else float("nan")
         reg_txt = f"{reg['nseg'][0]}x{reg['nseg'][1]}: {reg['triangles']}" if reg else "none up to 2048"
-        print(f"| {len(cloud):,} | {p} | {c['triangles']:,} | {c['max_error']:.6f} | {100 * c['covered_fraction']:.3f}% "
-              f"| {c['valid']} (overlaps {c['overlaps']}, T {c['t_junctions']}, down {c['downward_facets']}) "
-              f"| {sec:.2f} | {reg_txt} | {100 * ratio:.1f}% |", flush=True)
+        print(
+            f"| {len(cloud):,} | {p} | {c['triangles']:,} | {c['max_error']:.6f} | {100 * c['covered_fraction']:.3f}% "
+            f"| {c['valid']} (overlaps {c['overlaps']}, T {c['t_junctions']}, down {c['downward_facets']}) "
+            f"| {sec:.2f} | {reg_txt} | {100 * ratio:.1f}% |",
+            flush=True,
+        )
     small = sample("first", int(args.small), seed=0)
     t = time.perf_counter()
     r = scanmesh.triangulate(small, precision=0.005, nseg=(20, 10))
     sec = time.perf_counter() - t
     c = checked(r, small, 0.005)
     s = r.stats
-    print(f"\n{len(small):,} points at 0.005: {sec:.2f} s, {c['triangles']:,} triangles, checked max error "
-          f"{c['max_error']:.6f}, covered {100 * c['covered_fraction']:.3f}%, valid {c['valid']}; "
-          f"reported unreachable: {s.unreachable_triangles} triangles ({s.unreachable_points} points), "
-          f"max {s.unreachable_max_error:.6f}")
+    print(
+        f"\n{len(small):,} points at 0.005: {sec:.2f} s, {c['triangles']:,} triangles, checked max error "
+        f"{c['max_error']:.6f}, covered {100 * c['covered_fraction']:.3f}%, valid {c['valid']}; "
+        f"reported unreachable: {s.unreachable_triangles} triangles ({s.unreachable_points} points), "
+        f"max {s.unreachable_max_error:.6f}"
+    )
 
 
 if __name__ == "__main__":

@@ -93,8 +93,10 @@ def main(argv=None):
     v, tri = greedy_insertion(pts, a.precision)
     sec = time.perf_counter() - t
     c = check_mesh(v[tri], pts, precision=a.precision)
-    print(f"greedy insertion: {c['triangles']} triangles, max error {c['max_error']:.6g}, covered "
-          f"{100 * c['covered_fraction']:.3f}%, valid {c['valid']}, {sec:.1f} s")
+    print(
+        f"greedy insertion: {c['triangles']} triangles, max error {c['max_error']:.6g}, covered "
+        f"{100 * c['covered_fraction']:.3f}%, valid {c['valid']}, {sec:.1f} s"
+    )
     return 0 if c["passed"] else 1
 
 

@@ -21,11 +21,10 @@ import time
 import numpy as np
 
 import scanmesh
-from scanmesh.check import check_mesh
-from scanmesh.samples import SAMPLES, sample
-
 from paper import PAPER
 from peers import greedy_insertion
+from scanmesh.check import check_mesh
+from scanmesh.samples import SAMPLES, sample
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -37,8 +36,14 @@ REAL = [
     ("autzen ground (LAZ, ft)", "autzen-trim/autzen_trim.laz", 0.5, dict(classes=[2]), "+z", False),
     ("hexbin ground (LAS, m)", "pdal-hexbin-crop/hexbin-crop.las", 0.25, dict(classes=[2]), "+z", False),
     ("ISPRS samp11 ground (PCD, m, --top-surface)", "isprs-samp11/samp11-utm-ground.pcd", 0.5, {}, "+z", True),
-    ("mug stereo scan (PCD, m, --up=-z --top-surface)", "pcl-mug-stereo/table_scene_mug_stereo_textured.pcd", 0.005,
-     {}, "-z", True),
+    (
+        "mug stereo scan (PCD, m, --up=-z --top-surface)",
+        "pcl-mug-stereo/table_scene_mug_stereo_textured.pcd",
+        0.005,
+        {},
+        "-z",
+        True,
+    ),
     ("Fuji Terrain-RGB, 30 m pixels (m)", "fuji-terrain-rgb/fuji.png", 30.0, dict(pixel_size=30.0), "+z", False),
     ("Fuji Terrain-RGB, 30 m pixels (m)", "fuji-terrain-rgb/fuji.png", 5.0, dict(pixel_size=30.0), "+z", False),
 ]
@@ -69,10 +74,19 @@ def measure(cloud, precision, **kw):
     sec = time.perf_counter() - t
     c = check_mesh(r.facets(), cloud, precision=precision)
     return dict(
-        precision=precision, nseg=r.stats.parameters["nseg"], seconds=sec, triangles=c["triangles"],
-        vertices=c["vertices"], error=c["max_error"], rms=c["rms_error"], covered=c["covered_fraction"],
-        overreach=c["overreach_fraction"], valid=c["valid"], ratio=r.stats.ratio_height_max,
-        unreachable=r.stats.unreachable_triangles, met=c["max_error"] <= precision,
+        precision=precision,
+        nseg=r.stats.parameters["nseg"],
+        seconds=sec,
+        triangles=c["triangles"],
+        vertices=c["vertices"],
+        error=c["max_error"],
+        rms=c["rms_error"],
+        covered=c["covered_fraction"],
+        overreach=c["overreach_fraction"],
+        valid=c["valid"],
+        ratio=r.stats.ratio_height_max,
+        unreachable=r.stats.unreachable_triangles,
+        met=c["max_error"] <= precision,
         reported_error=r.stats.error,
     )
 
@@ -155,10 +169,16 @@ def rasterize(cloud, spacing):
                 t["uz"][dst] += suz[src] + di * qz
                 t["vz"][dst] += svz[src] + dj * qz
         # solve [[uu uv u][uv vv v][u v n]] (A, B, C) = (uz, vz, z) for C by Cramer's rule
-        det = (t["uu"] * (t["vv"] * t["n"] - t["v"] ** 2) - t["uv"] * (t["uv"] * t["n"] - t["v"] * t["u"])
-               + t["u"] * (t["uv"] * t["v"] - t["vv"] * t["u"]))
-        detc = (t["uu"] * (t["vv"] * t["z"] - t["v"] * t["vz"]) - t["uv"] * (t["uv"] * t["z"] - t["v"] * t["uz"])
-                + t["u"] * (t["uv"] * t["vz"] - t["vv"] * t["uz"]))
+        det = (
+            t["uu"] * (t["vv"] * t["n"] - t["v"] ** 2)
+            - t["uv"] * (t["uv"] * t["n"] - t["v"] * t["u"])
+            + t["u"] * (t["uv"] * t["v"] - t["vv"] * t["u"])
+        )
+        detc = (
+            t["uu"] * (t["vv"] * t["z"] - t["v"] * t["vz"])
+            - t["uv"] * (t["uv"] * t["z"] - t["v"] * t["uz"])
+            + t["u"] * (t["uv"] * t["vz"] - t["vv"] * t["uz"])
+        )
         good = ~done & (t["n"] >= 6) & (det > 1e-6 * np.maximum(t["n"], 1) ** 3)
         z[good] = detc[good] / det[good]
         done |= good
@@ -286,18 +306,31 @@ def peer_delaunay_qem(cloud, precision):
     if best is None:
         # say why: the finest attempt's checked error and folds
         m = max(tried, key=lambda r: r["triangles"])
-        return dict(name=label, failed=f"no count met it as a height field; at {m['triangles']:,} triangles the checked "
-                                       f"max error was {m['checked_error']:.4f} with {m['overlaps']} XY overlaps")
+        return dict(
+            name=label,
+            failed=f"no count met it as a height field; at {m['triangles']:,} triangles the checked "
+            f"max error was {m['checked_error']:.4f} with {m['overlaps']} XY overlaps",
+        )
     return best
 
 
 def _peer_row(name, c, sec, threshold):
     # a mesh that is not a height field does not count as meeting the precision
-    return dict(name=name, triangles=c["triangles"], vertices=c["vertices"],
-                error=c["max_error"] if height_field_ok(c) else np.inf, checked_error=c["max_error"],
-                t_junctions=c["t_junctions"],
-                covered=c["covered_fraction"], overreach=c["overreach_fraction"], valid=c["valid"],
-                overlaps=c["overlaps"], downward=c["downward_facets"], seconds=sec, threshold=float(threshold))
+    return dict(
+        name=name,
+        triangles=c["triangles"],
+        vertices=c["vertices"],
+        error=c["max_error"] if height_field_ok(c) else np.inf,
+        checked_error=c["max_error"],
+        t_junctions=c["t_junctions"],
+        covered=c["covered_fraction"],
+        overreach=c["overreach_fraction"],
+        valid=c["valid"],
+        overlaps=c["overlaps"],
+        downward=c["downward_facets"],
+        seconds=sec,
+        threshold=float(threshold),
+    )
 
 
 # ---------------------------------------------------------------- the CLI, as a user runs it
@@ -306,8 +339,10 @@ def _peer_row(name, c, sec, threshold):
 def peer_greedy(cloud, precision):
     """The greedy Delaunay insertion peer (peers.py) on the points themselves."""
     if len(cloud) > GREEDY_MAX_POINTS:
-        return dict(name="greedy Delaunay insertion (points)",
-                    failed=f"not run above {GREEDY_MAX_POINTS:,} points (a scipy pass per insertion batch)")
+        return dict(
+            name="greedy Delaunay insertion (points)",
+            failed=f"not run above {GREEDY_MAX_POINTS:,} points (a scipy pass per insertion batch)",
+        )
     t = time.perf_counter()
     v, tri = greedy_insertion(cloud, precision)
     sec = time.perf_counter() - t
@@ -354,14 +389,19 @@ def real_data():
             r = scanmesh.triangulate(pts, precision=p, method=method, remove_non_height_field=top)
             sec = time.perf_counter() - t
             c = check_mesh(r.facets(), pts, precision=p)
-            row["peers"].append(dict(_peer_row(f"scanmesh --method {method}", c, sec, p), holes=c["holes"],
-                                     narrowest=c["hole_narrowest"]))
+            row["peers"].append(
+                dict(
+                    _peer_row(f"scanmesh --method {method}", c, sec, p), holes=c["holes"], narrowest=c["hole_narrowest"]
+                )
+            )
         row["peers"].append(peer_greedy(pts, p))
         if meta["format"] in ("png", "tiff"):
             ny, nx = meta["raster_shape"]
             z = pts[:, 2].reshape(ny, nx)
-            row["peers"].append(peer_delatin_raster(z, meta["pixel_size"], pts, p)
-                                or dict(name="pydelatin (the raster's own pixels)", failed="no threshold met it"))
+            row["peers"].append(
+                peer_delatin_raster(z, meta["pixel_size"], pts, p)
+                or dict(name="pydelatin (the raster's own pixels)", failed="no threshold met it")
+            )
         log("real", label, p, [(q.get("name"), q.get("triangles"), q.get("checked_error")) for q in row["peers"]])
         rows.append(row)
     return rows
@@ -371,8 +411,26 @@ def run_cli(cloud_path, precision, nseg, out_dir, extra=()):
     stl = os.path.join(out_dir, "cli.stl")
     js = os.path.join(out_dir, "cli.json")
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "scanmesh.cli", "triangulate", cloud_path, "-o", stl, "--precision",
-                    str(precision), "--nseg", f"{nseg[0]}x{nseg[1]}", "--json", js, "--quiet", *extra], check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "scanmesh.cli",
+            "triangulate",
+            cloud_path,
+            "-o",
+            stl,
+            "--precision",
+            str(precision),
+            "--nseg",
+            f"{nseg[0]}x{nseg[1]}",
+            "--json",
+            js,
+            "--quiet",
+            *extra,
+        ],
+        check=True,
+    )
     wall = time.perf_counter() - t
     with open(js) as fh:
         m = json.load(fh)
@@ -403,9 +461,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="about 1 M points per surface")
     ap.add_argument("--out", default=None, help="results folder (default benchmarks/results/<scale>)")
-    ap.add_argument("--skip", default="",
-                    help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,real,scaling "
-                         "(the other sections of an earlier results.json are kept)")
+    ap.add_argument(
+        "--skip",
+        default="",
+        help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,real,scaling "
+        "(the other sections of an earlier results.json are kept)",
+    )
     args = ap.parse_args()
     scale = "quick" if args.quick else "full"
     out = args.out or os.path.join(HERE, "results", scale)
@@ -428,9 +489,15 @@ def main():
         path, _ = cloud_for("first", sizes["first"], cache)
         m = run_cli(path, 0.005, (100, 50), out)
         st = m["stage_seconds"]
-        res["target"] = dict(wall=m["wall_seconds"], inside=m["seconds"], load_and_cells=st["read"] + st["cells"],
-                             peak_mb=m["peak_memory_mb"], cloud_mb=m["points"] * 24 / 2**20,
-                             triangles=m["triangles"], error=m["error"])
+        res["target"] = dict(
+            wall=m["wall_seconds"],
+            inside=m["seconds"],
+            load_and_cells=st["read"] + st["cells"],
+            peak_mb=m["peak_memory_mb"],
+            cloud_mb=m["points"] * 24 / 2**20,
+            triangles=m["triangles"],
+            error=m["error"],
+        )
         log("target", res["target"])
 
     for name in ("first", "second", "mask"):
@@ -461,24 +528,32 @@ def main():
                 sec["smallest_regular"][str(p)] = best
                 log(name, "smallest regular", p, best and (best["nseg"], best["triangles"]))
         if "sweeps" not in skip and name == "second":
-            sec["area_min"] = [dict(value=a, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=a,
-                                                      percent_subd=0.30)) for a in (4, 2, 1, 0.2, 0.05)]
-            sec["percent_subd"] = [dict(value=q, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=0.05,
-                                                          percent_subd=q)) for q in (0.6, 0.5, 0.4, 0.3, 0.2)]
+            sec["area_min"] = [
+                dict(value=a, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=a, percent_subd=0.30))
+                for a in (4, 2, 1, 0.2, 0.05)
+            ]
+            sec["percent_subd"] = [
+                dict(value=q, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=0.05, percent_subd=q))
+                for q in (0.6, 0.5, 0.4, 0.3, 0.2)
+            ]
             sec["sweep_regular"] = measure(cloud, 0.05, nseg=(60, 30), regular=True, cells=(200, 100))
         if "peers" not in skip:
             p = PEER_PRECISION[name]
-            ours = min((measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
-                       key=lambda m: (not m["met"], m["triangles"]))
+            ours = min(
+                (measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
+                key=lambda m: (not m["met"], m["triangles"]),
+            )
             ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
             spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
             peers = [ours]
-            for label, fn in (("greedy Delaunay insertion (points)", lambda: peer_greedy(cloud, p)),
-                              ("pydelatin (greedy insertion, raster)", lambda: peer_delatin(cloud, p, spacing)),
-                              ("pymartini (RTIN, raster)", lambda: peer_martini(cloud, p, spacing)),
-                              ("Delaunay + QEM decimation", lambda: peer_delaunay_qem(cloud, p))):
+            for label, fn, fn_args in (
+                ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
+                ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
+                ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
+                ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
+            ):
                 try:
-                    row = fn()
+                    row = fn(*fn_args)
                 except Exception as exc:  # a peer failing is a result to report, not a reason to stop
                     row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
                 if row is None:
@@ -493,8 +568,14 @@ def main():
             case, p = spec["cases"][1], spec["precisions"][-1]
             r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
             png = f"mesh-{name}.png"
-            render(r.vertices + np.asarray(r.stats.origin), r.triangles, os.path.join(out, png), cloud=cloud,
-                   precision=p, title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm")
+            render(
+                r.vertices + np.asarray(r.stats.origin),
+                r.triangles,
+                os.path.join(out, png),
+                cloud=cloud,
+                precision=p,
+                title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm",
+            )
             sec["picture"] = png
         with open(os.path.join(out, "results.json"), "w") as fh:
             json.dump(res, fh, indent=1, default=float)
@@ -507,8 +588,17 @@ def main():
         for n in counts:
             path, _ = cloud_for("first", n, cache)
             m = run_cli(path, 0.005, (100, 50), out)
-            rows.append(dict(points=n, wall=m["wall_seconds"], inside=m["seconds"], peak_mb=m["peak_memory_mb"],
-                             cloud_mb=n * 24 / 2**20, triangles=m["triangles"], error=m["error"]))
+            rows.append(
+                dict(
+                    points=n,
+                    wall=m["wall_seconds"],
+                    inside=m["seconds"],
+                    peak_mb=m["peak_memory_mb"],
+                    cloud_mb=n * 24 / 2**20,
+                    triangles=m["triangles"],
+                    error=m["error"],
+                )
+            )
             log("scaling", rows[-1])
         res["scaling"] = rows
     with open(os.path.join(out, "results.json"), "w") as fh:

@@ -42,11 +42,25 @@ def main():
         rep, s = referee(r, cloud, p), r.stats
         if not (rep["valid"] and rep["max_error"] <= p and rep["covered_fraction"] >= 0.999 and s.precision_met):
             bad += 1
-            print(json.dumps(dict(seed=seed, n=n, holes=holes, precision=p, nseg=ns, noise=noise, error=rep["max_error"],
-                                  valid=rep["valid"], covered=rep["covered_fraction"],
-                                  named=s.non_height_field_points + s.outlier_points,
-                                  unreachable=s.unreachable_triangles, below_noise=s.precision_below_noise)),
-                  flush=True)
+            print(
+                json.dumps(
+                    dict(
+                        seed=seed,
+                        n=n,
+                        holes=holes,
+                        precision=p,
+                        nseg=ns,
+                        noise=noise,
+                        error=rep["max_error"],
+                        valid=rep["valid"],
+                        covered=rep["covered_fraction"],
+                        named=s.non_height_field_points + s.outlier_points,
+                        unreachable=s.unreachable_triangles,
+                        below_noise=s.precision_below_noise,
+                    )
+                ),
+                flush=True,
+            )
     print(f"{bad} of {a.cases} cases missed", flush=True)
     return 0 if bad == 0 else 1
 

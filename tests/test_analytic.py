@@ -101,7 +101,9 @@ def test_precision_below_the_noise_is_still_met_and_said():
     cloud = plane_cloud(5000)
     cloud[:, 2] += rng.normal(0, 0.05, len(cloud))
     seen = {}
-    r = scanmesh.triangulate(cloud, precision=0.001, nseg=(2, 2), progress=lambda stage, **kw: seen.setdefault(stage, kw))
+    r = scanmesh.triangulate(
+        cloud, precision=0.001, nseg=(2, 2), progress=lambda stage, **kw: seen.setdefault(stage, kw)
+    )
     s = r.stats
     assert seen["noise"]["supported_precision"] > 0.001  # said before meshing
     assert s.precision_below_noise

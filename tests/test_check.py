@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from scanmesh.check import check_mesh
-from scanmesh.read_mesh import read_mesh
 from scanmesh.cli import main
+from scanmesh.read_mesh import read_mesh
 from scanmesh.write import write_stl
 
 
@@ -62,11 +62,14 @@ def test_points_outside_are_not_covered():
 
 
 def test_t_junction_is_found():
-    f = np.array([
-        [[0, 0, 0], [2, 0, 0], [0, 2, 0]],
-        [[2, 0, 0], [2, 2, 0], [1, 1, 0]],  # (1, 1) lies inside the first facet's side
-        [[1, 1, 0], [2, 2, 0], [0, 2, 0]],
-    ], dtype=float)
+    f = np.array(
+        [
+            [[0, 0, 0], [2, 0, 0], [0, 2, 0]],
+            [[2, 0, 0], [2, 2, 0], [1, 1, 0]],  # (1, 1) lies inside the first facet's side
+            [[1, 1, 0], [2, 2, 0], [0, 2, 0]],
+        ],
+        dtype=float,
+    )
     r = check_mesh(f, cloud_on(lambda x, y: 0 * x, 100, 2.0))
     assert r["t_junctions"] == 1
     assert r["overlaps"] == 0 and not r["valid"]
@@ -96,9 +99,11 @@ def test_flipped_facet_and_bad_normal():
 
 def test_degenerate_and_non_manifold():
     f = grid_facets(2, 2.0)
-    extra = [[[0, 0, 0], [1, 0, 0], [1, 0, 0.5]],  # zero XY area
-             [[0, 0, 0], [1, 0, 0], [0.5, -1, 0]],
-             [[0, 0, 0], [1, 0, 0], [0.5, -2, 0]]]
+    extra = [
+        [[0, 0, 0], [1, 0, 0], [1, 0, 0.5]],  # zero XY area
+        [[0, 0, 0], [1, 0, 0], [0.5, -1, 0]],
+        [[0, 0, 0], [1, 0, 0], [0.5, -2, 0]],
+    ]
     r = check_mesh(np.concatenate([f, extra]), cloud_on(lambda x, y: 0 * x, 100, 2.0))
     assert r["degenerate_facets"] == 1
     assert r["non_manifold_edges"] == 1  # edge (0,0)-(1,0) has four facets
@@ -123,8 +128,15 @@ def test_stl_files_roundtrip(tmp_path):
         assert np.allclose(normals[:, 2], np.full(32, 1 / np.sqrt(1 + 0.2**2 + 0.1**2)), atol=1e-6)
 
 
-@pytest.mark.parametrize("content", [b"", b"solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 0\n",
-                                     b"\x00\x01garbage" * 20, b"ply\nformat ascii 1.0\nelement vertex 3\n"])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"",
+        b"solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 0\n",
+        b"\x00\x01garbage" * 20,
+        b"ply\nformat ascii 1.0\nelement vertex 3\n",
+    ],
+)
 def test_unreadable_mesh_exits_2(content, tmp_path, capsys):
     mesh = tmp_path / "m.stl"
     mesh.write_bytes(content)

@@ -29,11 +29,25 @@ def run(argv, capsys):
 
 def test_triangulate_writes_stl_and_metrics(cloud_file, tmp_path, capsys):
     stl, js = tmp_path / "o.stl", tmp_path / "m.json"
-    code, out, err = run(["triangulate", cloud_file, "-o", stl, "--precision", "0.2", "--nseg", "9x4", "--json", js], capsys)
+    code, out, err = run(
+        ["triangulate", cloud_file, "-o", stl, "--precision", "0.2", "--nseg", "9x4", "--json", js], capsys
+    )
     assert code == 0, err
     m = json.loads(js.read_text())
-    for key in ("points", "points_covered", "triangles", "vertices", "error", "precision", "ratio_height_max",
-                "unreachable_triangles", "seconds", "stage_seconds", "parameters", "origin"):
+    for key in (
+        "points",
+        "points_covered",
+        "triangles",
+        "vertices",
+        "error",
+        "precision",
+        "ratio_height_max",
+        "unreachable_triangles",
+        "seconds",
+        "stage_seconds",
+        "parameters",
+        "origin",
+    ):
         assert key in m
     for stage in ("read", "cells", "grid", "fit", "subdivide", "quality", "write"):
         assert stage in m["stage_seconds"]
@@ -57,7 +71,9 @@ def test_triangulate_writes_stl_and_metrics(cloud_file, tmp_path, capsys):
 
 def test_ascii_stl(cloud_file, tmp_path, capsys):
     stl = tmp_path / "a.stl"
-    code, _, err = run(["triangulate", cloud_file, "-o", stl, "--precision", "0.5", "--nseg", "4x2", "--ascii", "--quiet"], capsys)
+    code, _, err = run(
+        ["triangulate", cloud_file, "-o", stl, "--precision", "0.5", "--nseg", "4x2", "--ascii", "--quiet"], capsys
+    )
     assert code == 0, err
     text = stl.read_text()
     assert text.startswith("solid") and text.rstrip().endswith("endsolid scanmesh")
@@ -99,8 +115,20 @@ def test_nan_rows_are_dropped_and_counted(tmp_path, capsys):
     pts = sample("first", 20000, seed=4)
     pts[::100, 2] = np.nan
     write_cloud(tmp_path / "n.npy", pts)
-    code, _, err = run(["triangulate", tmp_path / "n.npy", "-o", tmp_path / "n.stl", "--precision", "0.5",
-                        "--json", tmp_path / "n.json", "--quiet"], capsys)
+    code, _, err = run(
+        [
+            "triangulate",
+            tmp_path / "n.npy",
+            "-o",
+            tmp_path / "n.stl",
+            "--precision",
+            "0.5",
+            "--json",
+            tmp_path / "n.json",
+            "--quiet",
+        ],
+        capsys,
+    )
     assert code == 0, err
     m = json.loads((tmp_path / "n.json").read_text())
     assert m["points_dropped_nonfinite"] == 200 and m["points"] == 19800
@@ -118,7 +146,9 @@ def test_utm_sized_coordinates_keep_precision(tmp_path, capsys):
     assert r1.stats.error == pytest.approx(r0.stats.error, abs=2e-4)
     write_cloud(tmp_path / "u.npy", shifted)
     r1.to_stl(tmp_path / "u.stl")
-    code, _, err = run(["check", tmp_path / "u.stl", tmp_path / "u.npy", "--json", tmp_path / "u.json", "--quiet"], capsys)
+    code, _, err = run(
+        ["check", tmp_path / "u.stl", tmp_path / "u.npy", "--json", tmp_path / "u.json", "--quiet"], capsys
+    )
     c = json.loads((tmp_path / "u.json").read_text())
     assert c["max_error"] == pytest.approx(r1.stats.error, abs=1e-6)
 
@@ -133,7 +163,7 @@ BAD_TEXT = {
     "same.xyz": b"1 1 0\n1 1 1\n1 1 2\n",
     "unknown.bin": bytes(range(200, 256)) * 20,
     "trunc.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty double x\n"
-                 b"property double y\nproperty double z\nend_header\n" + b"\0" * 100,
+    b"property double y\nproperty double z\nend_header\n" + b"\0" * 100,
     "trunc.las": b"LASF" + b"\0" * 50,
 }
 
@@ -152,9 +182,17 @@ def test_bad_input_is_refused_in_one_line(name, tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "extra",
-    [["--precision", "0"], ["--precision", "-1"], ["--nseg", "0x5"], ["--nseg", "200000x200000"],
-     ["--percent-subd", "1.5"], ["--percent-subd", "0"], ["--cells", "0x3"], ["--seg-length", "-2"],
-     ["--origin", "1,2"]],
+    [
+        ["--precision", "0"],
+        ["--precision", "-1"],
+        ["--nseg", "0x5"],
+        ["--nseg", "200000x200000"],
+        ["--percent-subd", "1.5"],
+        ["--percent-subd", "0"],
+        ["--cells", "0x3"],
+        ["--seg-length", "-2"],
+        ["--origin", "1,2"],
+    ],
 )
 def test_absurd_parameters_are_refused(extra, cloud_file, tmp_path, capsys):
     out = tmp_path / "o.stl"
@@ -180,15 +218,30 @@ def test_output_paths_are_checked(cloud_file, tmp_path, capsys):
 def test_real_command_has_no_traceback(tmp_path):
     bad = tmp_path / "bad.xyz"
     bad.write_text("not numbers at all\nreally\n")
-    p = subprocess.run([sys.executable, "-m", "scanmesh.cli", "triangulate", str(bad), "-o", str(tmp_path / "o.stl")],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "scanmesh.cli", "triangulate", str(bad), "-o", str(tmp_path / "o.stl")],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2
     assert p.stderr.startswith("scanmesh triangulate: ") and "Traceback" not in p.stderr
 
 
 def test_bundled_example_meets_its_precision(tmp_path, capsys):
-    code, _, err = run(["triangulate", EXAMPLE, "-o", tmp_path / "e.stl", "--precision", "0.1",
-                        "--json", tmp_path / "e.json", "--quiet"], capsys)
+    code, _, err = run(
+        [
+            "triangulate",
+            EXAMPLE,
+            "-o",
+            tmp_path / "e.stl",
+            "--precision",
+            "0.1",
+            "--json",
+            tmp_path / "e.json",
+            "--quiet",
+        ],
+        capsys,
+    )
     assert code == 0, err
     m = json.loads((tmp_path / "e.json").read_text())
     assert m["precision_met"] and m["covered_fraction"] > 0.999
@@ -196,8 +249,9 @@ def test_bundled_example_meets_its_precision(tmp_path, capsys):
 
 def test_unwritable_report_folder_is_refused_before_work(cloud_file, tmp_path, capsys):
     out = tmp_path / "o.stl"
-    code, _, err = run(["triangulate", cloud_file, "-o", out, "--report", tmp_path / "no" / "such" / "dir", "--quiet"],
-                       capsys)
+    code, _, err = run(
+        ["triangulate", cloud_file, "-o", out, "--report", tmp_path / "no" / "such" / "dir", "--quiet"], capsys
+    )
     assert code == 2 and "--report" in err and not out.exists()
 
 
@@ -241,8 +295,24 @@ def test_noise_warning_comes_before_meshing(tmp_path, capsys):
 
 def test_paper_method_is_selectable_and_reported(cloud_file, tmp_path, capsys):
     js = tmp_path / "p.json"
-    code, _, err = run(["triangulate", cloud_file, "-o", tmp_path / "p.stl", "--precision", "0.2", "--nseg", "9x4",
-                        "--method", "paper", "--json", js, "--quiet"], capsys)
+    code, _, err = run(
+        [
+            "triangulate",
+            cloud_file,
+            "-o",
+            tmp_path / "p.stl",
+            "--precision",
+            "0.2",
+            "--nseg",
+            "9x4",
+            "--method",
+            "paper",
+            "--json",
+            js,
+            "--quiet",
+        ],
+        capsys,
+    )
     m = json.loads(js.read_text())
     assert m["method"] == "paper" and m["parameters"]["method"] == "paper" and m["pinned_points"] == 0
     assert m["vertex_rule"] in ("z_max", "z_min", "z_avg")

@@ -45,7 +45,9 @@ def test_duplicates_collapse():
     assert removed == 110 and np.array_equal(kept, p)
 
 
-@pytest.mark.parametrize("up,axis,sign", [("+z", 2, 1), ("-z", 2, -1), ("+y", 1, 1), ("-y", 1, -1), ("+x", 0, 1), ("-x", 0, -1)])
+@pytest.mark.parametrize(
+    "up,axis,sign", [("+z", 2, 1), ("-z", 2, -1), ("+y", 1, 1), ("-y", 1, -1), ("+x", 0, 1), ("-x", 0, -1)]
+)
 def test_up_axis_becomes_plus_z(up, axis, sign):
     p = np.random.default_rng(3).normal(size=(50, 3))
     q = condition.to_up(p, up)

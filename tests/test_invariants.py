@@ -14,7 +14,7 @@ def random_surface(seed, n, holes):
     xy = rng.uniform(0, 1, (n, 2)) * [sx, sy]
     k = rng.uniform(0.5, 3.0, (3, 2)) * 2 * np.pi / [sx, sy]
     amp = rng.uniform(0.2, 2.0, 3)
-    z = sum(a * np.sin(xy @ kk + p) for a, kk, p in zip(amp, k, rng.uniform(0, 6, 3)))
+    z = sum(a * np.sin(xy @ kk + p) for a, kk, p in zip(amp, k, rng.uniform(0, 6, 3), strict=False))
     keep = np.ones(n, bool)
     for _ in range(holes):
         c = rng.uniform(0.2, 0.8, 2) * [sx, sy]

@@ -33,7 +33,7 @@ def test_partition_matches_boolean_masks():
     r1 = ~r0 & (naive.orient(l2[:2], l2[2:], p) >= 0)
     assert (c0, c1) == (r0.sum(), r1.sum())
     got = np.column_stack([px, py, pz])
-    for part, mask in ((got[:c0], r0), (got[c0:c0 + c1], r1), (got[c0 + c1:], ~r0 & ~r1)):
+    for part, mask in ((got[:c0], r0), (got[c0 : c0 + c1], r1), (got[c0 + c1 :], ~r0 & ~r1)):
         assert sorted(map(tuple, part)) == sorted(map(tuple, p[mask]))
 
 
@@ -98,8 +98,9 @@ def test_lsq_heights_keep_pins_and_solve_the_rest():
     mesh.vpin[1] = 5.0
     z = fit.lsq_heights(mesh, 0.0)
     pts = np.column_stack([mesh.px, mesh.py, mesh.pz])
-    ref = naive.mesh_heights_lsq(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]]), pts,
-                                 pinned={1: 5.0})
+    ref = naive.mesh_heights_lsq(
+        np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]]), pts, pinned={1: 5.0}
+    )
     # the pin sits 3 above the data's plane, so the hinge prior (weight 1e-6) pulls its neighbours ~1e-5
     assert z[1] == 5.0 and np.allclose(z, ref, atol=1e-4)
 
@@ -119,15 +120,21 @@ def test_compaction_keeps_every_triangles_points():
     # three triangles with ranges scattered through the arrays, dead slots between them
     mesh.ctr[1] = 3
     mesh.ts[:3], mesh.tc[:3] = [900, 100, 500], [50, 300, 200]
-    before = [set(map(tuple, p[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    before = [set(map(tuple, p[s : s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3], strict=False)]
     cap = len(mesh.px)
     mesh.ensure_points(2000 - 550)  # 550 live + 1450 do not fit in 1200: the arrays grow
-    after = [set(zip(mesh.px[s:s + c], mesh.py[s:s + c], mesh.pz[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    after = [
+        set(zip(mesh.px[s : s + c], mesh.py[s : s + c], mesh.pz[s : s + c], strict=False))
+        for s, c in zip(mesh.ts[:3], mesh.tc[:3], strict=False)
+    ]
     assert before == after and int(mesh.ctr[11]) == 550 and len(mesh.px) > cap
     cap = len(mesh.px)
     mesh.ctr[11] = cap  # the rest used up (dead): compacted in place this time
     mesh.ensure_points(100)
-    again = [set(zip(mesh.px[s:s + c], mesh.py[s:s + c], mesh.pz[s:s + c])) for s, c in zip(mesh.ts[:3], mesh.tc[:3])]
+    again = [
+        set(zip(mesh.px[s : s + c], mesh.py[s : s + c], mesh.pz[s : s + c], strict=False))
+        for s, c in zip(mesh.ts[:3], mesh.tc[:3], strict=False)
+    ]
     assert again == before and len(mesh.px) == cap and int(mesh.ctr[11]) == 550
 
 
@@ -164,12 +171,27 @@ def test_filter_poor_matches_a_python_loop():
     cloud = np.column_stack([xy, np.where(xy[:, 0] > 10, 2.0, 0.0) + 0.01 * xy[:, 1]])  # a step
     mesh, fr = _grid_mesh(cloud, (6, 6))
     nt = mesh.nt
-    fit.fit_all(nt, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane, mesh.terr,
-                mesh.tstat, mesh.tflag, True)
+    fit.fit_all(
+        nt,
+        mesh.tv,
+        mesh.ts,
+        mesh.tc,
+        mesh.vx,
+        mesh.vy,
+        mesh.px,
+        mesh.py,
+        mesh.pz,
+        mesh.tplane,
+        mesh.terr,
+        mesh.tstat,
+        mesh.tflag,
+        True,
+    )
     h = fit.unify(mesh, float(fr.shift[2]), fit.PAPER_RULES, np.inf)
     before = (mesh.tflag[:nt] & FILTERED) != 0
-    ref = naive.filter_poor(mesh.tv[:nt], mesh.tn[:nt], before, h.vz, mesh.tstat[:nt, ST_ZMIN], mesh.tstat[:nt, ST_ZMAX],
-                            1.5, 1e-9)
+    ref = naive.filter_poor(
+        mesh.tv[:nt], mesh.tn[:nt], before, h.vz, mesh.tstat[:nt, ST_ZMIN], mesh.tstat[:nt, ST_ZMAX], 1.5, 1e-9
+    )
     removed, _ = quality.filter_poor(nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz, 1.5, 1e-9)
     after = (mesh.tflag[:nt] & FILTERED) != 0
     assert removed > 0  # the step and the hole leave poor boundary triangles: the test is not vacuous

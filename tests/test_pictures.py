@@ -30,7 +30,7 @@ def test_shaded_view_shows_the_surface_and_its_holes(second):
     # the disc hole of `second` (centre 55, 42 of 178 x 80) is background
     col = int(round(0.04 * 400 + 55 / 178 * 0.92 * 400))
     row = int(round(300 - (0.04 * 300 + 42 / 80 * 0.92 * 400 * 80 / 178)))
-    assert not surface[row - 2:row + 3, col - 2:col + 3].any()
+    assert not surface[row - 2 : row + 3, col - 2 : col + 3].any()
 
 
 def test_render_writes_a_png(second, tmp_path):
@@ -44,8 +44,21 @@ def test_render_command(second, tmp_path, capsys):
     cloud, r = second
     r.to_stl(tmp_path / "m.stl")
     write_cloud(tmp_path / "c.npy", cloud)
-    assert main(["render", str(tmp_path / "m.stl"), "--cloud", str(tmp_path / "c.npy"), "-o", str(tmp_path / "p.png"),
-                 "--precision", "0.2"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(tmp_path / "m.stl"),
+                "--cloud",
+                str(tmp_path / "c.npy"),
+                "-o",
+                str(tmp_path / "p.png"),
+                "--precision",
+                "0.2",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "p.png").stat().st_size > 50000
 
 
@@ -57,9 +70,22 @@ def _browser():
 
 
 def _chrome(args, tmp_path):
-    base = [_browser(), "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
-            "--disable-quic", f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0"]
+    base = [
+        _browser(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--disable-quic",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--enable-logging=stderr",
+        "--v=0",
+    ]
     return subprocess.run(base + args, capture_output=True, text=True, timeout=120)
 
 
@@ -87,6 +113,20 @@ def test_report_is_self_contained_and_renders_in_a_browser(second, tmp_path):
 
 def test_triangulate_report_option(tmp_path, capsys):
     write_cloud(tmp_path / "c.npy", sample("first", 30000, seed=1))
-    assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--precision", "0.3",
-                 "--report", str(tmp_path / "rep"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "triangulate",
+                str(tmp_path / "c.npy"),
+                "-o",
+                str(tmp_path / "o.stl"),
+                "--precision",
+                "0.3",
+                "--report",
+                str(tmp_path / "rep"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "rep" / "report.html").stat().st_size > 10000

@@ -63,8 +63,10 @@ def test_terrain_rgb_decoding(tmp_path):
 
 REFUSE = {
     "trunc.laz": lambda: b"LASF" + b"\0" * 300,
-    "trunc.pcd": lambda: b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                         b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA binary\n" + b"\0" * 40,
+    "trunc.pcd": lambda: (
+        b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA binary\n" + b"\0" * 40
+    ),
     "bad.e57": lambda: b"ASTM-E57" + b"\0" * 100,
     "bad.png": lambda: b"\x89PNG\r\n\x1a\n" + b"\0" * 50,
 }
@@ -80,8 +82,9 @@ def test_damaged_files_are_refused(name, tmp_path, capsys):
     assert not (tmp_path / "o.stl").exists()
 
 
-@pytest.mark.parametrize("argv", [["--classes", "2"], ["--up", "sideways"], ["--dem-encoding", "cmyk"],
-                                  ["--classes", "two"], ["--bogus"]])
+@pytest.mark.parametrize(
+    "argv", [["--classes", "2"], ["--up", "sideways"], ["--dem-encoding", "cmyk"], ["--classes", "two"], ["--bogus"]]
+)
 def test_bad_options_one_line(argv, tmp_path, capsys):
     write_cloud(tmp_path / "c.npy", sample("first", 2000))
     with pytest.raises(SystemExit) if argv[0] in ("--dem-encoding", "--bogus") else _nothing():
@@ -99,7 +102,9 @@ class _nothing:
         return False
 
 
-FUZZ = settings(max_examples=60, deadline=2000, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=60, deadline=2000, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 
 
 def _only_input_errors(path):
@@ -119,8 +124,11 @@ def test_fuzz_text_reader(tmp_path, data):
 
 
 @FUZZ
-@given(st.lists(st.sampled_from(["1", "2.5", "-3e2", "nan", "x", ",", " ", "\t", "\n", "#", ";", "1e999", "."]),
-                max_size=80))
+@given(
+    st.lists(
+        st.sampled_from(["1", "2.5", "-3e2", "nan", "x", ",", " ", "\t", "\n", "#", ";", "1e999", "."]), max_size=80
+    )
+)
 def test_fuzz_text_tokens(tmp_path, tokens):
     p = tmp_path / "t.csv"
     p.write_text("".join(tokens))
@@ -130,8 +138,10 @@ def test_fuzz_text_tokens(tmp_path, tokens):
 @FUZZ
 @given(st.binary(max_size=300), st.integers(0, 400))
 def test_fuzz_ply_reader(tmp_path, tail, cut):
-    head = (b"ply\nformat binary_little_endian 1.0\nelement vertex 20\nproperty float x\n"
-            b"property float y\nproperty float z\nend_header\n")
+    head = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 20\nproperty float x\n"
+        b"property float y\nproperty float z\nend_header\n"
+    )
     good = head + np.random.default_rng(0).random((20, 3)).astype("<f4").tobytes()
     p = tmp_path / "f.ply"
     p.write_bytes(good[:cut] + tail if cut < len(good) else good + tail)
@@ -141,8 +151,10 @@ def test_fuzz_ply_reader(tmp_path, tail, cut):
 @FUZZ
 @given(st.binary(max_size=300), st.integers(0, 300), st.sampled_from(["ascii", "binary", "binary_compressed"]))
 def test_fuzz_pcd_reader(tmp_path, tail, cut, data):
-    head = (f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10\nHEIGHT 1\n"
-            f"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 10\nDATA {data}\n").encode()
+    head = (
+        f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10\nHEIGHT 1\n"
+        f"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 10\nDATA {data}\n"
+    ).encode()
     p = tmp_path / "f.pcd"
-    p.write_bytes(head[: cut] + tail if cut < len(head) else head + tail)
+    p.write_bytes(head[:cut] + tail if cut < len(head) else head + tail)
     _only_input_errors(p)

@@ -66,10 +66,7 @@ class Cells:
         self.lo = lo
         self.width = ((hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny)
         self.pts = np.empty(len(x), np.int32 if len(x) < 2**31 else np.int64)
-        self.start = _bucket(
-            x, y, centre[0], centre[1], lo[0], lo[1], self.width[0], self.width[1], nx, ny, self.pts
-        )
-
+        self.start = _bucket(x, y, centre[0], centre[1], lo[0], lo[1], self.width[0], self.width[1], nx, ny, self.pts)
 
 
 @njit(**NUMBA_OPTS)
@@ -186,8 +183,21 @@ def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, 
     npatch = ((cells.nx + g - 1) // g) * ((cells.ny + g - 1) // g)
     stride = max(1, npatch // max_patches)
     out = np.empty(max_patches + 1)
-    n = patch_noise(cloud[:, 0], cloud[:, 1], cloud[:, 2], centre, cells.start, cells.pts, cells.nx, cells.ny,
-                    g, stride, 2 * patch_points, min_points, out)
+    n = patch_noise(
+        cloud[:, 0],
+        cloud[:, 1],
+        cloud[:, 2],
+        centre,
+        cells.start,
+        cells.pts,
+        cells.nx,
+        cells.ny,
+        g,
+        stride,
+        2 * patch_points,
+        min_points,
+        out,
+    )
     vals = out[:n][np.isfinite(out[:n])]
     if len(vals) == 0:
         return 0.0, 0.0

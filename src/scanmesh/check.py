@@ -158,8 +158,14 @@ def _count_overlaps(vx, vy, tri, start, items, x0, y0, w, nx, ny, tol):
             for qb in range(qa + 1, start[c + 1]):
                 tb = items[qb]
                 # test each pair once: in the bucket holding the low corner of the bbox overlap
-                ax0 = max(min(vx[tri[ta, 0]], vx[tri[ta, 1]], vx[tri[ta, 2]]), min(vx[tri[tb, 0]], vx[tri[tb, 1]], vx[tri[tb, 2]]))
-                ay0 = max(min(vy[tri[ta, 0]], vy[tri[ta, 1]], vy[tri[ta, 2]]), min(vy[tri[tb, 0]], vy[tri[tb, 1]], vy[tri[tb, 2]]))
+                ax0 = max(
+                    min(vx[tri[ta, 0]], vx[tri[ta, 1]], vx[tri[ta, 2]]),
+                    min(vx[tri[tb, 0]], vx[tri[tb, 1]], vx[tri[tb, 2]]),
+                )
+                ay0 = max(
+                    min(vy[tri[ta, 0]], vy[tri[ta, 1]], vy[tri[ta, 2]]),
+                    min(vy[tri[tb, 0]], vy[tri[tb, 1]], vy[tri[tb, 2]]),
+                )
                 if _cell(ax0, x0, w, nx) != ci or _cell(ay0, y0, w, ny) != cj:
                     continue
                 if _separated(vx, vy, tri[ta], tri[tb], tol) or _separated(vx, vy, tri[tb], tri[ta], tol):
@@ -272,7 +278,7 @@ def boundary_loops(verts, tri):
     area = 0.5 * np.bincount(g, weights=cross, minlength=len(ids))
     perim = np.bincount(g, weights=length, minlength=len(ids))
     holes = area < 0
-    return [(float(-a), float(-4 * a / p), float(p)) for a, p in zip(area[holes], perim[holes])]
+    return [(float(-a), float(-4 * a / p), float(p)) for a, p in zip(area[holes], perim[holes], strict=False)]
 
 
 def _grid_for(xmin, ymin, xmax, ymax, n_items):
@@ -317,8 +323,23 @@ def locate(vertices, triangles, points, centre=None, index=None):
     pts = np.ascontiguousarray(points, dtype=np.float64)
     err = np.empty(len(pts))
     owner = np.empty(len(pts), np.int64)
-    _locate_points(pts, np.zeros(3) if centre is None else np.asarray(centre, np.float64), vx, vy, vz, tri,
-                   fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, err, owner)
+    _locate_points(
+        pts,
+        np.zeros(3) if centre is None else np.asarray(centre, np.float64),
+        vx,
+        vy,
+        vz,
+        tri,
+        fi.start,
+        fi.items,
+        fi.x0,
+        fi.y0,
+        fi.w,
+        fi.nx,
+        fi.ny,
+        err,
+        owner,
+    )
     return owner, err
 
 
@@ -340,9 +361,15 @@ def _facet_faults(v, tri, normals):
         has = (nlen > 0) & ~degenerate
         dots = np.einsum("ij,ij->i", normals[has] / nlen[has][:, None], unit[has])
         normals_bad = int((dots < NORMAL_DOT_MIN).sum())
-    return dict(edges=edges, uses=uses, degenerate=int(degenerate.sum()), down=int(down.sum()),
-                normals_bad=normals_bad, area_xy=float(np.abs(area_xy).sum()),
-                area_3d=float(0.5 * np.linalg.norm(cross, axis=1).sum()))
+    return dict(
+        edges=edges,
+        uses=uses,
+        degenerate=int(degenerate.sum()),
+        down=int(down.sum()),
+        normals_bad=normals_bad,
+        area_xy=float(np.abs(area_xy).sum()),
+        area_3d=float(0.5 * np.linalg.norm(cross, axis=1).sum()),
+    )
 
 
 def _overreach(v, tri, fi, cloud, centre):
@@ -384,13 +411,20 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     worst = int(np.argmax(abs_err))
     overlaps = int(_count_overlaps(vx, vy, tri, fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, OVERLAP_REL))
     vstart, vitems = _bucket_points(vx, vy, fi.x0, fi.y0, fi.w, fi.nx, fi.ny)
-    tj = int(_count_tjunctions(vx, vy, faults["edges"], vstart, vitems, fi.x0, fi.y0, fi.w, fi.nx, fi.ny,
-                               TJUNCTION_REL))
+    tj = int(
+        _count_tjunctions(vx, vy, faults["edges"], vstart, vitems, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, TJUNCTION_REL)
+    )
     uses = faults["uses"]
     holes = sorted(boundary_loops(v, tri), key=lambda h: h[1])
     max_error = float(abs_err[worst]) if covered else 0.0
-    valid = (overlaps == 0 and tj == 0 and int((uses > 2).sum()) == 0 and faults["degenerate"] == 0
-             and faults["down"] == 0 and faults["normals_bad"] == 0)
+    valid = (
+        overlaps == 0
+        and tj == 0
+        and int((uses > 2).sum()) == 0
+        and faults["degenerate"] == 0
+        and faults["down"] == 0
+        and faults["normals_bad"] == 0
+    )
     return dict(
         triangles=int(len(tri)),
         vertices=int(len(verts)),

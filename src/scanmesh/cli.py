@@ -29,45 +29,76 @@ def _add_triangulate(sub):
     p.add_argument("--precision", type=float, default=0.05, help="max vertical error in mm (default 0.05)")
     p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
     p.add_argument("--nseg", default=None, help="initial grid rectangles NXxNY (default from --seg-length)")
-    p.add_argument("--seg-length", default=None,
-                   help="initial segment length LX[xLY] in mm (default 5, longer for sparse clouds)")
+    p.add_argument(
+        "--seg-length", default=None, help="initial segment length LX[xLY] in mm (default 5, longer for sparse clouds)"
+    )
     p.add_argument("--area-min", type=float, default=0.05, help="area_min_tr in mm^2 (default 0.05)")
     p.add_argument("--percent-subd", type=float, default=0.30, help="percent_subd, a fraction (default 0.30)")
     p.add_argument("--ratio-height", type=float, default=10.0, help="T_height/P_height limit (default 10)")
     p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
     p.add_argument("--regular", action="store_true", help="stop after the initial regular triangulation")
-    p.add_argument("--method", default="ours", choices=["ours", "paper"],
-                   help="ours (default: meets the precision on any height field) or the paper's method exactly")
-    p.add_argument("--min-hole", type=float, default=None, metavar="D",
-                   help="empty regions enclosed by data narrower than D stay meshed (default 10 point spacings)")
+    p.add_argument(
+        "--method",
+        default="ours",
+        choices=["ours", "paper"],
+        help="ours (default: meets the precision on any height field) or the paper's method exactly",
+    )
+    p.add_argument(
+        "--min-hole",
+        type=float,
+        default=None,
+        metavar="D",
+        help="empty regions enclosed by data narrower than D stay meshed (default 10 point spacings)",
+    )
     _add_input_options(p)
     _add_condition_options(p)
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
-    p.add_argument("--report", default=None, metavar="DIR",
-                   help="write DIR/report.html: summary, parameters, pictures and a 3D view, opens offline")
+    p.add_argument(
+        "--report",
+        default=None,
+        metavar="DIR",
+        help="write DIR/report.html: summary, parameters, pictures and a 3D view, opens offline",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display and no summary")
 
 
 def _add_input_options(p):
     p.add_argument("--classes", default=None, help="LAS/LAZ: keep these classification codes, e.g. 2,9")
     p.add_argument("--returns", default="all", choices=["all", "first", "last"], help="LAS/LAZ: which returns to keep")
-    p.add_argument("--dem-encoding", default="auto", choices=["auto", "grey", "terrain-rgb"],
-                   help="rasters: how a pixel holds its height (auto: grey for one band, Terrain-RGB for RGB)")
-    p.add_argument("--pixel-size", type=float, default=None,
-                   help="rasters: ground size of a pixel (default: the GeoTIFF's, else 1)")
+    p.add_argument(
+        "--dem-encoding",
+        default="auto",
+        choices=["auto", "grey", "terrain-rgb"],
+        help="rasters: how a pixel holds its height (auto: grey for one band, Terrain-RGB for RGB)",
+    )
+    p.add_argument(
+        "--pixel-size",
+        type=float,
+        default=None,
+        help="rasters: ground size of a pixel (default: the GeoTIFF's, else 1)",
+    )
 
 
 def _add_condition_options(p):
-    p.add_argument("--up", default="+z",
-                   help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)")
+    p.add_argument(
+        "--up",
+        default="+z",
+        help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)",
+    )
     p.add_argument("--dedupe", action="store_true", help="collapse exactly repeated points")
-    p.add_argument("--remove-outliers", action="store_true",
-                   help="drop statistical outliers (mean distance to 8 neighbours > mean + 2 sigma), "
-                        "and the gross outliers the mesher names")
-    p.add_argument("--top-surface", action="store_true",
-                   help="keep only points seen from the tool axis (drops vertical walls and undercuts, "
-                        "and the points the mesher finds no height field can hold)")
+    p.add_argument(
+        "--remove-outliers",
+        action="store_true",
+        help="drop statistical outliers (mean distance to 8 neighbours > mean + 2 sigma), "
+        "and the gross outliers the mesher names",
+    )
+    p.add_argument(
+        "--top-surface",
+        action="store_true",
+        help="keep only points seen from the tool axis (drops vertical walls and undercuts, "
+        "and the points the mesher finds no height field can hold)",
+    )
 
 
 def _load_options(args):
@@ -209,11 +240,16 @@ def _summary(stats, path):
     if stats.pinned_points:
         t.add_row("Points pinned as vertices", f"{stats.pinned_points:,}")
     if stats.min_hole is not None and stats.gaps_meshed is not None:
-        t.add_row("Holes", f"{stats.holes_opened} opened; {stats.gaps_meshed} gaps narrower than "
-                           f"--min-hole {stats.min_hole:.4g} ({10:g} point spacings by default) stay meshed")
+        t.add_row(
+            "Holes",
+            f"{stats.holes_opened} opened; {stats.gaps_meshed} gaps narrower than "
+            f"--min-hole {stats.min_hole:.4g} ({10:g} point spacings by default) stay meshed",
+        )
     if stats.precision_below_noise or not stats.precision_met:
-        t.add_row("Precision the data supports", f"about {stats.supported_precision:g} (noise RMS "
-                                                 f"{stats.noise_rms:.3g} from local quadratic fits)")
+        t.add_row(
+            "Precision the data supports",
+            f"about {stats.supported_precision:g} (noise RMS {stats.noise_rms:.3g} from local quadratic fits)",
+        )
     if any(stats.origin):
         t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats.origin))
     stages = "  ".join(f"{k} {v:.2f}" for k, v in stats.stage_seconds.items())
@@ -224,8 +260,10 @@ def _summary(stats, path):
 def _named_text(stats):
     parts = []
     if stats.non_height_field_points:
-        parts.append(f"{stats.non_height_field_points:,} at the same XY as points more than twice the precision "
-                     "away in z (walls, overhangs): --top-surface drops them")
+        parts.append(
+            f"{stats.non_height_field_points:,} at the same XY as points more than twice the precision "
+            "away in z (walls, overhangs): --top-surface drops them"
+        )
     if stats.outlier_points:
         parts.append(f"{stats.outlier_points:,} gross outliers: --remove-outliers drops them")
     return "; ".join(parts)
@@ -238,16 +276,19 @@ def _miss_reason(stats):
     if stats.triangles == 0:
         return "the mesh has no triangle"
     if stats.covered_fraction < 0.999:
-        return (f"only {100 * stats.covered_fraction:.2f}% of the points are covered"
-                + ("" if stats.method != "paper" else " (the paper's method filters sparse triangles)"))
+        return f"only {100 * stats.covered_fraction:.2f}% of the points are covered" + (
+            "" if stats.method != "paper" else " (the paper's method filters sparse triangles)"
+        )
     if named_kept and stats.named_max_error >= stats.error - 1e-12:
         worst = stats.named_worst[0] if stats.named_worst else None
         at = f", worst at {worst[0]:.6g},{worst[1]:.6g},{worst[2]:.6g}" if worst else ""
         return f"error {stats.error:.5g} {unit} on points no height field holds ({_named_text(stats)}){at}"
     if stats.triangle_cap_reached:
         return f"error {stats.error:.5g} {unit}: the triangle cap was reached"
-    return (f"error {stats.error:.5g} {unit} in {stats.unreachable_triangles} triangles "
-            f"({stats.unreachable_points} points) that could not be refined further")
+    return (
+        f"error {stats.error:.5g} {unit} in {stats.unreachable_triangles} triangles "
+        f"({stats.unreachable_points} points) that could not be refined further"
+    )
 
 
 def _peak_memory_mb():
@@ -306,9 +347,11 @@ def cmd_triangulate(args):
 
         def progress_and_warn(stage, **info):
             if stage == "noise" and not args.quiet and args.precision < info["supported_precision"]:
-                print(f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
-                      f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
-                      file=sys.stderr)
+                print(
+                    f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
+                    f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
+                    file=sys.stderr,
+                )
             progress(stage, **info)
 
         result = triangulate(
@@ -349,8 +392,14 @@ def cmd_triangulate(args):
     for key in ("dem_encoding", "pixel_size", "raster_shape"):
         if key in meta:
             setattr(stats, key, meta[key])
-    stats.parameters.update(up=args.up, dedupe=args.dedupe, remove_outliers=args.remove_outliers,
-                               top_surface=args.top_surface, classes=args.classes, returns=args.returns)
+    stats.parameters.update(
+        up=args.up,
+        dedupe=args.dedupe,
+        remove_outliers=args.remove_outliers,
+        top_surface=args.top_surface,
+        classes=args.classes,
+        returns=args.returns,
+    )
     removed["named_by_mesher"] = stats.named_points_removed
     stats.output = os.path.abspath(args.output)
     stats.parameters["ascii"] = bool(args.ascii)
@@ -378,13 +427,22 @@ def _print_check(r):
     t.add_column("", style="bold")
     t.add_column("")
     t.add_row("Facets / vertices / boundary edges", f"{r['triangles']:,} / {r['vertices']:,} / {r['boundary_edges']:,}")
-    prec = "" if r["precision"] is None else f"  (precision {r['precision']:g}: {r['points_over_precision']:,} points over)"
+    prec = (
+        ""
+        if r["precision"] is None
+        else f"  (precision {r['precision']:g}: {r['points_over_precision']:,} points over)"
+    )
     t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
     if r["worst_point"] is not None:
         t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
     t.add_row("Covered points", f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%)")
-    t.add_row("Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}")
-    t.add_row("Degenerate / downward / bad normals", f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}")
+    t.add_row(
+        "Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}"
+    )
+    t.add_row(
+        "Degenerate / downward / bad normals",
+        f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}",
+    )
     t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
     if r["holes"]:
         sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
@@ -396,7 +454,6 @@ def _print_check(r):
 
 def cmd_check(args):
     from .check import check_files
-
     from .read import read_cloud
 
     cloud, _ = _condition(read_cloud(args.cloud, **_load_options(args)), args)
@@ -410,9 +467,9 @@ def cmd_check(args):
 
 
 def cmd_render(args):
-    from .read_mesh import mesh_with_origin
     from .condition import to_up
     from .read import read_cloud
+    from .read_mesh import mesh_with_origin
     from .render import render
 
     _check_output(args.output, [args.mesh] + ([args.cloud] if args.cloud else []))
@@ -422,16 +479,18 @@ def cmd_render(args):
     if args.cloud:
         cloud = to_up(read_cloud(args.cloud, **_load_options(args)), args.up)
         cloud = cloud[np.isfinite(cloud).all(axis=1)]
-    render(verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision,
-           title=os.path.basename(args.mesh))
+    render(
+        verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision, title=os.path.basename(args.mesh)
+    )
     return 0
 
 
 def cmd_sample(args):
     from .samples import sample, write_cloud
 
-    pts = sample(args.name, None if args.n is None else int(args.n), seed=args.seed, noise=args.noise,
-                 outliers=args.outliers)
+    pts = sample(
+        args.name, None if args.n is None else int(args.n), seed=args.seed, noise=args.noise, outliers=args.outliers
+    )
     write_cloud(args.output, pts)
     return 0
 

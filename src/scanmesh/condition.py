@@ -211,7 +211,11 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, r_pi
         dof = np.maximum(w.sum(axis=1) - 3.0, 1.0)
         scatter = np.sqrt((resid**2).sum(axis=1) / dof)
         off = np.abs(coef[:, 0])  # the candidate sits at (0, 0): its offset from the plane
-        spike = (ok & (off > OUTLIER_SIGMAS * scatter) & (off > OUTLIER_PRECISIONS * precision)
-                 & (off > OUTLIER_RELIEF * relief))
+        spike = (
+            ok
+            & (off > OUTLIER_SIGMAS * scatter)
+            & (off > OUTLIER_PRECISIONS * precision)
+            & (off > OUTLIER_RELIEF * relief)
+        )
         kind[spike & (kind == KEPT)] = OUTLIER
     return kind, pin_z

@@ -22,7 +22,15 @@ import scipy.sparse.linalg
 from numba import njit, prange
 
 from .layout import FILTERED, FIT_DEGENERATE, FIT_EMPTY, FIT_OK, N_STAT, ST_LEVERAGE, ST_ZMAX, ST_ZMIN
-from .tolerances import COLLINEAR_REL, LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, MAX_LEVERAGE, MIN_POINTS_FIT, NUMBA_OPTS
+from .tolerances import (
+    COLLINEAR_REL,
+    LSQ_CG_MAXITER,
+    LSQ_CG_RTOL,
+    LSQ_PRIOR_WEIGHT,
+    MAX_LEVERAGE,
+    MIN_POINTS_FIT,
+    NUMBA_OPTS,
+)
 
 # vertex height rules (paper 3.5: one rule for all vertices); Z_LSQ is ours
 Z_MAX, Z_MIN, Z_AVG, Z_LSQ = 0, 1, 2, 3
@@ -334,8 +342,9 @@ def hinge_rows(tv, tn, tris, live, vx, vy):
         e += len(t)
     if e == 0:
         return None
-    return scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                   shape=(e, len(vx))).tocsr()
+    return scipy.sparse.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(e, len(vx))
+    ).tocsr()
 
 
 def solve_spd(mat, rhs, guess=None):
@@ -380,8 +389,9 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
     tris = np.asarray(tris, np.int64)
     m = np.zeros((len(tris), 6))
     r = np.zeros((len(tris), 3))
-    local_normal_equations(tris, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz,
-                           m, r)
+    local_normal_equations(
+        tris, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, m, r
+    )
     tri = mesh.tv[tris].astype(np.int64)
     a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
     upper = a != b
@@ -395,8 +405,9 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
         has_points = diag > 0
         mesh.lsq_eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
     eps = mesh.lsq_eps
-    hinge = hinge_rows(mesh.tv[:nt].astype(np.int64), mesh.tn[:nt].astype(np.int64), tris, live_mask,
-                       mesh.vx[:nv], mesh.vy[:nv])
+    hinge = hinge_rows(
+        mesh.tv[:nt].astype(np.int64), mesh.tn[:nt].astype(np.int64), tris, live_mask, mesh.vx[:nv], mesh.vy[:nv]
+    )
     if hinge is not None:
         mat = mat + eps * (hinge.T @ hinge)
     in_mesh = np.zeros(nv, bool)
@@ -510,8 +521,7 @@ def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None, l
         vz = lsq_heights(mesh, zshift, tris=touch, held=~free, guess=guess)
         err_t = np.zeros(nt)
         err_t[: len(prev.err_t)] = prev.err_t[:nt]
-        c0_errors(touch, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz,
-                  err_t)
+        c0_errors(touch, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
         return Heights(vz, err_t, float(err_t.max()) if nt else 0.0, Z_LSQ)  # filtered triangles hold 0
     best = None
     every = np.arange(nt)
@@ -520,8 +530,9 @@ def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None, l
             vz = lsq_heights(mesh, zshift, guess=guess)
         else:
             vz = np.zeros(nv)
-            vertex_heights(nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift,
-                           max_leverage, vz)
+            vertex_heights(
+                nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, max_leverage, vz
+            )
         err_t = np.zeros(nt)
         c0_errors(every, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, vz, mesh.px, mesh.py, mesh.pz, err_t)
         err = float(err_t.max()) if nt else 0.0

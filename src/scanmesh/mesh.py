@@ -18,7 +18,6 @@ there; the ranges it leaves are dead until ``ensure_points`` compacts.
 """
 
 import numpy as np
-
 from numba import njit
 
 from .layout import C_NT, C_NV, C_PEND, C_QHEAD, C_QLEN, FILTERED, N_CTR, N_STAT
@@ -99,8 +98,25 @@ class Mesh:
 
     def arrays(self):
         """The tuple M the kernels of moves.py and refine.py take (rebuilt after ``ensure``)."""
-        return (self.px, self.py, self.pz, self.vx, self.vy, self.vpin, self.tv, self.tn, self.ts, self.tc,
-                self.tplane, self.terr, self.tstat, self.tflag, self.tlast, self.queue, self.ctr)
+        return (
+            self.px,
+            self.py,
+            self.pz,
+            self.vx,
+            self.vy,
+            self.vpin,
+            self.tv,
+            self.tn,
+            self.ts,
+            self.tc,
+            self.tplane,
+            self.terr,
+            self.tstat,
+            self.tflag,
+            self.tlast,
+            self.queue,
+            self.ctr,
+        )
 
     def live(self):
         """Indices of the triangles that are not filtered."""

@@ -80,8 +80,16 @@ N_TMP = 7
 
 def scratch():
     """The scratch tuple S: fitted children waiting to be committed, and two cut lines."""
-    return (np.zeros((N_TMP, 3)), np.zeros((N_TMP, N_STAT)), np.zeros(N_TMP), np.zeros(N_TMP, np.int64),
-            np.zeros(N_TMP, np.int64), np.zeros(N_TMP, np.int64), np.zeros(4), np.zeros(4))
+    return (
+        np.zeros((N_TMP, 3)),
+        np.zeros((N_TMP, N_STAT)),
+        np.zeros(N_TMP),
+        np.zeros(N_TMP, np.int64),
+        np.zeros(N_TMP, np.int64),
+        np.zeros(N_TMP, np.int64),
+        np.zeros(4),
+        np.zeros(4),
+    )
 
 
 @njit(**NUMBA_OPTS)
@@ -437,9 +445,11 @@ def cut_corner(M, S, prm, t, k, dist):
     # a cut is optional (the category falls through to a split): it may not leave a needle behind,
     # which no later split or pin could enter without a sliver
     rel = CUT_SLIVER_REL if prm.strict == 0.0 else SLIVER_REL
-    if not (fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor, rel)
-            and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor, rel)
-            and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor, rel)):
+    if not (
+        fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor, rel)
+        and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor, rel)
+        and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor, rel)
+    ):
         return False
     line[0], line[1], line[2], line[3] = c2x, c2y, c1x, c1y
     ck, cq1 = partition(M[0], M[1], M[2], ts[t], tc[t], line, line2, True)
@@ -448,8 +458,10 @@ def cut_corner(M, S, prm, t, k, dist):
     cq2 = tc[t] - ck - cq1
     if not (all_left(M[0], M[1], s, ck, x1, y1, c2x, c2y) and all_left(M[0], M[1], s, ck, c1x, c1y, x1, y1)):
         return False
-    if not (all_left(M[0], M[1], s + ck, cq1 + cq2, c2x, c2y, x2, y2)
-            and all_left(M[0], M[1], s + ck, cq1 + cq2, x3, y3, c1x, c1y)):
+    if not (
+        all_left(M[0], M[1], s + ck, cq1 + cq2, c2x, c2y, x2, y2)
+        and all_left(M[0], M[1], s + ck, cq1 + cq2, x3, y3, c1x, c1y)
+    ):
         return False
     fit_child(M, S, 0, s, ck, x1, y1, c2x, c2y, c1x, c1y)
     fit_child(M, S, 1, s + ck, cq1, q1[0], q1[1], q1[2], q1[3], q1[4], q1[5])
@@ -562,8 +574,11 @@ def insert_star(M, S, prm, t, mx, my, pin_z):
     b = tv[t, 1]
     c = tv[t, 2]
     xa, ya, xb, yb, xc, yc = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
-    if not (fine(xa, ya, xb, yb, mx, my, prm.area_floor) and fine(xb, yb, xc, yc, mx, my, prm.area_floor)
-            and fine(xc, yc, xa, ya, mx, my, prm.area_floor)):
+    if not (
+        fine(xa, ya, xb, yb, mx, my, prm.area_floor)
+        and fine(xb, yb, xc, yc, mx, my, prm.area_floor)
+        and fine(xc, yc, xa, ya, mx, my, prm.area_floor)
+    ):
         return False
     s = ts[t]
     c0, c1 = partition_star(M[0], M[1], M[2], s, tc[t], mx, my, xa, ya, xb, yb, xc, yc)
@@ -753,8 +768,10 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
                 w = 0
                 for j in range(ne):
                     # fan triangle j = (a_j, b_j, m): between the rays m -> a_j (on) and m -> b_j (not on)
-                    if (orient(mx, my, vx[ea[j]], vy[ea[j]], px[i], py[i]) >= 0.0
-                            and orient(mx, my, vx[eb[j]], vy[eb[j]], px[i], py[i]) < 0.0):
+                    if (
+                        orient(mx, my, vx[ea[j]], vy[ea[j]], px[i], py[i]) >= 0.0
+                        and orient(mx, my, vx[eb[j]], vy[eb[j]], px[i], py[i]) < 0.0
+                    ):
                         w = j
                         break
                 if pas == 0:

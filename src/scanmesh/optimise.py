@@ -75,9 +75,11 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
                 a = u if a == v else a
                 b = u if b == v else b
                 c = u if c == v else c
-                if (orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
-                        and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
-                        and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0):
+                if (
+                    orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
+                    and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
+                    and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0
+                ):
                     pa, pb, pc = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
                     e = abs(pz[i] - (pa * px[i] + pb * py[i] + pc))
                     if e > worst:
@@ -136,9 +138,11 @@ def _commit(M, star, ns, v, u, vt):
         start = k_out
         for j in range(ns):
             for i in range(s0[j], s0[j] + c0[j]):
-                if (orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
-                        and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
-                        and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0):
+                if (
+                    orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
+                    and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
+                    and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0
+                ):
                     # first new triangle holding it takes it: skip it if an earlier one did
                     taken = False
                     for q2 in range(q):
@@ -149,9 +153,11 @@ def _commit(M, star, ns, v, u, vt):
                         a2 = u if a2 == v else a2
                         b2 = u if b2 == v else b2
                         c2 = u if c2 == v else c2
-                        if (orient(vx[a2], vy[a2], vx[b2], vy[b2], px[i], py[i]) >= 0.0
-                                and orient(vx[b2], vy[b2], vx[c2], vy[c2], px[i], py[i]) >= 0.0
-                                and orient(vx[c2], vy[c2], vx[a2], vy[a2], px[i], py[i]) >= 0.0):
+                        if (
+                            orient(vx[a2], vy[a2], vx[b2], vy[b2], px[i], py[i]) >= 0.0
+                            and orient(vx[b2], vy[b2], vx[c2], vy[c2], px[i], py[i]) >= 0.0
+                            and orient(vx[c2], vy[c2], vx[a2], vy[a2], px[i], py[i]) >= 0.0
+                        ):
                             taken = True
                             break
                     if not taken:

@@ -34,7 +34,6 @@ from .tolerances import (
     MAX_LEVERAGE,
     MAX_ROUNDS,
     MAX_ROUNDS_PINNED,
-    MIN_COVERED_FRACTION,
     MIN_HOLE_SPACINGS,
     MIN_POINTS_PER_RECTANGLE,
     NOISE_MAX_PATCHES,
@@ -47,6 +46,7 @@ from .tolerances import (
     SAME_XY_SPACINGS,
 )
 from .write import write_stl
+
 
 @dataclass(frozen=True)
 class Method:
@@ -65,10 +65,30 @@ class Method:
 
 
 METHODS = {
-    "ours": Method(rules=(fit.Z_LSQ,), max_leverage=MAX_LEVERAGE, strict=False, lepp=True, close_floor=True,
-                   pins=True, trim=True, quality_filter=False, max_rounds=MAX_ROUNDS_PINNED, coarsen=True),
-    "paper": Method(rules=fit.PAPER_RULES, max_leverage=np.inf, strict=True, lepp=False, close_floor=False,
-                    pins=False, trim=False, quality_filter=True, max_rounds=MAX_ROUNDS, coarsen=False),
+    "ours": Method(
+        rules=(fit.Z_LSQ,),
+        max_leverage=MAX_LEVERAGE,
+        strict=False,
+        lepp=True,
+        close_floor=True,
+        pins=True,
+        trim=True,
+        quality_filter=False,
+        max_rounds=MAX_ROUNDS_PINNED,
+        coarsen=True,
+    ),
+    "paper": Method(
+        rules=fit.PAPER_RULES,
+        max_leverage=np.inf,
+        strict=True,
+        lepp=False,
+        close_floor=False,
+        pins=False,
+        trim=False,
+        quality_filter=True,
+        max_rounds=MAX_ROUNDS,
+        coarsen=False,
+    ),
 }
 
 
@@ -177,8 +197,6 @@ def _as_cloud(points):
     return pts, dropped
 
 
-
-
 class Frame(NamedTuple):
     """Where the cloud is: everything inside runs in coordinates centred on ``centre``."""
 
@@ -259,20 +277,40 @@ def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
     mesh.ctr[C_NV] = nv0
     mesh.ctr[C_NT] = nt0
     assign_points(
-        cloud[:, 0], cloud[:, 1], cloud[:, 2], fr.centre, gx, gy, cel.start, cel.pts,
-        np.array(cel.lo), np.array(cel.width), cel.nx, cel.ny, mesh.px, mesh.py, mesh.pz, mesh.ts, mesh.tc,
+        cloud[:, 0],
+        cloud[:, 1],
+        cloud[:, 2],
+        fr.centre,
+        gx,
+        gy,
+        cel.start,
+        cel.pts,
+        np.array(cel.lo),
+        np.array(cel.width),
+        cel.nx,
+        cel.ny,
+        mesh.px,
+        mesh.py,
+        mesh.pz,
+        mesh.ts,
+        mesh.tc,
     )
     return mesh
 
 
 def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method):
     return Params(
-        precision=float(precision), area_min=float(area_min), percent=float(percent_subd),
+        precision=float(precision),
+        area_min=float(area_min),
+        percent=float(percent_subd),
         area_floor=AREA_FLOOR_REL * float(fr.extent[0] * fr.extent[1]),
-        xshift=float(fr.shift[0]), yshift=float(fr.shift[1]), zshift=float(fr.shift[2]),
+        xshift=float(fr.shift[0]),
+        yshift=float(fr.shift[1]),
+        zshift=float(fr.shift[2]),
         tcap_limit=float(4 * n_points + 4 * nt0),  # a hard cap on triangles makes termination unconditional
         min_close=min_close if method.close_floor else 0.0,
-        strict=1.0 if method.strict else 0.0, lepp=1.0 if method.lepp else 0.0,
+        strict=1.0 if method.strict else 0.0,
+        lepp=1.0 if method.lepp else 0.0,
     )
 
 
@@ -299,7 +337,14 @@ def measure_named(mesh, named, vz, fr, remove_non_height_field, remove_outliers)
         v = mesh.tv[owner[ok]]
         x, y = named.xyz[ok, 0], named.xyz[ok, 1]
         # barycentric interpolation of the vertex heights at each named point
-        x0, y0, x1, y1, x2, y2 = mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]], mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
+        x0, y0, x1, y1, x2, y2 = (
+            mesh.vx[v[:, 0]],
+            mesh.vy[v[:, 0]],
+            mesh.vx[v[:, 1]],
+            mesh.vy[v[:, 1]],
+            mesh.vx[v[:, 2]],
+            mesh.vy[v[:, 2]],
+        )
         d = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
         l1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / d
         l2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / d
@@ -308,9 +353,14 @@ def measure_named(mesh, named, vz, fr, remove_non_height_field, remove_outliers)
     kept = ok & ~removed
     order = np.flatnonzero(kept)[np.argsort(-err[kept], kind="stable")][:5]
     worst = [[*(named.xyz[i] + fr.centre).tolist(), float(err[i])] for i in order]
-    return NamedReport(int((named.kind == NON_HEIGHT_FIELD).sum()), int((named.kind == OUTLIER).sum()),
-                       int(removed.sum()), float(err[kept].max()) if kept.any() else 0.0, worst,
-                       np.where(removed, -1, owner))
+    return NamedReport(
+        int((named.kind == NON_HEIGHT_FIELD).sum()),
+        int((named.kind == OUTLIER).sum()),
+        int(removed.sum()),
+        float(err[kept].max()) if kept.any() else 0.0,
+        worst,
+        np.where(removed, -1, owner),
+    )
 
 
 def output_arrays(mesh, vz, fr):
@@ -344,8 +394,22 @@ class _Clock:
 
 def regular_heights(mesh, fr, meth, nsx, nsy):
     """Planes of the initial triangles (3.4-3.5) and the first vertex heights."""
-    fit.fit_all(mesh.nt, mesh.tv, mesh.ts, mesh.tc, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, mesh.tplane,
-                mesh.terr, mesh.tstat, mesh.tflag, meth.strict)
+    fit.fit_all(
+        mesh.nt,
+        mesh.tv,
+        mesh.ts,
+        mesh.tc,
+        mesh.vx,
+        mesh.vy,
+        mesh.px,
+        mesh.py,
+        mesh.pz,
+        mesh.tplane,
+        mesh.terr,
+        mesh.tstat,
+        mesh.tflag,
+        meth.strict,
+    )
     h = fit.unify(mesh, float(fr.shift[2]), meth.rules, meth.max_leverage)
     if len(mesh.live()) == 0:
         raise InputError(
@@ -373,8 +437,20 @@ def optimise_mesh(mesh, h, prm, meth):
         return h, 0
     collapsed = optimise.coarsen(mesh, h.vz, prm)
     err_t = np.zeros(mesh.nt)
-    fit.c0_errors(np.arange(mesh.nt), mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, h.vz, mesh.px,
-                  mesh.py, mesh.pz, err_t)
+    fit.c0_errors(
+        np.arange(mesh.nt),
+        mesh.tv,
+        mesh.ts,
+        mesh.tc,
+        mesh.tflag,
+        mesh.vx,
+        mesh.vy,
+        h.vz,
+        mesh.px,
+        mesh.py,
+        mesh.pz,
+        err_t,
+    )
     return fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule), collapsed
 
 
@@ -429,8 +505,9 @@ def triangulate(
     fr = frame(cloud, precision, origin)
     with clock("cells"):
         cel, spacing, occupied_area = bucket_cells(cloud, fr, cells)
-        noise, supported = noise_estimate(cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS,
-                                          NOISE_MAX_PATCHES, NOISE_SIGMAS)
+        noise, supported = noise_estimate(
+            cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS, NOISE_MAX_PATCHES, NOISE_SIGMAS
+        )
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
     with clock("grid"):
@@ -450,8 +527,9 @@ def triangulate(
     res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
     with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
         if not regular:
-            res = refine.refine(mesh, prm, meth, float(fr.shift[2]), same_xy_radius(fr, spacing),
-                                robust_relief(cloud), progress)
+            res = refine.refine(
+                mesh, prm, meth, float(fr.shift[2]), same_xy_radius(fr, spacing), robust_relief(cloud), progress
+            )
     with clock("quality"):  # trim empty area (3.9)
         nr = measure_named(mesh, res.named, res.heights.vz, fr, remove_non_height_field, remove_outliers)
         keep = np.zeros(mesh.nt, bool)
@@ -463,14 +541,38 @@ def triangulate(
             nr = measure_named(mesh, res.named, h.vz, fr, remove_non_height_field, remove_outliers)
     with clock("quality"):  # the quality of boundary triangles (3.9)
         flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
-        removed, ratio_max = quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz,
-                                                 ratio_height if meth.quality_filter else np.inf, flat)
+        removed, ratio_max = quality.filter_poor(
+            mesh.nt,
+            mesh.tv,
+            mesh.tn,
+            mesh.tflag,
+            mesh.tstat,
+            h.vz,
+            ratio_height if meth.quality_filter else np.inf,
+            flat,
+        )
     vertices, triangles = output_arrays(mesh, h.vz, fr)
     facts = stats.RunFacts(
-        method=method, points=n_points, dropped=dropped, spacing=spacing, noise=noise, supported=supported,
-        regular_error=regular_error, regular_triangles=regular_triangles, rounds=res.rounds, capped=res.capped,
-        collapsed=collapsed, quality_filtered=removed, ratio_max=ratio_max, min_hole=min_hole_used,
-        seconds=clock.total(), nseg=(nsx, nsy), cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]),
-        area_min=area_min, percent_subd=percent_subd, ratio_height=ratio_height, regular=regular,
+        method=method,
+        points=n_points,
+        dropped=dropped,
+        spacing=spacing,
+        noise=noise,
+        supported=supported,
+        regular_error=regular_error,
+        regular_triangles=regular_triangles,
+        rounds=res.rounds,
+        capped=res.capped,
+        collapsed=collapsed,
+        quality_filtered=removed,
+        ratio_max=ratio_max,
+        min_hole=min_hole_used,
+        seconds=clock.total(),
+        nseg=(nsx, nsy),
+        cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]),
+        area_min=area_min,
+        percent_subd=percent_subd,
+        ratio_height=ratio_height,
+        regular=regular,
     )
     return Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, float(precision), len(vertices), facts))

@@ -92,7 +92,9 @@ def load(path, classes=None, returns="all", dem_encoding="auto", pixel_size=None
     else:
         pts = {"npy": _read_npy, "ply": _read_ply, "text": _read_text, "pcd": _read_pcd, "e57": _read_e57}[kind](path)
     if len(pts) == 0:
-        raise InputError(f"{path}: the file holds no points" + (" after the class/return filter" if kind == "las" else ""))
+        raise InputError(
+            f"{path}: the file holds no points" + (" after the class/return filter" if kind == "las" else "")
+        )
     meta["points_read"] = int(len(pts))
     return pts, meta
 
@@ -146,7 +148,9 @@ def las_units(header):
         if wkt:
             units = re.findall(r'UNIT\["([^"]+)"', wkt)
             if units:
-                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(units[-1].lower(), units[-1])
+                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(
+                    units[-1].lower(), units[-1]
+                )
     return None
 
 

@@ -101,5 +101,3 @@ def mesh_with_origin(mesh_path, origin=None, with_normals=False):
     if with_normals:
         return facets, normals, origin
     return facets + np.asarray(origin, dtype=np.float64), origin
-
-

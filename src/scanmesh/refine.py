@@ -27,10 +27,6 @@ from numba import njit
 from . import condition
 from .fit import Heights, extend_heights, facet_plane, unify
 from .layout import (
-    DIRTY,
-    MADE,
-    NEED_POINTS,
-    REFUSED,
     C_CAT,
     C_NT,
     C_NV,
@@ -38,11 +34,15 @@ from .layout import (
     C_QLEN,
     C_REFUSED,
     CAPPED,
+    DIRTY,
     DONE,
     FILTERED,
     FORCED,
+    MADE,
+    NEED_POINTS,
     NEED_SPACE,
     PAUSED,
+    REFUSED,
     ST_FAR_S,
     ST_NEAR_M,
     ST_NEAR_S,
@@ -235,8 +235,9 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
     vertex's height is written into it, so later triangles of the same pass
     see the mesh as it now is.  The worst point must still be the candidate
     ``cand[j]`` (slot) at ``cand_xyz[j]``: it is pinned at ``cand_z[j]`` (the
-    middle of the points at its XY); else t is left for the next round.  Where the pin would make a sliver, t gets a category-5 split
-    instead and the next round pins again; when that is refused too, t is
+    middle of the points at its XY); else t is left for the next round.
+    Where the pin would make a sliver, t gets a category-5 split instead and
+    the next round pins again; when that is refused too, t is
     marked STUCK.  Starts at ``tris[first]``; returns (moves made, where it
     stopped): j short of the end when the arrays need to grow, -1 - j when
     the point arrays need room for a cavity.
@@ -317,10 +318,14 @@ def wants_split(mesh, tris, err_t, prm):
     children and its last forced split lowered its error by SPLIT_GAIN.
     """
     v = mesh.tv[tris]
-    area = 0.5 * orient(mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]],
-                        mesh.vx[v[:, 2]], mesh.vy[v[:, 2]])
-    return ((mesh.tc[tris] >= SPLIT_MIN_POINTS) & (err_t[tris] <= SPLIT_GAIN * mesh.tlast[tris])
-            & (area >= 8.0 * prm.area_floor))
+    area = 0.5 * orient(
+        mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]], mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
+    )
+    return (
+        (mesh.tc[tris] >= SPLIT_MIN_POINTS)
+        & (err_t[tris] <= SPLIT_GAIN * mesh.tlast[tris])
+        & (area >= 8.0 * prm.area_floor)
+    )
 
 
 @njit(**NUMBA_OPTS)
@@ -364,8 +369,9 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     local = np.vstack([local, np.column_stack([mesh.vx[pv], mesh.vy[pv], mesh.vpin[pv]])])
     near = np.concatenate([near, -1 - pv])
     r_pin = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)  # insert_point's own resolution
-    kind, pin_z = condition.name_points(cand, idx, local, near, prm.precision, r_same_xy, r_pin, NAME_NEIGHBOURS,
-                                        relief)
+    kind, pin_z = condition.name_points(
+        cand, idx, local, near, prm.precision, r_same_xy, r_pin, NAME_NEIGHBOURS, relief
+    )
     out = kind != condition.KEPT
     if out.any():
         named.append((cand[out], kind[out]))
@@ -447,8 +453,9 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
         capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
         h = reunify(mesh, zshift, method, h)
         live = mesh.live()
-        rounds.append(dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule,
-                           pins=int(mesh.ctr[C_PINS])))
+        rounds.append(
+            dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
+        )
         if progress:
             progress("unify", triangles=len(live), round=round_no, error=h.error)
         if h.error <= prm.precision or capped or round_no >= method.max_rounds:

@@ -150,7 +150,7 @@ def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi
         if precision:
             axs[3].axvline(precision, color="r", ls="--", label=f"precision {precision:g}")
             axs[3].legend()
-        axs[3].set_title(f"max {e.max() if len(e) else 0:.5f}, RMS {np.sqrt(np.mean(e ** 2)) if len(e) else 0:.5f}")
+        axs[3].set_title(f"max {e.max() if len(e) else 0:.5f}, RMS {np.sqrt(np.mean(e**2)) if len(e) else 0:.5f}")
     if title:
         fig.suptitle(title)
     fig.tight_layout()

@@ -98,7 +98,11 @@ img{{max-width:100%}}</style>
 
 
 def _table(rows):
-    return "<table>" + "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows) + "</table>"
+    return (
+        "<table>"
+        + "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        + "</table>"
+    )
 
 
 def write_report(folder, result, cloud, name="mesh"):
@@ -115,15 +119,23 @@ def write_report(folder, result, cloud, name="mesh"):
     with open(png_path, "rb") as fh:
         png = base64.b64encode(fh.read()).decode()
     unit = s.units or "mm"
-    summary = _table([
-        (f"Error ({unit})", f"{s.error:.5f} (precision {s.precision:g}: {'met' if s.precision_met else 'NOT met'})"),
-        ("Number of triangles and vertices", f"{s.triangles:,} / {s.vertices:,}"),
-        ("Ratio T_height/P_height", f"{s.ratio_height_max:.2f}"),
-        ("Points covered", f"{s.points_covered:,} of {s.points:,} ({100 * s.covered_fraction:.3f}%)"),
-        ("Precision not reachable here", f"{s.unreachable_triangles} triangles, max error {s.unreachable_max_error:.5f}"),
-        ("Regular grid error", f"{s.regular_error:.5f} ({s.regular_triangles:,} triangles)"),
-        ("Processing time", f"{s.seconds:.2f} s: " + ", ".join(f"{k} {t:.2f}" for k, t in s.stage_seconds.items())),
-    ])
+    summary = _table(
+        [
+            (
+                f"Error ({unit})",
+                f"{s.error:.5f} (precision {s.precision:g}: {'met' if s.precision_met else 'NOT met'})",
+            ),
+            ("Number of triangles and vertices", f"{s.triangles:,} / {s.vertices:,}"),
+            ("Ratio T_height/P_height", f"{s.ratio_height_max:.2f}"),
+            ("Points covered", f"{s.points_covered:,} of {s.points:,} ({100 * s.covered_fraction:.3f}%)"),
+            (
+                "Precision not reachable here",
+                f"{s.unreachable_triangles} triangles, max error {s.unreachable_max_error:.5f}",
+            ),
+            ("Regular grid error", f"{s.regular_error:.5f} ({s.regular_triangles:,} triangles)"),
+            ("Processing time", f"{s.seconds:.2f} s: " + ", ".join(f"{k} {t:.2f}" for k, t in s.stage_seconds.items())),
+        ]
+    )
     params = _table(sorted(s.parameters.items()))
     c = v.mean(axis=0)
     mesh = dict(
@@ -132,8 +144,9 @@ def write_report(folder, result, cloud, name="mesh"):
         centre=[float(x) for x in c],
         radius=float(max(np.linalg.norm(v - c, axis=1).max(), 1e-9)),
     )
-    page = PAGE.format(name=html.escape(name), summary=summary, params=params, png=png,
-                       mesh=json.dumps(mesh), js=VIEWER_JS)
+    page = PAGE.format(
+        name=html.escape(name), summary=summary, params=params, png=png, mesh=json.dumps(mesh), js=VIEWER_JS
+    )
     out = os.path.join(folder, "report.html")
     _atomic_write(out, lambda fh: fh.write(page.encode("utf-8")))
     return out

@@ -21,8 +21,18 @@ from .tolerances import MIN_COVERED_FRACTION
 CATEGORY_NAMES = ("cat1_corner_kept", "cat2_corner_cut", "cat3_midpoint", "cat4_far_corner_cut", "cat5_longest_side")
 
 # set by the CLI only: left out of the JSON while None
-_CLI_FIELDS = ("input", "input_format", "units", "points_read", "points_removed", "output", "peak_memory_mb",
-               "dem_encoding", "pixel_size", "raster_shape")
+_CLI_FIELDS = (
+    "input",
+    "input_format",
+    "units",
+    "points_read",
+    "points_removed",
+    "output",
+    "peak_memory_mb",
+    "dem_encoding",
+    "pixel_size",
+    "raster_shape",
+)
 
 
 @dataclass

@@ -93,7 +93,7 @@ MIN_HOLE_SPACINGS = 10.0
 # Float32 output: coordinates are written relative to a local origin when the
 # half-ulp of float32 at the largest coordinate exceeds this fraction of the
 # precision (UTM-sized clouds).
-FLOAT32_HALF_ULP = 2.0 ** -24
+FLOAT32_HALF_ULP = 2.0**-24
 ORIGIN_FRACTION_OF_PRECISION = 0.01
 
 # Quality (3.9): a point z range below this fraction of the cloud's z extent is

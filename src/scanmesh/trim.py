@@ -63,9 +63,11 @@ def _locate(vx, vy, tv, start, items, x0, y0, w, nx, ny, qx, qy, out):
         for q in range(start[c], start[c + 1]):
             t = items[q]
             a, b, d = tv[t, 0], tv[t, 1], tv[t, 2]
-            if ((vx[b] - vx[a]) * (qy[p] - vy[a]) - (vy[b] - vy[a]) * (qx[p] - vx[a]) >= 0.0
-                    and (vx[d] - vx[b]) * (qy[p] - vy[b]) - (vy[d] - vy[b]) * (qx[p] - vx[b]) >= 0.0
-                    and (vx[a] - vx[d]) * (qy[p] - vy[d]) - (vy[a] - vy[d]) * (qx[p] - vx[d]) >= 0.0):
+            if (
+                (vx[b] - vx[a]) * (qy[p] - vy[a]) - (vy[b] - vy[a]) * (qx[p] - vx[a]) >= 0.0
+                and (vx[d] - vx[b]) * (qy[p] - vy[b]) - (vy[d] - vy[b]) * (qx[p] - vx[b]) >= 0.0
+                and (vx[a] - vx[d]) * (qy[p] - vy[d]) - (vy[a] - vy[d]) * (qx[p] - vx[d]) >= 0.0
+            ):
                 out[p] = t
                 break
 
@@ -81,8 +83,21 @@ def locate(mesh, tris, qx, qy):
     n = int(np.clip(np.sqrt(len(tris) / 2.0), 1, 2048))
     w = max(ex, ey, 1e-300) / n * (1 + 1e-9)
     start, items = _bucket(mesh.vx, mesh.vy, mesh.tv, np.asarray(tris, np.int64), x0, y0, w, n, n)
-    _locate(mesh.vx, mesh.vy, mesh.tv, start, items, x0, y0, w, n, n,
-            np.ascontiguousarray(qx, np.float64), np.ascontiguousarray(qy, np.float64), out)
+    _locate(
+        mesh.vx,
+        mesh.vy,
+        mesh.tv,
+        start,
+        items,
+        x0,
+        y0,
+        w,
+        n,
+        n,
+        np.ascontiguousarray(qx, np.float64),
+        np.ascontiguousarray(qy, np.float64),
+        out,
+    )
     return out
 
 

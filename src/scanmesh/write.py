@@ -88,7 +88,7 @@ def write_stl(path, vertices, triangles, ascii=False, note="", units=None):
     def text(fh):
         fh.write(b"solid scanmesh\n")
         lines = []
-        for n, f in zip(normals, facets):
+        for n, f in zip(normals, facets, strict=False):
             lines.append(
                 "facet normal %.7e %.7e %.7e\n  outer loop\n" % tuple(n)
                 + "".join("    vertex %.9g %.9g %.9g\n" % tuple(p) for p in f)
