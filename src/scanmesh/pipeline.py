@@ -169,9 +169,9 @@ def _check_params(precision, area_min, percent_subd, ratio_height, method, min_h
     if min_hole is not None and not (np.isfinite(min_hole) and min_hole >= 0):
         raise ParameterError(f"min-hole must be >= 0, got {min_hole}")
     if not (np.isfinite(precision) and precision > 0):
-        raise ParameterError(f"precision must be a positive number of mm, got {precision}")
+        raise ParameterError(f"precision must be a positive number, got {precision}")
     if not (np.isfinite(area_min) and area_min >= 0):
-        raise ParameterError(f"area-min must be >= 0 mm^2, got {area_min}")
+        raise ParameterError(f"area-min must be >= 0 (an area in the cloud's unit squared), got {area_min}")
     if not (0 < percent_subd < 1):
         raise ParameterError(f"percent-subd must be between 0 and 1 (exclusive), got {percent_subd}")
     if not (ratio_height > 0):
@@ -454,6 +454,37 @@ def optimise_mesh(mesh, h, prm, meth):
     return fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule), collapsed
 
 
+def _holding_named(mesh, nr):
+    """Triangles that hold a named point: trim keeps them (the points are covered there)."""
+    keep = np.zeros(mesh.nt, bool)
+    keep[nr.owners[nr.owners >= 0]] = True
+    return keep
+
+
+def filter_boundary(mesh, h, fr, ratio_height):
+    """The paper's T_height / P_height filter of boundary triangles (3.9): (removed, largest ratio)."""
+    flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
+    return quality.filter_poor(mesh.nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz, ratio_height, flat)
+
+
+class Options(NamedTuple):
+    """triangulate's keyword options, as given (see its docstring)."""
+
+    precision: float
+    cells: object
+    nseg: object
+    seg_length: object
+    area_min: float
+    percent_subd: float
+    ratio_height: float
+    origin: object
+    regular: bool
+    method: str
+    min_hole: object
+    remove_non_height_field: bool
+    remove_outliers: bool
+
+
 def triangulate(
     points,
     precision=0.05,
@@ -497,21 +528,41 @@ def triangulate(
     - ``progress``: called as ``progress(stage, **info)``; stage "noise"
       comes before meshing with ``supported_precision``.
     """
-    clock = _Clock()
+    opts = Options(
+        float(precision),
+        cells,
+        nseg,
+        seg_length,
+        area_min,
+        percent_subd,
+        ratio_height,
+        origin,
+        regular,
+        method,
+        min_hole,
+        remove_non_height_field,
+        remove_outliers,
+    )
     _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
-    meth = METHODS[method]
     cloud, dropped = _as_cloud(points)
+    return _run(cloud, dropped, opts, progress)
+
+
+def _run(cloud, dropped, o, progress):
+    """The stages on a clean (N, 3) float64 cloud, each timed; ``o`` holds triangulate's options."""
+    clock = _Clock()
+    meth = METHODS[o.method]
     n_points = len(cloud)
-    fr = frame(cloud, precision, origin)
+    fr = frame(cloud, o.precision, o.origin)
     with clock("cells"):
-        cel, spacing, occupied_area = bucket_cells(cloud, fr, cells)
+        cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
         noise, supported = noise_estimate(
             cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS, NOISE_MAX_PATCHES, NOISE_SIGMAS
         )
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
     with clock("grid"):
-        nsx, nsy = grid_size(fr, nseg, seg_length, occupied_area, n_points)
+        nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n_points)
         # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
         mesh = initial_mesh(cloud, fr, cel, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
         del cel
@@ -521,39 +572,26 @@ def triangulate(
     if progress:
         progress("grid", triangles=regular_triangles, round=0, error=h.error)
     # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
-    min_hole_used = MIN_HOLE_SPACINGS * spacing if min_hole is None else float(min_hole)
-    min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole_used)
-    prm = refine_params(fr, precision, area_min, percent_subd, min_close, n_points, mesh.nt, meth)
+    min_hole = MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
+    min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole)
+    prm = refine_params(fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth)
     res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
     with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
-        if not regular:
-            res = refine.refine(
-                mesh, prm, meth, float(fr.shift[2]), same_xy_radius(fr, spacing), robust_relief(cloud), progress
-            )
+        if not o.regular:
+            r_same = same_xy_radius(fr, spacing)
+            res = refine.refine(mesh, prm, meth, float(fr.shift[2]), r_same, robust_relief(cloud), progress)
     with clock("quality"):  # trim empty area (3.9)
-        nr = measure_named(mesh, res.named, res.heights.vz, fr, remove_non_height_field, remove_outliers)
-        keep = np.zeros(mesh.nt, bool)
-        keep[nr.owners[nr.owners >= 0]] = True
-        tr = trim.trim(mesh, keep, min_hole_used) if meth.trim else None
+        nr = measure_named(mesh, res.named, res.heights.vz, fr, o.remove_non_height_field, o.remove_outliers)
+        tr = trim.trim(mesh, _holding_named(mesh, nr), min_hole) if meth.trim else None
     with clock("optimise"):  # fewer triangles; the outline (fixed by trim) and every point's bound kept
-        h, collapsed = optimise_mesh(mesh, res.heights, prm, meth) if not regular else (res.heights, 0)
+        h, collapsed = optimise_mesh(mesh, res.heights, prm, meth) if not o.regular else (res.heights, 0)
         if collapsed:
-            nr = measure_named(mesh, res.named, h.vz, fr, remove_non_height_field, remove_outliers)
+            nr = measure_named(mesh, res.named, h.vz, fr, o.remove_non_height_field, o.remove_outliers)
     with clock("quality"):  # the quality of boundary triangles (3.9)
-        flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
-        removed, ratio_max = quality.filter_poor(
-            mesh.nt,
-            mesh.tv,
-            mesh.tn,
-            mesh.tflag,
-            mesh.tstat,
-            h.vz,
-            ratio_height if meth.quality_filter else np.inf,
-            flat,
-        )
+        removed, ratio_max = filter_boundary(mesh, h, fr, o.ratio_height if meth.quality_filter else np.inf)
     vertices, triangles = output_arrays(mesh, h.vz, fr)
     facts = stats.RunFacts(
-        method=method,
+        options=o._asdict(),
         points=n_points,
         dropped=dropped,
         spacing=spacing,
@@ -566,13 +604,9 @@ def triangulate(
         collapsed=collapsed,
         quality_filtered=removed,
         ratio_max=ratio_max,
-        min_hole=min_hole_used,
+        min_hole=min_hole,
         seconds=clock.total(),
         nseg=(nsx, nsy),
-        cells=_pair(cells, "cells", int) or default_cells(fr.extent[:2]),
-        area_min=area_min,
-        percent_subd=percent_subd,
-        ratio_height=ratio_height,
-        regular=regular,
+        cells=_pair(o.cells, "cells", int) or default_cells(fr.extent[:2]),
     )
-    return Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, float(precision), len(vertices), facts))
+    return Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, len(vertices), facts))

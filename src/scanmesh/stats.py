@@ -123,7 +123,7 @@ def _plain(value):
 class RunFacts(NamedTuple):
     """What a run measured and used, besides the stages' own results."""
 
-    method: str
+    options: dict  # triangulate's options as given (pipeline.Options)
     points: int
     dropped: int
     spacing: float
@@ -140,15 +140,14 @@ class RunFacts(NamedTuple):
     seconds: dict
     nseg: tuple
     cells: tuple
-    area_min: float
-    percent_subd: float
-    ratio_height: float
-    regular: bool
 
 
-def build(mesh, fr, h, nr, tr, precision, n_vertices, f: RunFacts) -> Stats:
+def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
     """The metrics from the mesh, its heights ``h``, the named points ``nr``, the trim ``tr`` and the facts ``f``."""
     from .fit import Z_RULE_NAMES
+
+    o = f.options
+    precision = o["precision"]
 
     live = mesh.live()
     err_live = h.err_t[live]
@@ -159,7 +158,7 @@ def build(mesh, fr, h, nr, tr, precision, n_vertices, f: RunFacts) -> Stats:
     covered_fraction = covered / kept if kept else 0.0
     nsx, nsy = f.nseg
     return Stats(
-        method=f.method,
+        method=o["method"],
         points=f.points,
         points_dropped_nonfinite=f.dropped,
         points_covered=covered,
@@ -205,15 +204,15 @@ def build(mesh, fr, h, nr, tr, precision, n_vertices, f: RunFacts) -> Stats:
         stage_seconds={k: t for k, t in f.seconds.items() if k != "total"},
         parameters=dict(
             precision=precision,
-            method=f.method,
+            method=o["method"],
             cells=[int(c) for c in f.cells],
             nseg=[int(nsx), int(nsy)],
             seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
-            area_min=float(f.area_min),
-            percent_subd=float(f.percent_subd),
-            ratio_height=float(f.ratio_height),
+            area_min=float(o["area_min"]),
+            percent_subd=float(o["percent_subd"]),
+            ratio_height=float(o["ratio_height"]),
             min_hole=f.min_hole,
-            regular=bool(f.regular),
+            regular=bool(o["regular"]),
             origin=list(fr.origin),
         ),
     )
