@@ -260,20 +260,8 @@ def _plots(res, out):
     return made
 
 
-def write_report(res, out):
-    m = res["machine"]
-    lines = [
-        f"# scanmesh benchmark ({res['scale']} scale)",
-        "",
-        f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB; Python {m['python']}, "
-        f"numpy {m['numpy']}, numba {m['numba']}, scanmesh {m['scanmesh']}.",
-        "",
-        "Points: " + ", ".join(f"`{k}` {v:,}" for k, v in res["sizes"].items()) + ". Every error, triangle count, "
-        "coverage and overreach figure below was measured on the mesh by `scanmesh check` (the referee), not taken "
-        "from the mesher. Table times are in-process (cloud already in memory); the target and scaling rows time "
-        "the whole command from an .npy file.",
-        "",
-    ]
+def _target_section(res, lines):
+    """The targets table: whole-command time, time over loading, memory, slowest case, linearity."""
     t = res.get("target")
     if t:
         lines += [
@@ -308,13 +296,10 @@ def write_report(res, out):
                 f"R^2 {r2:.4f} | {_yes(r2 > 0.98)} |"
             )
         lines.append("")
-    lines += ["## The paper's tables", ""]
-    for name in ("first", "second", "mask"):
-        sec = res.get(name, {})
-        _table_section(name, sec, lines)
-        _regular_section(name, sec, lines)
-        if name == "second":
-            _sweep_section(sec, lines)
+
+
+def _peers_intro_and_sections(res, lines):
+    """How the peers were driven, then one table per surface."""
     if any(res.get(n, {}).get("peers") for n in ("first", "second", "mask")):
         lines += [
             "## Peers, driven to the same verified max error",
@@ -330,7 +315,10 @@ def write_report(res, out):
         ]
         for name in ("first", "second", "mask"):
             _peer_section(name, res.get(name, {}), lines)
-    _real_section(res, lines)
+
+
+def _scaling_section(res, lines):
+    """Whole-command time and memory against the number of points."""
     if res.get("scaling"):
         lines += [
             "## Scaling (`first`, 0.005 mm, Nseg 100x50, whole command)",
@@ -344,6 +332,33 @@ def write_report(res, out):
                 f"{r['peak_mb'] / r['cloud_mb']:.2f}x | {r['triangles']:,} | {r['error']:.5f} |"
             )
         lines.append("")
+
+
+def write_report(res, out):
+    m = res["machine"]
+    lines = [
+        f"# scanmesh benchmark ({res['scale']} scale)",
+        "",
+        f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB; Python {m['python']}, "
+        f"numpy {m['numpy']}, numba {m['numba']}, scanmesh {m['scanmesh']}.",
+        "",
+        "Points: " + ", ".join(f"`{k}` {v:,}" for k, v in res["sizes"].items()) + ". Every error, triangle count, "
+        "coverage and overreach figure below was measured on the mesh by `scanmesh check` (the referee), not taken "
+        "from the mesher. Table times are in-process (cloud already in memory); the target and scaling rows time "
+        "the whole command from an .npy file.",
+        "",
+    ]
+    _target_section(res, lines)
+    lines += ["## The paper's tables", ""]
+    for name in ("first", "second", "mask"):
+        sec = res.get(name, {})
+        _table_section(name, sec, lines)
+        _regular_section(name, sec, lines)
+        if name == "second":
+            _sweep_section(sec, lines)
+    _peers_intro_and_sections(res, lines)
+    _real_section(res, lines)
+    _scaling_section(res, lines)
     for png in _plots(res, out):
         lines += [f"![{png}]({png})", ""]
     pictures = [(n, res[n]["picture"]) for n in ("first", "second", "mask") if res.get(n, {}).get("picture")]

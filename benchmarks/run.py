@@ -457,6 +457,124 @@ def machine():
     return info
 
 
+def target_row(sizes, cache, out):
+    """The headline target: `first` at 0.005, Nseg 100x50, the whole command from an .npy file."""
+    path, _ = cloud_for("first", sizes["first"], cache)
+    m = run_cli(path, 0.005, (100, 50), out)
+    st = m["stage_seconds"]
+    row = dict(
+        wall=m["wall_seconds"],
+        inside=m["seconds"],
+        load_and_cells=st["read"] + st["cells"],
+        peak_mb=m["peak_memory_mb"],
+        cloud_mb=m["points"] * 24 / 2**20,
+        triangles=m["triangles"],
+        error=m["error"],
+    )
+    log("target", row)
+    return row
+
+
+def paper_tables(name, cloud, spec):
+    """Tables 3, 7, 9: the regular grid, ours and the paper's method per case and precision."""
+    rows, paper_rows = [], []
+    for case in spec["cases"]:
+        reg = measure(cloud, spec["precisions"][0], nseg=case, regular=True, **spec["params"])
+        reg["kind"] = "regular"
+        rows.append(reg)
+        for p in spec["precisions"]:
+            m = measure(cloud, p, nseg=case, **spec["params"])
+            m["kind"] = "adaptive"
+            rows.append(m)
+            log(name, case, p, {k: m[k] for k in ("triangles", "error", "seconds", "covered", "unreachable")})
+            m = measure(cloud, p, nseg=case, method="paper", **spec["params"])
+            m["kind"] = "paper"
+            paper_rows.append(m)
+    return rows, paper_rows
+
+
+def parameter_sweeps(cloud):
+    """Tables 5 and 6 on `second`: area_min and percent_subd at 0.05, Nseg 60x30."""
+    kw = dict(nseg=(60, 30), cells=(200, 100))
+    return dict(
+        area_min=[
+            dict(value=a, **measure(cloud, 0.05, area_min=a, percent_subd=0.30, **kw)) for a in (4, 2, 1, 0.2, 0.05)
+        ],
+        percent_subd=[
+            dict(value=q, **measure(cloud, 0.05, area_min=0.05, percent_subd=q, **kw))
+            for q in (0.6, 0.5, 0.4, 0.3, 0.2)
+        ],
+        sweep_regular=measure(cloud, 0.05, regular=True, **kw),
+    )
+
+
+def peer_rows(name, cloud, spec, extent):
+    """Ours (best of two grids) and every peer at the same verified precision."""
+    p = PEER_PRECISION[name]
+    ours = min(
+        (measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
+        key=lambda m: (not m["met"], m["triangles"]),
+    )
+    ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
+    spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
+    peers = [ours]
+    for label, fn, fn_args in (
+        ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
+        ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
+        ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
+        ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
+    ):
+        try:
+            row = fn(*fn_args)
+        except Exception as exc:  # a peer failing is a result to report, not a reason to stop
+            row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
+        if row is None:
+            row = dict(name=label, failed="no threshold tried met the precision")
+        peers.append(row)
+        log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
+    return dict(precision=p, spacing=spacing, rows=peers)
+
+
+def picture(name, cloud, spec, out):
+    """The same picture `scanmesh render` draws, for one case of the surface."""
+    from scanmesh.render import render
+
+    case, p = spec["cases"][1], spec["precisions"][-1]
+    r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
+    png = f"mesh-{name}.png"
+    render(
+        r.vertices + np.asarray(r.stats.origin),
+        r.triangles,
+        os.path.join(out, png),
+        cloud=cloud,
+        precision=p,
+        title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm",
+    )
+    return png
+
+
+def scaling_rows(quick, cache, out):
+    """Whole-command time and memory on `first` at 0.005 against the number of points."""
+    rows = []
+    counts = [250_000, 500_000, 1_000_000] if quick else [1_000_000, 4_000_000, 13_936_807, 25_000_000]
+    for n in counts:
+        path, _ = cloud_for("first", n, cache)
+        m = run_cli(path, 0.005, (100, 50), out)
+        rows.append(
+            dict(
+                points=n,
+                wall=m["wall_seconds"],
+                inside=m["seconds"],
+                peak_mb=m["peak_memory_mb"],
+                cloud_mb=n * 24 / 2**20,
+                triangles=m["triangles"],
+                error=m["error"],
+            )
+        )
+        log("scaling", rows[-1])
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="about 1 M points per surface")
@@ -485,42 +603,14 @@ def main():
     scanmesh.triangulate(sample("first", 20000), precision=0.05, nseg=(2, 2))  # compile before timing
 
     if "targets" not in skip:
-        # the headline target: `first` at 0.005, Nseg 100x50, whole command from an .npy file
-        path, _ = cloud_for("first", sizes["first"], cache)
-        m = run_cli(path, 0.005, (100, 50), out)
-        st = m["stage_seconds"]
-        res["target"] = dict(
-            wall=m["wall_seconds"],
-            inside=m["seconds"],
-            load_and_cells=st["read"] + st["cells"],
-            peak_mb=m["peak_memory_mb"],
-            cloud_mb=m["points"] * 24 / 2**20,
-            triangles=m["triangles"],
-            error=m["error"],
-        )
-        log("target", res["target"])
-
+        res["target"] = target_row(sizes, cache, out)
     for name in ("first", "second", "mask"):
         spec = PAPER[name]
         path, cloud = cloud_for(name, sizes[name], cache)
         extent = np.ptp(cloud[:, :2], axis=0)
         sec = res.setdefault(name, {})
         if "tables" not in skip:
-            rows, paper_rows = [], []
-            for case in spec["cases"]:
-                reg = measure(cloud, spec["precisions"][0], nseg=case, regular=True, **spec["params"])
-                reg["kind"] = "regular"
-                rows.append(reg)
-                for p in spec["precisions"]:
-                    m = measure(cloud, p, nseg=case, **spec["params"])
-                    m["kind"] = "adaptive"
-                    rows.append(m)
-                    log(name, case, p, {k: m[k] for k in ("triangles", "error", "seconds", "covered", "unreachable")})
-                    m = measure(cloud, p, nseg=case, method="paper", **spec["params"])
-                    m["kind"] = "paper"
-                    paper_rows.append(m)
-            sec["table"] = rows
-            sec["table_paper"] = paper_rows
+            sec["table"], sec["table_paper"] = paper_tables(name, cloud, spec)
         if "regular" not in skip and name != "mask":
             sec["smallest_regular"] = {}
             for p in spec["precisions"]:
@@ -528,79 +618,18 @@ def main():
                 sec["smallest_regular"][str(p)] = best
                 log(name, "smallest regular", p, best and (best["nseg"], best["triangles"]))
         if "sweeps" not in skip and name == "second":
-            sec["area_min"] = [
-                dict(value=a, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=a, percent_subd=0.30))
-                for a in (4, 2, 1, 0.2, 0.05)
-            ]
-            sec["percent_subd"] = [
-                dict(value=q, **measure(cloud, 0.05, nseg=(60, 30), cells=(200, 100), area_min=0.05, percent_subd=q))
-                for q in (0.6, 0.5, 0.4, 0.3, 0.2)
-            ]
-            sec["sweep_regular"] = measure(cloud, 0.05, nseg=(60, 30), regular=True, cells=(200, 100))
+            sec.update(parameter_sweeps(cloud))
         if "peers" not in skip:
-            p = PEER_PRECISION[name]
-            ours = min(
-                (measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
-                key=lambda m: (not m["met"], m["triangles"]),
-            )
-            ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
-            spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
-            peers = [ours]
-            for label, fn, fn_args in (
-                ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
-                ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
-                ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
-                ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
-            ):
-                try:
-                    row = fn(*fn_args)
-                except Exception as exc:  # a peer failing is a result to report, not a reason to stop
-                    row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
-                if row is None:
-                    row = dict(name=label, failed="no threshold tried met the precision")
-                peers.append(row)
-                log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
-            sec["peers"] = dict(precision=p, spacing=spacing, rows=peers)
+            sec["peers"] = peer_rows(name, cloud, spec, extent)
         if "pictures" not in skip:
-            # the same pictures `scanmesh render` draws, for one case of each surface
-            from scanmesh.render import render
-
-            case, p = spec["cases"][1], spec["precisions"][-1]
-            r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
-            png = f"mesh-{name}.png"
-            render(
-                r.vertices + np.asarray(r.stats.origin),
-                r.triangles,
-                os.path.join(out, png),
-                cloud=cloud,
-                precision=p,
-                title=f"{name}: Nseg {case[0]}x{case[1]}, precision {p} mm",
-            )
-            sec["picture"] = png
+            sec["picture"] = picture(name, cloud, spec, out)
         with open(os.path.join(out, "results.json"), "w") as fh:
             json.dump(res, fh, indent=1, default=float)
 
     if "real" not in skip:
         res["real"] = real_data()
     if "scaling" not in skip:
-        rows = []
-        counts = [250_000, 500_000, 1_000_000] if args.quick else [1_000_000, 4_000_000, 13_936_807, 25_000_000]
-        for n in counts:
-            path, _ = cloud_for("first", n, cache)
-            m = run_cli(path, 0.005, (100, 50), out)
-            rows.append(
-                dict(
-                    points=n,
-                    wall=m["wall_seconds"],
-                    inside=m["seconds"],
-                    peak_mb=m["peak_memory_mb"],
-                    cloud_mb=n * 24 / 2**20,
-                    triangles=m["triangles"],
-                    error=m["error"],
-                )
-            )
-            log("scaling", rows[-1])
-        res["scaling"] = rows
+        res["scaling"] = scaling_rows(args.quick, cache, out)
     with open(os.path.join(out, "results.json"), "w") as fh:
         json.dump(res, fh, indent=1, default=float)
     from report import write_report

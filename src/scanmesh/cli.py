@@ -327,6 +327,70 @@ def _condition(cloud, args):
     return cloud, removed
 
 
+def _mesh_options(args, progress):
+    """triangulate's keyword arguments from the command line."""
+    return dict(
+        precision=args.precision,
+        cells=args.cells,
+        nseg=args.nseg,
+        seg_length=args.seg_length,
+        area_min=args.area_min,
+        percent_subd=args.percent_subd,
+        ratio_height=args.ratio_height,
+        origin=_parse_origin(args.origin),
+        regular=args.regular,
+        method=args.method,
+        min_hole=args.min_hole,
+        remove_non_height_field=args.top_surface,
+        remove_outliers=args.remove_outliers,
+        progress=progress,
+    )
+
+
+def _warn_noise(args, progress):
+    """A progress callback that also says, once, when the precision is below the data's noise."""
+
+    def progress_and_warn(stage, **info):
+        if stage == "noise" and not args.quiet and args.precision < info["supported_precision"]:
+            print(
+                f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
+                f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
+                file=sys.stderr,
+            )
+        progress(stage, **info)
+
+    return progress_and_warn
+
+
+def _add_run_facts(stats, args, meta, removed, points_read, seconds):
+    """What only the command knows: input, unit, conditioning, read and write times, memory."""
+    stats.stage_seconds = {"read": seconds["read"], **stats.stage_seconds, "write": seconds["write"]}
+    stats.seconds = seconds["total"]
+    stats.input = os.path.abspath(args.cloud)
+    stats.input_format = meta["format"]
+    stats.units = meta.get("units")
+    stats.points_read = points_read
+    stats.points_removed = removed
+    stats.points_dropped_nonfinite += removed.get("nonfinite", 0)
+    if "points_filtered_out" in meta:
+        removed["las_filter"] = meta["points_filtered_out"]
+    for key in ("dem_encoding", "pixel_size", "raster_shape"):
+        if key in meta:
+            setattr(stats, key, meta[key])
+    stats.parameters.update(
+        up=args.up,
+        dedupe=args.dedupe,
+        remove_outliers=args.remove_outliers,
+        top_surface=args.top_surface,
+        classes=args.classes,
+        returns=args.returns,
+        ascii=bool(args.ascii),
+    )
+    removed["named_by_mesher"] = stats.named_points_removed
+    stats.output = os.path.abspath(args.output)
+    stats.peak_memory_mb = _peak_memory_mb()
+
+
 def cmd_triangulate(args):
     from .pipeline import triangulate
     from .read import load
@@ -338,72 +402,24 @@ def cmd_triangulate(args):
     if args.report:
         _check_report_folder(args.report)
     progress = _Progress(args.precision, args.quiet)
+    seconds = {}
     try:
         t0 = time.perf_counter()
         cloud, meta = load(args.cloud, **_load_options(args))
         points_read = len(cloud)
         cloud, removed = _condition(cloud, args)
-        t_read = time.perf_counter() - t0
-
-        def progress_and_warn(stage, **info):
-            if stage == "noise" and not args.quiet and args.precision < info["supported_precision"]:
-                print(
-                    f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
-                    f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
-                    file=sys.stderr,
-                )
-            progress(stage, **info)
-
-        result = triangulate(
-            cloud,
-            precision=args.precision,
-            cells=args.cells,
-            nseg=args.nseg,
-            seg_length=args.seg_length,
-            area_min=args.area_min,
-            percent_subd=args.percent_subd,
-            ratio_height=args.ratio_height,
-            origin=_parse_origin(args.origin),
-            regular=args.regular,
-            method=args.method,
-            min_hole=args.min_hole,
-            remove_non_height_field=args.top_surface,
-            remove_outliers=args.remove_outliers,
-            progress=progress_and_warn,
-        )
+        seconds["read"] = time.perf_counter() - t0
+        result = triangulate(cloud, **_mesh_options(args, _warn_noise(args, progress)))
         t0 = time.perf_counter()
         result.to_stl(args.output, ascii=args.ascii, units=meta.get("units"))
-        t_write = time.perf_counter() - t0
+        seconds["write"] = time.perf_counter() - t0
         if not args.report:
             del cloud
     finally:
         progress.stop()
     stats = result.stats
-    stats.stage_seconds = {"read": t_read, **stats.stage_seconds, "write": t_write}
-    stats.seconds = time.perf_counter() - t_start
-    stats.input = os.path.abspath(args.cloud)
-    stats.input_format = meta["format"]
-    stats.units = meta.get("units")
-    stats.points_read = points_read
-    stats.points_removed = removed
-    stats.points_dropped_nonfinite += removed.get("nonfinite", 0)
-    if "points_filtered_out" in meta:
-        stats.points_removed["las_filter"] = meta["points_filtered_out"]
-    for key in ("dem_encoding", "pixel_size", "raster_shape"):
-        if key in meta:
-            setattr(stats, key, meta[key])
-    stats.parameters.update(
-        up=args.up,
-        dedupe=args.dedupe,
-        remove_outliers=args.remove_outliers,
-        top_surface=args.top_surface,
-        classes=args.classes,
-        returns=args.returns,
-    )
-    removed["named_by_mesher"] = stats.named_points_removed
-    stats.output = os.path.abspath(args.output)
-    stats.parameters["ascii"] = bool(args.ascii)
-    stats.peak_memory_mb = _peak_memory_mb()
+    seconds["total"] = time.perf_counter() - t_start
+    _add_run_facts(stats, args, meta, removed, points_read, seconds)
     if args.json:
         _write_json(args.json, stats.to_json())
     if args.report:
