@@ -33,33 +33,52 @@ def test_shaded_view_shows_the_surface_and_its_holes(second):
     assert not surface[row - 2 : row + 3, col - 2 : col + 3].any()
 
 
-def test_render_writes_a_png(second, tmp_path):
-    cloud, r = second
-    render(r.vertices, r.triangles, tmp_path / "v.png", cloud=cloud, precision=0.2)
-    data = (tmp_path / "v.png").read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50000
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """The matplotlib figures render saves, kept for their labels."""
+    from matplotlib.figure import Figure
+
+    figures = []
+    save = Figure.savefig
+
+    def keep(self, *args, **kw):
+        figures.append(self)
+        return save(self, *args, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return figures
 
 
-def test_render_command(second, tmp_path, capsys):
+def _png(path):
+    from PIL import Image
+
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return np.asarray(Image.open(path).convert("RGB")).astype(float) / 255
+
+
+def test_render_draws_four_panels_in_the_clouds_unit(second, tmp_path, saved_figures):
     cloud, r = second
-    r.to_stl(tmp_path / "m.stl")
+    render(r.vertices, r.triangles, tmp_path / "v.png", cloud=cloud, precision=0.2, unit="ft")
+    img = _png(tmp_path / "v.png")
+    assert img.shape[0] > 0.7 * img.shape[1]  # two rows: views above, error map and histogram below
+    lower = img[img.shape[0] // 2 :]
+    assert (lower < 0.9).any(axis=2).mean() > 0.1  # the error map and the histogram are drawn
+    fig = saved_figures[-1]
+    assert fig.axes[3].get_xlabel() == "|vertical error| (ft)"
+    assert fig.axes[1].get_title() == f"{len(r.triangles):,} triangles, {len(r.vertices):,} vertices"
+    render(r.vertices, r.triangles, tmp_path / "w.png")
+    assert _png(tmp_path / "w.png").shape[0] < 0.6 * img.shape[0]  # no cloud: one row
+
+
+def test_render_command_takes_the_unit_from_the_stl_header(second, tmp_path, capsys, saved_figures):
+    cloud, r = second
+    r.to_stl(tmp_path / "m.stl", units="foot")
     write_cloud(tmp_path / "c.npy", cloud)
-    assert (
-        main(
-            [
-                "render",
-                str(tmp_path / "m.stl"),
-                "--cloud",
-                str(tmp_path / "c.npy"),
-                "-o",
-                str(tmp_path / "p.png"),
-                "--precision",
-                "0.2",
-            ]
-        )
-        == 0
-    )
-    assert (tmp_path / "p.png").stat().st_size > 50000
+    args = ["render", str(tmp_path / "m.stl"), "--cloud", str(tmp_path / "c.npy"), "-o", str(tmp_path / "p.png")]
+    assert main(args + ["--precision", "0.2"]) == 0
+    assert _png(tmp_path / "p.png").shape[1] > 1000
+    assert saved_figures[-1].axes[3].get_xlabel() == "|vertical error| (ft)"
 
 
 def _browser():
@@ -129,4 +148,6 @@ def test_triangulate_report_option(tmp_path, capsys):
         )
         == 0
     )
-    assert (tmp_path / "rep" / "report.html").stat().st_size > 10000
+    text = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    assert "Error (mm)" in text and "precision 0.3: met" in text
+    assert _png(tmp_path / "rep" / "view.png").shape[1] > 1000

@@ -20,19 +20,27 @@ import time
 import numpy as np
 
 from .errors import ScanmeshError
+from .write import unit_label
 
 
 def _add_triangulate(sub):
     p = sub.add_parser("triangulate", help="turn a point cloud into an STL within a vertical tolerance")
     p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57 or PNG/GeoTIFF DEM point cloud")
     p.add_argument("-o", "--output", required=True, help="output STL path")
-    p.add_argument("--precision", type=float, default=0.05, help="max vertical error in mm (default 0.05)")
+    p.add_argument(
+        "--precision",
+        type=float,
+        default=0.05,
+        help="max vertical error, in the cloud's unit: mm unless the file says otherwise (default 0.05)",
+    )
     p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
     p.add_argument("--nseg", default=None, help="initial grid rectangles NXxNY (default from --seg-length)")
     p.add_argument(
-        "--seg-length", default=None, help="initial segment length LX[xLY] in mm (default 5, longer for sparse clouds)"
+        "--seg-length", default=None, help="initial segment length LX[xLY] (default 5, longer for sparse clouds)"
     )
-    p.add_argument("--area-min", type=float, default=0.05, help="area_min_tr in mm^2 (default 0.05)")
+    p.add_argument(
+        "--area-min", type=float, default=0.05, help="area_min_tr, an area in the cloud's unit squared (default 0.05)"
+    )
     p.add_argument("--percent-subd", type=float, default=0.30, help="percent_subd, a fraction (default 0.30)")
     p.add_argument("--ratio-height", type=float, default=10.0, help="T_height/P_height limit (default 10)")
     p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
@@ -193,6 +201,7 @@ class _Progress:
 
     def __init__(self, precision, quiet):
         self.precision = precision
+        self.unit = "mm"  # the cloud's, once it is read
         self.status = None
         if not quiet and sys.stderr.isatty():
             from rich.console import Console
@@ -203,7 +212,7 @@ class _Progress:
     def __call__(self, stage, triangles=0, round=0, error=None, **_):
         if self.status is None:
             return
-        err = "" if error is None else f", error {error:.5g} / {self.precision:g} mm"
+        err = "" if error is None else f", error {error:.5g} / {self.precision:g} {self.unit}"
         self.status.update(f"{stage}: round {round}, {triangles:,} triangles{err}")
 
     def stop(self):
@@ -219,7 +228,7 @@ def _summary(stats, path):
     t.add_column("", style="bold")
     t.add_column("")
     ok = "met" if stats.precision_met else "NOT met"
-    unit = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}.get(stats.units, stats.units or "mm")
+    unit = unit_label(stats.units)
     t.add_row(f"Error ({unit})", f"{stats.error:.5f}  (precision {stats.precision:g}: {ok})")
     t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
     t.add_row("Ratio T_height/P_height", f"{stats.ratio_height_max:.2f}")
@@ -271,7 +280,7 @@ def _named_text(stats):
 
 def _miss_reason(stats):
     """One line: why the precision was not met."""
-    unit = stats.units or ""
+    unit = unit_label(stats.units)
     named_kept = stats.non_height_field_points + stats.outlier_points - stats.named_points_removed
     if stats.triangles == 0:
         return "the mesh has no triangle"
@@ -406,6 +415,7 @@ def cmd_triangulate(args):
     try:
         t0 = time.perf_counter()
         cloud, meta = load(args.cloud, **_load_options(args))
+        progress.unit = unit_label(meta.get("units"))
         points_read = len(cloud)
         cloud, removed = _condition(cloud, args)
         seconds["read"] = time.perf_counter() - t0
@@ -485,19 +495,19 @@ def cmd_check(args):
 def cmd_render(args):
     from .condition import to_up
     from .read import read_cloud
-    from .read_mesh import mesh_with_origin
+    from .read_mesh import header_unit, mesh_with_origin, read_mesh
     from .render import render
 
     _check_output(args.output, [args.mesh] + ([args.cloud] if args.cloud else []))
     facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
+    unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
     verts, idx = np.unique(facets.reshape(-1, 3), axis=0, return_inverse=True)
     cloud = None
     if args.cloud:
         cloud = to_up(read_cloud(args.cloud, **_load_options(args)), args.up)
         cloud = cloud[np.isfinite(cloud).all(axis=1)]
-    render(
-        verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision, title=os.path.basename(args.mesh)
-    )
+    title = os.path.basename(args.mesh)
+    render(verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision, title=title, unit=unit)
     return 0
 
 

@@ -39,6 +39,28 @@ PAPER_RULES = (Z_MAX, Z_MIN, Z_AVG)
 
 
 @njit(**NUMBA_OPTS)
+def _plane_from_sums(count, sx, sy, sz, sxx, sxy, syy, sxz, syz, cx, cy, zr):
+    """The least-squares plane from sums about (cx, cy, zr): (ok, A, B, C, mean x, mean y, cxx, cxy, cyy, det)."""
+    n = float(count)
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    cxx = sxx - n * mx * mx
+    cxy = sxy - n * mx * my
+    cyy = syy - n * my * my
+    cxz = sxz - n * mx * mz
+    cyz = syz - n * my * mz
+    det = cxx * cyy - cxy * cxy
+    tr = cxx + cyy
+    if not (tr > 0.0) or det <= COLLINEAR_REL * tr * tr:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    a = (cxz * cyy - cyz * cxy) / det
+    b = (cyz * cxx - cxz * cxy) / det
+    c = (mz + zr) - a * (mx + cx) - b * (my + cy)
+    return True, a, b, c, mx + cx, my + cy, cxx, cxy, cyy, det
+
+
+@njit(**NUMBA_OPTS)
 def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
     """Fit z = A x + B y + C to points [start, start+count) of a triangle.
 
@@ -109,29 +131,15 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
     stat[ST_ZMAX] = zmax
     if count < MIN_POINTS_FIT:
         return FIT_DEGENERATE, 0.0
-    n = float(count)
-    mx = sx / n
-    my = sy / n
-    mz = sz / n
-    cxx = sxx - n * mx * mx
-    cxy = sxy - n * mx * my
-    cyy = syy - n * my * my
-    cxz = sxz - n * mx * mz
-    cyz = syz - n * my * mz
-    det = cxx * cyy - cxy * cxy
-    tr = cxx + cyy
-    if not (tr > 0.0) or det <= COLLINEAR_REL * tr * tr:
+    ok, a, b, c, gx, gy, cxx, cxy, cyy, det = _plane_from_sums(count, sx, sy, sz, sxx, sxy, syy, sxz, syz, cx, cy, zr)
+    if not ok:
         return FIT_DEGENERATE, 0.0
-    a = (cxz * cyy - cyz * cxy) / det
-    b = (cyz * cxx - cxz * cxy) / det
-    c = (mz + zr) - a * (mx + cx) - b * (my + cy)
     plane[0] = a
     plane[1] = b
     plane[2] = c
     # leverage h = 1/n + d^T C^-1 d of each vertex (d from the points' mean):
     # how much a plane fitted to these points amplifies their noise there
-    gx = mx + cx
-    gy = my + cy
+    n = float(count)
     for k in range(3):
         if k == 0:
             dx, dy = x0 - gx, y0 - gy
@@ -539,20 +547,3 @@ def unify(mesh, zshift, rules=(Z_LSQ,), max_leverage=MAX_LEVERAGE, guess=None, l
         if best is None or err < best.error:
             best = Heights(vz, err_t, err, rule)
     return best
-
-
-@njit(parallel=True, **NUMBA_OPTS)
-def plane_rms(nt, ts, tc, tflag, tplane, px, py, pz, out):
-    """RMS residual of each unfiltered triangle's points about its own plane."""
-    for t in prange(nt):
-        out[t] = 0.0
-        if (tflag[t] & FILTERED) or tc[t] == 0:
-            continue
-        a = tplane[t, 0]
-        b = tplane[t, 1]
-        c = tplane[t, 2]
-        s = 0.0
-        for i in range(ts[t], ts[t] + tc[t]):
-            r = pz[i] - (a * px[i] + b * py[i] + c)
-            s += r * r
-        out[t] = np.sqrt(s / tc[t])

@@ -90,6 +90,13 @@ def _read_obj(path, data):
 
 
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
+_UNIT_RE = re.compile(r"^scanmesh STL, units ([^.]+)\.")
+
+
+def header_unit(header):
+    """The unit a scanmesh STL header states ("mm", "ft", ...), or None."""
+    m = _UNIT_RE.match((header or "").strip())
+    return m.group(1) if m else None
 
 
 def mesh_with_origin(mesh_path, origin=None, with_normals=False):

@@ -116,7 +116,7 @@ def error_image(cloud, err, size=900):
     return img.reshape(ny, nx), (x0, x0 + nx * step, y0, y0 + ny * step)
 
 
-def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi=110):
+def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi=110, unit="mm"):
     """Write a PNG: shaded 3D view and triangles; with a cloud, the error map and histogram."""
     import matplotlib
 
@@ -140,12 +140,12 @@ def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi
         vmax = precision if precision else np.nanmax(img)
         im = axs[2].imshow(img, origin="lower", extent=ext, cmap="inferno", vmin=0, vmax=vmax)
         axs[2].set_aspect("equal")
-        fig.colorbar(im, ax=axs[2], fraction=0.046, pad=0.04, label="|vertical error| (mm)")
+        fig.colorbar(im, ax=axs[2], fraction=0.046, pad=0.04, label=f"|vertical error| ({unit})")
         axs[2].set_title("error of the covered points (white: uncovered)")
         e = np.abs(err[np.isfinite(err)])
         axs[3].hist(e, bins=60, color="steelblue")
         axs[3].set_yscale("log")
-        axs[3].set_xlabel("|vertical error| (mm)")
+        axs[3].set_xlabel(f"|vertical error| ({unit})")
         axs[3].set_ylabel("points")
         if precision:
             axs[3].axvline(precision, color="r", ls="--", label=f"precision {precision:g}")

@@ -13,6 +13,8 @@ import os
 
 import numpy as np
 
+from .write import unit_label
+
 VIEWER_JS = r"""
 (function () {
   function b64(s, T) { const b = atob(s); const u = new Uint8Array(b.length);
@@ -115,10 +117,10 @@ def write_report(folder, result, cloud, name="mesh"):
     v = np.asarray(result.vertices, dtype=np.float64)
     origin = np.asarray(s.origin)
     png_path = os.path.join(folder, "view.png")
-    render(v + origin, result.triangles, png_path, cloud=cloud, precision=s.precision, title=name)
+    unit = unit_label(s.units)
+    render(v + origin, result.triangles, png_path, cloud=cloud, precision=s.precision, title=name, unit=unit)
     with open(png_path, "rb") as fh:
         png = base64.b64encode(fh.read()).decode()
-    unit = s.units or "mm"
     summary = _table(
         [
             (

@@ -53,11 +53,6 @@ def mask_inside(x, y):
     return (face | ears) & ~eyes
 
 
-def _normalise(z, height):
-    z = z - z.min()
-    return z * (height / z.max())
-
-
 @_register("first", (89.0, 40.0, 13.0), 13_936_807)
 def first_height(x, y):
     """Height of the `first` surface at (x, y) in [0, 89] x [0, 40] (before scaling to 13 mm)."""

@@ -39,9 +39,14 @@ def stl_facets(vertices, triangles):
 SHORT_UNITS = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}
 
 
+def unit_label(units):
+    """The short name of the cloud's unit for headers, tables and axes: mm unless the file said otherwise (SPEC)."""
+    return SHORT_UNITS.get(units, units) or "mm"
+
+
 def header_text(note, units=None):
-    """The 80-byte binary STL header: the cloud's unit (mm unless the file says otherwise), then the note."""
-    unit = SHORT_UNITS.get(units, units) or "mm"
+    """The 80-byte binary STL header: the cloud's unit, then the note."""
+    unit = unit_label(units)
     text = (f"scanmesh STL, units {unit}. " + note).encode("ascii", "replace")[:80]
     return text.ljust(80, b" ")
 
