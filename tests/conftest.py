@@ -2,6 +2,7 @@
 
 import numpy as np
 
+
 def plane_cloud(n=20000, seed=0, size=(40.0, 20.0)):
     rng = np.random.default_rng(seed)
     x = rng.uniform(0, size[0], n)
