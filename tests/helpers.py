@@ -1,6 +1,7 @@
 """Shared test helpers: clouds with known layouts and the referee's verdict."""
 
 import numpy as np
+import pytest
 
 from scanmesh.check import check_mesh
 
@@ -28,3 +29,8 @@ def lower_triangle_points(n, seed=1):
     rng = np.random.default_rng(seed)
     u = rng.uniform(0, 10, (n * 3, 2))
     return u[u[:, 1] < u[:, 0]][:n]
+
+
+def needs(module, extra):
+    """Skip unless the optional dependency is installed, naming the extra that brings it (the test extra has all)."""
+    return pytest.importorskip(module, reason=f"needs the {extra} extra: pip install 'scanmesh[{extra}]'")

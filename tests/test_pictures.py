@@ -9,10 +9,14 @@ import numpy as np
 import pytest
 
 import scanmesh
+from helpers import needs
 from scanmesh.cli import main
 from scanmesh.render import render, shaded_view
 from scanmesh.report import write_report
 from scanmesh.samples import sample, write_cloud
+
+needs("matplotlib", "pictures")
+needs("PIL.Image", "raster")
 
 
 @pytest.fixture(scope="module")

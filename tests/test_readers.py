@@ -5,6 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from helpers import needs
 from scanmesh.cli import main
 from scanmesh.errors import InputError
 from scanmesh.read import load, read_cloud
@@ -12,7 +13,8 @@ from scanmesh.samples import sample, write_cloud
 
 
 def test_pcd_ascii_binary_and_compressed(tmp_path):
-    from pypcd4 import Encoding, PointCloud
+    pypcd4 = needs("pypcd4", "pcd")
+    Encoding, PointCloud = pypcd4.Encoding, pypcd4.PointCloud
 
     pts = sample("first", 800, seed=5).astype(np.float32)
     for enc in (Encoding.ASCII, Encoding.BINARY, Encoding.BINARY_COMPRESSED):
@@ -24,7 +26,7 @@ def test_pcd_ascii_binary_and_compressed(tmp_path):
 
 
 def test_e57(tmp_path):
-    import pye57
+    pye57 = needs("pye57", "e57")
 
     pts = sample("first", 500, seed=6)
     e = pye57.E57(str(tmp_path / "p.e57"), mode="w")
@@ -34,8 +36,8 @@ def test_e57(tmp_path):
 
 
 def test_grey_png_and_geotiff(tmp_path):
-    import tifffile
-    from PIL import Image
+    tifffile = needs("tifffile", "raster")
+    Image = needs("PIL.Image", "raster")
 
     z = (np.arange(12 * 10).reshape(12, 10) % 251).astype(np.uint8)
     Image.fromarray(z).save(tmp_path / "g.png")
@@ -50,7 +52,7 @@ def test_grey_png_and_geotiff(tmp_path):
 
 
 def test_terrain_rgb_decoding(tmp_path):
-    from PIL import Image
+    Image = needs("PIL.Image", "raster")
 
     h = np.array([[0.0, 100.0], [3776.2, -10.0]])
     code = np.round((h + 10000.0) * 10).astype(np.int64)
@@ -155,6 +157,16 @@ def test_fuzz_pcd_reader(tmp_path, tail, cut, data):
         f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10\nHEIGHT 1\n"
         f"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 10\nDATA {data}\n"
     ).encode()
+    needs("pypcd4", "pcd")
     p = tmp_path / "f.pcd"
     p.write_bytes(head[:cut] + tail if cut < len(head) else head + tail)
     _only_input_errors(p)
+
+
+def test_a_missing_extra_is_named_in_one_line(tmp_path, capsys, monkeypatch):
+    (tmp_path / "p.e57").write_bytes(b"ASTM-E57" + b"\0" * 100)
+    monkeypatch.setitem(__import__("sys").modules, "pye57", None)  # as if the e57 extra were not installed
+    assert main(["triangulate", str(tmp_path / "p.e57"), "-o", str(tmp_path / "o.stl")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "scanmesh triangulate: reading E57 needs pye57: pip install 'scanmesh[e57]' (or 'scanmesh[all]')"
+    assert not (tmp_path / "o.stl").exists()

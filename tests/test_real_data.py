@@ -11,10 +11,13 @@ import os
 
 import pytest
 
+from helpers import needs
 from scanmesh.cli import main
 from scanmesh.read import load
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
+
+EXTRA = {".pcd": ("pypcd4", "pcd"), ".png": ("PIL.Image", "raster")}  # the format's extra, if any
 
 CASES = {
     # name: (file, precision, options for both commands)
@@ -36,6 +39,8 @@ def test_real_scan_meets_its_precision(name, tmp_path, capsys):
     path = os.path.join(DATA, rel)
     if not os.path.exists(path):
         pytest.skip(f"{path} not present")
+    if os.path.splitext(path)[1] in EXTRA:
+        needs(*EXTRA[os.path.splitext(path)[1]])
     stl, tj, cj = tmp_path / "m.stl", tmp_path / "t.json", tmp_path / "c.json"
     code = _run(["triangulate", path, "-o", stl, "--precision", precision, "--json", tj, "--quiet", *opts])
     t = json.loads(tj.read_text())

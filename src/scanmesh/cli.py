@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from .errors import ScanmeshError
+from .errors import ScanmeshError, require_extra
 from .write import unit_label
 
 
@@ -410,6 +410,7 @@ def cmd_triangulate(args):
         _check_output(args.json, [args.cloud, args.output])
     if args.report:
         _check_report_folder(args.report)
+        require_extra("matplotlib", "pictures", "--report")
     progress = _Progress(args.precision, args.quiet)
     seconds = {}
     try:
@@ -499,6 +500,7 @@ def cmd_render(args):
     from .render import render
 
     _check_output(args.output, [args.mesh] + ([args.cloud] if args.cloud else []))
+    require_extra("matplotlib", "pictures", "scanmesh render")
     facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
     unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
     verts, idx = np.unique(facets.reshape(-1, 3), axis=0, return_inverse=True)

@@ -1,4 +1,6 @@
-"""One base exception for every expected failure (bad input, bad parameters)."""
+"""One base exception for every expected failure (bad input, bad parameters), and optional imports."""
+
+import importlib
 
 
 class ScanmeshError(Exception):
@@ -11,3 +13,20 @@ class InputError(ScanmeshError):
 
 class ParameterError(ScanmeshError):
     """A parameter is outside its meaningful range."""
+
+
+class MissingExtra(ScanmeshError):
+    """An optional dependency is not installed."""
+
+
+def require_extra(module, extra, what):
+    """Import an optional dependency, or refuse in one line naming the extra that installs it.
+
+    The extras are pyproject.toml's: e57 (pye57), pcd (pypcd4), raster
+    (tifffile, Pillow) and pictures (matplotlib); "all" has every one.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        top = module.split(".")[0]
+        raise MissingExtra(f"{what} needs {top}: pip install 'scanmesh[{extra}]' (or 'scanmesh[all]')") from None

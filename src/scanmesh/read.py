@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, require_extra
 
 TEXT_EXTENSIONS = {".xyz", ".txt", ".csv", ".asc", ".pts"}
 
@@ -180,7 +180,7 @@ def _read_las(path, classes=None, returns="all", meta=None):
 
 
 def _read_pcd(path):
-    from pypcd4 import PointCloud
+    PointCloud = require_extra("pypcd4", "pcd", "reading PCD").PointCloud
 
     try:
         pc = PointCloud.from_path(path)
@@ -197,7 +197,7 @@ def _read_pcd(path):
 
 
 def _read_e57(path):
-    import pye57
+    pye57 = require_extra("pye57", "e57", "reading E57")
 
     try:
         e57 = pye57.E57(path)
@@ -216,16 +216,15 @@ def _read_raster(path, kind, encoding, pixel_size, meta):
     if encoding not in ("auto", "grey", "terrain-rgb"):
         raise InputError(f"--dem-encoding must be grey or terrain-rgb, got {encoding!r}")
     scale = None
+    Image = require_extra("PIL.Image", "raster", "reading PNG rasters") if kind == "png" else None
+    tifffile = require_extra("tifffile", "raster", "reading GeoTIFF rasters") if kind != "png" else None
     try:
         if kind == "png":
-            from PIL import Image
 
             with Image.open(path) as im:
                 im.load()
                 a = np.asarray(im)
         else:
-            import tifffile
-
             with tifffile.TiffFile(path) as tif:
                 page = tif.pages[0]
                 a = page.asarray()

@@ -9,6 +9,7 @@ polygon per facet.  The panels are put together with matplotlib (Agg).
 import numpy as np
 from numba import njit
 
+from .errors import require_extra
 from .tolerances import NUMBA_OPTS
 
 
@@ -52,7 +53,7 @@ def _raster(sx, sy, sz, tri, shade, colour_t, width, height, img_t, img_shade, d
 
 def shaded_view(vertices, triangles, width=1000, height=700, azimuth=-35.0, elevation=40.0, z_exaggeration=1.0):
     """An RGBA image (height, width, 4) of the mesh seen from (azimuth, elevation) degrees."""
-    import matplotlib
+    matplotlib = require_extra("matplotlib", "pictures", "drawing pictures")
 
     v = np.asarray(vertices, dtype=np.float64).copy()
     tri = np.ascontiguousarray(triangles, dtype=np.int64)
@@ -118,8 +119,7 @@ def error_image(cloud, err, size=900):
 
 def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi=110, unit="mm"):
     """Write a PNG: shaded 3D view and triangles; with a cloud, the error map and histogram."""
-    import matplotlib
-
+    matplotlib = require_extra("matplotlib", "pictures", "drawing pictures")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
