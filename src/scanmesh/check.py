@@ -19,6 +19,8 @@ measured:
   perimeter: the diameter of a round hole).
 """
 
+from __future__ import annotations
+
 import os
 from typing import NamedTuple
 
@@ -310,7 +312,13 @@ def facet_index(vx, vy, tri):
     return FacetIndex(start, items, x0, y0, w, nx, ny)
 
 
-def locate(vertices, triangles, points, centre=None, index=None):
+def locate(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    points: np.ndarray,
+    centre: np.ndarray | None = None,
+    index: FacetIndex | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Each point's facet (-1: uncovered) and signed vertical error z - mesh(x, y) (0 where uncovered).
 
     ``vertices`` are relative to ``centre`` (default zero), ``points`` are
@@ -389,7 +397,9 @@ def _overreach(v, tri, fi, cloud, centre):
     return float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 
 
-def check_mesh(facets, cloud, precision=None, normals=None):
+def check_mesh(
+    facets: np.ndarray, cloud: np.ndarray, precision: float | None = None, normals: np.ndarray | None = None
+) -> dict:
     """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures."""
     facets = np.asarray(facets, dtype=np.float64)
     cloud = np.asarray(cloud, dtype=np.float64)
@@ -456,7 +466,14 @@ def check_mesh(facets, cloud, precision=None, normals=None):
     )
 
 
-def check_files(mesh_path, cloud, precision=None, origin=None, up="+z", load_options=None):
+def check_files(
+    mesh_path: str | os.PathLike,
+    cloud: str | os.PathLike | np.ndarray,
+    precision: float | None = None,
+    origin: tuple[float, float, float] | None = None,
+    up: str = "+z",
+    load_options: dict | None = None,
+) -> dict:
     """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
     A scanmesh STL that was written relative to a local origin says so in its

@@ -5,6 +5,8 @@ report every one.  Only non-finite rows are dropped by default (in
 ``pipeline.triangulate``); the rest are asked for.
 """
 
+from __future__ import annotations
+
 import numpy as np
 
 from .errors import ParameterError

@@ -9,13 +9,18 @@ rule, ``trim.trim`` for which empty area goes.  ``METHODS`` holds the two
 configurations of the same stages: ours (the default) and the paper's.
 """
 
+from __future__ import annotations
+
 import math
+import os
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import fit, optimise, quality, refine, stats, trim
 from .cells import Cells, bounds, noise_estimate
@@ -46,6 +51,8 @@ from .tolerances import (
     SAME_XY_SPACINGS,
 )
 from .write import write_stl
+
+Pair = str | tuple | list | int | float  # "NXxNY", (NX, NY) or one number for both
 
 
 @dataclass(frozen=True)
@@ -109,16 +116,16 @@ class Triangulation:
         is the JSON of ``--json``.
     """
 
-    def __init__(self, vertices, triangles, stats):
+    def __init__(self, vertices: np.ndarray, triangles: np.ndarray, stats: stats.Stats):
         self.vertices = vertices
         self.triangles = triangles
         self.stats = stats
 
-    def facets(self):
+    def facets(self) -> np.ndarray:
         """(T, 3, 3) float64 facet corners in the cloud's frame (the origin added back)."""
         return self.vertices[self.triangles] + np.asarray(self.stats.origin, dtype=np.float64)
 
-    def to_stl(self, path, ascii=False, units=None):
+    def to_stl(self, path: str | os.PathLike, ascii: bool = False, units: str | None = None) -> None:
         """Write the STL; ``units`` is the cloud's unit for the header (default mm)."""
         s = self.stats
         # the origin goes first: the header holds 80 characters and check reads it back
@@ -486,22 +493,22 @@ class Options(NamedTuple):
 
 
 def triangulate(
-    points,
-    precision=0.05,
+    points: ArrayLike,
+    precision: float = 0.05,
     *,
-    cells=None,
-    nseg=None,
-    seg_length=None,
-    area_min=0.05,
-    percent_subd=0.30,
-    ratio_height=10.0,
-    origin=None,
-    regular=False,
-    method="ours",
-    min_hole=None,
-    remove_non_height_field=False,
-    remove_outliers=False,
-    progress=None,
+    cells: Pair | None = None,
+    nseg: Pair | None = None,
+    seg_length: float | Pair | None = None,
+    area_min: float = 0.05,
+    percent_subd: float = 0.30,
+    ratio_height: float = 10.0,
+    origin: tuple[float, float, float] | None = None,
+    regular: bool = False,
+    method: str = "ours",
+    min_hole: float | None = None,
+    remove_non_height_field: bool = False,
+    remove_outliers: bool = False,
+    progress: Callable[..., None] | None = None,
 ) -> Triangulation:
     """Triangulate a height-field point cloud so every covered point is within ``precision``.
 

@@ -8,6 +8,8 @@ returns the points and what the file says about them (format, units, what a
 filter kept); :func:`read_cloud` just the points.
 """
 
+from __future__ import annotations
+
 import os
 
 import numpy as np
@@ -59,12 +61,18 @@ def _looks_like_text(head):
     return all(c.isprintable() or c in "\r\n\t" for c in text)
 
 
-def read_cloud(path, **options):
+def read_cloud(path: str | os.PathLike, **options) -> np.ndarray:
     """Read a point cloud file as an (N, 3) float64 array of x, y, z (see :func:`load`)."""
     return load(path, **options)[0]
 
 
-def load(path, classes=None, returns="all", dem_encoding="auto", pixel_size=None):
+def load(
+    path: str | os.PathLike,
+    classes: list[int] | None = None,
+    returns: str = "all",
+    dem_encoding: str = "auto",
+    pixel_size: float | None = None,
+) -> tuple[np.ndarray, dict]:
     """Read a point cloud file; return ((N, 3) float64 points, metadata dict).
 
     Parameters
@@ -220,7 +228,6 @@ def _read_raster(path, kind, encoding, pixel_size, meta):
     tifffile = require_extra("tifffile", "raster", "reading GeoTIFF rasters") if kind != "png" else None
     try:
         if kind == "png":
-
             with Image.open(path) as im:
                 im.load()
                 a = np.asarray(im)

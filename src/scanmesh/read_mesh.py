@@ -4,6 +4,8 @@ The referee (`check`) and `render` read meshes through here; the cloud
 readers are in ``read``.
 """
 
+from __future__ import annotations
+
 import os
 import re
 
@@ -12,7 +14,7 @@ import numpy as np
 from .errors import InputError
 
 
-def read_mesh(path):
+def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray | None, str]:
     """Read a triangle mesh as (facets (T, 3, 3) float64, stored normals (T, 3) or None, header text)."""
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -93,13 +95,13 @@ _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
 _UNIT_RE = re.compile(r"^scanmesh STL, units ([^.]+)\.")
 
 
-def header_unit(header):
+def header_unit(header: str) -> str | None:
     """The unit a scanmesh STL header states ("mm", "ft", ...), or None."""
     m = _UNIT_RE.match((header or "").strip())
     return m.group(1) if m else None
 
 
-def mesh_with_origin(mesh_path, origin=None, with_normals=False):
+def mesh_with_origin(mesh_path: str | os.PathLike, origin: tuple | None = None, with_normals: bool = False) -> tuple:
     """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
     facets, normals, header = read_mesh(mesh_path)
     if origin is None:

@@ -6,6 +6,10 @@ facet mesh draws in well under a second without a display and without one
 polygon per facet.  The panels are put together with matplotlib (Agg).
 """
 
+from __future__ import annotations
+
+import os
+
 import numpy as np
 from numba import njit
 
@@ -117,7 +121,16 @@ def error_image(cloud, err, size=900):
     return img.reshape(ny, nx), (x0, x0 + nx * step, y0, y0 + ny * step)
 
 
-def render(vertices, triangles, out, cloud=None, precision=None, title=None, dpi=110, unit="mm"):
+def render(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    out: str | os.PathLike,
+    cloud: np.ndarray | None = None,
+    precision: float | None = None,
+    title: str | None = None,
+    dpi: int = 110,
+    unit: str = "mm",
+) -> None:
     """Write a PNG: shaded 3D view and triangles; with a cloud, the error map and histogram."""
     matplotlib = require_extra("matplotlib", "pictures", "drawing pictures")
     matplotlib.use("Agg")

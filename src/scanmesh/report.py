@@ -6,6 +6,8 @@ mesh inlined as base64 arrays, drag to rotate, wheel to zoom): it opens
 offline, from a file, with nothing fetched.
 """
 
+from __future__ import annotations
+
 import base64
 import html
 import json
@@ -107,7 +109,7 @@ def _table(rows):
     )
 
 
-def write_report(folder, result, cloud, name="mesh"):
+def write_report(folder: str | os.PathLike, result, cloud: np.ndarray, name: str = "mesh") -> str:
     """Write ``folder/report.html`` (and ``folder/view.png``) for a Triangulation of ``cloud``."""
     from .render import render
     from .write import _atomic_write

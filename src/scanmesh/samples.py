@@ -14,6 +14,10 @@ Table 2 and section 4.2):
   outline, with scanner-like Gaussian noise of 0.01 mm unless told otherwise.
 """
 
+from __future__ import annotations
+
+import os
+
 import numpy as np
 
 SAMPLES = {}
@@ -103,7 +107,9 @@ def mask_height(x, y):
     return z
 
 
-def sample(name, n=None, seed=0, noise=None, outliers=0.0):
+def sample(
+    name: str, n: int | None = None, seed: int = 0, noise: float | None = None, outliers: float = 0.0
+) -> np.ndarray:
     """Random-XY sample of surface ``name`` as an (n, 3) float64 array.
 
     Points fall uniformly at random over the surface's trimmed domain; z is
@@ -149,7 +155,7 @@ def _uniform_xy(rng, n, sx, sy, inside):
     return np.concatenate(xs)[:n], np.concatenate(ys)[:n]
 
 
-def write_cloud(path, pts):
+def write_cloud(path: str | os.PathLike, pts: np.ndarray) -> None:
     """Write an (N, 3) cloud as .npy, .ply (binary) or text (.xyz/.txt/.csv/.asc)."""
     import os
 

@@ -7,6 +7,8 @@ ASCII).  Files are written to a temporary name and renamed, so a failure
 never leaves a half-written STL behind.
 """
 
+from __future__ import annotations
+
 import os
 import tempfile
 
@@ -39,7 +41,7 @@ def stl_facets(vertices, triangles):
 SHORT_UNITS = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}
 
 
-def unit_label(units):
+def unit_label(units: str | None) -> str:
     """The short name of the cloud's unit for headers, tables and axes: mm unless the file said otherwise (SPEC)."""
     return SHORT_UNITS.get(units, units) or "mm"
 
@@ -77,7 +79,14 @@ def _atomic_write(path, write):
         raise
 
 
-def write_stl(path, vertices, triangles, ascii=False, note="", units=None):
+def write_stl(
+    path: str | os.PathLike,
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    ascii: bool = False,
+    note: str = "",
+    units: str | None = None,
+) -> None:
     """Write facets (vertices (V, 3), triangles (T, 3)) as an STL file."""
     facets = stl_facets(np.asarray(vertices), np.asarray(triangles))
     normals = facet_normals(facets).astype(np.float32)
