@@ -171,22 +171,7 @@ def test_filter_poor_matches_a_python_loop():
     cloud = np.column_stack([xy, np.where(xy[:, 0] > 10, 2.0, 0.0) + 0.01 * xy[:, 1]])  # a step
     mesh, fr = _grid_mesh(cloud, (6, 6))
     nt = mesh.nt
-    fit.fit_all(
-        nt,
-        mesh.tv,
-        mesh.ts,
-        mesh.tc,
-        mesh.vx,
-        mesh.vy,
-        mesh.px,
-        mesh.py,
-        mesh.pz,
-        mesh.tplane,
-        mesh.terr,
-        mesh.tstat,
-        mesh.tflag,
-        True,
-    )
+    fit.fit_mesh(mesh, True)
     h = fit.unify(mesh, float(fr.shift[2]), fit.PAPER_RULES, np.inf)
     before = (mesh.tflag[:nt] & FILTERED) != 0
     ref = naive.filter_poor(

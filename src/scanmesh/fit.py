@@ -258,6 +258,12 @@ def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag, stri
         tflag[t] = FILTERED if (strict and st != FIT_OK) else 0
 
 
+def fit_mesh(mesh, strict):
+    """``fit_all`` over a Mesh's first ``mesh.nt`` triangles (planes, errors and stats in place)."""
+    m = mesh
+    fit_all(m.nt, m.tv, m.ts, m.tc, m.vx, m.vy, m.px, m.py, m.pz, m.tplane, m.terr, m.tstat, m.tflag, strict)
+
+
 @njit(parallel=True, **NUMBA_OPTS)
 def local_normal_equations(tris, tv, ts, tc, tflag, vx, vy, px, py, pz, out_m, out_r):
     """Blocks of the least-squares system for vertex heights, one per triangle of ``tris``.

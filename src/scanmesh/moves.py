@@ -42,6 +42,7 @@ from numba import njit
 
 from .fit import fit_range, snap
 from .layout import (
+    ALL_FLAGS,
     C_CAT,
     C_NT,
     C_NV,
@@ -122,7 +123,7 @@ def pop(tflag, queue, ctr):
     t = queue[ctr[C_QHEAD]]
     ctr[C_QHEAD] = (ctr[C_QHEAD] + 1) % queue.shape[0]
     ctr[C_QLEN] -= 1
-    tflag[t] &= ~QUEUED
+    tflag[t] &= ALL_FLAGS ^ QUEUED
     return t
 
 

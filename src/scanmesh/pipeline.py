@@ -401,22 +401,7 @@ class _Clock:
 
 def regular_heights(mesh, fr, meth, nsx, nsy):
     """Planes of the initial triangles (3.4-3.5) and the first vertex heights."""
-    fit.fit_all(
-        mesh.nt,
-        mesh.tv,
-        mesh.ts,
-        mesh.tc,
-        mesh.vx,
-        mesh.vy,
-        mesh.px,
-        mesh.py,
-        mesh.pz,
-        mesh.tplane,
-        mesh.terr,
-        mesh.tstat,
-        mesh.tflag,
-        meth.strict,
-    )
+    fit.fit_mesh(mesh, meth.strict)
     h = fit.unify(mesh, float(fr.shift[2]), meth.rules, meth.max_leverage)
     if len(mesh.live()) == 0:
         raise InputError(

@@ -27,6 +27,7 @@ from numba import njit
 from . import condition
 from .fit import Heights, extend_heights, facet_plane, unify
 from .layout import (
+    ALL_FLAGS,
     C_CAT,
     C_NT,
     C_NV,
@@ -162,7 +163,7 @@ def run_queue(M, S, prm, max_splits):
             return PAUSED
         t = pop(tflag, queue, ctr)
         forced = (tflag[t] & FORCED) != 0
-        tflag[t] &= ~FORCED
+        tflag[t] &= ALL_FLAGS ^ FORCED
         if (tflag[t] & FILTERED) or tc[t] == 0:
             continue
         ok = False
@@ -400,7 +401,7 @@ def grow_free(tv, tflag, nt, nv, rings):
     ndirty = 0
     for t in range(nt):
         if tflag[t] & DIRTY:
-            tflag[t] &= ~DIRTY
+            tflag[t] &= ALL_FLAGS ^ DIRTY
             if not (tflag[t] & FILTERED):
                 ndirty += 1
                 for k in range(3):
