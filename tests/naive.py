@@ -47,15 +47,9 @@ def mesh_heights_lsq(vxy, tri, points, pinned=None):
 
 
 def c0_error(vxyz, tri, points):
-    """Max |z - mesh(x, y)| of the points, each in the triangle holding it."""
-    worst = 0.0
-    for p in points:
-        for t in tri:
-            lam = barycentric(vxyz[t, :2], p[None, :2])[0]
-            if (lam >= -1e-9).all():
-                worst = max(worst, abs(p[2] - lam @ vxyz[t, 2]))
-                break
-    return worst
+    """Max |z - mesh(x, y)| of the points, each in the first triangle holding it."""
+    _, err = locate(vxyz, tri, points)
+    return float(np.abs(err).max())
 
 
 def grid_owner(x, y, gx, gy):
@@ -86,3 +80,37 @@ def filter_poor(tv, tn, filtered, vz, zmin, zmax, limit, flat):
                 filtered[t] = True
                 changed = True
     return filtered
+
+
+def quadratic_rms(x, y, z):
+    """RMS residual (n - 6 degrees of freedom) of z about its least-squares quadratic in x, y."""
+    a = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    coef, *_ = np.linalg.lstsq(a, z, rcond=None)
+    r = z - a @ coef
+    return np.sqrt(r @ r / (len(z) - 6))
+
+
+def locate(vxyz, tri, points):
+    """Each point's first triangle holding it (-1: none) and its signed error z - mesh(x, y)."""
+    owner = np.full(len(points), -1)
+    err = np.zeros(len(points))
+    for k, t in enumerate(tri):  # one triangle at a time, over every point not yet placed
+        free = np.flatnonzero(owner < 0)
+        lam = barycentric(vxyz[t, :2], points[free, :2])
+        inside = (lam >= -1e-9).all(axis=1)
+        owner[free[inside]] = k
+        err[free[inside]] = points[free[inside], 2] - lam[inside] @ vxyz[t, 2]
+    return owner, err
+
+
+def barycentric_blocks(vxy, tri, points_of):
+    """Per triangle: sum of l l^T (3 x 3) and sum of l z (3,) over its points (the least-squares blocks)."""
+    m = np.zeros((len(tri), 3, 3))
+    r = np.zeros((len(tri), 3))
+    for k, t in enumerate(tri):
+        p = points_of[k]
+        if len(p):
+            lam = barycentric(vxy[t], p[:, :2])
+            m[k] = lam.T @ lam
+            r[k] = lam.T @ p[:, 2]
+    return m, r

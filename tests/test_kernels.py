@@ -181,3 +181,67 @@ def test_filter_poor_matches_a_python_loop():
     after = (mesh.tflag[:nt] & FILTERED) != 0
     assert removed > 0  # the step and the hole leave poor boundary triangles: the test is not vacuous
     assert removed == int(ref.sum() - before.sum()) and np.array_equal(after, ref)
+
+
+def test_patch_noise_matches_a_quadratic_lstsq_per_patch():
+    from scanmesh.cells import Cells, patch_noise
+
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(0, 8, (3000, 2))
+    z = 0.3 * xy[:, 0] ** 2 - 0.2 * xy[:, 0] * xy[:, 1] + rng.normal(0, 0.01, 3000)
+    cloud = np.column_stack([xy, z])
+    centre = np.zeros(3)
+    cel = Cells(cloud[:, 0], cloud[:, 1], centre, np.zeros(2), np.full(2, 8.0), 4, 4)
+    out = np.empty(5)
+    n = patch_noise(cloud[:, 0], cloud[:, 1], cloud[:, 2], centre, cel.start, cel.pts, 4, 4, 2, 1, 10**6, 10, out)
+    assert n == 4  # 2 x 2 patches of 2 x 2 cells, every point used (cap above the patch size)
+    for patch in range(4):
+        pi, pj = patch % 2, patch // 2
+        inside = (xy[:, 0] // 4 == pi) & (xy[:, 1] // 4 == pj)
+        assert out[patch] == pytest.approx(naive.quadratic_rms(*cloud[inside].T), rel=1e-8)
+
+
+def test_locate_matches_barycentric_search():
+    from scanmesh.check import locate
+
+    rng = np.random.default_rng(12)
+    xy = rng.uniform(0, 10, (4000, 2))
+    cloud = np.column_stack([xy, 0.05 * xy[:, 0] * xy[:, 1]])
+    r = scanmesh.triangulate(cloud, precision=0.05, nseg=(3, 3))
+    pts = np.column_stack([rng.uniform(-1, 11, (400, 2)), rng.normal(0, 0.3, 400)])  # some outside the mesh
+    owner, err = locate(r.vertices, r.triangles, pts)
+    want_owner, want_err = naive.locate(r.vertices, r.triangles, pts)
+    assert np.array_equal(owner >= 0, want_owner >= 0) and (owner < 0).any()
+    inside = owner >= 0
+    assert np.allclose(err[inside], want_err[inside], atol=1e-9)
+
+
+def test_local_normal_equations_match_barycentric_blocks():
+    rng = np.random.default_rng(13)
+    cloud = np.column_stack([rng.uniform(0, 12, (2000, 2)), rng.normal(0, 1, 2000)])
+    mesh, fr = _grid_mesh(cloud, (3, 2))
+    fit.fit_mesh(mesh, False)
+    nt = mesh.nt
+    tris = np.arange(nt)
+    m = np.empty((nt, 6))
+    rr = np.empty((nt, 3))
+    fit.local_normal_equations(
+        tris, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, m, rr
+    )
+    vxy = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]])
+    pts = np.column_stack([mesh.px, mesh.py, mesh.pz])
+    want_m, want_r = naive.barycentric_blocks(
+        vxy, mesh.tv[:nt], [pts[mesh.ts[t] : mesh.ts[t] + mesh.tc[t]] for t in range(nt)]
+    )
+    iu = np.triu_indices(3)
+    assert np.allclose(m, want_m[:, iu[0], iu[1]], atol=1e-9)
+    assert np.allclose(rr, want_r, atol=1e-9)
+
+
+def test_coarsening_keeps_every_point_within_the_precision():
+    rng = np.random.default_rng(14)
+    xy = rng.uniform(0, 20, (5000, 2))
+    cloud = np.column_stack([xy, 0.02 * xy[:, 0] ** 2 + 0.1 * np.sin(xy[:, 1])])
+    r = scanmesh.triangulate(cloud, precision=0.01, nseg=(12, 12))
+    assert r.stats.collapsed_edges > 0
+    assert naive.c0_error(r.vertices, r.triangles, cloud) <= 0.01
