@@ -3,6 +3,7 @@
     scanmesh triangulate CLOUD -o OUT.stl [params] [--json METRICS.json]
     scanmesh check MESH.stl CLOUD [--precision P] [--json OUT.json]
     scanmesh render MESH [--cloud CLOUD] -o view.png
+    scanmesh toolpath MESH -o PART.nc [--tool ball:3] [--strategy parallel-x|parallel-y|waterline]
     scanmesh sample NAME -n N -o CLOUD
 
 Exit status: 0 done (for triangulate: every covered point within the
@@ -140,6 +141,30 @@ def _add_render(sub):
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
     _add_input_options(p)
     p.add_argument("--up", default="+z", help="the tool axis of the cloud")
+
+
+def _add_toolpath(sub):
+    p = sub.add_parser("toolpath", help="3-axis roughing and finishing G-code over a mesh (OpenCAMLib)")
+    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh, Z the tool axis")
+    p.add_argument("-o", "--output", required=True, help="output G-code (.nc, .ngc, .gcode)")
+    p.add_argument("--tool", default="ball:3", help="ball:D, flat:D or bull:D:R in mm (default ball:3)")
+    p.add_argument("--strategy", default="parallel-x", help="finishing: parallel-x, parallel-y or waterline")
+    p.add_argument("--stepover", type=float, default=0.2, help="distance between finishing lines (default 0.2)")
+    p.add_argument("--sampling", type=float, default=0.1, help="largest step along a line (default 0.1)")
+    p.add_argument("--step-down", type=float, default=1.0, help="z between roughing and waterline levels (1)")
+    p.add_argument("--allowance", type=float, default=0.3, help="material roughing leaves on (default 0.3)")
+    p.add_argument("--no-roughing", action="store_true", help="finishing only")
+    p.add_argument("--stock", type=float, default=None, help="stock top Z (default mesh top + 1)")
+    p.add_argument("--safe-z", type=float, default=None, help="rapid height (default stock top + 5)")
+    p.add_argument("--feed", type=float, default=1000.0, help="cutting feed, mm/min (default 1000)")
+    p.add_argument("--plunge-feed", type=float, default=300.0, help="plunge feed, mm/min (default 300)")
+    p.add_argument("--rapid", type=float, default=5000.0, help="rapid rate for the time estimate (5000)")
+    p.add_argument("--spindle", type=float, default=12000.0, help="spindle speed, rpm (0: no spindle word)")
+    p.add_argument("--dialect", default="linuxcnc", help="linuxcnc, grbl or fanuc (default linuxcnc)")
+    p.add_argument("--preview", default=None, help="write a PNG of the path over the mesh")
+    p.add_argument("--json", default=None, help="write every figure to this JSON file")
+    p.add_argument("--origin", default=None, help="X,Y,Z the mesh is relative to (default: its STL header's)")
+    p.add_argument("--quiet", action="store_true", help="no progress display and no summary")
 
 
 def _add_sample(sub):
@@ -513,6 +538,104 @@ def cmd_render(args):
     return 0
 
 
+def cmd_toolpath(args):
+    from . import toolpath as tp
+    from .read_mesh import header_unit, mesh_with_origin, read_mesh
+
+    opts = tp.Options(
+        tool=tp.parse_tool(args.tool),
+        strategy=args.strategy,
+        stepover=args.stepover,
+        sampling=args.sampling,
+        step_down=args.step_down,
+        allowance=args.allowance,
+        roughing=not args.no_roughing,
+        stock=args.stock,
+        safe_z=args.safe_z,
+        feed=args.feed,
+        plunge_feed=args.plunge_feed,
+        rapid=args.rapid,
+        spindle=args.spindle,
+        dialect=args.dialect,
+    )
+    opts.check()
+    outputs = [args.output] + [p for p in (args.json, args.preview) if p]
+    if len({os.path.abspath(p) for p in outputs}) < len(outputs):
+        raise ScanmeshError("the outputs must be different files")
+    for out in outputs:
+        _check_output(out, [args.mesh])
+    require_extra("opencamlib", "toolpath", "scanmesh toolpath")
+    if args.preview:
+        require_extra("matplotlib", "pictures", "--preview")
+    t0 = time.perf_counter()
+    facets, _, origin = mesh_with_origin(args.mesh, _parse_origin(args.origin), with_normals=True)
+    unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
+    progress = _StageProgress(args.quiet)
+    try:
+        job = tp.plan(facets, opts, origin=origin, unit=unit, progress=progress)
+    finally:
+        progress.stop()
+    from .write import _atomic_write
+
+    _atomic_write(args.output, lambda fh: fh.write(job.program.text.encode("ascii")))
+    figures = dict(job.figures(opts), mesh=os.path.abspath(args.mesh), output=os.path.abspath(args.output))
+    figures.update(facets=int(len(facets)), origin=list(origin), unit=unit, seconds=time.perf_counter() - t0)
+    if args.preview:
+        title = f"{os.path.basename(args.mesh)}: {opts.tool}, {opts.strategy}"
+        tp.preview(args.preview, facets, job.finishing, title, unit=unit, roughing_passes=job.roughing)
+    if args.json:
+        _write_json(args.json, figures)
+    if not args.quiet:
+        _print_toolpath(figures)
+    return 0
+
+
+class _StageProgress:
+    """Live "stage: done of total" line on stderr for long toolpath runs."""
+
+    def __init__(self, quiet):
+        self.status = None
+        if not quiet and sys.stderr.isatty():
+            from rich.console import Console
+
+            self.status = Console(stderr=True).status("reading")
+            self.status.start()
+
+    def __call__(self, stage, done=0, total=0):
+        if self.status is not None:
+            self.status.update(f"{stage}: {done:,} of {total:,}")
+
+    def stop(self):
+        if self.status is not None:
+            self.status.stop()
+
+
+def _print_toolpath(f):
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"scanmesh toolpath: {f['output']}", show_header=False)
+    t.add_column("", style="bold")
+    t.add_column("")
+    t.add_row("Tool and strategy", f"{f['tool']}, {f['strategy']}, stepover {f['stepover']:g}, {f['dialect']}")
+    t.add_row("Facets", f"{f['facets']:,}")
+    t.add_row(
+        "Cutter locations",
+        f"{f['cutter_locations']:,} ({f['roughing_passes']} roughing, {f['finishing_passes']} finishing passes)",
+    )
+    t.add_row(
+        f"Path length ({f['unit']})",
+        f"{f['path_length']:,.1f} (cut {f['cut_length']:,.1f}, plunge "
+        f"{f['plunge_length']:,.1f}, rapid {f['rapid_length']:,.1f})",
+    )
+    t.add_row("Estimated machining time", f"{f['machining_minutes']:.1f} min at feed {f['feed']:g}")
+    t.add_row(
+        "Computing time",
+        f"{f['seconds']:.2f} s  (" + "  ".join(f"{k} {v:.2f}" for k, v in f["stage_seconds"].items()) + ")",
+    )
+    Console().print(t)
+
+
 def cmd_sample(args):
     from .samples import sample, write_cloud
 
@@ -536,10 +659,13 @@ def main(argv=None):
     _add_triangulate(sub)
     _add_check(sub)
     _add_render(sub)
+    _add_toolpath(sub)
     _add_sample(sub)
     args = parser.parse_args(argv)
     try:
-        commands = {"triangulate": cmd_triangulate, "check": cmd_check, "render": cmd_render, "sample": cmd_sample}
+        commands = dict(
+            triangulate=cmd_triangulate, check=cmd_check, render=cmd_render, toolpath=cmd_toolpath, sample=cmd_sample
+        )
         return commands[args.command](args)
     except ScanmeshError as exc:
         msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always

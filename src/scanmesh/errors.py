@@ -23,7 +23,8 @@ def require_extra(module, extra, what):
     """Import an optional dependency, or refuse in one line naming the extra that installs it.
 
     The extras are pyproject.toml's: e57 (pye57), pcd (pypcd4), raster
-    (tifffile, Pillow) and pictures (matplotlib); "all" has every one.
+    (tifffile, Pillow), pictures (matplotlib) and toolpath (opencamlib);
+    "all" has every one.
     """
     try:
         return importlib.import_module(module)
