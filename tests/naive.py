@@ -114,3 +114,26 @@ def barycentric_blocks(vxy, tri, points_of):
             m[k] = lam.T @ lam
             r[k] = lam.T @ p[:, 2]
     return m, r
+
+
+def paper_vertex_heights(tv, planes, vxy, rule):
+    """z_max, z_min or z_avg (rule 0, 1, 2) of the incident planes at each vertex (NaN: no triangle)."""
+    values = [[] for _ in range(len(vxy))]
+    for t, (a, b, c) in zip(tv, planes, strict=True):
+        for v in t:
+            values[v].append(a * vxy[v, 0] + b * vxy[v, 1] + c)
+    pick = (np.max, np.min, np.mean)[rule]
+    return np.array([pick(z) if z else np.nan for z in values])
+
+
+def regions(neighbours, member):
+    """Connected components of the member triangles over shared sides (scipy's graph labelling)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = np.repeat(np.arange(len(neighbours)), 3)
+    n = neighbours.ravel()
+    keep = (n >= 0) & member[t] & member[np.maximum(n, 0)]
+    graph = coo_matrix((np.ones(keep.sum()), (t[keep], n[keep])), shape=(len(member), len(member)))
+    _, label = connected_components(graph, directed=False)
+    return np.where(member, label, -1)

@@ -6,7 +6,7 @@ import pytest
 import naive
 import scanmesh
 from scanmesh import fit, moves
-from scanmesh.layout import FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
+from scanmesh.layout import FILTERED, FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
 from scanmesh.mesh import Mesh
 
 
@@ -245,3 +245,42 @@ def test_coarsening_keeps_every_point_within_the_precision():
     r = scanmesh.triangulate(cloud, precision=0.01, nseg=(12, 12))
     assert r.stats.collapsed_edges > 0
     assert naive.c0_error(r.vertices, r.triangles, cloud) <= 0.01
+
+
+@pytest.mark.parametrize("rule", [fit.Z_MAX, fit.Z_MIN, fit.Z_AVG])
+def test_paper_vertex_heights_match_the_incident_planes(rule):
+    rng = np.random.default_rng(15)
+    xy = rng.uniform(0, 12, (3000, 2))
+    cloud = np.column_stack([xy, np.sin(xy[:, 0]) + 0.1 * xy[:, 1] ** 2])
+    mesh, fr = _grid_mesh(cloud, (4, 3))
+    fit.fit_mesh(mesh, True)
+    nt, nv = mesh.nt, mesh.nv
+    out = np.empty(nv)
+    zshift = float(fr.shift[2])
+    fit.vertex_heights(
+        nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, np.inf, out
+    )
+    live = (mesh.tflag[:nt] & FILTERED) == 0
+    vxy = np.column_stack([mesh.vx[:nv], mesh.vy[:nv]])
+    want = naive.paper_vertex_heights(mesh.tv[:nt][live], mesh.tplane[:nt][live], vxy, rule)
+    snapped = (want + zshift).astype(np.float32).astype(np.float64) - zshift  # the STL's float32 heights
+    seen = np.isfinite(want)
+    assert seen.sum() > 0.9 * nv and (out[:nv][~seen] == 0).all()
+    assert np.allclose(out[:nv][seen], snapped[seen], atol=1e-12)
+
+
+def test_empty_regions_match_graph_components():
+    from scanmesh.trim import empty_regions
+
+    rng = np.random.default_rng(16)
+    cloud = np.column_stack([rng.uniform(0, 10, (500, 2)), np.zeros(500)])
+    mesh, _ = _grid_mesh(cloud, (12, 9))
+    nt = mesh.nt
+    empty = rng.random(nt) < 0.45
+    label, count = empty_regions(nt, mesh.tn, empty)
+    want = naive.regions(mesh.tn[:nt], empty)
+    assert count == len(np.unique(want[empty]))
+    # the same partition, whatever the label numbers
+    pairs = np.unique(np.column_stack([label[empty], want[empty]]), axis=0)
+    assert len(pairs) == count == len(np.unique(pairs[:, 0])) == len(np.unique(pairs[:, 1]))
+    assert (label[~empty] == -1).all()
