@@ -221,3 +221,17 @@ def test_time_estimate_is_length_over_feed():
     want = 20.0 / 100 + 7.0 / 10 + prog.rapid_length / 1000
     assert prog.minutes == pytest.approx(want)
     assert " M3" not in prog.text  # spindle 0: no spindle word
+
+
+def test_a_local_origin_is_stated_in_the_program(tmp_path, capsys):
+    cloud = sample("first", 3000, seed=2) * [0.2, 0.2, 0.2] + [500000.0, 4000000.0, 100.0]  # UTM-sized
+    write_cloud(tmp_path / "u.npy", cloud)
+    assert main(["triangulate", str(tmp_path / "u.npy"), "-o", str(tmp_path / "u.stl"), "--precision", "0.05"]) == 0
+    out = tmp_path / "u.nc"
+    assert (
+        main(["toolpath", str(tmp_path / "u.stl"), "-o", str(out), "--no-roughing", "--stepover", "1", "--quiet"]) == 0
+    )
+    head = out.read_text().splitlines()[0]
+    assert "coordinates relative to origin 500000,4000000,100" in head
+    xyz = np.array([m[1:] for m in tp.parse_gcode(out.read_text())][1:], dtype=float)
+    assert np.abs(xyz[:, :2]).max() < 100  # the program runs in the STL's local frame

@@ -15,13 +15,14 @@ nothing half-written).
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 
 import numpy as np
 
 from .errors import ScanmeshError, require_extra
-from .write import unit_label
+from .write import check_outputs, staged_outputs, unit_label
 
 
 def _add_triangulate(sub):
@@ -189,20 +190,6 @@ def _parse_origin(text):
     if len(vals) != 3 or not np.all(np.isfinite(vals)):
         raise ScanmeshError(f"--origin must be X,Y,Z numbers, got {text!r}")
     return tuple(vals)
-
-
-def _check_output(out, inputs):
-    out_abs = os.path.abspath(out)
-    for path in inputs:
-        if os.path.exists(path) and os.path.exists(out_abs) and os.path.samefile(path, out_abs):
-            raise ScanmeshError(f"{out}: the output would overwrite the input")
-    folder = os.path.dirname(out_abs)
-    if not os.path.isdir(folder):
-        raise ScanmeshError(f"cannot write {out}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise ScanmeshError(f"cannot write {out}: folder {folder} is not writable")
-    if os.path.isdir(out_abs):
-        raise ScanmeshError(f"cannot write {out}: it is a folder")
 
 
 def _check_report_folder(folder):
@@ -430,12 +417,13 @@ def cmd_triangulate(args):
     from .read import load
 
     t_start = time.perf_counter()
-    _check_output(args.output, [args.cloud])
-    if args.json:
-        _check_output(args.json, [args.cloud, args.output])
+    outputs = {"-o": args.output, "--json": args.json}
     if args.report:
         _check_report_folder(args.report)
         require_extra("matplotlib", "pictures", "--report")
+        outputs.update({"--report": os.path.join(args.report, "report.html")})
+        outputs.update({"--report picture": os.path.join(args.report, "view.png")})
+    check_outputs(outputs, [args.cloud], new_folders=[args.report] if args.report else ())
     progress = _Progress(args.precision, args.quiet)
     seconds = {}
     try:
@@ -446,22 +434,23 @@ def cmd_triangulate(args):
         cloud, removed = _condition(cloud, args)
         seconds["read"] = time.perf_counter() - t0
         result = triangulate(cloud, **_mesh_options(args, _warn_noise(args, progress)))
+        if not args.report:
+            del cloud  # the report maps the error of every point; nothing else needs the cloud now
+    finally:
+        progress.stop()
+    with staged_outputs():  # the STL, the JSON and the report land together, or none does
         t0 = time.perf_counter()
         result.to_stl(args.output, ascii=args.ascii, units=meta.get("units"))
         seconds["write"] = time.perf_counter() - t0
-        if not args.report:
-            del cloud
-    finally:
-        progress.stop()
-    stats = result.stats
-    seconds["total"] = time.perf_counter() - t_start
-    _add_run_facts(stats, args, meta, removed, points_read, seconds)
-    if args.json:
-        _write_json(args.json, stats.to_json())
-    if args.report:
-        from .report import write_report
+        stats = result.stats
+        seconds["total"] = time.perf_counter() - t_start
+        _add_run_facts(stats, args, meta, removed, points_read, seconds)
+        if args.json:
+            _write_json(args.json, stats.to_json())
+        if args.report:
+            from .report import write_report
 
-        write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
+            write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
     if not args.quiet:
         _summary(stats, args.output)
     if not stats.precision_met:
@@ -508,6 +497,7 @@ def cmd_check(args):
     from .check import check_files
     from .read import read_cloud
 
+    check_outputs({"--json": args.json}, [args.mesh, args.cloud])
     cloud, _ = _condition(read_cloud(args.cloud, **_load_options(args)), args)
     report = check_files(args.mesh, cloud, precision=args.precision, origin=_parse_origin(args.origin))
     report["cloud"] = os.path.abspath(args.cloud)
@@ -524,7 +514,7 @@ def cmd_render(args):
     from .read_mesh import header_unit, mesh_with_origin, read_mesh
     from .render import render
 
-    _check_output(args.output, [args.mesh] + ([args.cloud] if args.cloud else []))
+    check_outputs({"-o": args.output}, [args.mesh, args.cloud])
     require_extra("matplotlib", "pictures", "scanmesh render")
     facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
     unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
@@ -559,11 +549,7 @@ def cmd_toolpath(args):
         dialect=args.dialect,
     )
     opts.check()
-    outputs = [args.output] + [p for p in (args.json, args.preview) if p]
-    if len({os.path.abspath(p) for p in outputs}) < len(outputs):
-        raise ScanmeshError("the outputs must be different files")
-    for out in outputs:
-        _check_output(out, [args.mesh])
+    check_outputs({"-o": args.output, "--json": args.json, "--preview": args.preview}, [args.mesh])
     require_extra("opencamlib", "toolpath", "scanmesh toolpath")
     if args.preview:
         require_extra("matplotlib", "pictures", "--preview")
@@ -577,14 +563,15 @@ def cmd_toolpath(args):
         progress.stop()
     from .write import _atomic_write
 
-    _atomic_write(args.output, lambda fh: fh.write(job.program.text.encode("ascii")))
     figures = dict(job.figures(opts), mesh=os.path.abspath(args.mesh), output=os.path.abspath(args.output))
     figures.update(facets=int(len(facets)), origin=list(origin), unit=unit, seconds=time.perf_counter() - t0)
-    if args.preview:
-        title = f"{os.path.basename(args.mesh)}: {opts.tool}, {opts.strategy}"
-        tp.preview(args.preview, facets, job.finishing, title, unit=unit, roughing_passes=job.roughing)
-    if args.json:
-        _write_json(args.json, figures)
+    with staged_outputs():
+        _atomic_write(args.output, lambda fh: fh.write(job.program.text.encode("ascii")))
+        if args.preview:
+            title = f"{os.path.basename(args.mesh)}: {opts.tool}, {opts.strategy}"
+            tp.preview(args.preview, facets, job.finishing, title, unit=unit, roughing_passes=job.roughing)
+        if args.json:
+            _write_json(args.json, figures)
     if not args.quiet:
         _print_toolpath(figures)
     return 0
@@ -639,6 +626,7 @@ def _print_toolpath(f):
 def cmd_sample(args):
     from .samples import sample, write_cloud
 
+    check_outputs({"-o": args.output}, [])
     pts = sample(
         args.name, None if args.n is None else int(args.n), seed=args.seed, noise=args.noise, outliers=args.outliers
     )
@@ -662,6 +650,7 @@ def main(argv=None):
     _add_toolpath(sub)
     _add_sample(sub)
     args = parser.parse_args(argv)
+    previous = _on_sigterm(_terminated)  # SIGTERM cleans up as Ctrl-C does
     try:
         commands = dict(
             triangulate=cmd_triangulate, check=cmd_check, render=cmd_render, toolpath=cmd_toolpath, sample=cmd_sample
@@ -677,6 +666,20 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        _on_sigterm(previous)
+
+
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _on_sigterm(handler):
+    """Install a SIGTERM handler (main thread only, where signals are delivered); returns the old one."""
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, TypeError):  # not the main thread, or no previous Python handler to restore
+        return None
 
 
 if __name__ == "__main__":

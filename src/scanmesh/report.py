@@ -112,7 +112,7 @@ def _table(rows):
 def write_report(folder: str | os.PathLike, result, cloud: np.ndarray, name: str = "mesh") -> str:
     """Write ``folder/report.html`` (and ``folder/view.png``) for a Triangulation of ``cloud``."""
     from .render import render
-    from .write import _atomic_write
+    from .write import _atomic_write, pending
 
     os.makedirs(folder, exist_ok=True)
     s = result.stats
@@ -121,7 +121,7 @@ def write_report(folder: str | os.PathLike, result, cloud: np.ndarray, name: str
     png_path = os.path.join(folder, "view.png")
     unit = unit_label(s.units)
     render(v + origin, result.triangles, png_path, cloud=cloud, precision=s.precision, title=name, unit=unit)
-    with open(png_path, "rb") as fh:
+    with open(pending(png_path), "rb") as fh:  # staged with the other outputs until the run ends
         png = base64.b64encode(fh.read()).decode()
     summary = _table(
         [

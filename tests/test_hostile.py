@@ -1,0 +1,141 @@
+"""Issue 12's data-loss classes: no output of any command may destroy an input, another output or a special file."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from scanmesh.cli import main
+from scanmesh.samples import sample, write_cloud
+
+
+@pytest.fixture
+def job(tmp_path):
+    """A cloud, a mesh made from it, and their bytes, to prove nothing was touched."""
+    write_cloud(tmp_path / "cl.xyz", sample("first", 3000, seed=4) * [0.2, 0.2, 0.2])
+    assert main(["triangulate", str(tmp_path / "cl.xyz"), "-o", str(tmp_path / "m.stl"), "--quiet"]) == 0
+    return tmp_path, {p: p.read_bytes() for p in (tmp_path / "cl.xyz", tmp_path / "m.stl")}
+
+
+def _untouched(files):
+    return all(p.read_bytes() == b for p, b in files.items())
+
+
+def _one_line(capsys, says):
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and says in err, err
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        # class 1: every output of every command refuses to be an input
+        (["check", "{m}", "{c}", "--json", "{c}"], "would overwrite the input"),
+        (["check", "{m}", "{c}", "--json", "{m}"], "would overwrite the input"),
+        (["render", "{m}", "--cloud", "{c}", "-o", "{c}"], "would overwrite the input"),
+        (["triangulate", "{c}", "-o", "{m}", "--json", "{c}"], "would overwrite the input"),
+        (["toolpath", "{m}", "-o", "{d}/p.nc", "--json", "{m}"], "would overwrite the input"),
+        (["triangulate", "{c}", "-o", "{d}/link.stl"], "would overwrite the input"),  # a symlink to the cloud
+        # class 3: outputs may not overwrite each other
+        (["triangulate", "{c}", "-o", "{d}/s.stl", "--json", "{d}/s.stl"], "outputs must be different"),
+        (["triangulate", "{c}", "-o", "{d}/s.stl", "--json", "{d}/rep/report.html", "--report", "{d}/rep"], "outputs"),
+        (["toolpath", "{m}", "-o", "{d}/p.nc", "--preview", "{d}/p.nc"], "outputs must be different"),
+    ],
+)
+def test_an_output_is_never_an_input_or_another_output(job, argv, says, capsys):
+    d, files = job
+    os.symlink(d / "cl.xyz", d / "link.stl")
+    fill = dict(m=d / "m.stl", c=d / "cl.xyz", d=d)
+    assert main([a.format(**fill) for a in argv]) == 2
+    _one_line(capsys, says)
+    assert _untouched(files) and not (d / "s.stl").exists() and not (d / "p.nc").exists()
+
+
+def test_a_report_folder_holding_an_input_is_refused(job, capsys):
+    d, files = job
+    (d / "rep").mkdir()
+    write_cloud(d / "rep" / "view.png.xyz", sample("first", 100, seed=1))
+    os.rename(d / "rep" / "view.png.xyz", d / "rep" / "view.png")  # a cloud (text) named like the picture
+    before = (d / "rep" / "view.png").read_bytes()
+    argv = ["triangulate", str(d / "rep" / "view.png"), "-o", str(d / "o.stl"), "--report", str(d / "rep")]
+    assert main(argv) == 2
+    _one_line(capsys, "would overwrite the input")
+    assert (d / "rep" / "view.png").read_bytes() == before and not (d / "o.stl").exists()
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_special_files_are_refused_and_stay_special(job, kind, capsys):
+    d, files = job
+    target = d / "special"
+    if kind == "fifo":
+        os.mkfifo(target)
+    else:
+        os.symlink("/dev/null", target)
+    mode = os.stat(target).st_mode
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(target), "--quiet"]) == 2
+    _one_line(capsys, "not a regular file")
+    assert os.stat(target).st_mode == mode and _untouched(files)
+
+
+def test_a_read_only_output_is_refused(job, capsys):
+    d, files = job
+    out = d / "ro.stl"
+    out.write_bytes(b"keep me")
+    os.chmod(out, 0o444)
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(out), "--quiet"]) == 2
+    _one_line(capsys, "read-only")
+    assert out.read_bytes() == b"keep me"
+
+
+def test_a_symlinked_output_is_followed_and_the_link_stays(job):
+    d, _ = job
+    (d / "real.stl").write_bytes(b"old")
+    os.symlink(d / "real.stl", d / "alias.stl")
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "alias.stl"), "--quiet"]) == 0
+    assert os.path.islink(d / "alias.stl") and (d / "real.stl").read_bytes()[:13] == b"scanmesh STL,"
+
+
+def test_outputs_land_together_or_not_at_all(job, monkeypatch, capsys):
+    """Class 4: a full disk while the JSON is written keeps the old STL (and no temporary file is left)."""
+    d, _ = job
+    out, js = d / "o.stl", d / "o.json"
+    out.write_bytes(b"previous mesh")
+    import scanmesh.cli as cli
+    from scanmesh.write import _atomic_write
+
+    def full_disk(fh):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "_write_json", lambda path, data: _atomic_write(path, full_disk))
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(out), "--json", str(js), "--quiet"]) == 2
+    _one_line(capsys, "No space left on device")
+    assert out.read_bytes() == b"previous mesh" and not js.exists()
+    assert not [p for p in os.listdir(d) if p.startswith(".scanmesh-")]
+
+
+def test_sigterm_is_handled_as_ctrl_c_and_leaves_no_temporary_file(tmp_path):
+    write_cloud(tmp_path / "big.npy", sample("first", 400000, seed=0))
+    out = tmp_path / "o.stl"
+    out.write_bytes(b"previous mesh")
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "big.npy"), "-o", str(out), "--quiet"]
+    proc = subprocess.Popen(argv + ["--precision", "0.0005"], stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # reading and meshing by now
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and err.strip().endswith("interrupted"), (proc.returncode, err)
+    assert out.read_bytes() == b"previous mesh"
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".scanmesh-")]
+
+
+def test_output_to_a_link_to_stdout_is_refused_when_stdout_is_a_pipe(job):
+    d, files = job
+    os.symlink("/proc/self/fd/1", d / "out.stl")
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "triangulate", str(d / "cl.xyz"), "-o", str(d / "out.stl"), "--quiet"]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "not a regular file" in done.stderr and done.stdout == ""
+    assert os.path.islink(d / "out.stl") and _untouched(files)
