@@ -1,11 +1,13 @@
 """Issue 12's data-loss classes: no output of any command may destroy an input, another output or a special file."""
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from scanmesh.cli import main
@@ -139,3 +141,41 @@ def test_output_to_a_link_to_stdout_is_refused_when_stdout_is_a_pipe(job):
     done = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and "not a regular file" in done.stderr and done.stdout == ""
     assert os.path.islink(d / "out.stl") and _untouched(files)
+
+
+def _facets_stl(path, facets):
+    from scanmesh.write import STL_RECORD
+
+    rec = np.zeros(len(facets), STL_RECORD)
+    rec["v"] = facets
+    rec["normal"] = [0, 0, 1]
+    with open(path, "wb") as fh:
+        fh.write(b"x" * 80 + np.uint32(len(facets)).tobytes() + rec.tobytes())
+
+
+@pytest.mark.parametrize("case", ["shifted", "upside-down", "nan-vertex"])
+def test_check_fails_a_mesh_that_misses_the_cloud_or_is_not_finite(job, case, capsys):
+    """Class 7: 0% covered is a failure; NaN corners make the mesh invalid and the JSON stays JSON."""
+    d, _ = job
+    from scanmesh.read_mesh import read_mesh
+
+    facets = read_mesh(d / "m.stl")[0]
+    if case == "shifted":
+        facets = facets + [1000.0, 0.0, 0.0]
+    elif case == "upside-down":
+        facets = facets * [1.0, -1.0, -1.0]  # a --up=-z mesh (turned about X) checked without --up
+        facets = facets[:, ::-1]
+    else:
+        facets = facets.copy()
+        facets[3, 1, 2] = np.nan
+    _facets_stl(d / "bad.stl", facets)
+    js = d / "bad.json"
+    assert main(["check", str(d / "bad.stl"), str(d / "cl.xyz"), "--json", str(js), "--quiet"]) == 1
+    text = js.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    rep = json.loads(text)
+    assert not rep["passed"]
+    if case == "nan-vertex":
+        assert rep["nonfinite_facets"] == 1 and not rep["valid"]
+    else:
+        assert rep["covered_fraction"] < 0.5

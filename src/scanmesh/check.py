@@ -30,7 +30,7 @@ from numba import njit, prange
 from .errors import InputError, ScanmeshError
 from .read import read_cloud
 from .read_mesh import mesh_with_origin
-from .tolerances import NUMBA_OPTS
+from .tolerances import MIN_COVERED_FRACTION, NUMBA_OPTS
 
 # relative tolerances of the referee (of a facet's or edge's own size)
 INSIDE_REL = 1e-9  # barycentric slack when locating a point in a facet
@@ -398,15 +398,32 @@ def _overreach(v, tri, fi, cloud, centre):
 
 
 def check_mesh(
-    facets: np.ndarray, cloud: np.ndarray, precision: float | None = None, normals: np.ndarray | None = None
+    facets: np.ndarray,
+    cloud: np.ndarray,
+    precision: float | None = None,
+    normals: np.ndarray | None = None,
+    min_covered: float = MIN_COVERED_FRACTION,
 ) -> dict:
-    """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures."""
+    """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures.
+
+    The mesh passes when it is valid (no overlap, T-junction, non-manifold,
+    degenerate, downward or non-finite facet, no stored normal against its
+    vertex order), covers at least ``min_covered`` of the points, and (with
+    ``precision``) holds every covered point within it.
+    """
     facets = np.asarray(facets, dtype=np.float64)
     cloud = np.asarray(cloud, dtype=np.float64)
     if facets.ndim != 3 or facets.shape[1:] != (3, 3) or len(facets) == 0:
         raise InputError("the mesh has no facets")
-    if not np.isfinite(cloud.sum()):
-        cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    finite = np.isfinite(facets).all(axis=(1, 2))
+    if not finite.all():  # measured without them; they make the mesh invalid
+        facets = facets[finite]
+        normals = None if normals is None else normals[finite]
+        if len(facets) == 0:
+            raise InputError("the mesh has no facet with finite coordinates")
+    with np.errstate(invalid="ignore", over="ignore"):
+        if not np.isfinite(cloud.sum()):
+            cloud = cloud[np.isfinite(cloud).all(axis=1)]
     if len(cloud) == 0:
         raise InputError("the cloud has no finite points")
     centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
@@ -434,7 +451,9 @@ def check_mesh(
         and faults["degenerate"] == 0
         and faults["down"] == 0
         and faults["normals_bad"] == 0
+        and bool(finite.all())
     )
+    covered_fraction = covered / len(cloud)
     return dict(
         triangles=int(len(tri)),
         vertices=int(len(verts)),
@@ -448,7 +467,9 @@ def check_mesh(
         t_junctions=tj,
         points=int(len(cloud)),
         points_covered=covered,
-        covered_fraction=covered / len(cloud),
+        covered_fraction=covered_fraction,
+        min_covered=min_covered,
+        nonfinite_facets=int((~finite).sum()),
         max_error=max_error,
         rms_error=float(np.sqrt(np.dot(err, err) / covered)) if covered else 0.0,
         worst_point=[float(c) for c in cloud[worst]] if covered else None,
@@ -462,7 +483,7 @@ def check_mesh(
         hole_narrowest=holes[0][1] if holes else None,
         hole_sizes=[dict(area=a, width=w) for a, w, _ in holes[:20]],
         valid=bool(valid),
-        passed=bool(valid and (precision is None or max_error <= precision)),
+        passed=bool(valid and covered_fraction >= min_covered and (precision is None or max_error <= precision)),
     )
 
 
@@ -473,6 +494,7 @@ def check_files(
     origin: tuple[float, float, float] | None = None,
     up: str = "+z",
     load_options: dict | None = None,
+    min_covered: float = MIN_COVERED_FRACTION,
 ) -> dict:
     """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
@@ -489,7 +511,9 @@ def check_files(
         cloud = to_up(read_cloud(cloud, **(load_options or {})), up)
     else:
         cloud_name = None
-    report = check_mesh(facets + np.asarray(origin, dtype=np.float64), cloud, precision=precision, normals=normals)
+    report = check_mesh(
+        facets + np.asarray(origin, dtype=np.float64), cloud, precision, normals=normals, min_covered=min_covered
+    )
     report["mesh"] = os.path.abspath(mesh_path)
     report["cloud"] = cloud_name
     report["origin"] = list(origin)

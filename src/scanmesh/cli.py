@@ -126,6 +126,12 @@ def _add_check(sub):
     p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh")
     p.add_argument("cloud", help="the point cloud the mesh should approximate")
     p.add_argument("--precision", type=float, default=None, help="fail (exit 1) when the max error exceeds this")
+    p.add_argument(
+        "--min-covered",
+        type=float,
+        default=0.999,
+        help="fail (exit 1) when the mesh covers less of the cloud than this fraction (default 0.999)",
+    )
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
     _add_input_options(p)
@@ -202,9 +208,10 @@ def _check_report_folder(folder):
 
 
 def _write_json(path, data):
+    from .stats import json_safe
     from .write import _atomic_write
 
-    text = json.dumps(data, indent=2, sort_keys=True).encode()
+    text = json.dumps(json_safe(data), indent=2, sort_keys=True, allow_nan=False).encode()  # NaN is not JSON: null
     _atomic_write(path, lambda fh: fh.write(text))
 
 
@@ -476,7 +483,13 @@ def _print_check(r):
     t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
     if r["worst_point"] is not None:
         t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
-    t.add_row("Covered points", f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%)")
+    t.add_row(
+        "Covered points",
+        f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%; "
+        f"at least {100 * r['min_covered']:g}% to pass)",
+    )
+    if r["nonfinite_facets"]:
+        t.add_row("Facets with NaN or infinite corners", f"{r['nonfinite_facets']:,} (the mesh is invalid)")
     t.add_row(
         "Overlaps / T-junctions / non-manifold", f"{r['overlaps']} / {r['t_junctions']} / {r['non_manifold_edges']}"
     )
@@ -498,8 +511,14 @@ def cmd_check(args):
     from .read import read_cloud
 
     check_outputs({"--json": args.json}, [args.mesh, args.cloud])
+    if not (0 <= args.min_covered <= 1):
+        raise ScanmeshError(f"--min-covered must be between 0 and 1, got {args.min_covered}")
+    if args.precision is not None and not (args.precision > 0 and np.isfinite(args.precision)):
+        raise ScanmeshError(f"--precision must be a positive number, got {args.precision}")
     cloud, _ = _condition(read_cloud(args.cloud, **_load_options(args)), args)
-    report = check_files(args.mesh, cloud, precision=args.precision, origin=_parse_origin(args.origin))
+    report = check_files(
+        args.mesh, cloud, precision=args.precision, origin=_parse_origin(args.origin), min_covered=args.min_covered
+    )
     report["cloud"] = os.path.abspath(args.cloud)
     if args.json:
         _write_json(args.json, report)

@@ -103,15 +103,15 @@ class Stats:
             value = getattr(self, f.name)
             if f.name in _CLI_FIELDS and (value is None or value == {}):
                 continue
-            out[f.name] = _plain(value)
+            out[f.name] = json_safe(value)
         return out
 
 
-def _plain(value):
+def json_safe(value):
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, (np.integer, np.bool_)):
         return value.item()
     if isinstance(value, (float, np.floating)):
