@@ -198,8 +198,10 @@ def _parse_origin(text):
     return tuple(vals)
 
 
-def _check_report_folder(folder):
-    folder = os.path.abspath(folder)
+def _check_report_folder(folder, others=()):
+    folder = os.path.realpath(folder)
+    if any(p and os.path.realpath(p) == folder for p in others):
+        raise ScanmeshError(f"--report {folder}: the same path as another input or output")
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise ScanmeshError(f"--report {folder}: exists and is not a folder")
     parent = folder if os.path.isdir(folder) else os.path.dirname(folder)
@@ -426,7 +428,7 @@ def cmd_triangulate(args):
     t_start = time.perf_counter()
     outputs = {"-o": args.output, "--json": args.json}
     if args.report:
-        _check_report_folder(args.report)
+        _check_report_folder(args.report, [args.cloud, args.output, args.json])
         require_extra("matplotlib", "pictures", "--report")
         outputs.update({"--report": os.path.join(args.report, "report.html")})
         outputs.update({"--report picture": os.path.join(args.report, "view.png")})
@@ -646,6 +648,13 @@ def cmd_sample(args):
     from .samples import sample, write_cloud
 
     check_outputs({"-o": args.output}, [])
+    n = args.n
+    if n is not None and not (np.isfinite(n) and 3 <= n <= 1e9 and n == int(n)):
+        raise ScanmeshError(f"-n must be a whole number of points from 3 to 1e9, got {n:g}")
+    if not (np.isfinite(args.noise) and args.noise >= 0):
+        raise ScanmeshError(f"--noise must be >= 0, got {args.noise:g}")
+    if not (0 <= args.outliers <= 1):
+        raise ScanmeshError(f"--outliers must be a fraction between 0 and 1, got {args.outliers:g}")
     pts = sample(
         args.name, None if args.n is None else int(args.n), seed=args.seed, noise=args.noise, outliers=args.outliers
     )

@@ -87,8 +87,12 @@ def top_surface(points):
     """
     xy = points[:, :2]
     lo = xy.min(axis=0)
-    ext = np.maximum(xy.max(axis=0) - lo, 1e-300)
-    spacing = np.sqrt(ext[0] * ext[1] / len(points))
+    ext = xy.max(axis=0) - lo
+    # points on one line in XY (or at one XY) have no area: space them along the line instead
+    spacing = max(np.sqrt(ext[0] * ext[1] / len(points)), max(ext[0], ext[1]) / len(points))
+    if not spacing > 0:  # one XY position: the top point is the top surface
+        keep = points[:, 2] == points[:, 2].max()
+        return points[keep], int((~keep).sum())
     cell = TOP_CELL_SPACINGS * spacing
     nx = int(np.ceil(ext[0] / cell)) + 1
     ij = np.floor((xy - lo) / cell).astype(np.int64)

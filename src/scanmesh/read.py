@@ -10,7 +10,11 @@ filter kept); :func:`read_cloud` just the points.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
+import sys
+import tempfile
 
 import numpy as np
 
@@ -89,6 +93,41 @@ def load(
         scale, else 1.
     """
     path = os.fspath(path)
+    with _seekable(path) as real:
+        try:
+            return _load(real, classes, returns, dem_encoding, pixel_size)
+        except InputError as exc:
+            if real == path:
+                raise
+            raise InputError(str(exc).replace(real, path)) from None  # name what the user gave
+
+
+@contextlib.contextmanager
+def _seekable(path):
+    """A path the readers can open twice: ``-`` (stdin), a FIFO or a device is first copied to a temporary file.
+
+    Sniffing the format reads the head of a file and the reader opens it
+    again; a stream would lose that head (or block for a second writer).
+    """
+    special = path == "-" or (os.path.exists(path) and not os.path.isfile(path) and not os.path.isdir(path))
+    if not special:
+        yield path
+        return
+    suffix = "" if path == "-" else os.path.splitext(path)[1]
+    fd, tmp = tempfile.mkstemp(prefix=".scanmesh-input-", suffix=suffix)
+    try:
+        with os.fdopen(fd, "wb") as out:
+            if path == "-":
+                shutil.copyfileobj(sys.stdin.buffer, out, 1 << 20)
+            else:
+                with open(path, "rb") as src:
+                    shutil.copyfileobj(src, out, 1 << 20)
+        yield tmp
+    finally:
+        os.unlink(tmp)
+
+
+def _load(path, classes, returns, dem_encoding, pixel_size):
     kind = sniff(path)
     if kind not in ("las",) and (classes is not None or returns != "all"):
         raise InputError(f"{path}: --classes and --returns apply to LAS/LAZ files only, this is {kind.upper()}")
@@ -267,37 +306,60 @@ def _read_raster(path, kind, encoding, pixel_size, meta):
 
 
 def _text_layout(path):
-    """(rows to skip, delimiter) from the first lines of a text cloud."""
+    """(rows to skip, delimiter, the x, y, z columns) from the first lines of a text cloud.
+
+    A first line that is not numbers is a header; when it names columns x,
+    y and z (any case, quoted or not) those columns are read, else the first
+    three.  A UTF-8 byte-order mark is not part of the first value.
+    """
     skip = 0
     with open(path, "rb") as fh:
         for raw in fh:
             try:
-                line = raw.decode("utf-8").strip()
+                line = raw.decode("utf-8-sig" if skip == 0 else "utf-8").strip()
             except UnicodeDecodeError:
                 raise InputError(f"{path}: not a text point cloud (binary data on line {skip + 1})") from None
             if not line or line.startswith("#") or line.startswith("//"):
                 skip += 1
                 continue
             delim = "," if "," in line else (";" if ";" in line else None)
-            fields = line.split(delim)
+            fields = [f.strip().strip("\"'").lower() for f in line.split(delim)]
             try:
                 if len(fields) < 3:
                     raise ValueError
                 [float(f) for f in fields[:3]]
             except ValueError:
-                return skip + 1, delim  # a header line
-            return skip, delim
-    return skip, None
+                return skip + 1, delim, _named_columns(path, fields)  # a header line
+            return skip, delim, (0, 1, 2)
+    return skip, None, (0, 1, 2)
+
+
+def _named_columns(path, names):
+    """The indices of x, y and z in a header's names; the first three columns when it names none."""
+    if not {"x", "y", "z"} & set(names):
+        return (0, 1, 2)
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise InputError(f"{path}: the header names columns but not {', '.join(missing)}")
+    return tuple(names.index(c) for c in ("x", "y", "z"))
 
 
 def _read_text(path):
-    skip, delim = _text_layout(path)
+    skip, delim, cols = _text_layout(path)
     import warnings
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an empty body is reported below, not as a warning
-            a = np.loadtxt(path, delimiter=delim, skiprows=skip, usecols=(0, 1, 2), comments=("#", "//"), ndmin=2)
+            a = np.loadtxt(
+                path,
+                delimiter=delim,
+                skiprows=skip,
+                usecols=cols,
+                comments=("#", "//"),
+                ndmin=2,
+                encoding="utf-8-sig",
+            )
     except (ValueError, IndexError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else "unparsable"
         raise InputError(f"{path}: not a numeric x y z table ({msg})") from None

@@ -17,8 +17,17 @@ from .errors import InputError
 def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray | None, str]:
     """Read a triangle mesh as (facets (T, 3, 3) float64, stored normals (T, 3) or None, header text)."""
     path = os.fspath(path)
+    facets, normals, header = _read_any_mesh(path)
+    if len(facets) == 0:
+        raise InputError(f"{path}: the mesh has no facets")
+    return facets, normals, header
+
+
+def _read_any_mesh(path):
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise InputError(f"{path}: is a folder, not a mesh file")
     with open(path, "rb") as fh:
         data = fh.read()
     if not data:
@@ -28,9 +37,11 @@ def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray | None, s
         return _read_ply_mesh(path) + ("",)
     if ext == ".obj":
         return _read_obj(path, data), None, ""
+    ascii_like = data.lstrip()[:5].lower() == b"solid" and b"endfacet" in data[:4096].lower()
     if len(data) >= 84:
         n = int(np.frombuffer(data, "<u4", 1, 80)[0])
-        if len(data) == 84 + 50 * n:
+        # exactly its records, or (not ASCII) its records then padding some writers add
+        if len(data) == 84 + 50 * n or (len(data) > 84 + 50 * n and not ascii_like):
             rec = np.frombuffer(data, np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), n, 84)
             return rec["v"].astype(np.float64), rec["n"].astype(np.float64), data[:80].decode("ascii", "replace")
     if data.lstrip()[:5].lower() == b"solid":
@@ -41,7 +52,8 @@ def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray | None, s
 _FLOAT = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
 
 
-def _read_ascii_stl(path, data):
+def _read_ascii_stl(path, raw):
+    data = raw.lower()  # keywords may be upper case (SOLID, FACET NORMAL, VERTEX); 1E-3 reads as 1e-3
     verts = re.findall(rb"vertex\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
     norms = re.findall(rb"facet\s+normal\s+" + _FLOAT + rb"\s+" + _FLOAT + rb"\s+" + _FLOAT, data)
     nfacet = data.count(b"endfacet")
@@ -49,7 +61,7 @@ def _read_ascii_stl(path, data):
         raise InputError(f"{path}: truncated or malformed ASCII STL")
     v = np.array(verts, dtype=np.float64).reshape(-1, 3, 3)
     n = np.array(norms, dtype=np.float64).reshape(-1, 3)
-    return v, n, data.split(b"\n", 1)[0].decode("ascii", "replace")
+    return v, n, raw.split(b"\n", 1)[0].decode("ascii", "replace")
 
 
 def _read_ply_mesh(path):
@@ -70,25 +82,34 @@ def _read_ply_mesh(path):
 
 
 def _read_obj(path, data):
+    """Vertices and faces of a Wavefront OBJ; polygons fan-triangulated.
+
+    A negative index counts back from the vertices read so far (OBJ's rule),
+    so it is resolved when its face is read, not at the end.
+    """
     v = []
     f = []
-    try:
-        for line in data.decode("utf-8", "replace").splitlines():
-            parts = line.split()
-            if not parts:
-                continue
+    for number, line in enumerate(data.decode("utf-8", "replace").splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        try:
             if parts[0] == "v":
+                if len(parts) < 4:
+                    raise InputError(f"{path}: line {number}: a vertex needs x, y and z")
                 v.append([float(p) for p in parts[1:4]])
             elif parts[0] == "f":
                 idx = [int(p.split("/")[0]) for p in parts[1:]]
-                for k in range(1, len(idx) - 1):  # fan-triangulate polygons
+                idx = [i - 1 if i > 0 else len(v) + i for i in idx]
+                if len(idx) < 3 or any(not 0 <= i < len(v) for i in idx):
+                    raise InputError(f"{path}: line {number}: a face needs 3 or more indices of vertices read so far")
+                for k in range(1, len(idx) - 1):
                     f.append([idx[0], idx[k], idx[k + 1]])
-        v = np.array(v, dtype=np.float64)
-        f = np.array(f, dtype=np.int64)
-        f = np.where(f > 0, f - 1, len(v) + f)
-        return v[f]
-    except (ValueError, IndexError):
-        raise InputError(f"{path}: unreadable OBJ mesh") from None
+        except ValueError:
+            raise InputError(f"{path}: line {number}: unreadable OBJ line") from None
+    if not v:
+        raise InputError(f"{path}: unreadable OBJ mesh (no vertices)")
+    return np.array(v, dtype=np.float64)[np.array(f, dtype=np.int64).reshape(-1, 3)]
 
 
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
@@ -107,6 +128,8 @@ def mesh_with_origin(mesh_path: str | os.PathLike, origin: tuple | None = None, 
     if origin is None:
         m = _ORIGIN_RE.search(header or "")
         origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+        if not np.all(np.isfinite(origin)):
+            raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
     if with_normals:
         return facets, normals, origin
     return facets + np.asarray(origin, dtype=np.float64), origin
