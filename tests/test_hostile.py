@@ -179,3 +179,50 @@ def test_check_fails_a_mesh_that_misses_the_cloud_or_is_not_finite(job, case, ca
         assert rep["nonfinite_facets"] == 1 and not rep["valid"]
     else:
         assert rep["covered_fraction"] < 0.5
+
+
+def test_geotiff_nodata_is_not_terrain_and_an_anisotropic_scale_is_kept(tmp_path):
+    """Class 9."""
+    tifffile = pytest.importorskip("tifffile", reason="needs the raster extra")
+    from scanmesh.read import load
+
+    z = np.arange(12, dtype=np.float32).reshape(3, 4)
+    z[1, 2] = -9999.0
+    tags = [(33550, "d", 3, (0.5, 2.0, 0.0), False), (42113, "s", 0, "-9999", False)]
+    tifffile.imwrite(tmp_path / "d.tif", z, extratags=tags)
+    pts, meta = load(tmp_path / "d.tif")
+    assert len(pts) == 11 and pts[:, 2].min() >= 0 and meta["nodata_pixels"] == 1
+    assert meta["pixel_size"] == [0.5, 2.0]
+    assert np.allclose(np.unique(pts[:, 0]), [0.25, 0.75, 1.25, 1.75]) and np.allclose(np.unique(pts[:, 1]), [1, 3, 5])
+
+
+def test_a_negative_pixel_scale_names_the_file_not_the_option(tmp_path, capsys):
+    """Class 15: the message blames what is wrong."""
+    tifffile = pytest.importorskip("tifffile", reason="needs the raster extra")
+    tifffile.imwrite(
+        tmp_path / "n.tif", np.ones((4, 4), np.float32), extratags=[(33550, "d", 3, (-1.0, 1.0, 0), False)]
+    )
+    assert main(["triangulate", str(tmp_path / "n.tif"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "the GeoTIFF's pixel scale -1 x 1 is not positive; give --pixel-size")
+
+
+@pytest.mark.parametrize("kind", ["png", "tif"])
+def test_a_raster_beyond_the_pixel_budget_is_refused_before_decoding(tmp_path, kind, capsys, monkeypatch):
+    """Class 12: the budget is checked from the header (a 9500 x 9500 PNG of 88 KB used to reach 10 GB)."""
+    pytest.importorskip("PIL.Image", reason="needs the raster extra")
+    tifffile = pytest.importorskip("tifffile", reason="needs the raster extra")
+    from PIL import Image
+
+    import scanmesh.read as read
+
+    monkeypatch.setattr(read, "RASTER_MAX_PIXELS", 10_000)  # the real budget is 60 M: same code, small file
+    a = np.zeros((200, 100), np.uint8)
+    if kind == "png":
+        Image.fromarray(a).save(tmp_path / "big.png")
+    else:
+        tifffile.imwrite(tmp_path / "big.tif", a)
+    decoded = []
+    monkeypatch.setattr(Image.Image, "load", lambda self: decoded.append(1))
+    assert main(["triangulate", str(tmp_path / f"big.{kind}"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "20,000 pixels is more than the 10,000")
+    assert not decoded

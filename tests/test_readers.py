@@ -48,7 +48,7 @@ def test_grey_png_and_geotiff(tmp_path):
     z16 = (np.arange(8 * 9).reshape(8, 9) * 300).astype(np.uint16)
     tifffile.imwrite(tmp_path / "g.tif", z16, extratags=[(33550, "d", 3, (0.5, 0.5, 0.0), False)])
     pts, meta = load(tmp_path / "g.tif")
-    assert meta["pixel_size"] == 0.5 and pts[:, 2].max() == z16.max()
+    assert meta["pixel_size"] == [0.5, 0.5] and pts[:, 2].max() == z16.max()
 
 
 def test_terrain_rgb_decoding(tmp_path):
