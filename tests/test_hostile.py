@@ -226,3 +226,54 @@ def test_a_raster_beyond_the_pixel_budget_is_refused_before_decoding(tmp_path, k
     assert main(["triangulate", str(tmp_path / f"big.{kind}"), "-o", str(tmp_path / "o.stl")]) == 2
     _one_line(capsys, "20,000 pixels is more than the 10,000")
     assert not decoded
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--percent-subd", "7"],
+        ["--precision", "-1"],
+        ["--origin", "foo"],
+        ["--nseg", "axb"],
+        ["--up=w"],
+        ["--cells", "0x5"],
+        ["--seg-length", "-2"],
+        ["--min-hole", "nan"],
+        ["--classes", "a"],
+        ["--pixel-size", "-1"],
+        ["--area-min", "-1"],
+    ],
+)
+def test_every_parameter_is_refused_before_the_cloud_is_read(tmp_path, extra, monkeypatch, capsys):
+    """Class 14: a 50 M-line file used to be read (30 s, 2.8 GB) before the refusal."""
+    import scanmesh.read as read
+
+    np.savetxt(tmp_path / "c.xyz", np.random.default_rng(0).uniform(0, 10, (100, 3)))
+
+    def not_now(*a, **k):
+        raise AssertionError("the cloud was read before the parameters were checked")
+
+    monkeypatch.setattr(read, "load", not_now)
+    monkeypatch.setattr(read, "read_cloud", not_now)
+    assert main(["triangulate", str(tmp_path / "c.xyz"), "-o", str(tmp_path / "o.stl"), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "was read before" not in err
+
+
+@pytest.mark.parametrize("case", ["complex", "transposed"])
+def test_npy_arrays_a_cloud_cannot_be_are_refused_with_their_reason(tmp_path, case, capsys):
+    """Classes 15 and 16: no ComplexWarning, no grid message for a (3, N) array."""
+    a = np.random.default_rng(0).uniform(0, 10, (100, 3))
+    np.save(tmp_path / "a.npy", a.astype(complex) if case == "complex" else a.T)
+    assert main(["triangulate", str(tmp_path / "a.npy"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "complex" if case == "complex" else "points must be rows")
+
+
+def test_one_line_on_stderr_for_a_cjk_file_name_with_pictures(tmp_path, capsys):
+    """Class 16: matplotlib's missing-glyph warnings do not reach stderr."""
+    pytest.importorskip("matplotlib", reason="needs the pictures extra")
+    name = tmp_path / "表面.xyz"
+    write_cloud(name, sample("first", 2000, seed=2) * [0.2, 0.2, 0.2])
+    argv = ["triangulate", str(name), "-o", str(tmp_path / "o.stl"), "--quiet", "--report", str(tmp_path / "r")]
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""

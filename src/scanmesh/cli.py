@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -421,6 +422,22 @@ def _add_run_facts(stats, args, meta, removed, points_read, seconds):
     stats.peak_memory_mb = _peak_memory_mb()
 
 
+def _check_before_reading(args):
+    """Every parameter that can be wrong whatever the cloud, refused before a 50 M-line file is read."""
+    from .condition import up_axis
+    from .pipeline import check_options
+
+    up_axis(args.up)
+    _load_options(args)  # --classes
+    if getattr(args, "dem_encoding", "auto") not in ("auto", "grey", "terrain-rgb"):
+        raise ScanmeshError(f"--dem-encoding must be auto, grey or terrain-rgb, got {args.dem_encoding!r}")
+    if args.pixel_size is not None and not (np.isfinite(args.pixel_size) and args.pixel_size > 0):
+        raise ScanmeshError(f"--pixel-size must be > 0, got {args.pixel_size:g}")
+    _parse_origin(args.origin)
+    if args.command == "triangulate":
+        check_options(**{k: v for k, v in _mesh_options(args, None).items() if k != "progress"})
+
+
 def cmd_triangulate(args):
     from .pipeline import triangulate
     from .read import load
@@ -433,6 +450,7 @@ def cmd_triangulate(args):
         outputs.update({"--report": os.path.join(args.report, "report.html")})
         outputs.update({"--report picture": os.path.join(args.report, "view.png")})
     check_outputs(outputs, [args.cloud], new_folders=[args.report] if args.report else ())
+    _check_before_reading(args)
     progress = _Progress(args.precision, args.quiet)
     seconds = {}
     try:
@@ -513,6 +531,7 @@ def cmd_check(args):
     from .read import read_cloud
 
     check_outputs({"--json": args.json}, [args.mesh, args.cloud])
+    _check_before_reading(args)
     if not (0 <= args.min_covered <= 1):
         raise ScanmeshError(f"--min-covered must be between 0 and 1, got {args.min_covered}")
     if args.precision is not None and not (args.precision > 0 and np.isfinite(args.precision)):
@@ -536,6 +555,7 @@ def cmd_render(args):
     from .render import render
 
     check_outputs({"-o": args.output}, [args.mesh, args.cloud])
+    _check_before_reading(args)
     require_extra("matplotlib", "pictures", "scanmesh render")
     facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
     unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
@@ -678,6 +698,9 @@ def main(argv=None):
     _add_toolpath(sub)
     _add_sample(sub)
     args = parser.parse_args(argv)
+    # the command speaks in its own one-line messages: library warnings (matplotlib glyphs, numpy casts)
+    # would be more lines on stderr for the same run
+    warnings.filterwarnings("ignore")
     previous = _on_sigterm(_terminated)  # SIGTERM cleans up as Ctrl-C does
     try:
         commands = dict(

@@ -43,14 +43,19 @@ OUTLIER_RELIEF = 0.5
 MAX_HEIGHT_FIELD_SLOPE = 100.0
 
 
-def to_up(points, up):
-    """Rotate the cloud so the tool axis ``up`` ("+z", "-z", "+y", ...) becomes +Z."""
+def up_axis(up):
+    """The key of UP_AXES that ``up`` names ("+z", "-z", "+y", ...), or a refusal."""
     key = str(up).lower().replace(" ", "")
     if key in ("z", "x", "y"):
         key = "+" + key
     if key not in UP_AXES:
         raise ParameterError(f"--up must be one of {', '.join(UP_AXES)}, got {up!r}")
-    return np.ascontiguousarray(UP_AXES[key](np.asarray(points, dtype=np.float64)))
+    return key
+
+
+def to_up(points, up):
+    """Rotate the cloud so the tool axis ``up`` ("+z", "-z", "+y", ...) becomes +Z."""
+    return np.ascontiguousarray(UP_AXES[up_axis(up)](np.asarray(points, dtype=np.float64)))
 
 
 def drop_nonfinite(points):

@@ -170,6 +170,30 @@ def default_cells(extent):
     return max(1, int(round(200 * ex / ey))), 200
 
 
+def check_options(
+    precision=0.05,
+    *,
+    cells=None,
+    nseg=None,
+    seg_length=None,
+    area_min=0.05,
+    percent_subd=0.30,
+    ratio_height=10.0,
+    origin=None,
+    method="ours",
+    min_hole=None,
+    **_,
+):
+    """Refuse every option that is wrong whatever the cloud (the CLI calls this before reading it)."""
+    _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
+    for name, value, kind in (("cells", cells, int), ("nseg", nseg, int), ("seg-length", seg_length, float)):
+        pair = _pair(value, name, kind)
+        if pair is not None and not all(np.isfinite(v) and v > 0 for v in pair):
+            raise ParameterError(f"{name} must be > 0 in each direction, got {value!r}")
+    if origin is not None and (len(origin) != 3 or not np.all(np.isfinite(origin))):
+        raise ParameterError(f"origin must be three finite numbers, got {origin!r}")
+
+
 def _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole):
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -535,7 +559,18 @@ def triangulate(
         remove_non_height_field,
         remove_outliers,
     )
-    _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
+    check_options(
+        precision,
+        cells=cells,
+        nseg=nseg,
+        seg_length=seg_length,
+        area_min=area_min,
+        percent_subd=percent_subd,
+        ratio_height=ratio_height,
+        origin=origin,
+        method=method,
+        min_hole=min_hole,
+    )
     cloud, dropped = _as_cloud(points)
     return _run(cloud, dropped, opts, progress)
 

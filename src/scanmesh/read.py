@@ -156,6 +156,10 @@ def _read_npy(path):
             a = np.column_stack([a[n] for n in ("x", "y", "z")])
         except (KeyError, ValueError):
             raise InputError(f"{path}: NPY record array needs fields x, y, z") from None
+    if np.iscomplexobj(a):
+        raise InputError(f"{path}: NPY array holds complex numbers; a cloud is real x, y, z")
+    if a.ndim == 2 and a.shape[0] == 3 and a.shape[1] > 3:
+        raise InputError(f"{path}: NPY array is (3, {a.shape[1]}): points must be rows; save its transpose")
     if a.ndim != 2 or a.shape[1] < 3 or not np.issubdtype(a.dtype, np.number):
         raise InputError(f"{path}: NPY array must be numeric (N, 3), got {a.dtype} {a.shape}")
     return np.ascontiguousarray(a[:, :3], dtype=np.float64)
