@@ -277,3 +277,31 @@ def test_one_line_on_stderr_for_a_cjk_file_name_with_pictures(tmp_path, capsys):
     argv = ["triangulate", str(name), "-o", str(tmp_path / "o.stl"), "--quiet", "--report", str(tmp_path / "r")]
     assert main(argv) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_misleading_messages_say_what_is_wrong(tmp_path, capsys):
+    """Class 15: a row at 1e30 is named as such; a long path keeps the reason; no filter is blamed unasked."""
+    c = np.random.default_rng(0).uniform(0, 10, (2000, 3))
+    c[5] = [1e30, 1e30, 0.0]
+    np.savetxt(tmp_path / "far.xyz", c)
+    assert main(["triangulate", str(tmp_path / "far.xyz"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "1 point(s) lie more than 1e+06 times the cloud's size away (e.g. 1e+30,1e+30,0)")
+    deep = tmp_path / ("d" * 200)
+    deep.mkdir()
+    assert main(["triangulate", str(deep / "x.xyz"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "x.xyz: no such file")
+    import laspy
+
+    las = laspy.LasData(laspy.LasHeader(point_format=3, version="1.2"))
+    las.write(tmp_path / "empty.las")
+    assert main(["triangulate", str(tmp_path / "empty.las"), "-o", str(tmp_path / "o.stl")]) == 2
+    err = capsys.readouterr().err
+    assert "holds no points" in err and "filter" not in err
+
+
+def test_three_points_make_a_mesh_whatever_the_grid(tmp_path, capsys):
+    np.savetxt(tmp_path / "three.xyz", [[0, 0, 0], [1, 0, 0], [0, 1, 1]])
+    for nseg in ("1x1", "4x4"):
+        argv = ["triangulate", str(tmp_path / "three.xyz"), "-o", str(tmp_path / "o.stl"), "--nseg", nseg, "--quiet"]
+        assert main(argv) == 0
+        assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "three.xyz"), "--quiet"]) == 0

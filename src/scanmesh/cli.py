@@ -15,6 +15,7 @@ nothing half-written).
 import argparse
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -709,7 +710,9 @@ def main(argv=None):
         return commands[args.command](args)
     except ScanmeshError as exc:
         msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always
-        print(f"scanmesh {args.command}: {msg[:400]}", file=sys.stderr)
+        # a very long path is shortened in the middle, so the reason after it is never cut off
+        msg = re.sub(r"\S{120,}", lambda m: m.group(0)[:50] + "..." + m.group(0)[-60:], msg)
+        print(f"scanmesh {args.command}: {msg[:2000]}", file=sys.stderr)
         return 2
     except MemoryError:
         print(f"scanmesh {args.command}: out of memory", file=sys.stderr)

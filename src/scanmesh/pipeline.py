@@ -33,6 +33,7 @@ from .tolerances import (
     CLOSE_MIN_SPACINGS,
     COLLINEAR_REL,
     DEFAULT_SEG_LENGTH,
+    FAR_SPREAD,
     FLAT_Z_REL,
     FLOAT32_HALF_ULP,
     GRID_PAD_SPACINGS,
@@ -228,6 +229,21 @@ def _as_cloud(points):
     return pts, dropped
 
 
+def _refuse_absurd_spread(cloud, pmin, pmax):
+    """A few points a million times farther out than the rest of the cloud are an error in the file, not a part."""
+    sample = cloud[:: max(1, len(cloud) // 100000)]
+    lo, hi = np.percentile(sample, [1, 99], axis=0)
+    core = float(np.max(hi - lo))
+    spread = float(np.max(pmax - pmin))
+    if len(sample) >= 100 and core > 0 and spread > FAR_SPREAD * core:
+        far = np.abs(cloud - 0.5 * (lo + hi)).max(axis=1) > 0.5 * FAR_SPREAD * core
+        first = cloud[np.argmax(far)]
+        raise InputError(
+            f"{int(far.sum())} point(s) lie more than {FAR_SPREAD:.0e} times the cloud's size away "
+            f"(e.g. {first[0]:.6g},{first[1]:.6g},{first[2]:.6g}): --remove-outliers drops them"
+        )
+
+
 class Frame(NamedTuple):
     """Where the cloud is: everything inside runs in coordinates centred on ``centre``."""
 
@@ -243,6 +259,7 @@ class Frame(NamedTuple):
 
 def frame(cloud, precision, origin):
     pmin, pmax = bounds(cloud)
+    _refuse_absurd_spread(cloud, pmin, pmax)
     centre = 0.5 * (pmin + pmax)
     extent = pmax - pmin
     sample = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]

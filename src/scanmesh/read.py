@@ -140,7 +140,8 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
         pts = {"npy": _read_npy, "ply": _read_ply, "text": _read_text, "pcd": _read_pcd, "e57": _read_e57}[kind](path)
     if len(pts) == 0:
         raise InputError(
-            f"{path}: the file holds no points" + (" after the class/return filter" if kind == "las" else "")
+            f"{path}: the file holds no points"
+            + (" after the class/return filter" if kind == "las" and (classes is not None or returns != "all") else "")
         )
     meta["points_read"] = int(len(pts))
     return pts, meta

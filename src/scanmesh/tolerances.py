@@ -156,3 +156,7 @@ MIN_POINTS_PER_RECTANGLE = 100
 # A run meets its precision only when the mesh also covers the data: at
 # least this fraction of the kept points lies in a written triangle.
 MIN_COVERED_FRACTION = 0.999
+
+# A cloud whose bounding box is this many times the size of its 1-99 percentile box holds coordinates
+# that are errors in the file (a row at 1e30), not a part: refused, naming the points
+FAR_SPREAD = 1e6
