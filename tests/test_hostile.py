@@ -305,3 +305,14 @@ def test_three_points_make_a_mesh_whatever_the_grid(tmp_path, capsys):
         argv = ["triangulate", str(tmp_path / "three.xyz"), "-o", str(tmp_path / "o.stl"), "--nseg", nseg, "--quiet"]
         assert main(argv) == 0
         assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "three.xyz"), "--quiet"]) == 0
+
+
+def test_one_far_point_does_not_make_a_good_mesh_invalid(job, capsys):
+    """Class 17: check centres on the mesh; the far point is merely uncovered."""
+    d, _ = job
+    c = np.loadtxt(d / "cl.xyz")
+    np.savetxt(d / "far.xyz", np.vstack([c, [1e30, 1e30, 0.0]]))
+    js = d / "far.json"
+    assert main(["check", str(d / "m.stl"), str(d / "far.xyz"), "--json", str(js), "--quiet"]) == 0
+    rep = json.loads(js.read_text())
+    assert rep["valid"] and rep["points_covered"] == len(c) and rep["overlaps"] == 0

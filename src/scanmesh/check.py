@@ -384,6 +384,9 @@ def _overreach(v, tri, fi, cloud, centre):
     """Share of the mesh's XY area over cells (OVERREACH_CELL spacings wide) that hold no point."""
     vx, vy = v[:, 0], v[:, 1]
     ex, ey = np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1])
+    lo, hi = np.percentile(cloud[:: max(1, len(cloud) // 100000), :2], [1, 99], axis=0)
+    if max(ex, ey) > 1e3 * max(hi - lo):  # a few stray points set the box: the spacing is the others'
+        ex, ey = hi - lo
     cw = OVERREACH_CELL * np.sqrt(max(ex * ey, 1e-300) / len(cloud))
     cnx = int(min(max(np.ceil((vx.max() - vx.min()) / cw), 1), 4096))
     cny = int(min(max(np.ceil((vy.max() - vy.min()) / cw), 1), 4096))
@@ -426,7 +429,9 @@ def check_mesh(
             cloud = cloud[np.isfinite(cloud).all(axis=1)]
     if len(cloud) == 0:
         raise InputError("the cloud has no finite points")
-    centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
+    # centred on the mesh: a stray point at 1e30 must not take the mesh's own precision away
+    flat = facets.reshape(-1, 3)
+    centre = 0.5 * (flat.min(axis=0) + flat.max(axis=0))
     verts, tri = weld(facets)
     v = verts - centre
     vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
