@@ -316,3 +316,34 @@ def test_one_far_point_does_not_make_a_good_mesh_invalid(job, capsys):
     assert main(["check", str(d / "m.stl"), str(d / "far.xyz"), "--json", str(js), "--quiet"]) == 0
     rep = json.loads(js.read_text())
     assert rep["valid"] and rep["points_covered"] == len(c) and rep["overlaps"] == 0
+
+
+def _flat_cases(tmp_path):
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(0, 40, (20000, 2))
+    bump = np.column_stack([xy, 3.0 * np.exp(-((xy - 20) ** 2).sum(axis=1) / 20.0)])
+    bump[bump[:, 2] < 0.01, 2] = 0.0  # an exactly flat plate around the bump
+    terraces = np.column_stack([xy, np.floor(xy[:, 0] / 8.0)])
+    gx, gy = np.meshgrid(np.arange(60.0), np.arange(50.0))
+    integer = np.column_stack([gx.ravel(), gy.ravel(), np.round(5 * np.sin(gx.ravel() / 9.0))])
+    np.savetxt(tmp_path / "bump.xyz", bump)
+    np.savetxt(tmp_path / "terraces.xyz", terraces)
+    np.savetxt(tmp_path / "integer.xyz", integer)
+    np.save(tmp_path / "int8.npy", integer.astype(np.int8))
+    return {"bump": 0.12, "terraces": 0.05, "integer": 0.3, "int8": 0.3}
+
+
+@pytest.mark.parametrize("name", ["bump", "terraces", "integer", "int8"])
+def test_exactly_flat_and_quantised_areas_are_kept(tmp_path, name, capsys):
+    """Class 5: flat areas were deleted by the T_height/P_height filter (17-79% covered, exit 0)."""
+    precision = _flat_cases(tmp_path)[name]
+    cloud = tmp_path / (f"{name}.npy" if name == "int8" else f"{name}.xyz")
+    js = tmp_path / "t.json"
+    argv = ["triangulate", str(cloud), "-o", str(tmp_path / "o.stl"), "--precision", str(precision)]
+    assert main(argv + ["--json", str(js), "--quiet"]) == 0
+    assert json.loads(js.read_text())["covered_fraction"] >= 0.999
+    assert main(["check", str(tmp_path / "o.stl"), str(cloud), "--precision", str(precision), "--quiet"]) == 0
+    # the paper's method still filters (that is the paper); its exit status says so
+    code = main(argv + ["--method", "paper", "--json", str(js), "--quiet"])
+    t = json.loads(js.read_text())
+    assert code == (0 if t["precision_met"] else 1) and (t["covered_fraction"] >= 0.999 or code == 1)
