@@ -7,6 +7,8 @@ The cells also give the noise estimate (``noise_estimate``): quadratic
 surfaces fitted to patches of neighbouring cells.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -170,6 +172,44 @@ def patch_noise(x, y, z, centre, cstart, cpts, nx, ny, g, stride, cap, min_point
     return written
 
 
+COARSE_CELL_POINTS = 4096  # above this many points per occupied cell, the noise patches use _sparse_cells
+SPARSE_SAMPLE = 400_000  # points the sparse cells are built from
+
+
+class _CSR(NamedTuple):
+    start: np.ndarray
+    pts: np.ndarray
+    nx: int
+    ny: int
+
+
+def _sparse_cells(cloud, centre, cells, target):
+    """Occupied cells only, sized so each holds about ``target`` points, over an even subsample of the cloud.
+
+    The mesher's cells cover the bounding box; with one point a kilometre
+    away or two islands far apart, a cell holds a whole part and a patch of
+    it is no longer local.  Keys of occupied cells need no grid over the box.
+    Returns (the subsample, cells as CSR with the occupied cells in a row).
+    """
+    sub = cloud[:: max(1, len(cloud) // SPARSE_SAMPLE)]
+    xy = sub[:, :2] - centre[:2]
+    lo = xy.min(axis=0)
+    occupied = np.count_nonzero(np.diff(cells.start)) * cells.width[0] * cells.width[1]
+    w = np.sqrt(target * occupied / len(sub))
+    for _ in range(3):  # the occupied area at the new width, and the width again
+        keys = np.unique(_cell_keys(xy, lo, w))
+        w = np.sqrt(target * len(keys) * w * w / len(sub))
+    keys = _cell_keys(xy, lo, w)
+    order = np.argsort(keys, kind="stable")
+    bounds = np.flatnonzero(np.r_[True, keys[order][1:] != keys[order][:-1], True])
+    return sub, _CSR(bounds.astype(np.int64), order.astype(np.int64), len(bounds) - 1, 1)
+
+
+def _cell_keys(xy, lo, w):
+    ij = np.floor((xy - lo) / w).astype(np.int64)
+    return ij[:, 1] * (int(ij[:, 0].max()) + 1) + ij[:, 0]
+
+
 def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, sigmas):
     """(noise RMS, supported precision): the median quadratic-patch residual, and sigmas times it.
 
@@ -179,6 +219,9 @@ def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, 
     """
     occupied = np.count_nonzero(np.diff(cells.start))
     per_cell = len(cloud) / max(occupied, 1)
+    if per_cell > COARSE_CELL_POINTS:  # a cell spans far more than a few spacings (stray points, islands)
+        cloud, cells = _sparse_cells(cloud, centre, cells, patch_points)
+        per_cell = patch_points
     g = max(1, int(round(np.sqrt(patch_points / per_cell))))
     npatch = ((cells.nx + g - 1) // g) * ((cells.ny + g - 1) // g)
     stride = max(1, npatch // max_patches)

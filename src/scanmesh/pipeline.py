@@ -601,7 +601,13 @@ def _run(cloud, dropped, o, progress):
     with clock("cells"):
         cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
         noise, supported = noise_estimate(
-            cloud, fr.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS, NOISE_MAX_PATCHES, NOISE_SIGMAS
+            cloud,
+            fr.centre,
+            cel,
+            NOISE_PATCH_POINTS,
+            NOISE_MIN_POINTS,
+            NOISE_MAX_PATCHES,
+            NOISE_SIGMAS,
         )
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
