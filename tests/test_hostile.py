@@ -347,3 +347,33 @@ def test_exactly_flat_and_quantised_areas_are_kept(tmp_path, name, capsys):
     code = main(argv + ["--method", "paper", "--json", str(js), "--quiet"])
     t = json.loads(js.read_text())
     assert code == (0 if t["precision_met"] else 1) and (t["covered_fraction"] >= 0.999 or code == 1)
+
+
+@pytest.mark.parametrize("case", ["stray point 1 km away", "two islands 10 m apart"])
+def test_the_grid_follows_the_points_not_the_box(tmp_path, case):
+    """Class 8: one stray point took 4x the memory and 7x the time and blamed the sensor."""
+    c = sample("first", 50000, seed=0)
+    if case.startswith("stray"):
+        cloud = np.vstack([c, [1e6, 20.0, 5.0]])
+    else:
+        cloud = np.vstack([c, c + [10000.0, 0.0, 0.0]])
+    np.save(tmp_path / "c.npy", cloud)
+    js = tmp_path / "t.json"
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--json", str(js), "--quiet"]
+    assert main(argv) == 0
+    t = json.loads(js.read_text())
+    nsx, nsy = t["parameters"]["nseg"]
+    assert nsx * nsy <= 0.04 * len(cloud) + 1  # not a grid of the empty box
+    assert t["supported_precision"] < 0.01  # noise-free: the part's shape is not taken for noise
+    checked = ["check", str(tmp_path / "o.stl"), str(tmp_path / "c.npy"), "--precision", "0.05", "--quiet"]
+    assert main(checked) == 0
+
+
+def test_the_memory_guard_counts_points_and_grid(monkeypatch, tmp_path, capsys):
+    import scanmesh.pipeline as pipeline
+
+    assert pipeline.peak_bytes(13_936_807, 5000) > 0.8 * 898 * 2**20  # the measured peak of that run
+    monkeypatch.setattr(pipeline, "physical_memory", lambda: 300 * 2**20)
+    np.save(tmp_path / "c.npy", sample("first", 2_000_000, seed=0))
+    assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "needs about 0.3 GiB, this machine has 0.3")

@@ -38,6 +38,7 @@ from .tolerances import (
     FLOAT32_HALF_ULP,
     GRID_PAD_SPACINGS,
     MAX_LEVERAGE,
+    MAX_RECTANGLES_PER_POINT,
     MAX_ROUNDS,
     MAX_ROUNDS_PINNED,
     MIN_HOLE_SPACINGS,
@@ -299,14 +300,37 @@ def grid_size(fr, nseg, seg_length, occupied_area, n):
             lx, ly = lx * grow, ly * grow
         nsx = max(1, int(round(fr.extent[0] / lx)))
         nsy = max(1, int(round(fr.extent[1] / ly)))
+        # a few stray points stretch the box: the grid is sized for the points, not for the empty box
+        cap = max(16, MAX_RECTANGLES_PER_POINT * n)
+        if nsx * nsy > cap:
+            shrink = math.sqrt(cap / (nsx * nsy))
+            nsx, nsy = max(1, int(nsx * shrink)), max(1, int(nsy * shrink))
+            if nsx * nsy > cap:  # one side was floored at 1 segment: the other takes the rest
+                nsx, nsy = (max(1, int(cap // nsy)), nsy) if nsx >= nsy else (nsx, max(1, int(cap // nsx)))
     if nsx < 1 or nsy < 1:
         raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
-    grid_bytes = 2 * nsx * nsy * 200
-    if grid_bytes > 8 * 2**30:
+    need = peak_bytes(n, nsx * nsy)
+    have = physical_memory()
+    if need > have:
         raise ParameterError(
-            f"nseg {nsx}x{nsy} needs about {grid_bytes / 2**30:.0f} GiB for the initial grid alone; use fewer segments"
+            f"nseg {nsx}x{nsy} on {n:,} points needs about {need / 2**30:.1f} GiB, this machine has "
+            f"{have / 2**30:.1f}; use fewer segments"
         )
     return nsx, nsy
+
+
+def peak_bytes(n_points, n_rectangles):
+    """Peak memory of a run, estimated: the mesher's arrays grow to twice the grid's triangles (about
+    200 bytes each), the points take about 64 bytes each with the cloud and its cells, plus the
+    interpreter and the compiled kernels (measured: 212 MB at 200,000 points, 898 MB at 13.9 M)."""
+    return 2 * 2 * n_rectangles * 200 + 64 * n_points + 200 * 2**20
+
+
+def physical_memory():
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
 
 
 def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
@@ -346,12 +370,15 @@ def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
     return mesh
 
 
-def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method):
+def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method, occupied_area):
+    # ours scales the area floor by the area the points occupy (a stray point must not coarsen the part);
+    # the paper's by the bounding box
+    area = occupied_area if method.pins else float(fr.extent[0] * fr.extent[1])
     return Params(
         precision=float(precision),
         area_min=float(area_min),
         percent=float(percent_subd),
-        area_floor=AREA_FLOOR_REL * float(fr.extent[0] * fr.extent[1]),
+        area_floor=AREA_FLOOR_REL * float(area),
         xshift=float(fr.shift[0]),
         yshift=float(fr.shift[1]),
         zshift=float(fr.shift[2]),
@@ -459,9 +486,9 @@ def robust_relief(cloud):
 
 
 def same_xy_radius(fr, spacing):
-    """Points closer than this in XY are one place to the mesh: a tenth of a spacing, or float32's resolution."""
-    written = np.abs(np.r_[fr.pmin - fr.origin, fr.pmax - fr.origin]).max()
-    return max(SAME_XY_SPACINGS * spacing, 4 * FLOAT32_HALF_ULP * float(written))
+    """Points closer than this in XY are one place to the mesh: a tenth of a spacing (refine.pin_or_name
+    widens it to float32's resolution at each candidate's own coordinates)."""
+    return SAME_XY_SPACINGS * spacing
 
 
 def optimise_mesh(mesh, h, prm, meth):
@@ -624,7 +651,7 @@ def _run(cloud, dropped, o, progress):
     # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
     min_hole = MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
     min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole)
-    prm = refine_params(fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth)
+    prm = refine_params(fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area)
     res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
     with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
         if not o.regular:

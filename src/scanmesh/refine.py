@@ -64,6 +64,7 @@ from .moves import (
     swap_points,
 )
 from .tolerances import (
+    FLOAT32_HALF_ULP,
     LOCAL_MAX_FRACTION,
     LOCAL_RINGS,
     NAME_NEIGHBOURS,
@@ -370,9 +371,10 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     local = np.vstack([local, np.column_stack([mesh.vx[pv], mesh.vy[pv], mesh.vpin[pv]])])
     near = np.concatenate([near, -1 - pv])
     r_pin = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)  # insert_point's own resolution
-    kind, pin_z = condition.name_points(
-        cand, idx, local, near, prm.precision, r_same_xy, r_pin, NAME_NEIGHBOURS, relief
-    )
+    # float32 resolves a written coordinate to its own magnitude: a stray point far away coarsens only itself
+    written = np.maximum(np.abs(cand[:, 0] + prm.xshift), np.abs(cand[:, 1] + prm.yshift))
+    r_same = np.maximum(r_same_xy, 4 * FLOAT32_HALF_ULP * written)[:, None]
+    kind, pin_z = condition.name_points(cand, idx, local, near, prm.precision, r_same, r_pin, NAME_NEIGHBOURS, relief)
     out = kind != condition.KEPT
     if out.any():
         named.append((cand[out], kind[out]))

@@ -152,6 +152,9 @@ GRID_PAD_SPACINGS = 0.5
 # so an initial rectangle holds at least this many points on average.
 DEFAULT_SEG_LENGTH = 5.0
 MIN_POINTS_PER_RECTANGLE = 100
+# ... and at most this many rectangles per point when it is not given: a stray point far away would
+# otherwise make a grid of the empty box (a 1 km stray took 4x the memory and 7x the time)
+MAX_RECTANGLES_PER_POINT = 0.04
 
 # A run meets its precision only when the mesh also covers the data: at
 # least this fraction of the kept points lies in a written triangle.
