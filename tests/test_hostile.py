@@ -377,3 +377,140 @@ def test_the_memory_guard_counts_points_and_grid(monkeypatch, tmp_path, capsys):
     np.save(tmp_path / "c.npy", sample("first", 2_000_000, seed=0))
     assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]) == 2
     _one_line(capsys, "needs about 0.3 GiB, this machine has 0.3")
+
+
+def test_an_empty_or_nearly_empty_mesh_is_not_met(job, capsys):
+    """Class 6: --ratio-height 0.5 wrote 0 triangles and said met."""
+    d, _ = job
+    js = d / "r.json"
+    argv = ["triangulate", str(d / "cl.xyz"), "-o", str(d / "r.stl"), "--method", "paper", "--ratio-height", "0.5"]
+    code = main(argv + ["--json", str(js), "--quiet"])
+    t = json.loads(js.read_text())
+    assert (code == 0) == t["precision_met"]
+    assert not t["precision_met"] or t["covered_fraction"] >= 0.999
+    np.savetxt(d / "four.xyz", [[0, 0, 0], [1, 0, 0], [1, 1, 0.5], [0, 1, 0.2]])
+    assert main(["triangulate", str(d / "four.xyz"), "-o", str(d / "f.stl"), "--json", str(js), "--quiet"]) == 0
+    t = json.loads(js.read_text())
+    assert t["covered_fraction"] == 1.0 and t["error"] <= 0.05
+    assert main(["check", str(d / "f.stl"), str(d / "four.xyz"), "--precision", "0.05", "--quiet"]) == 0
+
+
+def test_a_csv_header_names_the_columns(tmp_path):
+    """Class 10."""
+    from scanmesh.read import read_cloud
+
+    xyz = np.random.default_rng(3).uniform(0, 10, (50, 3))
+    with open(tmp_path / "n.csv", "w") as fh:
+        fh.write("z,intensity,x,y\n")
+        for x, y, z in xyz:
+            fh.write(f"{z},7,{x},{y}\n")
+    assert np.allclose(read_cloud(tmp_path / "n.csv"), xyz)
+    (tmp_path / "bad.csv").write_text("z,x,intensity\n1,2,3\n4,5,6\n7,8,9\n")
+    with pytest.raises(Exception, match="names columns but not y"):
+        read_cloud(tmp_path / "bad.csv")
+
+
+def test_stdin_and_a_fifo_are_read_whole(job, tmp_path):
+    """Class 11: sniffing the format lost the first 8 KB of a pipe; a FIFO hung."""
+    d, _ = job
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    out = tmp_path / "pipe.stl"
+    with open(d / "cl.xyz", "rb") as fh:
+        done = subprocess.run(
+            [sys.executable, "-c", code, "triangulate", "-", "-o", str(out), "--quiet"],
+            stdin=fh,
+            capture_output=True,
+            timeout=300,
+        )
+    assert done.returncode == 0, done.stderr
+    assert main(["check", str(out), str(d / "cl.xyz"), "--precision", "0.05", "--quiet"]) == 0
+    fifo = tmp_path / "f.xyz"
+    os.mkfifo(fifo)
+    writer = subprocess.Popen(["sh", "-c", f"cat '{d / 'cl.xyz'}' > '{fifo}'"])
+    done = subprocess.run(
+        [sys.executable, "-c", code, "triangulate", str(fifo), "-o", str(tmp_path / "fifo.stl"), "--quiet"],
+        capture_output=True,
+        timeout=300,
+    )
+    writer.wait(timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "fifo.stl").read_bytes()[84:] == out.read_bytes()[84:]  # the same points, the same mesh
+
+
+@pytest.mark.parametrize(
+    "case, says",
+    [
+        ("check-folder", "is a folder"),
+        ("render-folder", "is a folder"),
+        ("obj-2d", "a vertex needs x, y and z"),
+        ("render-empty", "the mesh has no facets"),
+        ("report-is-output", "the same path as another input or output"),
+        ("origin-1e999", "is not finite; give --origin"),
+        ("sample-n", "-n must be a whole number"),
+        ("sample-outliers", "--outliers must be a fraction"),
+    ],
+)
+def test_former_tracebacks_are_one_line(job, case, says, capsys):
+    """Class 13."""
+    d, _ = job
+    c = str(d / "cl.xyz")
+    (d / "two.obj").write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 3\n")
+    (d / "zero.stl").write_bytes(b"x" * 80 + np.uint32(0).tobytes())
+    data = (d / "m.stl").read_bytes()
+    (d / "far.stl").write_bytes(b"scanmesh STL, units mm. origin 1e999,0,0;".ljust(80) + data[80:])
+    argv = {
+        "check-folder": ["check", str(d), c],
+        "render-folder": ["render", str(d), "-o", str(d / "v.png")],
+        "obj-2d": ["check", str(d / "two.obj"), c],
+        "render-empty": ["render", str(d / "zero.stl"), "-o", str(d / "v.png")],
+        "report-is-output": ["triangulate", c, "-o", str(d / "r.stl"), "--report", str(d / "r.stl")],
+        "origin-1e999": ["check", str(d / "far.stl"), c],
+        "sample-n": ["sample", "first", "-n", "-5", "-o", str(d / "s.npy")],
+        "sample-outliers": ["sample", "first", "-n", "100", "--outliers", "2", "-o", str(d / "s.npy")],
+    }[case]
+    if case == "render-folder" or case == "render-empty":
+        pytest.importorskip("matplotlib", reason="needs the pictures extra")
+    assert main(argv) == 2
+    _one_line(capsys, says)
+
+
+def test_small_silent_handlings_are_right(job, capsys):
+    """Class 17: BOM, upper-case ASCII STL, padded binary STL, interleaved negative OBJ indices."""
+    from scanmesh.read import read_cloud
+    from scanmesh.read_mesh import read_mesh
+
+    d, _ = job
+    (d / "bom.xyz").write_bytes(b"\xef\xbb\xbf1 2 3\n4 5 6\n7 8 10\n")
+    assert read_cloud(d / "bom.xyz").tolist() == [[1, 2, 3], [4, 5, 6], [7, 8, 10]]
+    upper = "SOLID X\nFACET NORMAL 0 0 1\nOUTER LOOP\nVERTEX 0 0 0\nVERTEX 1 0 0\nVERTEX 0 1 0\n"
+    upper += "ENDLOOP\nENDFACET\nENDSOLID X\n"
+    (d / "u.stl").write_text(upper)
+    assert read_mesh(d / "u.stl")[0].tolist() == [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]]
+    (d / "pad.stl").write_bytes((d / "m.stl").read_bytes() + b"\0" * 17)
+    assert np.array_equal(read_mesh(d / "pad.stl")[0], read_mesh(d / "m.stl")[0])
+    (d / "neg.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 1 1 0\nf -3 -1 -2\n")
+    assert read_mesh(d / "neg.obj")[0][1].tolist() == [[1, 0, 0], [1, 1, 0], [0, 1, 0]]
+
+
+def test_check_on_a_cloud_with_infinities_says_one_line_at_most(job, capsys):
+    """Class 16: a RuntimeWarning reached stderr."""
+    d, _ = job
+    c = np.loadtxt(d / "cl.xyz")
+    c[3] = [np.inf, 1.0, -np.inf]
+    np.savetxt(d / "inf.xyz", c)
+    assert main(["check", str(d / "m.stl"), str(d / "inf.xyz"), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_an_8_bit_png_dem_is_met_or_says_why(tmp_path, capsys):
+    """Class 15: an 8-bit PNG said "supported precision about 0" while missing by 1.79."""
+    Image = pytest.importorskip("PIL.Image", reason="needs the raster extra")
+    gx, gy = np.meshgrid(np.arange(150), np.arange(120))
+    z = np.round(120 + 100 * np.sin(gx / 23.0) * np.cos(gy / 31.0)).astype(np.uint8)  # 1-unit steps
+    Image.fromarray(z).save(tmp_path / "dem.png")
+    js = tmp_path / "t.json"
+    argv = ["triangulate", str(tmp_path / "dem.png"), "-o", str(tmp_path / "o.stl"), "--precision", "0.5"]
+    assert main(argv + ["--json", str(js), "--quiet"]) == 0
+    t = json.loads(js.read_text())
+    assert t["covered_fraction"] >= 0.999 and t["error"] <= 0.5
+    assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "dem.png"), "--precision", "0.5", "--quiet"]) == 0

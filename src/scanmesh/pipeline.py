@@ -50,6 +50,7 @@ from .tolerances import (
     ORIGIN_FRACTION_OF_PRECISION,
     POINT_ROOM_DIV,
     POINT_ROOM_MIN,
+    PRECISION_MARGIN_REL,
     SAME_XY_SPACINGS,
 )
 from .write import write_stl
@@ -375,7 +376,8 @@ def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt
     # the paper's by the bounding box
     area = occupied_area if method.pins else float(fr.extent[0] * fr.extent[1])
     return Params(
-        precision=float(precision),
+        # ours aims a hair inside the precision: the referee's own rounding must find it met too
+        precision=float(precision) * (1.0 - PRECISION_MARGIN_REL if method.pins else 1.0),
         area_min=float(area_min),
         percent=float(percent_subd),
         area_floor=AREA_FLOOR_REL * float(area),

@@ -163,3 +163,6 @@ MIN_COVERED_FRACTION = 0.999
 # A cloud whose bounding box is this many times the size of its 1-99 percentile box holds coordinates
 # that are errors in the file (a row at 1e30), not a part: refused, naming the points
 FAR_SPREAD = 1e6
+# Ours refines to (1 - this) times the precision: an error exactly at the precision (quantised data: integer
+# heights at precision 0.5) must stay within it under the referee's rounding too (measured 1.4e-14 over)
+PRECISION_MARGIN_REL = 1e-9
