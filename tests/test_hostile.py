@@ -514,3 +514,14 @@ def test_an_8_bit_png_dem_is_met_or_says_why(tmp_path, capsys):
     t = json.loads(js.read_text())
     assert t["covered_fraction"] >= 0.999 and t["error"] <= 0.5
     assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "dem.png"), "--precision", "0.5", "--quiet"]) == 0
+
+
+def test_an_ascii_stl_carries_its_origin_and_unit(tmp_path, capsys):
+    """Found while building toolpath: the ASCII STL dropped the header, so a UTM mesh checked 0% covered."""
+    cloud = sample("first", 3000, seed=2) * [0.2, 0.2, 0.2] + [500000.0, 4000000.0, 100.0]
+    write_cloud(tmp_path / "u.npy", cloud)
+    argv = ["triangulate", str(tmp_path / "u.npy"), "-o", str(tmp_path / "u.stl"), "--ascii", "--quiet"]
+    assert main(argv) == 0
+    first = (tmp_path / "u.stl").read_text().splitlines()[0]
+    assert first.startswith("solid scanmesh STL, units mm. origin 500000,4000000,100")
+    assert main(["check", str(tmp_path / "u.stl"), str(tmp_path / "u.npy"), "--precision", "0.05", "--quiet"]) == 0

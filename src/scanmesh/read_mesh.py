@@ -113,7 +113,7 @@ def _read_obj(path, data):
 
 
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
-_UNIT_RE = re.compile(r"^scanmesh STL, units ([^.]+)\.")
+_UNIT_RE = re.compile(r"^(?:solid )?scanmesh STL, units ([^.]+)\.")
 
 
 def header_unit(header: str) -> str | None:

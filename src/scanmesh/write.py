@@ -193,7 +193,8 @@ def write_stl(
         fh.write(rec.tobytes())
 
     def text(fh):
-        fh.write(b"solid scanmesh\n")
+        # the name line carries what the binary header does (unit, origin), so check reads it back alike
+        fh.write(b"solid " + header_text(note, units).rstrip() + b"\n")
         lines = []
         for n, f in zip(normals, facets, strict=False):
             lines.append(
