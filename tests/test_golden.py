@@ -42,6 +42,7 @@ def test_input_array_is_not_modified(first_200k):
 # The paper's method misses 0.05 here (200 k points are 70x sparser than its clouds: planes of a few
 # points extrapolate), which is what it does as published.
 GOLDEN = {
-    "ours": dict(triangles_vertices=(1189, 635), error=0.049956409604478225, points_covered=200000),
+    # 1189 -> 1185 when coarsening took stars of up to 20,000 points (was 2,000)
+    "ours": dict(triangles_vertices=(1185, 633), error=0.049956409604478225, points_covered=200000),
     "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
 }

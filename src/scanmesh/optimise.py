@@ -52,7 +52,12 @@ def _star(tv, tn, tflag, t0, v, out_t):
 def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
     """Max |z - mesh| over the star's points after v -> u, or inf when the collapse is not allowed."""
     px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
-    # the new triangles: those of the star without u, with v replaced by u; they must stay fine
+    # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
+    # Their corners and planes are worked out once here, not once per point.
+    nx = np.empty((ns, 3))
+    ny = np.empty((ns, 3))
+    pl = np.empty((ns, 3))
+    m = 0
     for j in range(ns):
         t = star[j]
         a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
@@ -63,33 +68,33 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
         c = u if c == v else c
         if not fine(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], area_floor):
             return np.inf
+        nx[m, 0], nx[m, 1], nx[m, 2] = vx[a], vx[b], vx[c]
+        ny[m, 0], ny[m, 1], ny[m, 2] = vy[a], vy[b], vy[c]
+        pl[m, 0], pl[m, 1], pl[m, 2] = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+        m += 1
     worst = 0.0
+    last = 0  # neighbouring points mostly fall in the same new triangle: try it first
     for j in range(ns):
         for i in range(ts[star[j]], ts[star[j]] + tc[star[j]]):
-            found = False
-            for q in range(ns):
-                t = star[q]
-                a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-                if a == u or b == u or c == u:
-                    continue
-                a = u if a == v else a
-                b = u if b == v else b
-                c = u if c == v else c
+            x, y = px[i], py[i]
+            found = -1
+            for r in range(m):
+                q = (last + r) % m
                 if (
-                    orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
-                    and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
-                    and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0
+                    orient(nx[q, 0], ny[q, 0], nx[q, 1], ny[q, 1], x, y) >= 0.0
+                    and orient(nx[q, 1], ny[q, 1], nx[q, 2], ny[q, 2], x, y) >= 0.0
+                    and orient(nx[q, 2], ny[q, 2], nx[q, 0], ny[q, 0], x, y) >= 0.0
                 ):
-                    pa, pb, pc = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
-                    e = abs(pz[i] - (pa * px[i] + pb * py[i] + pc))
-                    if e > worst:
-                        worst = e
-                        if worst > precision:
-                            return np.inf
-                    found = True
+                    found = q
                     break
-            if not found:
+            if found < 0:
                 return np.inf
+            last = found
+            e = abs(pz[i] - (pl[found, 0] * x + pl[found, 1] * y + pl[found, 2]))
+            if e > worst:
+                worst = e
+                if worst > precision:
+                    return np.inf
     return worst
 
 

@@ -299,11 +299,14 @@ def grid_size(fr, nseg, seg_length, occupied_area, n):
         if seg_length is None:
             grow = max(1.0, math.sqrt(MIN_POINTS_PER_RECTANGLE * occupied_area / n / (lx * ly)))
             lx, ly = lx * grow, ly * grow
-        nsx = max(1, int(round(fr.extent[0] / lx)))
-        nsy = max(1, int(round(fr.extent[1] / ly)))
-        # a few stray points stretch the box: the grid is sized for the points, not for the empty box
+        fx, fy = fr.extent[0] / lx, fr.extent[1] / ly
+        if not (fx * fy < 1e12):
+            raise ParameterError(f"seg-length {seg_length} makes a grid of about {fx * fy:.3g} rectangles")
+        nsx = max(1, int(round(fx)))
+        nsy = max(1, int(round(fy)))
+        # a few stray points stretch the box: the default grid is sized for the points, not for the empty box
         cap = max(16, MAX_RECTANGLES_PER_POINT * n)
-        if nsx * nsy > cap:
+        if seg_length is None and nsx * nsy > cap:
             shrink = math.sqrt(cap / (nsx * nsy))
             nsx, nsy = max(1, int(nsx * shrink)), max(1, int(nsy * shrink))
             if nsx * nsy > cap:  # one side was floored at 1 segment: the other takes the rest

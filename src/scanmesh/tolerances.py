@@ -60,17 +60,21 @@ LOCAL_RINGS = 2
 
 # Coarsening (optimise.coarsen): passes of edge collapses, the largest vertex
 # star it looks at, and the most points a collapse may move (each collapse
-# copies its star's points; on dense clouds this bounds the pass's time).
+# copies its star's points; this bounds the pass's time). At 2,000 a full-size
+# cloud coarsened nothing (`second`, 18.7 M points, Nseg 140x70: 0 collapses,
+# 18,309 triangles; at 20,000: 6,816 collapses, 4,677 triangles, 6 s more).
 COARSEN_PASSES = 3
 COARSEN_MAX_STAR = 24
-COARSEN_MAX_POINTS = 2000
+COARSEN_MAX_POINTS = 20000
 
 # A pin remakes at most this many triangles around it (its Delaunay cavity).
 MAX_CAVITY = 32
 # The point arrays hold this much room past the cloud for the points cavity
-# insertions copy (compacted in place when it runs out): N / POINT_ROOM_DIV,
-# at least POINT_ROOM_MIN points.
-POINT_ROOM_DIV = 64
+# insertions and collapses copy (compacted in place when it runs out):
+# N / POINT_ROOM_DIV, at least POINT_ROOM_MIN points. Each compaction moves
+# every point; at N/64 coarsening a full-size cloud compacted 238 times (13 s),
+# at N/4 14 times (1 s), for 6 bytes a point.
+POINT_ROOM_DIV = 4
 POINT_ROOM_MIN = 65536
 
 # A pin that falls within this many sqrt(area floor) of a free vertex pins
