@@ -469,7 +469,7 @@ def parse_gcode(text):
 
 
 def preview(path, facets, finishing_passes, title, unit="mm", roughing_passes=()):
-    """A PNG of the path (finishing red, roughing blue) over the mesh's heights, seen from above."""
+    """A PNG of the path (finishing red, roughing blue) over the shaded mesh, seen from above."""
     matplotlib = require_extra("matplotlib", "pictures", "--preview")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -479,13 +479,23 @@ def preview(path, facets, finishing_passes, title, unit="mm", roughing_passes=()
 
     verts, tri = weld(np.asarray(facets, dtype=np.float64))
     fig, ax = plt.subplots(figsize=(10, 10 * max(np.ptp(verts[:, 1]), 1e-9) / max(np.ptp(verts[:, 0]), 1e-9) + 1))
-    tpc = ax.tripcolor(verts[:, 0], verts[:, 1], tri, verts[:, 2], shading="gouraud", cmap="Greys_r")
-    fig.colorbar(tpc, ax=ax, fraction=0.03, pad=0.02, label=f"mesh height ({unit})")
+    # lit from the upper left (vertex normals from the facets), so the relief reads under the path
+    f = verts[tri]
+    normal = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
+    vn = np.zeros_like(verts)
+    for k in range(3):
+        np.add.at(vn, tri[:, k], normal)
+    vn /= np.maximum(np.linalg.norm(vn, axis=1), 1e-300)[:, None]
+    light = np.array([-1.0, 1.0, 1.5]) / np.linalg.norm([-1.0, 1.0, 1.5])
+    shade = np.clip(vn @ light, 0.0, 1.0)
+    ax.tripcolor(verts[:, 0], verts[:, 1], tri, shade, shading="gouraud", cmap="Greys_r", vmin=0, vmax=1)
     for p in roughing_passes:
         ax.plot(p[:, 0], p[:, 1], lw=0.3, color="tab:blue", alpha=0.5)
     for p in finishing_passes:
         ax.plot(p[:, 0], p[:, 1], lw=0.4, color="tab:red")
     ax.set_aspect("equal")
+    ax.set_xlabel(f"X ({unit})")
+    ax.set_ylabel(f"Y ({unit})")
     ax.set_title(title)
     fig.tight_layout()
     _atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
