@@ -50,7 +50,8 @@ def _star(tv, tn, tflag, t0, v, out_t):
 
 @njit(**NUMBA_OPTS)
 def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
-    """Max |z - mesh| over the star's points after v -> u, or inf when the collapse is not allowed."""
+    """Max |z - mesh| over the star's points after v -> u; inf when the collapse is not allowed or the
+    error passes ``precision`` (the caller passes the best error so far when that is lower)."""
     px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
     # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
     # Their corners and planes are worked out once here, not once per point.
@@ -217,7 +218,8 @@ def coarsen_pass(M, vz, prm, vt, order):
             while tv[t, k] != v:
                 k += 1
             u = tv[t, (k + 1) % 3]
-            e = _collapse_error(M, vz, star, ns, v, u, prm.precision, prm.area_floor)
+            # a candidate worse than the best so far can stop early: only the best is kept
+            e = _collapse_error(M, vz, star, ns, v, u, min(prm.precision, best), prm.area_floor)
             if e < best:
                 best = e
                 best_u = u
