@@ -126,51 +126,57 @@ def _commit(M, star, ns, v, u, vt):
                 tn[n0, kk] = n1
             if n1 >= 0 and tn[n1, kk] == t:
                 tn[n1, kk] = n0
-    # the points of the star, by new triangle, to the end of the point arrays (old ranges saved first)
+    # the points of the star, by new triangle, to the end of the point arrays (old ranges saved first);
+    # each point goes to the first new triangle (in star order) holding it, in one sweep: count, then fill
     s0 = np.empty(ns, np.int64)
     c0 = np.empty(ns, np.int64)
+    total = 0
     for j in range(ns):
         s0[j] = ts[star[j]]
         c0[j] = tc[star[j]]
-    k_out = ctr[C_PEND]
+        total += c0[j]
+    corner = np.empty((ns, 3), np.int64)
     for q in range(ns):
         t = star[q]
+        corner[q, 0] = -1
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
             continue
-        a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-        a = u if a == v else a
-        b = u if b == v else b
-        c = u if c == v else c
-        start = k_out
-        for j in range(ns):
-            for i in range(s0[j], s0[j] + c0[j]):
+        for kk in range(3):
+            corner[q, kk] = u if tv[t, kk] == v else tv[t, kk]
+    owner = np.empty(total, np.int64)
+    count = np.zeros(ns, np.int64)
+    n = 0
+    for j in range(ns):
+        for i in range(s0[j], s0[j] + c0[j]):
+            owner[n] = -1
+            for q in range(ns):
+                a, b, c = corner[q, 0], corner[q, 1], corner[q, 2]
                 if (
-                    orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
+                    a >= 0
+                    and orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
                     and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
                     and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0
                 ):
-                    # first new triangle holding it takes it: skip it if an earlier one did
-                    taken = False
-                    for q2 in range(q):
-                        t2 = star[q2]
-                        if tv[t2, 0] == u or tv[t2, 1] == u or tv[t2, 2] == u:
-                            continue
-                        a2, b2, c2 = tv[t2, 0], tv[t2, 1], tv[t2, 2]
-                        a2 = u if a2 == v else a2
-                        b2 = u if b2 == v else b2
-                        c2 = u if c2 == v else c2
-                        if (
-                            orient(vx[a2], vy[a2], vx[b2], vy[b2], px[i], py[i]) >= 0.0
-                            and orient(vx[b2], vy[b2], vx[c2], vy[c2], px[i], py[i]) >= 0.0
-                            and orient(vx[c2], vy[c2], vx[a2], vy[a2], px[i], py[i]) >= 0.0
-                        ):
-                            taken = True
-                            break
-                    if not taken:
-                        px[k_out], py[k_out], pz[k_out] = px[i], py[i], pz[i]
-                        k_out += 1
-        ts[t] = start  # t keeps its slot; its old range is dead
-        tc[t] = k_out - start
+                    owner[n] = q
+                    count[q] += 1
+                    break
+            n += 1
+    k_out = ctr[C_PEND]
+    fill = np.empty(ns, np.int64)
+    for q in range(ns):
+        fill[q] = k_out
+        if corner[q, 0] >= 0:
+            ts[star[q]] = k_out  # t keeps its slot; its old range is dead
+            tc[star[q]] = count[q]
+        k_out += count[q]
+    n = 0
+    for j in range(ns):
+        for i in range(s0[j], s0[j] + c0[j]):
+            q = owner[n]
+            n += 1
+            if q >= 0:
+                px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
+                fill[q] += 1
     for q in range(ns):
         t = star[q]
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
