@@ -200,17 +200,6 @@ def _parse_origin(text):
     return tuple(vals)
 
 
-def _check_report_folder(folder, others=()):
-    folder = os.path.realpath(folder)
-    if any(p and os.path.realpath(p) == folder for p in others):
-        raise ScanmeshError(f"--report {folder}: the same path as another input or output")
-    if os.path.exists(folder) and not os.path.isdir(folder):
-        raise ScanmeshError(f"--report {folder}: exists and is not a folder")
-    parent = folder if os.path.isdir(folder) else os.path.dirname(folder)
-    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-        raise ScanmeshError(f"--report {folder}: cannot create or write there")
-
-
 def _write_json(path, data):
     from .stats import json_safe
     from .write import _atomic_write
@@ -446,11 +435,10 @@ def cmd_triangulate(args):
     t_start = time.perf_counter()
     outputs = {"-o": args.output, "--json": args.json}
     if args.report:
-        _check_report_folder(args.report, [args.cloud, args.output, args.json])
         require_extra("matplotlib", "pictures", "--report")
         outputs.update({"--report": os.path.join(args.report, "report.html")})
         outputs.update({"--report picture": os.path.join(args.report, "view.png")})
-    check_outputs(outputs, [args.cloud], new_folders=[args.report] if args.report else ())
+    check_outputs(outputs, [args.cloud], folders={"--report": args.report} if args.report else None)
     _check_before_reading(args)
     progress = _Progress(args.precision, args.quiet)
     seconds = {}
@@ -552,27 +540,28 @@ def cmd_check(args):
 def cmd_render(args):
     from .condition import to_up
     from .read import read_cloud
-    from .read_mesh import header_unit, mesh_with_origin, read_mesh
+    from .read_mesh import open_mesh
     from .render import render
 
     check_outputs({"-o": args.output}, [args.mesh, args.cloud])
     _check_before_reading(args)
     require_extra("matplotlib", "pictures", "scanmesh render")
-    facets, _ = mesh_with_origin(args.mesh, _parse_origin(args.origin))
-    unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
+    mesh = open_mesh(args.mesh, _parse_origin(args.origin))
+    facets = mesh.facets + np.asarray(mesh.origin, dtype=np.float64)
     verts, idx = np.unique(facets.reshape(-1, 3), axis=0, return_inverse=True)
     cloud = None
     if args.cloud:
         cloud = to_up(read_cloud(args.cloud, **_load_options(args)), args.up)
         cloud = cloud[np.isfinite(cloud).all(axis=1)]
     title = os.path.basename(args.mesh)
+    unit = mesh.unit or "mm"
     render(verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision, title=title, unit=unit)
     return 0
 
 
 def cmd_toolpath(args):
     from . import toolpath as tp
-    from .read_mesh import header_unit, mesh_with_origin, read_mesh
+    from .read_mesh import open_mesh
 
     opts = tp.Options(
         tool=tp.parse_tool(args.tool),
@@ -596,8 +585,8 @@ def cmd_toolpath(args):
     if args.preview:
         require_extra("matplotlib", "pictures", "--preview")
     t0 = time.perf_counter()
-    facets, _, origin = mesh_with_origin(args.mesh, _parse_origin(args.origin), with_normals=True)
-    unit = header_unit(read_mesh(args.mesh)[2]) or "mm"
+    facets, _, origin, unit = open_mesh(args.mesh, _parse_origin(args.origin))
+    unit = unit or "mm"
     progress = _StageProgress(args.quiet)
     try:
         job = tp.plan(facets, opts, origin=origin, unit=unit, progress=progress)

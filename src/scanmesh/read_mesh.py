@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+from typing import NamedTuple
 
 import numpy as np
 
@@ -122,14 +123,29 @@ def header_unit(header: str) -> str | None:
     return m.group(1) if m else None
 
 
-def mesh_with_origin(mesh_path: str | os.PathLike, origin: tuple | None = None, with_normals: bool = False) -> tuple:
-    """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
+class MeshFile(NamedTuple):
+    """A mesh as its file holds it: facets in the file's own frame, and what its header states."""
+
+    facets: np.ndarray  # (T, 3, 3), relative to ``origin``
+    normals: np.ndarray | None
+    origin: tuple  # the header's local origin, or the one given
+    unit: str | None  # the header's unit, None when it states none
+
+
+def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None) -> MeshFile:
+    """Read a mesh file once: facets, stored normals, local origin (``origin`` overrides the header's), unit."""
     facets, normals, header = read_mesh(mesh_path)
     if origin is None:
         m = _ORIGIN_RE.search(header or "")
         origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
         if not np.all(np.isfinite(origin)):
             raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
+    return MeshFile(facets, normals, tuple(origin), header_unit(header))
+
+
+def mesh_with_origin(mesh_path: str | os.PathLike, origin: tuple | None = None, with_normals: bool = False) -> tuple:
+    """Facets of a mesh file in the cloud's frame: its stored origin (or ``origin``) added back."""
+    m = open_mesh(mesh_path, origin)
     if with_normals:
-        return facets, normals, origin
-    return facets + np.asarray(origin, dtype=np.float64), origin
+        return m.facets, m.normals, m.origin
+    return m.facets + np.asarray(m.origin, dtype=np.float64), m.origin

@@ -55,21 +55,33 @@ def header_text(note, units=None):
     return text.ljust(80, b" ")
 
 
-def check_outputs(outputs, inputs, new_folders=()):
-    """Refuse, before any work, outputs that would lose data; return each output's real destination.
+def check_outputs(outputs, inputs, folders=None):
+    """Refuse, before any work, outputs that would lose data.
 
     ``outputs`` maps a name (for the message: "-o", "--json", ...) to a path.
     An output may not be an input or another output (compared after
     following symlinks), nor anything but a regular file (a device, a FIFO,
     a socket: the temporary file would be renamed over it), nor read-only.
     A symlinked output is followed: the file it points to is replaced and the
-    link stays.  Folders in ``new_folders`` (a --report folder) may not
-    exist yet: their parent must be writable.
+    link stays.  ``folders`` maps a name to a folder the command writes into
+    (a --report folder): not an input or output path, a folder if it exists,
+    else made in a writable parent.
     """
-    new_folders = {os.path.realpath(f) for f in new_folders}
     real_inputs = {os.path.realpath(p): p for p in inputs if p is not None}
     seen = {}
-    dest = {}
+    new_folders = set()
+    for name, folder in (folders or {}).items():
+        real = os.path.realpath(folder)
+        others = set(real_inputs) | {os.path.realpath(p) for p in outputs.values() if p is not None}
+        if real in others:
+            raise ScanmeshError(f"{name} {folder}: the same path as another input or output")
+        if os.path.exists(real) and not os.path.isdir(real):
+            raise ScanmeshError(f"{name} {folder}: exists and is not a folder")
+        if not os.path.exists(real):
+            parent = os.path.dirname(real)
+            if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+                raise ScanmeshError(f"{name} {folder}: cannot create it there ({parent} is not a writable folder)")
+            new_folders.add(real)
     for name, path in outputs.items():
         if path is None:
             continue
@@ -98,8 +110,6 @@ def check_outputs(outputs, inputs, new_folders=()):
                 raise ScanmeshError(f"cannot write {path}: it is a folder")
             if not st.st_mode & 0o222:
                 raise ScanmeshError(f"cannot write {path}: it is read-only")
-        dest[name] = real
-    return dest
 
 
 _staged = None  # while staged_outputs() runs: [(temporary, destination), ...]
