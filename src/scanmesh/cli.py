@@ -416,13 +416,11 @@ def _check_before_reading(args):
     """Every parameter that can be wrong whatever the cloud, refused before a 50 M-line file is read."""
     from .condition import up_axis
     from .pipeline import check_options
+    from .read import check_load_options
 
     up_axis(args.up)
-    _load_options(args)  # --classes
-    if getattr(args, "dem_encoding", "auto") not in ("auto", "grey", "terrain-rgb"):
-        raise ScanmeshError(f"--dem-encoding must be auto, grey or terrain-rgb, got {args.dem_encoding!r}")
-    if args.pixel_size is not None and not (np.isfinite(args.pixel_size) and args.pixel_size > 0):
-        raise ScanmeshError(f"--pixel-size must be > 0, got {args.pixel_size:g}")
+    opts = _load_options(args)  # --classes
+    check_load_options(opts["returns"], opts["dem_encoding"], opts["pixel_size"])
     _parse_origin(args.origin)
     if args.command == "triangulate":
         check_options(**{k: v for k, v in _mesh_options(args, None).items() if k != "progress"})

@@ -93,6 +93,7 @@ def load(
         scale, else 1.
     """
     path = os.fspath(path)
+    check_load_options(returns, dem_encoding, pixel_size)
     with _seekable(path) as real:
         try:
             return _load(real, classes, returns, dem_encoding, pixel_size)
@@ -100,6 +101,16 @@ def load(
             if real == path:
                 raise
             raise InputError(str(exc).replace(real, path)) from None  # name what the user gave
+
+
+def check_load_options(returns="all", dem_encoding="auto", pixel_size=None):
+    """Refuse reader options that are wrong whatever the file (before it is opened)."""
+    if returns not in ("all", "first", "last"):
+        raise InputError(f"--returns must be all, first or last, got {returns!r}")
+    if dem_encoding not in ("auto", "grey", "terrain-rgb"):
+        raise InputError(f"--dem-encoding must be auto, grey or terrain-rgb, got {dem_encoding!r}")
+    if pixel_size is not None and not (np.isfinite(pixel_size) and pixel_size > 0):
+        raise InputError(f"--pixel-size must be > 0, got {pixel_size:g}")
 
 
 @contextlib.contextmanager
@@ -209,8 +220,6 @@ def las_units(header):
 def _read_las(path, classes=None, returns="all", meta=None):
     import laspy
 
-    if returns not in ("all", "first", "last"):
-        raise InputError(f"--returns must be all, first or last, got {returns!r}")
     try:
         las = laspy.read(path)
         keep = np.ones(len(las.points), bool)
@@ -265,8 +274,6 @@ def _read_e57(path):
 
 def _read_raster(path, kind, encoding, pixel_size, meta):
     """A DEM raster as one point per pixel at the pixel's centre (row 0 is the top, +Y up)."""
-    if encoding not in ("auto", "grey", "terrain-rgb"):
-        raise InputError(f"--dem-encoding must be grey or terrain-rgb, got {encoding!r}")
     a, scale, nodata = _decode_raster(path, kind)
     if a.ndim == 2:
         channels = 1
@@ -283,9 +290,7 @@ def _read_raster(path, kind, encoding, pixel_size, meta):
         z = (rgb[..., 0] * 65536 + rgb[..., 1] * 256 + rgb[..., 2]) / 10.0 - 10000.0
     else:
         z = (a if a.ndim == 2 else a[..., 0]).astype(np.float64)
-    if pixel_size is not None:
-        if not (np.isfinite(pixel_size) and pixel_size > 0):
-            raise InputError(f"--pixel-size must be > 0, got {pixel_size}")
+    if pixel_size is not None:  # checked by load()
         sx = sy = float(pixel_size)
     elif scale is not None:
         sx, sy = scale
