@@ -415,7 +415,7 @@ def gcode(passes, opts: Options, safe_z, header):
     lines += list(d.end)
     if d.percent:
         lines.append("%")
-    figures = _lengths(moves, safe_z)
+    figures = _lengths(moves)
     minutes = figures[0] / opts.feed + figures[1] / opts.plunge_feed + figures[2] / opts.rapid
     return Program("\n".join(lines) + "\n", n_cl, *figures, minutes, moves)
 
@@ -426,24 +426,16 @@ def _comment_safe(text, dialect):
     return t.upper() if dialect == "fanuc" else t
 
 
-def _lengths(moves, safe_z):
-    """Cut, plunge and rapid path lengths of the moves (the first move starts from itself)."""
-    cut = plunge = rapid = 0.0
-    prev = None
-    for kind, x, y, z in moves:
-        cur = np.array([np.nan if v is None else v for v in (x, y, z)], dtype=np.float64)
-        if prev is not None:
-            both = np.where(np.isnan(cur), prev, cur)
-            step = float(np.linalg.norm(np.nan_to_num(both - prev)))
-            cur = both
-            if kind == "cut":
-                cut += step
-            elif kind == "plunge":
-                plunge += step
-            else:
-                rapid += step
-        prev = cur
-    return cut, plunge, rapid
+def _lengths(moves):
+    """Cut, plunge and rapid path lengths of the moves, each counted by the kind of move that ends it.
+
+    Coordinates are the machine's after each move (None until an axis is first
+    set: no length along it then)."""
+    kinds = np.array([m[0] for m in moves])
+    xyz = np.array([m[1:] for m in moves], dtype=np.float64)  # None -> NaN
+    step = np.zeros(len(moves))
+    step[1:] = np.linalg.norm(np.nan_to_num(np.diff(xyz, axis=0)), axis=1)
+    return tuple(float(step[kinds == k].sum()) for k in ("cut", "plunge", "rapid"))
 
 
 def parse_gcode(text):
