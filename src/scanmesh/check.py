@@ -321,10 +321,15 @@ def locate(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each point's facet (-1: uncovered) and signed vertical error z - mesh(x, y) (0 where uncovered).
 
-    ``vertices`` are relative to ``centre`` (default zero), ``points`` are
-    not; pass ``index`` when it is already built for these facets.
+    ``vertices`` are relative to ``centre``, ``points`` are not.  Without
+    ``centre`` both are absolute and the work is centred on the mesh (so UTM
+    coordinates or a point at 1e30 cost the mesh no precision).  Pass
+    ``index`` when it is already built for these (centred) facets.
     """
     v = np.asarray(vertices, dtype=np.float64)
+    if centre is None:
+        centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+        v = v - centre
     tri = np.ascontiguousarray(triangles, dtype=np.int64)
     vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
     fi = index or facet_index(vx, vy, tri)
@@ -333,7 +338,7 @@ def locate(
     owner = np.empty(len(pts), np.int64)
     _locate_points(
         pts,
-        np.zeros(3) if centre is None else np.asarray(centre, np.float64),
+        np.asarray(centre, np.float64),
         vx,
         vy,
         vz,
@@ -395,7 +400,8 @@ def _overreach(v, tri, fi, cloud, centre):
     occ = np.zeros(cnx * cny, np.bool_)
     _occupancy(cloud, centre, cx0, cy0, cw, cnx, cny, occ)
     gx, gy = np.meshgrid(cx0 + (np.arange(cnx) + 0.5) * cw, cy0 + (np.arange(cny) + 0.5) * cw)
-    owner, _ = locate(v, tri, np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)]), index=fi)
+    grid = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])  # in v's own frame
+    owner, _ = locate(v, tri, grid, np.zeros(3), fi)
     in_mesh = owner >= 0
     return float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 

@@ -93,8 +93,7 @@ def point_errors(vertices, triangles, cloud):
     """Signed vertical error of each cloud point against the mesh (NaN where uncovered), via the referee."""
     from .check import locate
 
-    centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
-    owner, err = locate(np.asarray(vertices, dtype=np.float64) - centre, triangles, cloud, centre)
+    owner, err = locate(vertices, triangles, cloud)
     err[owner < 0] = np.nan
     return err
 
