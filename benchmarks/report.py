@@ -159,6 +159,35 @@ def _peer_section(name, sec, lines):
     lines += [""] + [f"- {n}" for n in notes] + ([""] if notes else [])
 
 
+def _peer_grid_section(res, lines):
+    """Every table precision: ours in each Nseg case against the lightest peer that meets it."""
+    if not any(res.get(n, {}).get("peer_grid") for n in ("first", "second", "mask")):
+        return
+    lines += [
+        "## Peers at every precision of Tables 3, 7 and 9",
+        "",
+        "Each peer driven to the precision as above; ours in each of the table's four Nseg cases. "
+        "A peer counts when the referee finds every covered point within the precision and it covers "
+        "99.9% of the cloud (valid or not: the comparison is against the strongest peer). Targets: "
+        "our heaviest case at most 0.7x the lightest such peer, and the four cases within 15% of "
+        "each other.",
+        "",
+        "| surface | precision | ours per Nseg case | spread | lightest peer that meets it | ours (heaviest) / peer |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in ("first", "second", "mask"):
+        for row in res.get(name, {}).get("peer_grid") or []:
+            cases = ", ".join(f"{o['triangles']:,}" + ("" if o["met"] else " (not met)") for o in row["ours"])
+            best = row["best_peer"]
+            peer = "none met it" if best is None else f"{best['name']}: {best['triangles']:,}"
+            ratio = (
+                "" if row["ratio"] is None else f"{row['ratio']:.2f}" + ("" if row["ratio"] <= 0.7 else " **over 0.7**")
+            )
+            spread = f"{100 * row['nseg_spread']:.1f}%" + ("" if row["nseg_spread"] <= 0.15 else " **over 15%**")
+            lines.append(f"| `{name}` | {row['precision']} | {cases} | {spread} | {peer} | {ratio} |")
+    lines.append("")
+
+
 def _real_section(res, lines):
     rows = res.get("real")
     if not rows:
@@ -357,6 +386,7 @@ def write_report(res, out):
         if name == "second":
             _sweep_section(sec, lines)
     _peers_intro_and_sections(res, lines)
+    _peer_grid_section(res, lines)
     _real_section(res, lines)
     _scaling_section(res, lines)
     for png in _plots(res, out):

@@ -535,6 +535,49 @@ def peer_rows(name, cloud, spec, extent):
     return dict(precision=p, spacing=spacing, rows=peers)
 
 
+def meets(row, p):
+    """A peer meets the bound when the referee finds every covered point within it and it covers
+    the cloud; a mesh that is no height field still counts here (the comparison is against the
+    strongest peer, not the fairest)."""
+    return "failed" not in row and row["checked_error"] <= p * (1 + 1e-9) and row["covered"] >= 0.999
+
+
+def peer_grid(name, cloud, spec, extent, table):
+    """At every precision of the paper's table: each peer driven to it, and ours in every Nseg case
+    (from ``table``), with the ratio of our heaviest case to the lightest peer that meets it."""
+    spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
+    out = []
+    for p in spec["precisions"]:
+        ours = [r for r in table if r["kind"] == "adaptive" and r["precision"] == p]
+        peers = []
+        for label, fn, fn_args in (
+            ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
+            ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
+            ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
+            ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
+        ):
+            try:
+                row = fn(*fn_args)
+            except Exception as exc:  # a peer failing is a result to report, not a reason to stop
+                row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
+            peers.append(row or dict(name=label, failed="no threshold tried met the precision"))
+            log(name, "peer grid", p, peers[-1].get("name"), peers[-1].get("triangles"))
+        met = [q for q in peers if meets(q, p)]
+        best = min(met, key=lambda q: q["triangles"]) if met else None
+        counts = [r["triangles"] for r in ours]
+        out.append(
+            dict(
+                precision=p,
+                ours=[dict(nseg=r["nseg"], triangles=r["triangles"], error=r["error"], met=r["met"]) for r in ours],
+                nseg_spread=max(counts) / min(counts) - 1 if counts else None,
+                peers=peers,
+                best_peer=None if best is None else dict(name=best["name"], triangles=best["triangles"]),
+                ratio=None if best is None else max(counts) / best["triangles"],
+            )
+        )
+    return out
+
+
 def picture(name, cloud, spec, out):
     """The same picture `scanmesh render` draws, for one case of the surface."""
     from scanmesh.render import render
@@ -582,7 +625,7 @@ def main():
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: targets,tables,regular,sweeps,peers,pictures,real,scaling "
+        help="comma list of sections to skip: targets,tables,regular,sweeps,peers,peergrid,pictures,real,scaling "
         "(the other sections of an earlier results.json are kept)",
     )
     args = ap.parse_args()
@@ -621,6 +664,8 @@ def main():
             sec.update(parameter_sweeps(cloud))
         if "peers" not in skip:
             sec["peers"] = peer_rows(name, cloud, spec, extent)
+        if "peergrid" not in skip and "table" in sec:
+            sec["peer_grid"] = peer_grid(name, cloud, spec, extent, sec["table"])
         if "pictures" not in skip:
             sec["picture"] = picture(name, cloud, spec, out)
         with open(os.path.join(out, "results.json"), "w") as fh:

@@ -142,8 +142,7 @@ def _grid_mesh(cloud, nseg, method="paper"):
     from scanmesh import pipeline
 
     fr = pipeline.frame(cloud, 0.05, None)
-    cel, spacing, _ = pipeline.bucket_cells(cloud, fr, None)
-    mesh = pipeline.initial_mesh(cloud, fr, cel, *nseg, 0.0)
+    mesh = pipeline.initial_mesh(cloud, fr, *nseg, 0.0)
     return mesh, fr
 
 

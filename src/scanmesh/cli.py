@@ -34,8 +34,16 @@ def _add_triangulate(sub):
     p.add_argument(
         "--precision",
         type=float,
-        default=0.05,
-        help="max vertical error, in the cloud's unit: mm unless the file says otherwise (default 0.05)",
+        default=None,
+        help="max vertical error, in the cloud's unit: mm unless the file says otherwise (default 0.05; "
+        "with --max-triangles, the finest error wanted, default none)",
+    )
+    p.add_argument(
+        "--max-triangles",
+        type=int,
+        default=None,
+        metavar="N",
+        help="the finest mesh of at most N triangles (whole runs at precisions found by bisection)",
     )
     p.add_argument("--cells", default=None, help="bucketing cells NXxNY (default 200 along the longer side)")
     p.add_argument("--nseg", default=None, help="initial grid rectangles NXxNY (default from --seg-length)")
@@ -224,7 +232,8 @@ class _Progress:
     def __call__(self, stage, triangles=0, round=0, error=None, **_):
         if self.status is None:
             return
-        err = "" if error is None else f", error {error:.5g} / {self.precision:g} {self.unit}"
+        goal = "" if self.precision is None else f" / {self.precision:g}"
+        err = "" if error is None else f", error {error:.5g}{goal} {self.unit}"
         self.status.update(f"{stage}: round {round}, {triangles:,} triangles{err}")
 
     def stop(self):
@@ -243,6 +252,8 @@ def _summary(stats, path):
     unit = unit_label(stats.units)
     t.add_row(f"Error ({unit})", f"{stats.error:.5f}  (precision {stats.precision:g}: {ok})")
     t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
+    if stats.max_triangles is not None:
+        t.add_row("Triangle budget", f"{stats.max_triangles:,} ({stats.budget_runs} runs searched the precision)")
     t.add_row("Ratio T_height/P_height", f"{stats.ratio_height_max:.2f}")
     t.add_row("Points covered", f"{stats.points_covered:,} of {stats.points:,} ({100 * stats.covered_fraction:.3f}%)")
     if stats.unreachable_triangles:
@@ -296,6 +307,8 @@ def _miss_reason(stats):
     named_kept = stats.non_height_field_points + stats.outlier_points - stats.named_points_removed
     if stats.triangles == 0:
         return "the mesh has no triangle"
+    if stats.max_triangles is not None and stats.error > stats.precision:
+        return f"the finest mesh within --max-triangles {stats.max_triangles:,} reaches {stats.error:.5g} {unit}"
     if stats.covered_fraction < 0.999:
         return f"only {100 * stats.covered_fraction:.2f}% of the points are covered" + (
             "" if stats.method != "paper" else " (the paper's method filters sparse triangles)"
@@ -364,6 +377,7 @@ def _mesh_options(args, progress):
         min_hole=args.min_hole,
         remove_non_height_field=args.top_surface,
         remove_outliers=args.remove_outliers,
+        max_triangles=args.max_triangles,
         progress=progress,
     )
 
@@ -372,7 +386,8 @@ def _warn_noise(args, progress):
     """A progress callback that also says, once, when the precision is below the data's noise."""
 
     def progress_and_warn(stage, **info):
-        if stage == "noise" and not args.quiet and args.precision < info["supported_precision"]:
+        asked = args.precision is not None and args.max_triangles is None  # a budget's runs search
+        if stage == "noise" and not args.quiet and asked and args.precision < info["supported_precision"]:
             print(
                 f"scanmesh triangulate: precision {args.precision:g} is below the noise of the data "
                 f"(it supports about {info['supported_precision']:g}): going on; expect many triangles",
@@ -423,6 +438,8 @@ def _check_before_reading(args):
     check_load_options(opts["returns"], opts["dem_encoding"], opts["pixel_size"])
     _parse_origin(args.origin)
     if args.command == "triangulate":
+        if args.precision is None and args.max_triangles is None:
+            args.precision = 0.05
         check_options(**{k: v for k, v in _mesh_options(args, None).items() if k != "progress"})
 
 
@@ -677,6 +694,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see --help)\n")
 
 
+def _no_hugepages():
+    """Ask numpy not to madvise huge pages for its arrays, unless NUMPY_MADVISE_HUGEPAGE says otherwise.
+
+    A command touches a few times the cloud's size of fresh memory once. Where the kernel compacts
+    memory for each huge page (measured on the 2-core VM here: 1.6 s per 136 MB touched, against
+    0.04 s without) that alone was more than a second of the 13.9 M point run; elsewhere huge
+    pages gain little for a single pass over each array."""
+    toggle = getattr(getattr(np, "_core", np).multiarray, "_set_madvise_hugepage", None)
+    if toggle is not None and "NUMPY_MADVISE_HUGEPAGE" not in os.environ:
+        toggle(False)
+
+
 def main(argv=None):
     parser = _Parser(prog="scanmesh", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -689,6 +718,7 @@ def main(argv=None):
     # the command speaks in its own one-line messages: library warnings (matplotlib glyphs, numpy casts)
     # would be more lines on stderr for the same run
     warnings.filterwarnings("ignore")
+    _no_hugepages()
     previous = _on_sigterm(_terminated)  # SIGTERM cleans up as Ctrl-C does
     try:
         commands = dict(

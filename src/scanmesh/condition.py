@@ -59,6 +59,10 @@ def to_up(points, up):
 
 
 def drop_nonfinite(points):
+    """The rows with finite x, y, z, and how many went (the cloud itself, uncopied, when all are)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.isfinite(points.sum()):  # one cheap pass: a mask and a copy of the cloud only when needed
+            return points, 0
     keep = np.isfinite(points).all(axis=1)
     return points[keep], int((~keep).sum())
 

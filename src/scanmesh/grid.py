@@ -1,18 +1,17 @@
 """Stage: grid. The initial regular triangulation and its points (paper 3.3).
 
 Nseg_x x Nseg_y rectangles, each cut along the diagonal v(i,j) -> v(i+1,j+1):
-the lower triangle (v00, v10, v11) and the upper (v00, v11, v01).  Points are
-assigned to triangles with the cells each rectangle overlaps: a box test
-against the rectangle (half-open, so a point on a grid line has exactly one
-owner) and a cross-product test against the diagonal.
+the lower triangle (v00, v10, v11) and the upper (v00, v11, v01).  Each point
+goes to its rectangle by arithmetic on its coordinates (half-open, so a point
+on a grid line has exactly one owner: the owner the paper's cells give) and
+to a triangle by a cross product against the diagonal.
 """
 
 import numpy as np
 from numba import njit, prange
 
-from .cells import cell_of
 from .fit import snap
-from .tolerances import NUMBA_OPTS
+from .tolerances import FILL_CHUNKS, NUMBA_OPTS
 
 
 def grid_lines(lo, hi, nseg, shift):
@@ -55,62 +54,74 @@ def grid_topology(nsx, nsy):
 
 
 @njit(**NUMBA_OPTS)
-def in_slab(v, lines, i):
-    """Whether v lies in [lines[i], lines[i+1]) (the first and last slabs are open outward)."""
+def slab(v, lines):
+    """The i with v in [lines[i], lines[i+1]) (the first and last slabs open outward): from the
+    coordinate, then stepped to the exact line (the lines are float32-snapped, not equally spaced)."""
     n = lines.shape[0] - 1
-    return (i == 0 or v >= lines[i]) and (i == n - 1 or v < lines[i + 1])
+    i = int((v - lines[0]) / (lines[n] - lines[0]) * n) if lines[n] > lines[0] else 0
+    i = min(max(i, 0), n - 1)
+    while i > 0 and v < lines[i]:
+        i -= 1
+    while i < n - 1 and v >= lines[i + 1]:
+        i += 1
+    return i
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def assign_points(x, y, z, centre, gx, gy, cstart, cpts, clo, cw, cnx, cny, px, py, pz, ts, tc):
-    """Fill px/py/pz (centred) in triangle order and the ranges ts/tc."""
+def grid_owner(x, y, centre, gx, gy, out):
+    """The grid triangle of every point: its rectangle from its coordinates, then the side of the
+    diagonal (right of v00 -> v11 is the lower triangle, on or left the upper)."""
     nsx = gx.shape[0] - 1
-    nsy = gy.shape[0] - 1
-    nr = nsx * nsy
+    cx, cy = centre[0], centre[1]
+    for p in prange(x.shape[0]):
+        xx = x[p] - cx
+        yy = y[p] - cy
+        i = slab(xx, gx)
+        j = slab(yy, gy)
+        bx0, bx1, by0, by1 = gx[i], gx[i + 1], gy[j], gy[j + 1]
+        lower = (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0) < 0.0
+        out[p] = 2 * (j * nsx + i) + (0 if lower else 1)
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def fill_by_owner(x, y, z, centre, owner, nt, chunks, px, py, pz, ts, tc):
+    """px/py/pz (centred) in triangle order, each triangle's points in input order; the ranges ts/tc.
+
+    A counting sort in ``chunks`` contiguous slices of the input, counted and filled in parallel:
+    the slice of chunk c within triangle t starts after the earlier chunks' points of t, so the
+    order is the input order whatever the number of threads."""
+    n = owner.shape[0]
+    step = (n + chunks - 1) // chunks
+    count = np.zeros((chunks, nt), np.int64)
+    for c in prange(chunks):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            count[c, owner[p]] += 1
+    s = 0
+    for t in range(nt):
+        ts[t] = s
+        for c in range(chunks):
+            k = count[c, t]
+            count[c, t] = s  # from here on: where chunk c's next point of t goes
+            s += k
+        tc[t] = s - ts[t]
     cx, cy, cz = centre[0], centre[1], centre[2]
-    count = np.zeros(2 * nr, np.int64)
-    for pas in range(2):
-        if pas == 1:
-            s = 0
-            for t in range(2 * nr):
-                ts[t] = s
-                tc[t] = count[t]
-                s += count[t]
-        for r in prange(nr):
-            i = r % nsx
-            j = r // nsx
-            bx0 = gx[i]
-            bx1 = gx[i + 1]
-            by0 = gy[j]
-            by1 = gy[j + 1]
-            c0 = cell_of(bx0, clo[0], cw[0], cnx)
-            c1 = cell_of(bx1, clo[0], cw[0], cnx)
-            d0 = cell_of(by0, clo[1], cw[1], cny)
-            d1 = cell_of(by1, clo[1], cw[1], cny)
-            # next free slot (fill pass) or count so far (count pass) of the lower, upper triangle
-            k0 = ts[2 * r] if pas == 1 else 0
-            k1 = ts[2 * r + 1] if pas == 1 else 0
-            for cj in range(d0, d1 + 1):
-                for ci in range(c0, c1 + 1):
-                    c = cj * cnx + ci
-                    for q in range(cstart[c], cstart[c + 1]):
-                        p = cpts[q]
-                        xx = x[p] - cx
-                        yy = y[p] - cy
-                        if not (in_slab(xx, gx, i) and in_slab(yy, gy, j)):
-                            continue
-                        # cross product against the diagonal (bx0,by0)->(bx1,by1):
-                        # right of it is the lower triangle, on or left the upper
-                        lower = (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0) < 0.0
-                        k = k0 if lower else k1
-                        if pas == 1:
-                            px[k] = xx
-                            py[k] = yy
-                            pz[k] = z[p] - cz
-                        if lower:
-                            k0 += 1
-                        else:
-                            k1 += 1
-            if pas == 0:
-                count[2 * r] = k0
-                count[2 * r + 1] = k1
+    for c in prange(chunks):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            t = owner[p]
+            k = count[c, t]
+            count[c, t] = k + 1
+            px[k] = x[p] - cx
+            py[k] = y[p] - cy
+            pz[k] = z[p] - cz
+
+
+def assign_points(cloud, centre, gx, gy, px, py, pz, ts, tc):
+    """Every point of ``cloud`` to its grid triangle (the paper's ownership rule: a half-open box
+    test against the rectangle and a cross product against its diagonal), sorted by triangle."""
+    owner = np.empty(len(cloud), np.int32 if 2 * (len(gx) - 1) * (len(gy) - 1) < 2**31 else np.int64)
+    x, y, z = cloud[:, 0], cloud[:, 1], cloud[:, 2]
+    grid_owner(x, y, centre, gx, gy, owner)
+    nt = 2 * (len(gx) - 1) * (len(gy) - 1)
+    # a few slices: enough for the cores, few enough that their counts (chunks x triangles) stay small
+    chunks = int(max(1, min(FILL_CHUNKS, len(cloud) // max(nt, 1))))
+    fill_by_owner(x, y, z, centre, owner, nt, chunks, px, py, pz, ts, tc)

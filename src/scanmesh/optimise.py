@@ -1,25 +1,67 @@
 """Stage: optimise. Passes after refinement that take triangles away and keep the guarantee.
 
+Three passes, each one function to replace, run in rounds by ``optimise``
+until a round changes nothing:
+
 ``coarsen``: error-bounded edge collapse.  An interior vertex v is merged
 into one of its neighbours u (the triangles v shares with u go, the others
 of v's star take u instead of v) when, with every height held, every point
 of v's star is still within the precision of the mesh, no triangle turns over
-or becomes a sliver, and the outline is untouched.  The points are checked
+or becomes a sliver, and no point loses its triangle: a vertex on the outline
+merges along it, into an outline neighbour, where the outline is straight or
+convex (the corner it cuts off holds no point), never at a reflex corner.  The points are checked
 before anything changes, so a pass never breaks the bound and needs no undo.
 The star's points go to the end of the point arrays (see mesh.py),
 partitioned among the new triangles.
+
+``flip``: data-dependent edge flips.  The diagonal of two live triangles is
+swapped when the other diagonal gives their points a lower max error; this
+grows long triangles along ridges, valleys and saddle directions.
+
+``fit_heights``: heights for the max error.  Each vertex moves to the height
+that minimises the max error over its star's points (a 1-D minimax, exact up
+to a tolerance), kept only when the error measured again is lower.  This
+leaves room under the precision for the next round's collapses.
+
+A vertex mark per pass (``marks``) says whose star changed since that pass
+last looked at it, so later rounds only look where something moved.
 
 Each pass is a pure function of the mesh arrays (``Mesh.arrays``) that leaves
 the mesh valid: conforming, up, every covered point within the precision.
 """
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
-from .fit import facet_plane
-from .layout import C_PEND, DIRTY, FILTERED
+from .fit import c0_errors, facet_plane
+from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
 from .moves import fine, orient
-from .tolerances import COARSEN_MAX_POINTS, COARSEN_MAX_STAR, COARSEN_PASSES, NUMBA_OPTS
+from .tolerances import (
+    COARSEN_MAX_POINTS,
+    COARSEN_MAX_STAR,
+    COARSEN_PASSES,
+    CORE_POINTS,
+    FLIP_GAIN_REL,
+    FLIP_SWEEPS,
+    HEIGHT_GAIN_REL,
+    HEIGHT_SWEEPS,
+    MINIMAX_STEPS,
+    MINIMAX_TOL_REL,
+    NUMBA_OPTS,
+    OPTIMISE_ROUNDS,
+)
+
+# vertex marks (uint8): the passes that must look at a vertex again; a flip sweep marks for the next sweep
+MARK_COARSEN, MARK_FLIP, MARK_HEIGHT, MARK_FLIP_NEXT = 1, 2, 4, 8
+MARK_ALL = MARK_COARSEN | MARK_FLIP | MARK_HEIGHT
+
+# The passes' tunables, passed to the kernels as an argument so a caller (a benchmark, a test) can
+# vary them; numba freezes module globals into its disk cache, and an edit of tolerances.py alone
+# does not invalidate that cache (touch the kernel's module too)
+Tuning = namedtuple("Tuning", "flip_gain height_gain minimax_tol minimax_steps")
+TUNING = Tuning(FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_TOL_REL, MINIMAX_STEPS)
 
 
 @njit(**NUMBA_OPTS)
@@ -40,6 +82,38 @@ def _star(tv, tn, tflag, t0, v, out_t):
         if t < 0:
             return -1
         if t == t0:
+            return n
+
+
+@njit(**NUMBA_OPTS)
+def _open_star(tv, tn, tflag, t0, v, out_t):
+    """The triangles around an outline vertex v, counter-clockwise from the one whose side v -> w is
+    on the outline to the one whose side w' -> v is; their count, or -1 when v is not on the outline,
+    touches a filtered triangle, or its star is larger than out_t."""
+    t = t0
+    steps = 0
+    while True:  # clockwise, across the side v -> next, to the outline
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        s = tn[t, k]
+        if s < 0:
+            break
+        if tflag[s] & FILTERED or s == t0 or steps >= out_t.shape[0]:
+            return -1
+        t = s
+        steps += 1
+    n = 0
+    while True:
+        if n >= out_t.shape[0] or (tflag[t] & FILTERED):
+            return -1
+        out_t[n] = t
+        n += 1
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        t = tn[t, (k + 2) % 3]
+        if t < 0:
             return n
 
 
@@ -75,8 +149,12 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
         m += 1
     worst = 0.0
     last = 0  # neighbouring points mostly fall in the same new triangle: try it first
-    for j in range(ns):
-        for i in range(ts[star[j]], ts[star[j]] + tc[star[j]]):
+    # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
+    for j in range(2 * ns):
+        t = star[j % ns]
+        cut = ts[t] + min(tc[t], CORE_POINTS)
+        lo, hi = (ts[t], cut) if j < ns else (cut, ts[t] + tc[t])
+        for i in range(lo, hi):
             x, y = px[i], py[i]
             found = -1
             for r in range(m):
@@ -195,19 +273,50 @@ def _commit(M, star, ns, v, u, vt):
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, order):
-    """One pass of edge collapses over the vertices of ``order``; returns (collapses made, where it
-    stopped): short of the end when the point arrays need room, to resume there."""
-    px, vpin, tv, tc, ctr = M[0], M[5], M[6], M[9], M[16]
+def coarsen_pass(M, vz, prm, vt, deg, order, marks):
+    """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
+    vertex, deg: how many); returns (collapses made, where it stopped): short of the end when the
+    point arrays need room, to resume there."""
+    px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
+    cand = np.empty(COARSEN_MAX_STAR, np.int64)
     made = 0
     for j in range(order.shape[0]):
         v = order[j]
         t0 = vt[v]
-        if t0 < 0:
+        if t0 < 0 or not (marks[v] & MARK_COARSEN):
             continue
         ns = _star(tv, M[7], M[13], t0, v, star)
-        if ns < 3:
+        nc = 0
+        if ns >= 3:  # an interior vertex: into any neighbour
+            for q in range(ns):
+                t = star[q]
+                k = 0
+                while tv[t, k] != v:
+                    k += 1
+                cand[nc] = tv[t, (k + 1) % 3]
+                nc += 1
+        elif ns < 0:  # on the outline: along it, into either outline neighbour, where it is straight
+            ns = _open_star(tv, M[7], M[13], t0, v, star)
+            if ns < 2 or ns != deg[v]:
+                continue  # the outline touches itself at v (two fans): merging one would leave the other
+            t, t1 = star[0], star[ns - 1]
+            k = 0
+            while tv[t, k] != v:
+                k += 1
+            k1 = 0
+            while tv[t1, k1] != v:
+                k1 += 1
+            a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
+            # the outline runs b -> v -> a with the mesh on its left. Straight or convex there, the
+            # merged star covers the same area or less (the cut-off corner must hold no point: the
+            # error test finds every point a new triangle); at a reflex corner it would grow into
+            # empty space, perhaps over another part of the mesh: that vertex stays
+            if orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a]) < 0.0:
+                continue
+            cand[0], cand[1] = a, b
+            nc = 2
+        if nc == 0:
             continue
         total = 0
         for q in range(ns):
@@ -216,41 +325,98 @@ def coarsen_pass(M, vz, prm, vt, order):
             continue
         if ctr[C_PEND] + total > px.shape[0]:
             return made, j
+        marks[v] &= ALL_FLAGS ^ MARK_COARSEN
         best_u = -1
         best = np.inf
-        for q in range(ns):
-            t = star[q]
-            k = 0
-            while tv[t, k] != v:
-                k += 1
-            u = tv[t, (k + 1) % 3]
+        for q in range(nc):
+            u = cand[q]
             # a candidate worse than the best so far can stop early: only the best is kept
             e = _collapse_error(M, vz, star, ns, v, u, min(prm.precision, best), prm.area_floor)
             if e < best:
                 best = e
                 best_u = u
         if best_u >= 0 and best <= prm.precision:
+            for q in range(ns):  # live triangles per vertex, after the collapse
+                t = star[q]
+                if tv[t, 0] == best_u or tv[t, 1] == best_u or tv[t, 2] == best_u:
+                    for k in range(3):
+                        deg[tv[t, k]] -= 1
+                else:
+                    deg[best_u] += 1
+            deg[v] = 0
             _commit(M, star, ns, v, best_u, vt)
+            for q in range(ns):
+                if not (M[13][star[q]] & FILTERED):
+                    worst_first(M, vz, star[q])
             vpin[v] = np.nan
+            _mark_corners(tv, M[13], star, ns, marks, MARK_ALL)
             made += 1
     return made, order.shape[0]
 
 
-def coarsen(mesh, vz, prm):
-    """Collapse edges while every point stays within the precision (heights held); returns the count."""
+@njit(**NUMBA_OPTS)
+def _mark_corners(tv, tflag, tris, n, marks, bits):
+    for j in range(n):
+        t = tris[j]
+        if not (tflag[t] & FILTERED):
+            for k in range(3):
+                marks[tv[t, k]] |= bits
+
+
+@njit(**NUMBA_OPTS)
+def worst_first(M, vz, t):
+    """Put t's CORE_POINTS largest |z - mesh| points at the front of its range (ties may add more), in
+    place: the passes test those first, and the heights are solved on them."""
+    px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
+    s, n = ts[t], tc[t]
+    if n <= CORE_POINTS:
+        return
+    a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+    p = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    top = np.full(CORE_POINTS, -1.0)  # the CORE_POINTS largest so far, smallest at top[0]
+    for i in range(s, s + n):
+        e = abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2]))
+        if e > top[0]:
+            k = 0
+            while k + 1 < CORE_POINTS and top[k + 1] < e:
+                top[k] = top[k + 1]
+                k += 1
+            top[k] = e
+    lo = s
+    for i in range(s, s + n):  # the few with |r| >= top[0] swap forward; the rest stay put
+        if abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2])) >= top[0]:
+            px[lo], px[i] = px[i], px[lo]
+            py[lo], py[i] = py[i], py[lo]
+            pz[lo], pz[i] = pz[i], pz[lo]
+            lo += 1
+
+
+@njit(**NUMBA_OPTS)
+def worst_first_all(M, vz):
+    tflag, ctr = M[13], M[16]
+    for t in range(ctr[C_NT]):
+        if not (tflag[t] & FILTERED):
+            worst_first(M, vz, t)
+
+
+def coarsen(mesh, vz, prm, marks=None, tune=None):
+    """Collapse edges while every point stays within the precision (heights held); returns the count.
+    With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
     total = 0
     for _ in range(COARSEN_PASSES):
         nt, nv = mesh.nt, mesh.nv
         vt = np.full(nv, -1, np.int64)
         live = np.flatnonzero((mesh.tflag[:nt] & FILTERED) == 0)
         vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
+        deg = np.bincount(mesh.tv[live].ravel(), minlength=nv).astype(np.int64)
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
         load = np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=nv)
         order = np.argsort(load, kind="stable")
-        order = order[vt[order] >= 0]
+        order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
         made, j = 0, 0
         while j < len(order):
-            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, order[j:])
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks)
             made, j = made + m, j + stop
             if j < len(order):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
@@ -258,3 +424,370 @@ def coarsen(mesh, vz, prm):
         if made == 0:
             break
     return total
+
+
+@njit(**NUMBA_OPTS)
+def _tri_error(M, vz, t):
+    """Max |z - mesh| over the points of t (the plane form c0_errors uses)."""
+    px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
+    a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+    p = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    e = 0.0
+    for i in range(ts[t], ts[t] + tc[t]):
+        e = max(e, abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2])))
+    return e
+
+
+def errors(mesh, vz):
+    """The mesh (C0) error of every triangle (0 for filtered ones)."""
+    m = mesh
+    err_t = np.zeros(m.nt)
+    c0_errors(np.arange(m.nt), m.tv, m.ts, m.tc, m.tflag, m.vx, m.vy, vz, m.px, m.py, m.pz, err_t)
+    return err_t
+
+
+# ---- flips -------------------------------------------------------------------------------------
+
+
+@njit(**NUMBA_OPTS)
+def _pair_error(M, vz, a, b, c, d, i0, n0, i1, n1, limit):
+    """Max |z - mesh| over the points [i0, i0+n0) and [i1, i1+n1) on (c, a, d) and (d, b, c): the
+    quad split along c-d, a point on c-d counted to the first. inf as soon as it passes ``limit``."""
+    px, py, pz, vx, vy = M[0], M[1], M[2], M[3], M[4]
+    p0 = facet_plane(vx[c], vy[c], vz[c], vx[a], vy[a], vz[a], vx[d], vy[d], vz[d])
+    p1 = facet_plane(vx[d], vy[d], vz[d], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    worst = 0.0
+    for r in range(4):  # the worst points of each (at the front of its range) first
+        s, n = (i0, n0) if r % 2 == 0 else (i1, n1)
+        lo, hi = (s, s + min(n, CORE_POINTS)) if r < 2 else (s + min(n, CORE_POINTS), s + n)
+        for i in range(lo, hi):
+            if orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0:
+                e = abs(pz[i] - (p0[0] * px[i] + p0[1] * py[i] + p0[2]))
+            else:
+                e = abs(pz[i] - (p1[0] * px[i] + p1[1] * py[i] + p1[2]))
+            if e > worst:
+                worst = e
+                if worst > limit:
+                    return np.inf
+    return worst
+
+
+@njit(**NUMBA_OPTS)
+def _flip(M, t, k, s, d):
+    """Replace t = (a, b, c) (side k is a -> b) and s = (b, a, d) by (c, a, d) in t's slot and
+    (d, b, c) in s's; their points go to the end of the point arrays, partitioned by c-d."""
+    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
+    a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+    n_bc, n_ca = tn[t, (k + 1) % 3], tn[t, (k + 2) % 3]
+    m = 0
+    while tv[s, m] != b:
+        m += 1
+    n_ad, n_db = tn[s, (m + 1) % 3], tn[s, (m + 2) % 3]  # s: b -> a is side m, a -> d m+1, d -> b m+2
+    start = ctr[C_PEND]
+    k_out = start
+    mid = start
+    for r in range(2):  # (c, a, d)'s points (left of d -> c, or on it) first, then (d, b, c)'s
+        for rr in range(2):
+            src = t if rr == 0 else s
+            for i in range(ts[src], ts[src] + tc[src]):
+                if (orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0) == (r == 0):
+                    px[k_out], py[k_out], pz[k_out] = px[i], py[i], pz[i]
+                    k_out += 1
+        if r == 0:
+            mid = k_out
+    ts[t], tc[t] = start, mid - start
+    ts[s], tc[s] = mid, k_out - mid
+    ctr[C_PEND] = k_out
+    tv[t, 0], tv[t, 1], tv[t, 2] = c, a, d
+    tn[t, 0], tn[t, 1], tn[t, 2] = n_ca, n_ad, s
+    tv[s, 0], tv[s, 1], tv[s, 2] = d, b, c
+    tn[s, 0], tn[s, 1], tn[s, 2] = n_db, n_bc, t
+    for kk in range(3):  # a -> d now borders t, b -> c borders s
+        if n_ad >= 0 and tn[n_ad, kk] == s:
+            tn[n_ad, kk] = t
+        if n_bc >= 0 and tn[n_bc, kk] == t:
+            tn[n_bc, kk] = s
+    tflag[t] |= DIRTY
+    tflag[s] |= DIRTY
+
+
+@njit(**NUMBA_OPTS)
+def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's error, < 0 when unknown
+    """One sweep of data-dependent flips over the sides with a marked corner (each side once): the
+    diagonal of two live triangles is swapped when the other one gives their points a max error lower
+    by ``tune.flip_gain`` (heights held) and both new triangles are fine. A flip lowers the larger of
+    the two errors, so sweeps cannot cycle. Returns (flips, where it stopped): short of the end when
+    the point arrays need room, to resume there."""
+    px, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
+    nt = ctr[C_NT]
+    made = 0
+    for t in range(nt):
+        if tflag[t] & FILTERED:
+            continue
+        for k in range(3):
+            s = tn[t, k]
+            if s < t or (tflag[s] & FILTERED):  # s < t: seen from s (and -1: the outline)
+                continue
+            a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+            m = 0
+            while tv[s, m] != b:
+                m += 1
+            d = tv[s, (m + 2) % 3]
+            if not ((marks[a] | marks[b] | marks[c] | marks[d]) & MARK_FLIP):
+                continue
+            if err_t[t] < 0.0:  # measured when first needed (most sides are not looked at)
+                err_t[t] = _tri_error(M, vz, t)
+            if err_t[s] < 0.0:
+                err_t[s] = _tri_error(M, vz, s)
+            old = max(err_t[t], err_t[s])
+            if old <= 0.0:
+                continue
+            # the new pair must be counter-clockwise and fine (so the quad is convex)
+            if not (
+                fine(vx[c], vy[c], vx[a], vy[a], vx[d], vy[d], area_floor)
+                and fine(vx[d], vy[d], vx[b], vy[b], vx[c], vy[c], area_floor)
+            ):
+                continue
+            limit = old * (1.0 - tune.flip_gain)
+            if _pair_error(M, vz, a, b, c, d, ts[t], tc[t], ts[s], tc[s], limit) > limit:
+                continue
+            if ctr[C_PEND] + tc[t] + tc[s] > px.shape[0]:
+                return made, t
+            _flip(M, t, k, s, d)
+            worst_first(M, vz, t)
+            worst_first(M, vz, s)
+            err_t[t] = _tri_error(M, vz, t)
+            err_t[s] = _tri_error(M, vz, s)
+            for w in (a, b, c, d):
+                marks[w] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            made += 1
+            break  # t is another triangle now: its sides are looked at next sweep
+    return made, nt
+
+
+def flip(mesh, vz, prm, marks=None, tune=TUNING):
+    """Sweeps of ``flip_pass`` until one flips nothing (at most FLIP_SWEEPS); returns the flips."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    err_t = np.full(mesh.nt, -1.0)  # unknown yet
+    total = 0
+    for _ in range(FLIP_SWEEPS):
+        made = 0
+        while True:
+            m, stop = flip_pass(mesh.arrays(), vz, err_t, prm.area_floor, tune, marks)
+            made += m
+            if stop >= mesh.nt:
+                break
+            mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows; resumes
+        # what this sweep flipped is looked at by the next one
+        marks[:] = (marks & (MARK_ALL ^ MARK_FLIP)) | ((marks & MARK_FLIP_NEXT) >> 2)
+        total += made
+        if made == 0:
+            break
+    return total
+
+
+# ---- heights for the max error -----------------------------------------------------------------
+
+
+@njit(**NUMBA_OPTS)
+def _weights(M, vz, inc_ptr, inc_t, v, per_triangle, aa, ww, zr):
+    """The star of v as lines: point i's residual is aa[i] - ww[i] * vz[v] (ww the barycentric
+    weight of v at the point, aa its z less the other two corners' part), for the first
+    ``per_triangle`` points of each triangle; zr gets their z range. Returns the count."""
+    px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
+    n = 0
+    zr[0], zr[1] = np.inf, -np.inf
+    for j in range(inc_ptr[v], inc_ptr[v + 1]):
+        t = inc_t[j]
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        b, c = tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+        den = orient(vx[v], vy[v], vx[b], vy[b], vx[c], vy[c])
+        for i in range(ts[t], ts[t] + min(tc[t], per_triangle)):
+            wv = orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) / den
+            wb = orient(vx[c], vy[c], vx[v], vy[v], px[i], py[i]) / den
+            aa[n] = pz[i] - wb * vz[b] - (1.0 - wv - wb) * vz[c]
+            ww[n] = wv
+            zr[0], zr[1] = min(zr[0], pz[i]), max(zr[1], pz[i])
+            n += 1
+    return n
+
+
+@njit(**NUMBA_OPTS)
+def minimax_height(aa, ww, n, h, tol, steps):
+    """An h within ``tol`` of minimising max_i |aa_i - ww_i h| (ww_i >= 0), from the start h; returns
+    (h, the max there). U(h) = max(aa - ww h) falls and D(h) = max(ww h - aa) rises: the optimum is
+    where they cross. Newton steps on their active lines, inside a bracket [lo, hi] that each step
+    shrinks (bisection when a step leaves it). In the bracket the optimum is at least
+    lb = max(D(lo), U(hi)): it stops when the best is within ``tol`` of lb, and drops the points
+    that cannot reach lb anywhere in the bracket (aa, ww are reordered)."""
+    lo, hi = -np.inf, np.inf
+    d_lo, u_hi = -np.inf, -np.inf
+    best_h, best_f = h, np.inf
+    for _ in range(steps):
+        up, dn, p, q = -np.inf, -np.inf, -1, -1
+        for i in range(n):
+            r = aa[i] - ww[i] * h
+            if r > up:
+                up, p = r, i
+            if -r > dn:
+                dn, q = -r, i
+        f = max(up, dn)
+        if f < best_f:
+            best_h, best_f = h, f
+        if up > dn:
+            lo, d_lo = h, dn
+        elif dn > up:
+            hi, u_hi = h, up
+        else:
+            break
+        lb = max(d_lo, u_hi)
+        if best_f - lb <= tol:
+            break
+        if np.isfinite(lo) and np.isfinite(hi):
+            m = 0
+            for i in range(n):
+                if max(abs(aa[i] - ww[i] * lo), abs(aa[i] - ww[i] * hi)) >= lb:
+                    aa[m], ww[m] = aa[i], ww[i]
+                    if i == p:
+                        p = m
+                    if i == q:
+                        q = m
+                    m += 1
+            n = m
+        w = ww[p] + ww[q]
+        if w <= 0.0:
+            break  # both active points sit where v has no weight: h cannot change them
+        nh = (aa[p] + aa[q]) / w
+        if not (lo < nh < hi):
+            if np.isfinite(lo) and np.isfinite(hi):
+                nh = 0.5 * (lo + hi)
+            else:
+                break
+        if nh == h:
+            break
+        h = nh
+    return best_h, best_f
+
+
+@njit(**NUMBA_OPTS)
+def _star_error(M, vz, inc_ptr, inc_t, v, limit):
+    """Max error over the triangles around v (plane form); inf as soon as it passes ``limit``."""
+    worst = 0.0
+    for j in range(inc_ptr[v], inc_ptr[v + 1]):
+        worst = max(worst, _tri_error(M, vz, inc_t[j]))
+        if worst > limit:
+            return np.inf
+    return worst
+
+
+@njit(**NUMBA_OPTS)
+def height_pass(M, vz, inc_ptr, inc_t, order, precision, zshift, tune, marks, aa, ww):
+    """Move each marked vertex of ``order`` to the float32-exact height that minimises the max error
+    over its star's worst points (each triangle's CORE_POINTS first ones). A move is kept only when the
+    error over all the star's points, measured again, is lower than before by ``tune.height_gain``
+    and within the precision. Returns the moves."""
+    tv = M[6]
+    zr = np.empty(2)
+    made = 0
+    for v in order:
+        if not (marks[v] & MARK_HEIGHT):
+            continue
+        marks[v] &= ALL_FLAGS ^ MARK_HEIGHT
+        n = _weights(M, vz, inc_ptr, inc_t, v, CORE_POINTS, aa, ww, zr)
+        if n == 0:
+            continue
+        h0 = vz[v]
+        f0 = 0.0  # the star's error (its worst points lead each range)
+        for i in range(n):
+            f0 = max(f0, abs(aa[i] - ww[i] * h0))
+        if f0 > precision or f0 <= 0.0:
+            continue  # a star holding a point no height meets is left to the named points
+        h, f = minimax_height(aa, ww, n, h0, tune.minimax_tol * f0, tune.minimax_steps)
+        # never outside the z range of the points it is fitted to (by the precision): a vertex that
+        # only far points see (a padded grid corner) would otherwise fly off to where tiny weights
+        # balance them
+        zlo, zhi = zr[0] - precision, zr[1] + precision
+        if not zlo <= h <= zhi:
+            h = min(max(h, zlo), zhi)
+            f = 0.0
+            for i in range(n):
+                f = max(f, abs(aa[i] - ww[i] * h))
+        goal = f0 * (1.0 - tune.height_gain)
+        if not f < goal:
+            continue
+        vz[v] = np.float64(np.float32(h + zshift)) - zshift  # the height the STL will hold
+        if _star_error(M, vz, inc_ptr, inc_t, v, goal) > goal:  # every point, not only the worst
+            vz[v] = h0
+            continue
+        for j in range(inc_ptr[v], inc_ptr[v + 1]):
+            for k in range(3):
+                marks[tv[inc_t[j], k]] |= MARK_ALL
+        marks[v] &= ALL_FLAGS ^ MARK_HEIGHT  # v itself sits at its optimum now
+        made += 1
+    return made
+
+
+def incidence(mesh):
+    """The live triangles around each vertex as CSR (ptr, triangles), in triangle order."""
+    live = mesh.live()
+    corners = mesh.tv[live].ravel().astype(np.int64)
+    order = np.argsort(corners, kind="stable")
+    ptr = np.zeros(mesh.nv + 1, np.int64)
+    np.cumsum(np.bincount(corners, minlength=mesh.nv), out=ptr[1:])
+    return ptr, np.repeat(live, 3)[order]
+
+
+def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
+    """Sweeps of ``height_pass`` over the marked vertices, the lightest stars first, until one moves
+    nothing (at most HEIGHT_SWEEPS); vz changes in place. Returns the moves."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    ptr, tris = incidence(mesh)
+    live = mesh.live()
+    load = np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=mesh.nv)
+    order = np.flatnonzero(ptr[1:] > ptr[:-1])
+    order = order[np.argsort(load[order], kind="stable")]
+    size = CORE_POINTS * int(np.diff(ptr).max()) if len(order) else 0
+    aa, ww = np.empty(size), np.empty(size)
+    total = 0
+    for _ in range(HEIGHT_SWEEPS):
+        made = height_pass(mesh.arrays(), vz, ptr, tris, order, prm.precision, prm.zshift, tune, marks, aa, ww)
+        total += made
+        if made == 0:
+            break
+    return total
+
+
+def detach_filtered(mesh):
+    """Make the sides of live triangles that face a filtered one outline sides (-1): the outline
+    trimming left becomes the outline the passes see, so a vertex on a straight stretch of it (the
+    start grid's staircase around a hole) can merge along it too. Nothing after this stage walks
+    into filtered triangles."""
+    live = mesh.live()
+    tn = mesh.tn[live]
+    across = tn >= 0
+    across[across] = (mesh.tflag[tn[across]] & FILTERED) != 0
+    tn[across] = -1
+    mesh.tn[live] = tn
+
+
+PASSES = {"coarsen": coarsen, "flip": flip, "heights": fit_heights}
+"""The passes ``optimise`` may run, by name (pipeline.Method.optimise picks them): each takes
+(mesh, vz, prm, marks, tune), changes the mesh or vz in place, and returns how many changes it made."""
+
+
+def optimise(mesh, vz, prm, passes=("coarsen", "flip", "heights"), tune=TUNING):
+    """Rounds of the ``passes`` (vz in place) until a round changes nothing (at most OPTIMISE_ROUNDS);
+    returns the (collapses, flips, height moves) made."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8)
+    detach_filtered(mesh)
+    worst_first_all(mesh.arrays(), vz)
+    done = dict.fromkeys(PASSES, 0)
+    for _ in range(OPTIMISE_ROUNDS):
+        step = {name: PASSES[name](mesh, vz, prm, marks, tune) for name in passes}
+        for name, n in step.items():
+            done[name] += n
+        if not any(step.values()):
+            break
+    return done["coarsen"], done["flip"], done["heights"]

@@ -30,6 +30,10 @@ from .layout import C_NT, C_NV, Params
 from .mesh import Mesh
 from .tolerances import (
     AREA_FLOOR_REL,
+    BUDGET_MAX_RUNS,
+    BUDGET_START,
+    BUDGET_START_REL,
+    BUDGET_STEP_REL,
     CLOSE_MIN_SPACINGS,
     COLLINEAR_REL,
     DEFAULT_SEG_LENGTH,
@@ -71,7 +75,7 @@ class Method:
     trim: bool  # empty triangles by outline and hole width (else the paper's filtering)
     quality_filter: bool  # filter boundary triangles by T_height / P_height
     max_rounds: int
-    coarsen: bool  # error-bounded edge collapses after refinement (optimise.coarsen)
+    optimise: tuple  # the passes of the optimise stage, in order (names of optimise.PASSES); () for none
 
 
 METHODS = {
@@ -85,7 +89,7 @@ METHODS = {
         trim=True,
         quality_filter=False,
         max_rounds=MAX_ROUNDS_PINNED,
-        coarsen=True,
+        optimise=("coarsen", "flip", "heights"),
     ),
     "paper": Method(
         rules=fit.PAPER_RULES,
@@ -97,7 +101,7 @@ METHODS = {
         trim=False,
         quality_filter=True,
         max_rounds=MAX_ROUNDS,
-        coarsen=False,
+        optimise=(),
     ),
 }
 
@@ -185,9 +189,18 @@ def check_options(
     origin=None,
     method="ours",
     min_hole=None,
+    max_triangles=None,
     **_,
 ):
     """Refuse every option that is wrong whatever the cloud (the CLI calls this before reading it)."""
+    if max_triangles is not None and not (
+        float(max_triangles) == int(max_triangles) and 2 <= int(max_triangles) < 2**31
+    ):
+        raise ParameterError(f"max-triangles must be a whole number of at least 2, got {max_triangles!r}")
+    if precision is None:
+        if max_triangles is None:
+            raise ParameterError("a precision is needed unless max-triangles is given")
+        precision = BUDGET_START
     _check_params(precision, area_min, percent_subd, ratio_height, method, min_hole)
     for name, value, kind in (("cells", cells, int), ("nseg", nseg, int), ("seg-length", seg_length, float)):
         pair = _pair(value, name, kind)
@@ -337,7 +350,7 @@ def physical_memory():
         return 8 * 2**30
 
 
-def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
+def initial_mesh(cloud, fr, nsx, nsy, pad):
     """The regular grid (3.3) over the bounding box grown by ``pad``, every point assigned to its triangle."""
     gx = grid_lines(fr.lo[0] - pad, fr.hi[0] + pad, nsx, fr.shift[0])
     gy = grid_lines(fr.lo[1] - pad, fr.hi[1] + pad, nsy, fr.shift[1])
@@ -352,25 +365,7 @@ def initial_mesh(cloud, fr, cel, nsx, nsy, pad):
     mesh.vy[:nv0] = np.repeat(gy, nsx + 1)
     mesh.ctr[C_NV] = nv0
     mesh.ctr[C_NT] = nt0
-    assign_points(
-        cloud[:, 0],
-        cloud[:, 1],
-        cloud[:, 2],
-        fr.centre,
-        gx,
-        gy,
-        cel.start,
-        cel.pts,
-        np.array(cel.lo),
-        np.array(cel.width),
-        cel.nx,
-        cel.ny,
-        mesh.px,
-        mesh.py,
-        mesh.pz,
-        mesh.ts,
-        mesh.tc,
-    )
+    assign_points(cloud, fr.centre, gx, gy, mesh.px, mesh.py, mesh.pz, mesh.ts, mesh.tc)
     return mesh
 
 
@@ -497,26 +492,14 @@ def same_xy_radius(fr, spacing):
 
 
 def optimise_mesh(mesh, h, prm, meth):
-    """Error-bounded coarsening (ours); the heights' per-triangle errors measured again after it."""
-    if not meth.coarsen:
-        return h, 0
-    collapsed = optimise.coarsen(mesh, h.vz, prm)
-    err_t = np.zeros(mesh.nt)
-    fit.c0_errors(
-        np.arange(mesh.nt),
-        mesh.tv,
-        mesh.ts,
-        mesh.tc,
-        mesh.tflag,
-        mesh.vx,
-        mesh.vy,
-        h.vz,
-        mesh.px,
-        mesh.py,
-        mesh.pz,
-        err_t,
-    )
-    return fit.Heights(h.vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule), collapsed
+    """The optimise stage (ours): rounds of its passes; the heights' per-triangle errors measured again.
+    Returns (Heights, (collapses, flips, height moves))."""
+    if not meth.optimise:
+        return h, (0, 0, 0)
+    vz = h.vz.copy()
+    done = optimise.optimise(mesh, vz, prm, meth.optimise)
+    err_t = optimise.errors(mesh, vz)
+    return fit.Heights(vz, err_t, float(err_t.max()) if mesh.nt else 0.0, h.rule), done
 
 
 def _holding_named(mesh, nr):
@@ -552,7 +535,7 @@ class Options(NamedTuple):
 
 def triangulate(
     points: ArrayLike,
-    precision: float = 0.05,
+    precision: float | None = 0.05,
     *,
     cells: Pair | None = None,
     nseg: Pair | None = None,
@@ -566,6 +549,7 @@ def triangulate(
     min_hole: float | None = None,
     remove_non_height_field: bool = False,
     remove_outliers: bool = False,
+    max_triangles: int | None = None,
     progress: Callable[..., None] | None = None,
 ) -> Triangulation:
     """Triangulate a height-field point cloud so every covered point is within ``precision``.
@@ -590,11 +574,15 @@ def triangulate(
       (default ``MIN_HOLE_SPACINGS`` point spacings);
     - ``remove_non_height_field``, ``remove_outliers``: leave the points
       refinement names (walls, gross outliers) out of the error;
+    - ``max_triangles``: the finest mesh of at most this many triangles
+      (see ``within_budget``); ``precision`` is then the finest error
+      wanted, and None asks for no floor;
     - ``progress``: called as ``progress(stage, **info)``; stage "noise"
       comes before meshing with ``supported_precision``.
     """
+    asked = None if precision is None else float(precision)
     opts = Options(
-        float(precision),
+        BUDGET_START if asked is None else asked,
         cells,
         nseg,
         seg_length,
@@ -610,6 +598,7 @@ def triangulate(
     )
     check_options(
         precision,
+        max_triangles=max_triangles,
         cells=cells,
         nseg=nseg,
         seg_length=seg_length,
@@ -621,7 +610,62 @@ def triangulate(
         min_hole=min_hole,
     )
     cloud, dropped = _as_cloud(points)
-    return _run(cloud, dropped, opts, progress)
+    if max_triangles is None:
+        return _run(cloud, dropped, opts, progress)
+    return within_budget(cloud, dropped, opts, asked, int(max_triangles), progress)
+
+
+def within_budget(cloud, dropped, o, asked, budget, progress):
+    """The finest mesh of at most ``budget`` triangles: whole runs at precisions searched by bisection
+    (on a log scale) between one that gives too many triangles and one that fits, until they are
+    within BUDGET_STEP_REL; never finer than ``asked``. When even the coarsest precision tried
+    (the cloud's relief) gives too many (the outline alone needs them), that mesh is returned.
+    ``stats.precision`` is ``asked`` when given (so a budget that forces a coarser mesh is reported
+    as the precision not met), otherwise the precision reached; ``stats.max_triangles`` the budget."""
+    relief = max(robust_relief(cloud), float(np.ptp(cloud[:, 2])), np.finfo(float).tiny)
+    runs = {}
+
+    def run(p):
+        if p not in runs:
+            runs[p] = _run(cloud, dropped, o._replace(precision=p), progress)
+        return runs[p]
+
+    def fits(p):
+        return run(p).stats.triangles <= budget
+
+    p = o.precision if asked is not None else BUDGET_START_REL * relief
+    lo, hi = None, None  # lo: too many triangles there; hi: fits
+    if fits(p):
+        hi = p
+        if asked is None:  # finer until it no longer fits (or the noise stops it)
+            while lo is None and hi > run(hi).stats.supported_precision and len(runs) < BUDGET_MAX_RUNS:
+                q = hi / 4
+                if fits(q):
+                    hi = q
+                else:
+                    lo = q
+    else:
+        lo = p
+        while hi is None and lo < relief and len(runs) < BUDGET_MAX_RUNS:
+            q = min(lo * 4, relief)
+            if fits(q):
+                hi = q
+            else:
+                lo = q
+    while lo is not None and hi is not None and hi > lo * (1 + BUDGET_STEP_REL) and len(runs) < BUDGET_MAX_RUNS:
+        q = float(np.sqrt(lo * hi))
+        if fits(q):
+            hi = q
+        else:
+            lo = q
+    best = run(hi if hi is not None else lo)
+    st = best.stats
+    st.max_triangles = budget
+    st.budget_runs = len(runs)
+    if asked is not None:
+        st.precision_met = bool(st.precision_met and st.error <= asked)
+        st.precision = asked
+    return best
 
 
 def _run(cloud, dropped, o, progress):
@@ -641,13 +685,13 @@ def _run(cloud, dropped, o, progress):
             NOISE_MAX_PATCHES,
             NOISE_SIGMAS,
         )
+        del cel  # the grid assigns points from their coordinates
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
     with clock("grid"):
         nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n_points)
         # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
-        mesh = initial_mesh(cloud, fr, cel, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
-        del cel
+        mesh = initial_mesh(cloud, fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
     with clock("fit"):
         h = regular_heights(mesh, fr, meth, nsx, nsy)
     regular_error, regular_triangles = h.error, int(len(mesh.live()))
@@ -666,8 +710,8 @@ def _run(cloud, dropped, o, progress):
         nr = measure_named(mesh, res.named, res.heights.vz, fr, o.remove_non_height_field, o.remove_outliers)
         tr = trim.trim(mesh, _holding_named(mesh, nr), min_hole) if meth.trim else None
     with clock("optimise"):  # fewer triangles; the outline (fixed by trim) and every point's bound kept
-        h, collapsed = optimise_mesh(mesh, res.heights, prm, meth) if not o.regular else (res.heights, 0)
-        if collapsed:
+        h, changed = optimise_mesh(mesh, res.heights, prm, meth) if not o.regular else (res.heights, (0, 0, 0))
+        if any(changed):
             nr = measure_named(mesh, res.named, h.vz, fr, o.remove_non_height_field, o.remove_outliers)
     with clock("quality"):  # the quality of boundary triangles (3.9)
         removed, ratio_max = filter_boundary(mesh, h, fr, o.ratio_height if meth.quality_filter else np.inf)
@@ -683,7 +727,9 @@ def _run(cloud, dropped, o, progress):
         regular_triangles=regular_triangles,
         rounds=res.rounds,
         capped=res.capped,
-        collapsed=collapsed,
+        collapsed=changed[0],
+        flips=changed[1],
+        height_moves=changed[2],
         quality_filtered=removed,
         ratio_max=ratio_max,
         min_hole=min_hole,

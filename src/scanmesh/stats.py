@@ -62,6 +62,8 @@ class Stats:
     named_worst: list
     pinned_points: int
     collapsed_edges: int
+    flipped_edges: int
+    height_moves: int
     triangle_cap_reached: bool
     noise_rms: float
     supported_precision: float
@@ -90,6 +92,8 @@ class Stats:
     units: str | None = None
     points_read: int | None = None
     points_removed: dict = field(default_factory=dict)
+    max_triangles: int | None = None  # the budget of --max-triangles, when given
+    budget_runs: int = 0  # whole runs the budget's search made
     output: str | None = None
     peak_memory_mb: float | None = None
     dem_encoding: str | None = None
@@ -134,6 +138,8 @@ class RunFacts(NamedTuple):
     rounds: list
     capped: bool
     collapsed: int
+    flips: int
+    height_moves: int
     quality_filtered: int
     ratio_max: float
     min_hole: float
@@ -181,6 +187,8 @@ def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
         named_worst=nr.worst,
         pinned_points=int(mesh.ctr[C_PINS]),
         collapsed_edges=int(f.collapsed),
+        flipped_edges=int(f.flips),
+        height_moves=int(f.height_moves),
         triangle_cap_reached=bool(f.capped),
         noise_rms=f.noise,
         supported_precision=f.supported,

@@ -8,6 +8,10 @@ Lengths are in the cloud's units (millimetres by convention).
 # reassociated sums would make it (and the output bytes) unreproducible.
 NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False)
 
+# The grid's counting sort (grid.fill_by_owner) works in at most this many slices of the cloud, in
+# parallel; the output is the same for any number of threads.
+FILL_CHUNKS = 8
+
 # A triangle's points are "collinear in XY" when the determinant of their XY
 # covariance is below this fraction of its squared trace (scale free).
 COLLINEAR_REL = 1e-10
@@ -66,6 +70,24 @@ LOCAL_RINGS = 2
 COARSEN_PASSES = 3
 COARSEN_MAX_STAR = 24
 COARSEN_MAX_POINTS = 20000
+# Flips (optimise.flip) and minimax heights (optimise.fit_heights). A flip is
+# made when it lowers the pair's max error by FLIP_GAIN_REL (no flips on
+# rounding); a height move when it lowers its star's by HEIGHT_GAIN_REL. Moves
+# of 1e-6 gave 5% fewer triangles on `first` (13.9 M, 0.005) than 1e-2 but
+# cost 6.3 s against 1.6 s. One height sweep per round, and rounds of
+# coarsen + flip + heights until one changes nothing (at most OPTIMISE_ROUNDS;
+# later rounds look only where something moved). A vertex's 1-D minimax stops
+# within MINIMAX_TOL_REL of its optimum, after at most MINIMAX_STEPS steps.
+FLIP_GAIN_REL = 1e-6
+HEIGHT_GAIN_REL = 1e-2
+FLIP_SWEEPS = 4
+HEIGHT_SWEEPS = 1
+OPTIMISE_ROUNDS = 8
+MINIMAX_STEPS = 40
+MINIMAX_TOL_REL = 1e-3
+# Each triangle keeps its CORE_POINTS worst points at the front of its range: the passes test them
+# first and solve the heights on them (every point is still checked before a change is kept).
+CORE_POINTS = 16
 
 # A pin remakes at most this many triangles around it (its Delaunay cavity).
 MAX_CAVITY = 32
@@ -170,3 +192,12 @@ FAR_SPREAD = 1e6
 # Ours refines to (1 - this) times the precision: an error exactly at the precision (quantised data: integer
 # heights at precision 0.5) must stay within it under the referee's rounding too (measured 1.4e-14 over)
 PRECISION_MARGIN_REL = 1e-9
+
+# --max-triangles (pipeline.within_budget): the search starts at BUDGET_START_REL of the cloud's
+# relief (or the precision asked), steps by 4x to bracket the budget, then bisects until the
+# precisions that fit and that do not are within BUDGET_STEP_REL; at most BUDGET_MAX_RUNS whole runs.
+# BUDGET_START stands in for the options' precision when none is asked.
+BUDGET_START_REL = 1e-2
+BUDGET_STEP_REL = 0.05
+BUDGET_MAX_RUNS = 24
+BUDGET_START = 1.0

@@ -1,0 +1,244 @@
+"""The optimise stage's passes, each on its own against a NumPy reference, and --max-triangles."""
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+import naive
+import scanmesh
+from helpers import referee
+from scanmesh import optimise, pipeline, refine
+from scanmesh.layout import FILTERED
+from scanmesh.samples import sample
+
+
+def _refined(seed=3, n=6000, precision=0.02, nseg=(6, 5)):
+    """A mesh as refinement leaves it (our method, no optimise), its heights and parameters."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, 20, (n, 2))
+    cloud = np.column_stack([xy, 0.02 * (xy[:, 0] - 8) ** 2 - 0.03 * (xy[:, 1] - 9) ** 2 + 0.3 * np.sin(xy[:, 0])])
+    cloud[:, 2] += rng.normal(0, 0.002, n)
+    meth = pipeline.METHODS["ours"]
+    fr = pipeline.frame(cloud, precision, None)
+    mesh = pipeline.initial_mesh(cloud, fr, *nseg, 0.0)
+    pipeline.regular_heights(mesh, fr, meth, *nseg)
+    cel, spacing, area = pipeline.bucket_cells(cloud, fr, None)
+    prm = pipeline.refine_params(fr, precision, 0.05, 0.3, 0.0, len(cloud), mesh.nt, meth, area)
+    res = refine.refine(mesh, prm, meth, float(fr.shift[2]), 0.1 * spacing, 1.0, None)
+    return mesh, res.heights.vz.copy(), prm
+
+
+def _live_arrays(mesh, vz):
+    live = mesh.live()
+    vxyz = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], vz[: mesh.nv]])
+    return vxyz, mesh.tv[live].astype(np.int64), live
+
+
+def _area2(xy):
+    """Twice the signed area of a (3, 2) triangle."""
+    return float(naive.orient(xy[0], xy[1], xy[2][None, :])[0])
+
+
+def _points_of(mesh, t):
+    s, n = mesh.ts[t], mesh.tc[t]
+    return np.column_stack([mesh.px[s : s + n], mesh.py[s : s + n], mesh.pz[s : s + n]])
+
+
+def _assert_consistent(mesh):
+    """Conforming neighbours, counter-clockwise triangles, and every point inside its own triangle."""
+    live = mesh.live()
+    tv, tn = mesh.tv, mesh.tn
+    for t in live:
+        for k in range(3):
+            s = tn[t, k]
+            if s >= 0:
+                a, b = tv[t, k], tv[t, (k + 1) % 3]
+                j = [i for i in range(3) if tv[s, i] == b and tv[s, (i + 1) % 3] == a]
+                assert len(j) == 1 and tn[s, j[0]] == t
+        xy = np.column_stack([mesh.vx[tv[t]], mesh.vy[tv[t]]])
+        assert _area2(xy) > 0
+        p = _points_of(mesh, t)
+        if len(p):
+            w = naive.barycentric(xy, p[:, :2])
+            assert (w >= -1e-9).all()
+
+
+def _max_error(mesh, vz):
+    vxyz, tri, live = _live_arrays(mesh, vz)
+    pts = np.concatenate([_points_of(mesh, t) for t in live])
+    return naive.c0_error(vxyz, tri, pts), len(pts)
+
+
+def test_collapse_error_equals_a_brute_force_recomputation():
+    mesh, vz, prm = _refined()
+    vt = np.full(mesh.nv, -1, np.int64)
+    live = mesh.live()
+    vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
+    star = np.empty(64, np.int64)
+    checked = 0
+    for v in range(mesh.nv):
+        if vt[v] < 0:
+            continue
+        ns = optimise._star(mesh.tv, mesh.tn, mesh.tflag, vt[v], v, star)
+        if ns < 3:
+            continue
+        tris = star[:ns].copy()
+        pts = np.concatenate([_points_of(mesh, t) for t in tris])
+        if len(pts) == 0:
+            continue
+        for u in {int(x) for t in tris for x in mesh.tv[t] if x != v}:
+            got = optimise._collapse_error(mesh.arrays(), vz, tris, ns, v, u, np.inf, prm.area_floor)
+            new = np.array([[u if x == v else x for x in mesh.tv[t]] for t in tris if u not in mesh.tv[t]])
+            vxy = np.column_stack([mesh.vx, mesh.vy])
+            ok = all(_area2(vxy[tri]) > 0 for tri in new)
+            if not ok:
+                assert got == np.inf  # a collapse that turns a triangle over is refused
+                continue
+            if np.isfinite(got):
+                vxyz = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], vz[: mesh.nv]])
+                assert got == pytest.approx(naive.c0_error(vxyz, new, pts), abs=1e-12)
+                checked += 1
+        if checked > 60:
+            break
+    assert checked > 20
+
+
+def test_flip_error_equals_a_brute_force_recomputation_and_never_rises():
+    mesh, vz, prm = _refined(seed=5)
+    before, n = _max_error(mesh, vz)
+    vxyz = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], vz[: mesh.nv]])
+    checked = 0
+    for t in mesh.live()[:80]:
+        for k in range(3):
+            s = mesh.tn[t, k]
+            if s < 0 or mesh.tflag[s] & FILTERED:
+                continue
+            a, b, c = (int(mesh.tv[t, (k + j) % 3]) for j in range(3))
+            d = int([x for x in mesh.tv[s] if x not in (a, b)][0])
+            if _area2(vxyz[[c, a, d], :2]) <= 0 or _area2(vxyz[[d, b, c], :2]) <= 0:
+                continue  # not convex: the kernel never asks
+            pts = np.concatenate([_points_of(mesh, t), _points_of(mesh, s)])
+            if len(pts) == 0:
+                continue
+            got = optimise._pair_error(
+                mesh.arrays(), vz, a, b, c, d, mesh.ts[t], mesh.tc[t], mesh.ts[s], mesh.tc[s], np.inf
+            )
+            assert got == pytest.approx(naive.c0_error(vxyz, np.array([[c, a, d], [d, b, c]]), pts), abs=1e-12)
+            checked += 1
+    assert checked > 20
+    flips = optimise.flip(mesh, vz, prm)
+    after, n_after = _max_error(mesh, vz)
+    assert flips > 0 and n_after == n  # no point lost or doubled
+    assert after <= before + 1e-12
+    _assert_consistent(mesh)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_minimax_height_matches_a_linear_program(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 400))
+    ww = rng.uniform(0, 1, n)
+    ww[: n // 10] = 0.0  # points on the far side, where the vertex has no weight
+    aa = rng.normal(0, 1, n) + 3.0 * ww
+    # minimise t subject to  aa - ww h <= t  and  ww h - aa <= t
+    a_ub = np.block([[-ww[:, None], -np.ones((n, 1))], [ww[:, None], -np.ones((n, 1))]])
+    lp = linprog([0, 1], A_ub=a_ub, b_ub=np.concatenate([-aa, aa]), bounds=[(None, None), (0, None)])
+    h, f = optimise.minimax_height(aa.copy(), ww.copy(), n, 0.0, 1e-9, 200)
+    assert f == pytest.approx(np.abs(aa - ww * h).max(), abs=1e-12)  # the error it reports is the error at h
+    assert f <= lp.fun + 1e-8
+
+
+def test_height_moves_never_break_the_bound_and_lower_each_star():
+    mesh, vz, prm = _refined(seed=7)
+    before_vz = vz.copy()
+    before, _ = _max_error(mesh, vz)
+    vxyz0, tri, live = _live_arrays(mesh, before_vz)
+    optimise.worst_first_all(mesh.arrays(), vz)
+    moved = optimise.fit_heights(mesh, vz, prm)
+    assert moved > 0
+    after, _ = _max_error(mesh, vz)
+    assert after <= prm.precision and after <= before + 1e-12
+    # every height the STL will hold: float32 at the output shift
+    z32 = (vz[: mesh.nv] + prm.zshift).astype(np.float32).astype(np.float64) - prm.zshift
+    assert np.array_equal(z32[tri.ravel()], vz[: mesh.nv][tri.ravel()])
+    # a Gauss-Seidel sweep: a star's error may rise after its own move when a neighbour moves later,
+    # but never above the precision
+    vxyz1 = vxyz0.copy()
+    vxyz1[:, 2] = vz[: mesh.nv]
+    for t in live[:50]:
+        p = _points_of(mesh, t)
+        if len(p):
+            assert naive.c0_error(vxyz1, tri[live == t], p) <= prm.precision
+
+
+def test_coarsen_flip_heights_keep_the_referees_view():
+    rng = np.random.default_rng(21)
+    xy = rng.uniform(0, 30, (20000, 2))
+    xy = xy[np.hypot(xy[:, 0] - 15, xy[:, 1] - 15) > 5]  # a hole
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 4) * np.cos(xy[:, 1] / 5) + 0.001 * rng.normal(size=len(xy))])
+    r = scanmesh.triangulate(cloud, precision=0.01, nseg=(8, 8))
+    s = r.stats
+    assert s.collapsed_edges > 0 and s.flipped_edges > 0 and s.height_moves > 0
+    rep = referee(r, cloud, 0.01)
+    assert rep["passed"] and rep["max_error"] <= 0.01 and rep["triangles"] == s.triangles
+    assert abs(rep["max_error"] - s.error) < 1e-9
+
+
+def test_each_pass_can_be_left_out():
+    mesh, vz, prm = _refined(seed=9)
+    m2, vz2, _ = _refined(seed=9)
+    got = optimise.optimise(mesh, vz, prm, passes=("coarsen",))
+    assert got[0] > 0 and got[1:] == (0, 0)
+    got = optimise.optimise(m2, vz2, prm, passes=("flip", "heights"))
+    assert got[0] == 0 and got[1] > 0 and got[2] > 0
+
+
+def test_optimised_mesh_is_lighter_and_independent_of_the_start_grid():
+    # Table 3's four start grids on `first` (200 k points): within 15% of each other (before the
+    # optimise stage removed vertices the 100x50 grid was a floor of 10,000 triangles)
+    pts = sample("first", 200000, seed=0)
+    counts = [scanmesh.triangulate(pts, 0.01, nseg=ns).stats.triangles for ns in [(2, 2), (5, 5), (20, 10), (100, 50)]]
+    paper = scanmesh.triangulate(pts, 0.01, nseg=(20, 10), method="paper").stats.triangles
+    assert max(counts) <= 1.15 * min(counts), counts
+    assert max(counts) < 0.6 * paper
+
+
+def test_max_triangles_gives_the_finest_mesh_within_the_budget():
+    rng = np.random.default_rng(6)
+    xy = rng.uniform(0, 20, (20000, 2))
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 3) + 0.02 * xy[:, 1] ** 2])
+    r = scanmesh.triangulate(cloud, None, max_triangles=400)
+    s = r.stats
+    assert s.triangles <= 400 and s.max_triangles == 400 and s.budget_runs > 1 and s.precision_met
+    assert referee(r, cloud, s.precision)["passed"]
+    # much finer than what it found does not fit (the count is not monotone in the precision: the
+    # search brackets it to 5%, a 1.5x finer mesh needs clearly more triangles)
+    finer = scanmesh.triangulate(cloud, s.precision / 1.5)
+    assert finer.stats.triangles > 400
+    # a precision asked for: met within the budget when it fits; reported as not met when it cannot be
+    loose = scanmesh.triangulate(cloud, 0.3, max_triangles=400)
+    assert loose.stats.precision_met and loose.stats.precision == 0.3 and loose.stats.budget_runs == 1
+    tight = scanmesh.triangulate(cloud, 0.001, max_triangles=400)
+    assert not tight.stats.precision_met and tight.stats.triangles <= 400 and tight.stats.error > 0.001
+
+
+def test_max_triangles_is_checked():
+    cloud = np.random.default_rng(0).uniform(0, 1, (100, 3))
+    for bad in (1, 0, -5, 2.5, 2**40):
+        with pytest.raises(scanmesh.ParameterError):
+            scanmesh.triangulate(cloud, 0.1, max_triangles=bad)
+    with pytest.raises(scanmesh.ParameterError):
+        scanmesh.triangulate(cloud, None)
+
+
+def test_fit_heights_leaves_unmet_stars_alone():
+    mesh, vz, prm = _refined(seed=11)
+    live = mesh.live()
+    t = live[np.argmax(mesh.tc[live])]
+    s = mesh.ts[t]
+    mesh.pz[s] += 10 * prm.precision  # a point no height meets (an outlier, named by refinement)
+    corners = mesh.tv[t].copy()
+    before = vz[corners].copy()
+    optimise.worst_first_all(mesh.arrays(), vz)
+    optimise.fit_heights(mesh, vz, prm)
+    assert np.array_equal(vz[corners], before)  # the outlier does not pull the surface to it
