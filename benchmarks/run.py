@@ -24,6 +24,7 @@ import scanmesh
 from paper import PAPER
 from peers import greedy_insertion
 from scanmesh.check import check_mesh
+from scanmesh.cli import _no_hugepages
 from scanmesh.samples import SAMPLES, sample
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -643,6 +644,7 @@ def main():
             old = json.load(fh)
         old.update(machine=res["machine"])
         res = old
+    _no_hugepages()  # as the CLI does: the in-process tables time what a user's command would
     scanmesh.triangulate(sample("first", 20000), precision=0.05, nseg=(2, 2))  # compile before timing
 
     if "targets" not in skip:
