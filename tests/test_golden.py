@@ -1,6 +1,7 @@
 """Golden numbers on a small fixture, and byte-identical reruns."""
 
 import hashlib
+import os
 
 import numpy as np
 import pytest
@@ -47,3 +48,19 @@ GOLDEN = {
     "ours": dict(triangles_vertices=(1101, 589), error=0.049786899182502786, points_covered=200000),
     "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
 }
+
+
+def test_output_does_not_depend_on_the_number_of_threads(first_200k, tmp_path):
+    import subprocess
+    import sys
+
+    cloud = tmp_path / "c.npy"
+    np.save(cloud, first_200k[::4])
+    digests = []
+    for threads in ("1", "2"):
+        out = tmp_path / f"t{threads}.stl"
+        env = dict(os.environ, NUMBA_NUM_THREADS=threads)
+        cmd = [sys.executable, "-m", "scanmesh.cli", "triangulate", str(cloud), "-o", str(out), "--precision", "0.02"]
+        subprocess.run(cmd + ["--quiet"], check=True, env=env)
+        digests.append(hashlib.sha256(out.read_bytes()).digest())
+    assert digests[0] == digests[1]
