@@ -242,3 +242,24 @@ def test_fit_heights_leaves_unmet_stars_alone():
     optimise.worst_first_all(mesh.arrays(), vz)
     optimise.fit_heights(mesh, vz, prm)
     assert np.array_equal(vz[corners], before)  # the outlier does not pull the surface to it
+
+
+def test_cli_max_triangles_exit_status_and_json(tmp_path):
+    import json
+
+    from scanmesh.cli import main
+
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(0, 20, (20000, 2))
+    cloud = tmp_path / "c.npy"
+    np.save(cloud, np.column_stack([xy, np.sin(xy[:, 0] / 3) + 0.02 * xy[:, 1] ** 2]))
+    out, js = tmp_path / "o.stl", tmp_path / "o.json"
+    argv = ["triangulate", str(cloud), "-o", str(out), "--max-triangles", "300", "--json", str(js), "--quiet"]
+    assert main(argv) == 0
+    d = json.loads(js.read_text())
+    assert d["triangles"] <= 300 and d["max_triangles"] == 300 and d["precision_met"]
+    assert d["error"] <= d["precision"]
+    # the budget cannot hold 0.001: written, exit 1
+    argv = ["triangulate", str(cloud), "-o", str(out), "--max-triangles", "300", "--precision", "0.001", "--quiet"]
+    assert main(argv) == 1 and out.exists()
+    assert main(["triangulate", str(cloud), "-o", str(out), "--max-triangles", "1", "--quiet"]) == 2
