@@ -543,19 +543,26 @@ def meets(row, p):
     return "failed" not in row and row["checked_error"] <= p * (1 + 1e-9) and row["covered"] >= 0.999
 
 
-def peer_grid(name, cloud, spec, extent, table):
+def peer_grid(name, cloud, spec, extent, table, previous=None):
     """At every precision of the paper's table: each peer driven to it, and ours in every Nseg case
-    (from ``table``), with the ratio of our heaviest case to the lightest peer that meets it."""
+    (from ``table``), with the ratio of our heaviest case to the lightest peer that meets it. The
+    peers of ``previous`` (an earlier run's peer_grid on the same cloud) are reused: they do not
+    depend on scanmesh."""
+    known = {row["precision"]: row["peers"] for row in previous or []}
     spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
     out = []
     for p in spec["precisions"]:
         ours = [r for r in table if r["kind"] == "adaptive" and r["precision"] == p]
-        peers = []
+        peers = list(known.get(p, []))
         for label, fn, fn_args in (
-            ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
-            ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
-            ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
-            ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
+            ()
+            if peers
+            else (
+                ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
+                ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
+                ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
+                ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
+            )
         ):
             try:
                 row = fn(*fn_args)
@@ -667,7 +674,7 @@ def main():
         if "peers" not in skip:
             sec["peers"] = peer_rows(name, cloud, spec, extent)
         if "peergrid" not in skip and "table" in sec:
-            sec["peer_grid"] = peer_grid(name, cloud, spec, extent, sec["table"])
+            sec["peer_grid"] = peer_grid(name, cloud, spec, extent, sec["table"], sec.get("peer_grid"))
         if "pictures" not in skip:
             sec["picture"] = picture(name, cloud, spec, out)
         with open(os.path.join(out, "results.json"), "w") as fh:

@@ -44,7 +44,8 @@ def test_input_array_is_not_modified(first_200k):
 # points extrapolate), which is what it does as published.
 GOLDEN = {
     # 1189 -> 1185 when coarsening took stars of up to 20,000 points (was 2,000); 1185 -> 1101 with
-    # flips, minimax heights and collapses along the outline (and the grid's points in input order)
+    # flips, minimax heights and collapses along the outline (and the grid's points in input order);
+    # unchanged by reflex merges (this rectangle's outline has no reflex corner)
     "ours": dict(triangles_vertices=(1101, 589), error=0.049786899182502786, points_covered=200000),
     "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
 }

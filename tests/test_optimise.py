@@ -7,7 +7,7 @@ from scipy.optimize import linprog
 import naive
 import scanmesh
 from helpers import referee
-from scanmesh import optimise, pipeline, refine
+from scanmesh import check, optimise, pipeline, refine
 from scanmesh.layout import FILTERED
 from scanmesh.samples import sample
 
@@ -263,3 +263,27 @@ def test_cli_max_triangles_exit_status_and_json(tmp_path):
     argv = ["triangulate", str(cloud), "-o", str(out), "--max-triangles", "300", "--precision", "0.001", "--quiet"]
     assert main(argv) == 1 and out.exists()
     assert main(["triangulate", str(cloud), "-o", str(out), "--max-triangles", "1", "--quiet"]) == 2
+
+
+def test_outline_merges_keep_holes_notches_and_never_overlap():
+    # a round part with two round holes and a 3 mm notch open to the outside
+    rng = np.random.default_rng(8)
+    xy = rng.uniform(0, 60, (80000, 2))
+    keep = (np.hypot(xy[:, 0] - 18, xy[:, 1] - 30) > 6) & (np.hypot(xy[:, 0] - 42, xy[:, 1] - 30) > 6)
+    keep &= np.hypot(xy[:, 0] - 30, xy[:, 1] - 30) < 29
+    keep &= ~((np.abs(xy[:, 0] - 30) < 1.5) & (xy[:, 1] < 12))
+    xy = xy[keep]
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) + 0.01 * xy[:, 1]])
+    g = np.stack(np.meshgrid(np.linspace(28.6, 31.4, 30), np.linspace(3, 11.5, 60)), -1).reshape(-1, 2)
+    notch = np.column_stack([g, np.zeros(len(g))])
+    counts = []
+    for ns in [(6, 6), (60, 60)]:
+        r = scanmesh.triangulate(cloud, 0.05, nseg=ns)
+        rep = referee(r, cloud, 0.05)
+        assert rep["passed"] and rep["overlaps"] == 0 and rep["t_junctions"] == 0
+        assert rep["holes"] == 2 and rep["covered_fraction"] == 1.0
+        counts.append(r.stats.triangles)
+    # on the fine start the notch is resolved: reflex merges leave it open (without them 29% is covered)
+    owner, _ = check.locate(r.vertices + r.stats.origin, r.triangles, notch)
+    assert (owner >= 0).mean() < 0.35
+    assert max(counts) <= 1.3 * min(counts), counts

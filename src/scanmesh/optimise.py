@@ -43,6 +43,8 @@ from .tolerances import (
     COARSEN_MAX_STAR,
     COARSEN_PASSES,
     CORE_POINTS,
+    EAR_HEIGHT_REL,
+    EAR_MAX_OUTLINE,
     FLIP_GAIN_REL,
     FLIP_SWEEPS,
     HEIGHT_GAIN_REL,
@@ -51,6 +53,7 @@ from .tolerances import (
     MINIMAX_TOL_REL,
     NUMBA_OPTS,
     OPTIMISE_ROUNDS,
+    SLIVER_REL,
 )
 
 # vertex marks (uint8): the passes that must look at a vertex again; a flip sweep marks for the next sweep
@@ -273,12 +276,54 @@ def _commit(M, star, ns, v, u, vt):
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks):
+def _ear_clear(vx, vy, oe, olive, ne, b, v, a):
+    """Whether no other part of the outline enters the ear (b, v, a) (clockwise: v is a reflex
+    corner): no outline vertex in it or on its new side b-a, no outline edge across b-a."""
+    # a vertex a hair outside b-a would sit on the new side: the referee reads that as a T-junction
+    near = -SLIVER_REL * ((vx[a] - vx[b]) ** 2 + (vy[a] - vy[b]) ** 2)
+    for e in range(ne):
+        if not olive[e]:
+            continue
+        p, q = oe[e, 0], oe[e, 1]
+        if p != b and p != v and p != a:
+            if (
+                orient(vx[b], vy[b], vx[a], vy[a], vx[p], vy[p]) >= near
+                and orient(vx[a], vy[a], vx[v], vy[v], vx[p], vy[p]) >= 0.0
+                and orient(vx[v], vy[v], vx[b], vy[b], vx[p], vy[p]) >= 0.0
+            ):
+                return False
+        if p == a or p == b or q == a or q == b:
+            continue  # it meets b-a at b or a only
+        d1 = orient(vx[b], vy[b], vx[a], vy[a], vx[p], vy[p])
+        d2 = orient(vx[b], vy[b], vx[a], vy[a], vx[q], vy[q])
+        d3 = orient(vx[p], vy[p], vx[q], vy[q], vx[b], vy[b])
+        d4 = orient(vx[p], vy[p], vx[q], vy[q], vx[a], vy[a])
+        if ((d1 <= 0.0 <= d2) or (d2 <= 0.0 <= d1)) and ((d3 <= 0.0 <= d4) or (d4 <= 0.0 <= d3)):
+            return False
+    return True
+
+
+@njit(**NUMBA_OPTS)
+def _outline_merge(oe, olive, ctr_e, b, v, a):
+    """The outline edges b -> v and v -> a go; b -> a comes (the list has room: one edge per merge)."""
+    for e in range(ctr_e[0]):
+        if olive[e] and ((oe[e, 0] == b and oe[e, 1] == v) or (oe[e, 0] == v and oe[e, 1] == a)):
+            olive[e] = False
+    n = ctr_e[0]
+    oe[n, 0], oe[n, 1] = b, a
+    olive[n] = True
+    ctr_e[0] = n + 1
+
+
+@njit(**NUMBA_OPTS)
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, ear_height):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
-    vertex, deg: how many); returns (collapses made, where it stopped): short of the end when the
-    point arrays need room, to resume there."""
+    vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
+    many, for the ear test; ear_height 0 turns reflex merges off); returns (collapses made, where it
+    stopped): short of the end when the point arrays need room, to resume there."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
+    star2 = np.empty(COARSEN_MAX_STAR, np.int64)
     cand = np.empty(COARSEN_MAX_STAR, np.int64)
     made = 0
     for j in range(order.shape[0]):
@@ -310,10 +355,15 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks):
             a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
             # the outline runs b -> v -> a with the mesh on its left. Straight or convex there, the
             # merged star covers the same area or less (the cut-off corner must hold no point: the
-            # error test finds every point a new triangle); at a reflex corner it would grow into
-            # empty space, perhaps over another part of the mesh: that vertex stays
-            if orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a]) < 0.0:
-                continue
+            # error test finds every point a new triangle). At a reflex corner it grows over the
+            # empty ear (b, v, a): only when the ear is at most ear_height high and no other part of
+            # the outline enters it (the start grid's staircase along a curved outline or a hole)
+            turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+            if turn < 0.0:
+                if -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
+                    continue
+                if not _ear_clear(vx, vy, oe, olive, ctr_e[0], b, v, a):
+                    continue
             cand[0], cand[1] = a, b
             nc = 2
         if nc == 0:
@@ -344,6 +394,9 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks):
                 else:
                     deg[best_u] += 1
             deg[v] = 0
+            if nc == 2 and ns < COARSEN_MAX_STAR and (cand[0] == best_u or cand[1] == best_u):
+                if _star(tv, M[7], M[13], t0, v, star2) < 0:  # an outline merge: b -> v -> a becomes b -> a
+                    _outline_merge(oe, olive, ctr_e, cand[1], v, cand[0])
             _commit(M, star, ns, v, best_u, vt)
             for q in range(ns):
                 if not (M[13][star[q]] & FILTERED):
@@ -399,6 +452,19 @@ def worst_first_all(M, vz):
             worst_first(M, vz, t)
 
 
+def outline_edges(mesh, live):
+    """The outline's edges (sides of live triangles with nothing across), mesh on their left, in an
+    array with room for one more per merge; whether each is still there; how many."""
+    tv, tn = mesh.tv[live], mesh.tn[live]
+    t_k = np.argwhere(tn < 0)
+    edges = np.column_stack([tv[t_k[:, 0], t_k[:, 1]], tv[t_k[:, 0], (t_k[:, 1] + 1) % 3]]).astype(np.int64)
+    oe = np.zeros((2 * len(edges) + 1, 2), np.int64)
+    oe[: len(edges)] = edges
+    olive = np.zeros(len(oe), np.bool_)
+    olive[: len(edges)] = True
+    return oe, olive, np.array([len(edges)], np.int64)
+
+
 def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
@@ -410,13 +476,16 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         live = np.flatnonzero((mesh.tflag[:nt] & FILTERED) == 0)
         vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
         deg = np.bincount(mesh.tv[live].ravel(), minlength=nv).astype(np.int64)
+        oe, olive, ctr_e = outline_edges(mesh, live)
+        # reflex merges test the ear against the whole outline: off when that is too long to scan
+        ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
         load = np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=nv)
         order = np.argsort(load, kind="stable")
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
         made, j = 0, 0
         while j < len(order):
-            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks)
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, ear)
             made, j = made + m, j + stop
             if j < len(order):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
