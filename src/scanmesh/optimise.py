@@ -316,10 +316,11 @@ def _outline_merge(oe, olive, ctr_e, b, v, a):
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, ear_height):
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, on_hole, ear_height):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
-    many, for the ear test; ear_height 0 turns reflex merges off); returns (collapses made, where it
+    many, for the ear test; on_hole: vertices on a hole's outline; ear_height 0 turns reflex merges
+    off); returns (collapses made, where it
     stopped): short of the end when the point arrays need room, to resume there."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
@@ -360,8 +361,8 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, ear_height
             # the outline enters it (the start grid's staircase along a curved outline or a hole)
             turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
             if turn < 0.0:
-                if -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
-                    continue
+                if on_hole[v] or -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
+                    continue  # a hole keeps its shape (and its width: only the outer outline grows)
                 if not _ear_clear(vx, vy, oe, olive, ctr_e[0], b, v, a):
                     continue
             cand[0], cand[1] = a, b
@@ -465,6 +466,49 @@ def outline_edges(mesh, live):
     return oe, olive, np.array([len(edges)], np.int64)
 
 
+@njit(**NUMBA_OPTS)
+def _hole_vertices(oe, ne, vx, vy, nv):
+    """The vertices on a hole's outline: the outline edges traced into loops (mesh on the left),
+    and a loop of negative area is a hole (at a vertex where loops touch, the first unused edge
+    out of it is taken)."""
+    out_n = np.zeros(nv + 1, np.int64)
+    for e in range(ne):
+        out_n[oe[e, 0] + 1] += 1
+    for i in range(nv):
+        out_n[i + 1] += out_n[i]
+    fill = out_n[:nv].copy()
+    out_e = np.empty(ne, np.int64)
+    for e in range(ne):
+        out_e[fill[oe[e, 0]]] = e
+        fill[oe[e, 0]] += 1
+    used = np.zeros(ne, np.bool_)
+    on_hole = np.zeros(nv, np.bool_)
+    loop = np.empty(ne, np.int64)
+    for e0 in range(ne):
+        if used[e0]:
+            continue
+        n = 0
+        area = 0.0
+        e = e0
+        while e >= 0 and not used[e]:
+            used[e] = True
+            loop[n] = e
+            n += 1
+            p, q = oe[e, 0], oe[e, 1]
+            area += vx[p] * vy[q] - vx[q] * vy[p]
+            nxt = -1
+            for j in range(out_n[q], out_n[q + 1]):
+                if not used[out_e[j]]:
+                    nxt = out_e[j]
+                    break
+            e = nxt
+        if area < 0.0:
+            for j in range(n):
+                on_hole[oe[loop[j], 0]] = True
+                on_hole[oe[loop[j], 1]] = True
+    return on_hole
+
+
 def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
@@ -477,6 +521,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
         deg = np.bincount(mesh.tv[live].ravel(), minlength=nv).astype(np.int64)
         oe, olive, ctr_e = outline_edges(mesh, live)
+        on_hole = _hole_vertices(oe, int(ctr_e[0]), mesh.vx, mesh.vy, nv)
         # reflex merges test the ear against the whole outline: off when that is too long to scan
         ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
@@ -485,7 +530,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
         made, j = 0, 0
         while j < len(order):
-            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, ear)
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, on_hole, ear)
             made, j = made + m, j + stop
             if j < len(order):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows

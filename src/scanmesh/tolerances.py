@@ -72,8 +72,9 @@ COARSEN_MAX_STAR = 24
 COARSEN_MAX_POINTS = 20000
 # An outline vertex at a reflex corner merges along the outline (the mesh grows over the empty ear
 # it leaves) when the ear is at most EAR_HEIGHT_REL x the closeness floor high (trimming's own
-# scale: it never cuts an empty corner that close to the data) and no other part of the outline
-# enters it. Measured on `mask` (1 M points, 0.5 mm, the four Nseg cases of Table 9): 0 (reflex
+# scale: it never cuts an empty corner that close to the data), no other part of the outline
+# enters it, and the corner is on the outer outline (holes keep their width). Before holes were
+# left out: Measured on `mask` (1 M points, 0.5 mm, the four Nseg cases of Table 9): 0 (reflex
 # corners kept) 773-1,401 triangles; 0.5: 676-1,042; 1: 587-720; 2: 560-612, but at 2 a 3 mm notch
 # in the outline of a synthetic part (tests/test_optimise.py) was a third filled in, at 1 it stays
 # as open as with 0. The test scans the outline, so it is off on outlines of more than
