@@ -159,6 +159,13 @@ def _peer_section(name, sec, lines):
     lines += [""] + [f"- {n}" for n in notes] + ([""] if notes else [])
 
 
+def meets(row, p):
+    """A peer meets the bound when the referee finds every point it covers within it. Neither its
+    coverage (the raster peers lose ~0.1% of the points at the cloud's edge) nor its validity as a
+    height field is asked: the comparison is against the strongest peer, not the fairest."""
+    return "failed" not in row and row["checked_error"] <= p * (1 + 1e-9)
+
+
 def _peer_grid_section(res, lines):
     """Every table precision: ours in each Nseg case against the lightest peer that meets it."""
     if not any(res.get(n, {}).get("peer_grid") for n in ("first", "second", "mask")):
@@ -167,16 +174,22 @@ def _peer_grid_section(res, lines):
         "## Peers at every precision of Tables 3, 7 and 9",
         "",
         "Each peer driven to the precision as above; ours in each of the table's four Nseg cases. "
-        "A peer counts when the referee finds every covered point within the precision and it covers "
-        "99.9% of the cloud (valid or not: the comparison is against the strongest peer). Targets: "
-        "our heaviest case at most 0.7x the lightest such peer, and the four cases within 15% of "
-        "each other.",
+        "A peer counts when the referee finds every point it covers within the precision, whatever "
+        "its coverage (the raster peers lose ~0.1% of the points at the edge) and whether or not it "
+        "is a valid height field: the comparison is against the strongest peer. Targets: our "
+        "heaviest case at most 0.7x the lightest such peer, and the four cases within 15% of each "
+        "other (spread = heaviest / lightest - 1).",
         "",
         "| surface | precision | ours per Nseg case | spread | lightest peer that meets it | ours (heaviest) / peer |",
         "|---|---|---|---|---|---|",
     ]
     for name in ("first", "second", "mask"):
         for row in res.get(name, {}).get("peer_grid") or []:
+            met = [q for q in row["peers"] if meets(q, row["precision"])]
+            best = min(met, key=lambda q: q["triangles"]) if met else None
+            row["best_peer"] = None if best is None else dict(name=best["name"], triangles=best["triangles"])
+            heaviest = max(o["triangles"] for o in row["ours"])
+            row["ratio"] = None if best is None else heaviest / best["triangles"]
             cases = ", ".join(f"{o['triangles']:,}" + ("" if o["met"] else " (not met)") for o in row["ours"])
             best = row["best_peer"]
             peer = "none met it" if best is None else f"{best['name']}: {best['triangles']:,}"

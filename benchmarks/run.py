@@ -23,6 +23,7 @@ import numpy as np
 import scanmesh
 from paper import PAPER
 from peers import greedy_insertion
+from report import meets
 from scanmesh.check import check_mesh
 from scanmesh.cli import _no_hugepages
 from scanmesh.samples import SAMPLES, sample
@@ -534,13 +535,6 @@ def peer_rows(name, cloud, spec, extent):
         peers.append(row)
         log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
     return dict(precision=p, spacing=spacing, rows=peers)
-
-
-def meets(row, p):
-    """A peer meets the bound when the referee finds every covered point within it and it covers
-    the cloud; a mesh that is no height field still counts here (the comparison is against the
-    strongest peer, not the fairest)."""
-    return "failed" not in row and row["checked_error"] <= p * (1 + 1e-9) and row["covered"] >= 0.999
 
 
 def peer_grid(name, cloud, spec, extent, table, previous=None):
