@@ -45,8 +45,9 @@ REFUSED, MADE, NEED_POINTS = 0, 1, 2
 # Parameters of the refinement kernels (numba takes a namedtuple of floats).
 # strict: 1.0 for the paper's termination (a child must hold 3 points off a
 # line), 0.0 for ours (any child is legitimate); lepp: 1.0 for longest-edge
-# propagation in category 5, 0.0 for the paper's plain split.
+# propagation in category 5, 0.0 for the paper's plain split; min_hole: holes narrower than this
+# (4 area / perimeter) stay meshed (optimise keeps the opened ones at least this wide).
 Params = namedtuple(
     "Params",
-    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp",
+    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp min_hole",
 )

@@ -49,6 +49,7 @@ from .tolerances import (
     FLIP_SWEEPS,
     HEIGHT_GAIN_REL,
     HEIGHT_SWEEPS,
+    HOLE_MARGIN_REL,
     MINIMAX_STEPS,
     MINIMAX_TOL_REL,
     NUMBA_OPTS,
@@ -316,11 +317,11 @@ def _outline_merge(oe, olive, ctr_e, b, v, a):
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, on_hole, ear_height):
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, ear_height):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
-    many, for the ear test; on_hole: vertices on a hole's outline; ear_height 0 turns reflex merges
-    off); returns (collapses made, where it
+    many, for the ear test; hole_of, hole_area, hole_perim: each vertex's hole and each hole's
+    size, kept up to date; ear_height 0 turns reflex merges off); returns (collapses made, where it
     stopped): short of the end when the point arrays need room, to resume there."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
@@ -361,8 +362,15 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, on_hole, e
             # the outline enters it (the start grid's staircase along a curved outline or a hole)
             turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
             if turn < 0.0:
-                if on_hole[v] or -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
-                    continue  # a hole keeps its shape (and its width: only the outer outline grows)
+                side = np.hypot(vx[a] - vx[b], vy[a] - vy[b])
+                if -turn > ear_height * side:
+                    continue
+                h = hole_of[v]
+                if h >= 0:  # a hole may shrink, but stays at least --min-hole wide (4 area / perimeter)
+                    grow = side - np.hypot(vx[v] - vx[b], vy[v] - vy[b]) - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
+                    area, perim = hole_area[h] + 0.5 * turn, hole_perim[h] + grow
+                    if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + HOLE_MARGIN_REL) * perim:
+                        continue
                 if not _ear_clear(vx, vy, oe, olive, ctr_e[0], b, v, a):
                     continue
             cand[0], cand[1] = a, b
@@ -397,7 +405,16 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, on_hole, e
             deg[v] = 0
             if nc == 2 and ns < COARSEN_MAX_STAR and (cand[0] == best_u or cand[1] == best_u):
                 if _star(tv, M[7], M[13], t0, v, star2) < 0:  # an outline merge: b -> v -> a becomes b -> a
-                    _outline_merge(oe, olive, ctr_e, cand[1], v, cand[0])
+                    b, a = cand[1], cand[0]
+                    h = hole_of[v]
+                    if h >= 0:  # the hole's size after it
+                        hole_area[h] += 0.5 * orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+                        hole_perim[h] += (
+                            np.hypot(vx[a] - vx[b], vy[a] - vy[b])
+                            - np.hypot(vx[v] - vx[b], vy[v] - vy[b])
+                            - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
+                        )
+                    _outline_merge(oe, olive, ctr_e, b, v, a)
             _commit(M, star, ns, v, best_u, vt)
             for q in range(ns):
                 if not (M[13][star[q]] & FILTERED):
@@ -467,10 +484,10 @@ def outline_edges(mesh, live):
 
 
 @njit(**NUMBA_OPTS)
-def _hole_vertices(oe, ne, vx, vy, nv):
-    """The vertices on a hole's outline: the outline edges traced into loops (mesh on the left),
-    and a loop of negative area is a hole (at a vertex where loops touch, the first unused edge
-    out of it is taken)."""
+def _hole_loops(oe, ne, vx, vy, nv):
+    """The outline edges traced into loops (mesh on the left; where loops touch at a vertex the
+    first unused edge out of it is taken). A loop of negative area is a hole. Returns the hole of
+    each vertex (-1: none), and each loop's area (positive for holes) and perimeter."""
     out_n = np.zeros(nv + 1, np.int64)
     for e in range(ne):
         out_n[oe[e, 0] + 1] += 1
@@ -482,31 +499,37 @@ def _hole_vertices(oe, ne, vx, vy, nv):
         out_e[fill[oe[e, 0]]] = e
         fill[oe[e, 0]] += 1
     used = np.zeros(ne, np.bool_)
-    on_hole = np.zeros(nv, np.bool_)
+    hole_of = np.full(nv, -1, np.int64)
+    area = np.zeros(ne + 1)
+    perim = np.zeros(ne + 1)
     loop = np.empty(ne, np.int64)
+    nl = 0
     for e0 in range(ne):
         if used[e0]:
             continue
         n = 0
-        area = 0.0
+        a2 = 0.0
         e = e0
         while e >= 0 and not used[e]:
             used[e] = True
             loop[n] = e
             n += 1
             p, q = oe[e, 0], oe[e, 1]
-            area += vx[p] * vy[q] - vx[q] * vy[p]
+            a2 += vx[p] * vy[q] - vx[q] * vy[p]
+            perim[nl] += np.hypot(vx[q] - vx[p], vy[q] - vy[p])
             nxt = -1
             for j in range(out_n[q], out_n[q + 1]):
                 if not used[out_e[j]]:
                     nxt = out_e[j]
                     break
             e = nxt
-        if area < 0.0:
+        area[nl] = -0.5 * a2
+        if a2 < 0.0:
             for j in range(n):
-                on_hole[oe[loop[j], 0]] = True
-                on_hole[oe[loop[j], 1]] = True
-    return on_hole
+                hole_of[oe[loop[j], 0]] = nl
+                hole_of[oe[loop[j], 1]] = nl
+        nl += 1
+    return hole_of, area, perim
 
 
 def coarsen(mesh, vz, prm, marks=None, tune=None):
@@ -521,7 +544,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
         deg = np.bincount(mesh.tv[live].ravel(), minlength=nv).astype(np.int64)
         oe, olive, ctr_e = outline_edges(mesh, live)
-        on_hole = _hole_vertices(oe, int(ctr_e[0]), mesh.vx, mesh.vy, nv)
+        hole_of, hole_area, hole_perim = _hole_loops(oe, int(ctr_e[0]), mesh.vx, mesh.vy, nv)
         # reflex merges test the ear against the whole outline: off when that is too long to scan
         ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
@@ -530,7 +553,9 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
         made, j = 0, 0
         while j < len(order):
-            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, on_hole, ear)
+            m, stop = coarsen_pass(
+                mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, ear
+            )
             made, j = made + m, j + stop
             if j < len(order):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows

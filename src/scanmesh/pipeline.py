@@ -369,7 +369,7 @@ def initial_mesh(cloud, fr, nsx, nsy, pad):
     return mesh
 
 
-def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method, occupied_area):
+def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt0, method, occupied_area, min_hole=0.0):
     # ours scales the area floor by the area the points occupy (a stray point must not coarsen the part);
     # the paper's by the bounding box
     area = occupied_area if method.pins else float(fr.extent[0] * fr.extent[1])
@@ -386,6 +386,7 @@ def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt
         min_close=min_close if method.close_floor else 0.0,
         strict=1.0 if method.strict else 0.0,
         lepp=1.0 if method.lepp else 0.0,
+        min_hole=float(min_hole),
     )
 
 
@@ -700,7 +701,9 @@ def _run(cloud, dropped, o, progress):
     # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
     min_hole = MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
     min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole)
-    prm = refine_params(fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area)
+    prm = refine_params(
+        fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area, min_hole
+    )
     res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
     with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
         if not o.regular:

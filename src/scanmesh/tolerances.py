@@ -73,14 +73,15 @@ COARSEN_MAX_POINTS = 20000
 # An outline vertex at a reflex corner merges along the outline (the mesh grows over the empty ear
 # it leaves) when the ear is at most EAR_HEIGHT_REL x the closeness floor high (trimming's own
 # scale: it never cuts an empty corner that close to the data), no other part of the outline
-# enters it, and the corner is on the outer outline (holes keep their width). Before holes were
-# left out: Measured on `mask` (1 M points, 0.5 mm, the four Nseg cases of Table 9): 0 (reflex
-# corners kept) 773-1,401 triangles; 0.5: 676-1,042; 1: 587-720; 2: 560-612, but at 2 a 3 mm notch
-# in the outline of a synthetic part (tests/test_optimise.py) was a third filled in, at 1 it stays
-# as open as with 0. The test scans the outline, so it is off on outlines of more than
-# EAR_MAX_OUTLINE edges.
+# enters it, and a hole it shrinks stays at least --min-hole wide. Measured on `mask` (1 M points,
+# 0.5 mm, the four Nseg cases of Table 9, holes allowed to shrink freely): 0 (reflex corners kept)
+# 773-1,401 triangles; 0.5: 676-1,042; 1: 587-720; 2: 560-612, but at 2 a 3 mm notch in the
+# outline of a synthetic part (tests/test_optimise.py) was a third filled in; at 1 it stays as open
+# as with 0. The test scans the outline, so it is off on outlines of more than EAR_MAX_OUTLINE edges.
 EAR_HEIGHT_REL = 1.0
 EAR_MAX_OUTLINE = 20000
+# A reflex merge on a hole keeps the hole this much wider than --min-hole (the referee's rounding).
+HOLE_MARGIN_REL = 1e-6
 # Flips (optimise.flip) and minimax heights (optimise.fit_heights). A flip is
 # made when it lowers the pair's max error by FLIP_GAIN_REL (no flips on
 # rounding); a height move when it lowers its star's by HEIGHT_GAIN_REL. Moves
