@@ -355,6 +355,7 @@ def peer_delatin_raster(z, pixel, cloud, precision):
     """pydelatin on a raster's own pixels (its home ground), threshold lowered until the referee agrees."""
     from pydelatin import Delatin
 
+    sx, sy = np.broadcast_to(np.asarray(pixel, dtype=np.float64), (2,))  # the reader's [x, y] pixel size
     thr = precision
     for _ in range(12):
         t = time.perf_counter()
@@ -362,7 +363,7 @@ def peer_delatin_raster(z, pixel, cloud, precision):
         sec = time.perf_counter() - t
         v = d.vertices.astype(np.float64)
         # pydelatin's y runs up from the last row; the reader puts row 0 at the top, y = (ny - 0.5 - row) * pixel
-        xyz = np.column_stack([(v[:, 0] + 0.5) * pixel, (v[:, 1] + 0.5) * pixel, v[:, 2]])
+        xyz = np.column_stack([(v[:, 0] + 0.5) * sx, (v[:, 1] + 0.5) * sy, v[:, 2]])
         c = referee(xyz, orient_up(xyz, d.triangles), cloud, precision)
         if c["max_error"] <= precision:
             return _peer_row("pydelatin (the raster's own pixels)", c, sec, thr)
