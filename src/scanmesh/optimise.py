@@ -674,6 +674,8 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's 
             d = tv[s, (m + 2) % 3]
             if not ((marks[a] | marks[b] | marks[c] | marks[d]) & MARK_FLIP):
                 continue
+            if tc[t] + tc[s] > COARSEN_MAX_POINTS:
+                continue  # the same bound on the work of one move as coarsening has
             if err_t[t] < 0.0:  # measured when first needed (most sides are not looked at)
                 err_t[t] = _tri_error(M, vz, t)
             if err_t[s] < 0.0:
