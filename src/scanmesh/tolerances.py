@@ -63,13 +63,18 @@ LOCAL_MAX_FRACTION = 0.25
 LOCAL_RINGS = 2
 
 # Coarsening (optimise.coarsen): passes of edge collapses, the largest vertex
-# star it looks at, and the most points a collapse may move (each collapse
+# star it looks at, and the most points a collapse (or a flip) may move (each
 # copies its star's points; this bounds the pass's time). At 2,000 a full-size
 # cloud coarsened nothing (`second`, 18.7 M points, Nseg 140x70: 0 collapses,
 # 18,309 triangles; at 20,000: 6,816 collapses, 4,677 triangles, 6 s more).
+# At 20,000 the full-size `mask` (25.6 M) at 0.5 mm kept most of a fine start
+# grid (Nseg 200x200: 4,003 triangles against 1,694 from 25x25); at 100,000:
+# 1,508 against 1,187, in 25 s; `second` 140x70 at 0.05: 2,335 in 9 s; the
+# 13.9 M `first` case unchanged (4.9 s). Each triangle's worst points are tried
+# first, so a collapse that fails mostly fails within them, whatever the star.
 COARSEN_PASSES = 3
 COARSEN_MAX_STAR = 24
-COARSEN_MAX_POINTS = 20000
+COARSEN_MAX_POINTS = 100000
 # An outline vertex at a reflex corner merges along the outline (the mesh grows over the empty ear
 # it leaves) when the ear is at most EAR_HEIGHT_REL x the closeness floor high (trimming's own
 # scale: it never cuts an empty corner that close to the data), no other part of the outline
