@@ -317,6 +317,49 @@ def _outline_merge(oe, olive, ctr_e, b, v, a):
 
 
 @njit(**NUMBA_OPTS)
+def _merged_hole(vx, vy, area, perim, b, v, a):
+    """A hole's area and perimeter once its outline b -> v -> a becomes b -> a."""
+    turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+    grow = np.hypot(vx[a] - vx[b], vy[a] - vy[b]) - np.hypot(vx[v] - vx[b], vy[v] - vy[b])
+    return area + 0.5 * turn, perim + grow - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
+
+
+@njit(**NUMBA_OPTS)
+def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, hole_perim, ear_height):
+    """For an outline vertex v: its fan into star, and the outline neighbours (a, b) it may merge
+    into along the outline b -> v -> a (mesh on the left); (count, a, b), count -1 when it may not.
+
+    Straight or convex there, the merged fan covers the same area or less (the cut-off corner must
+    hold no point: the error test finds every point a new triangle). At a reflex corner it grows
+    over the empty ear (b, v, a): only when the ear is at most ear_height high, no other part of the
+    outline enters it, and a hole it shrinks stays at least --min-hole wide (4 area / perimeter)."""
+    vx, vy, tv = M[3], M[4], M[6]
+    ns = _open_star(tv, M[7], M[13], t0, v, star)
+    if ns < 2 or ns != deg[v]:
+        return -1, -1, -1  # the outline touches itself at v (two fans): merging one would leave the other
+    t, t1 = star[0], star[ns - 1]
+    k = 0
+    while tv[t, k] != v:
+        k += 1
+    k1 = 0
+    while tv[t1, k1] != v:
+        k1 += 1
+    a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
+    turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+    if turn < 0.0:
+        if -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
+            return -1, -1, -1
+        h = hole_of[v]
+        if h >= 0:
+            area, perim = _merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
+            if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + HOLE_MARGIN_REL) * perim:
+                return -1, -1, -1
+        if not _ear_clear(vx, vy, oe, olive, ne, b, v, a):
+            return -1, -1, -1
+    return ns, a, b
+
+
+@njit(**NUMBA_OPTS)
 def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, ear_height):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
@@ -325,7 +368,6 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
     stopped): short of the end when the point arrays need room, to resume there."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
-    star2 = np.empty(COARSEN_MAX_STAR, np.int64)
     cand = np.empty(COARSEN_MAX_STAR, np.int64)
     made = 0
     for j in range(order.shape[0]):
@@ -335,6 +377,7 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
             continue
         ns = _star(tv, M[7], M[13], t0, v, star)
         nc = 0
+        outline = ns < 0
         if ns >= 3:  # an interior vertex: into any neighbour
             for q in range(ns):
                 t = star[q]
@@ -343,38 +386,11 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
                     k += 1
                 cand[nc] = tv[t, (k + 1) % 3]
                 nc += 1
-        elif ns < 0:  # on the outline: along it, into either outline neighbour, where it is straight
-            ns = _open_star(tv, M[7], M[13], t0, v, star)
-            if ns < 2 or ns != deg[v]:
-                continue  # the outline touches itself at v (two fans): merging one would leave the other
-            t, t1 = star[0], star[ns - 1]
-            k = 0
-            while tv[t, k] != v:
-                k += 1
-            k1 = 0
-            while tv[t1, k1] != v:
-                k1 += 1
-            a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
-            # the outline runs b -> v -> a with the mesh on its left. Straight or convex there, the
-            # merged star covers the same area or less (the cut-off corner must hold no point: the
-            # error test finds every point a new triangle). At a reflex corner it grows over the
-            # empty ear (b, v, a): only when the ear is at most ear_height high and no other part of
-            # the outline enters it (the start grid's staircase along a curved outline or a hole)
-            turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
-            if turn < 0.0:
-                side = np.hypot(vx[a] - vx[b], vy[a] - vy[b])
-                if -turn > ear_height * side:
-                    continue
-                h = hole_of[v]
-                if h >= 0:  # a hole may shrink, but stays at least --min-hole wide (4 area / perimeter)
-                    grow = side - np.hypot(vx[v] - vx[b], vy[v] - vy[b]) - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
-                    area, perim = hole_area[h] + 0.5 * turn, hole_perim[h] + grow
-                    if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + HOLE_MARGIN_REL) * perim:
-                        continue
-                if not _ear_clear(vx, vy, oe, olive, ctr_e[0], b, v, a):
-                    continue
-            cand[0], cand[1] = a, b
-            nc = 2
+        elif outline:  # along the outline, into either outline neighbour
+            ns, cand[0], cand[1] = _outline_move(
+                M, prm, v, t0, deg, star, oe, olive, ctr_e[0], hole_of, hole_area, hole_perim, ear_height
+            )
+            nc = 2 if ns > 0 else 0
         if nc == 0:
             continue
         total = 0
@@ -394,34 +410,29 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
             if e < best:
                 best = e
                 best_u = u
-        if best_u >= 0 and best <= prm.precision:
-            for q in range(ns):  # live triangles per vertex, after the collapse
-                t = star[q]
-                if tv[t, 0] == best_u or tv[t, 1] == best_u or tv[t, 2] == best_u:
-                    for k in range(3):
-                        deg[tv[t, k]] -= 1
-                else:
-                    deg[best_u] += 1
-            deg[v] = 0
-            if nc == 2 and ns < COARSEN_MAX_STAR and (cand[0] == best_u or cand[1] == best_u):
-                if _star(tv, M[7], M[13], t0, v, star2) < 0:  # an outline merge: b -> v -> a becomes b -> a
-                    b, a = cand[1], cand[0]
-                    h = hole_of[v]
-                    if h >= 0:  # the hole's size after it
-                        hole_area[h] += 0.5 * orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
-                        hole_perim[h] += (
-                            np.hypot(vx[a] - vx[b], vy[a] - vy[b])
-                            - np.hypot(vx[v] - vx[b], vy[v] - vy[b])
-                            - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
-                        )
-                    _outline_merge(oe, olive, ctr_e, b, v, a)
-            _commit(M, star, ns, v, best_u, vt)
-            for q in range(ns):
-                if not (M[13][star[q]] & FILTERED):
-                    worst_first(M, vz, star[q])
-            vpin[v] = np.nan
-            _mark_corners(tv, M[13], star, ns, marks, MARK_ALL)
-            made += 1
+        if best_u < 0 or best > prm.precision:
+            continue
+        for q in range(ns):  # live triangles per vertex, after the collapse
+            t = star[q]
+            if tv[t, 0] == best_u or tv[t, 1] == best_u or tv[t, 2] == best_u:
+                for k in range(3):
+                    deg[tv[t, k]] -= 1
+            else:
+                deg[best_u] += 1
+        deg[v] = 0
+        if outline:  # b -> v -> a becomes b -> a
+            b, a = cand[1], cand[0]
+            h = hole_of[v]
+            if h >= 0:
+                hole_area[h], hole_perim[h] = _merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
+            _outline_merge(oe, olive, ctr_e, b, v, a)
+        _commit(M, star, ns, v, best_u, vt)
+        for q in range(ns):
+            if not (M[13][star[q]] & FILTERED):
+                worst_first(M, vz, star[q])
+        vpin[v] = np.nan
+        _mark_corners(tv, M[13], star, ns, marks, MARK_ALL)
+        made += 1
     return made, order.shape[0]
 
 
