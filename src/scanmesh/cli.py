@@ -1,6 +1,6 @@
 """The ``scanmesh`` command: a thin, timed line of library calls.
 
-    scanmesh triangulate CLOUD -o OUT.stl [params] [--json METRICS.json]
+    scanmesh triangulate CLOUD -o OUT.stl [--precision P] [--max-triangles N] [params] [--json METRICS.json]
     scanmesh check MESH.stl CLOUD [--precision P] [--json OUT.json]
     scanmesh render MESH [--cloud CLOUD] -o view.png
     scanmesh toolpath MESH -o PART.nc [--tool ball:3] [--strategy parallel-x|parallel-y|waterline]
