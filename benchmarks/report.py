@@ -187,15 +187,12 @@ def _peer_grid_section(res, lines):
         for row in res.get(name, {}).get("peer_grid") or []:
             met = [q for q in row["peers"] if meets(q, row["precision"])]
             best = min(met, key=lambda q: q["triangles"]) if met else None
-            row["best_peer"] = None if best is None else dict(name=best["name"], triangles=best["triangles"])
-            heaviest = max(o["triangles"] for o in row["ours"])
-            row["ratio"] = None if best is None else heaviest / best["triangles"]
             cases = ", ".join(f"{o['triangles']:,}" + ("" if o["met"] else " (not met)") for o in row["ours"])
-            best = row["best_peer"]
-            peer = "none met it" if best is None else f"{best['name']}: {best['triangles']:,}"
-            ratio = (
-                "" if row["ratio"] is None else f"{row['ratio']:.2f}" + ("" if row["ratio"] <= 0.7 else " **over 0.7**")
-            )
+            peer, ratio = "none met it", ""
+            if best is not None:
+                r = max(o["triangles"] for o in row["ours"]) / best["triangles"]
+                peer = f"{best['name']}: {best['triangles']:,}"
+                ratio = f"{r:.2f}" + ("" if r <= 0.7 else " **over 0.7**")
             spread = f"{100 * row['nseg_spread']:.1f}%" + ("" if row["nseg_spread"] <= 0.15 else " **over 15%**")
             lines.append(f"| `{name}` | {row['precision']} | {cases} | {spread} | {peer} | {ratio} |")
     lines.append("")

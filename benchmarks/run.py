@@ -23,7 +23,6 @@ import numpy as np
 import scanmesh
 from paper import PAPER
 from peers import greedy_insertion
-from report import meets
 from scanmesh.check import check_mesh
 from scanmesh.cli import _no_hugepages
 from scanmesh.samples import SAMPLES, sample
@@ -511,16 +510,9 @@ def parameter_sweeps(cloud):
     )
 
 
-def peer_rows(name, cloud, spec, extent):
-    """Ours (best of two grids) and every peer at the same verified precision."""
-    p = PEER_PRECISION[name]
-    ours = min(
-        (measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
-        key=lambda m: (not m["met"], m["triangles"]),
-    )
-    ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
-    spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
-    peers = [ours]
+def run_peers(name, section, cloud, p, spacing):
+    """Every peer driven to precision p, as rows (a peer that fails is a row that says so)."""
+    rows = []
     for label, fn, fn_args in (
         ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
         ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
@@ -531,16 +523,27 @@ def peer_rows(name, cloud, spec, extent):
             row = fn(*fn_args)
         except Exception as exc:  # a peer failing is a result to report, not a reason to stop
             row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
-        if row is None:
-            row = dict(name=label, failed="no threshold tried met the precision")
-        peers.append(row)
-        log(name, "peer", row.get("name"), row.get("triangles"), row.get("error"), row.get("seconds"))
+        rows.append(row or dict(name=label, failed="no threshold tried met the precision"))
+        log(name, section, p, rows[-1].get("name"), rows[-1].get("triangles"), rows[-1].get("seconds"))
+    return rows
+
+
+def peer_rows(name, cloud, spec, extent):
+    """Ours (best of two grids) and every peer at the same verified precision."""
+    p = PEER_PRECISION[name]
+    ours = min(
+        (measure(cloud, p, nseg=c, **spec["params"]) for c in spec["cases"][1:3]),
+        key=lambda m: (not m["met"], m["triangles"]),
+    )
+    ours["name"] = f"scanmesh (Nseg {ours['nseg'][0]}x{ours['nseg'][1]})"
+    spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
+    peers = [ours] + run_peers(name, "peer", cloud, p, spacing)
     return dict(precision=p, spacing=spacing, rows=peers)
 
 
 def peer_grid(name, cloud, spec, extent, table, previous=None):
     """At every precision of the paper's table: each peer driven to it, and ours in every Nseg case
-    (from ``table``), with the ratio of our heaviest case to the lightest peer that meets it. The
+    (from ``table``; the report picks the lightest peer that meets it, ``report.meets``). The
     peers of ``previous`` (an earlier run's peer_grid on the same cloud) are reused: they do not
     depend on scanmesh."""
     known = {row["precision"]: row["peers"] for row in previous or []}
@@ -548,25 +551,7 @@ def peer_grid(name, cloud, spec, extent, table, previous=None):
     out = []
     for p in spec["precisions"]:
         ours = [r for r in table if r["kind"] == "adaptive" and r["precision"] == p]
-        peers = list(known.get(p, []))
-        for label, fn, fn_args in (
-            ()
-            if peers
-            else (
-                ("greedy Delaunay insertion (points)", peer_greedy, (cloud, p)),
-                ("pydelatin (greedy insertion, raster)", peer_delatin, (cloud, p, spacing)),
-                ("pymartini (RTIN, raster)", peer_martini, (cloud, p, spacing)),
-                ("Delaunay + QEM decimation", peer_delaunay_qem, (cloud, p)),
-            )
-        ):
-            try:
-                row = fn(*fn_args)
-            except Exception as exc:  # a peer failing is a result to report, not a reason to stop
-                row = dict(name=label, failed=f"{type(exc).__name__}: {exc}")
-            peers.append(row or dict(name=label, failed="no threshold tried met the precision"))
-            log(name, "peer grid", p, peers[-1].get("name"), peers[-1].get("triangles"))
-        met = [q for q in peers if meets(q, p)]
-        best = min(met, key=lambda q: q["triangles"]) if met else None
+        peers = known.get(p) or run_peers(name, "peer grid", cloud, p, spacing)
         counts = [r["triangles"] for r in ours]
         out.append(
             dict(
@@ -574,8 +559,6 @@ def peer_grid(name, cloud, spec, extent, table, previous=None):
                 ours=[dict(nseg=r["nseg"], triangles=r["triangles"], error=r["error"], met=r["met"]) for r in ours],
                 nseg_spread=max(counts) / min(counts) - 1 if counts else None,
                 peers=peers,
-                best_peer=None if best is None else dict(name=best["name"], triangles=best["triangles"]),
-                ratio=None if best is None else max(counts) / best["triangles"],
             )
         )
     return out
