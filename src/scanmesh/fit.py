@@ -226,6 +226,19 @@ def facet_plane(x0, y0, z0, x1, y1, z1, x2, y2, z2):
     return a, b, z0 - a * x0 - b * y0
 
 
+@njit(**NUMBA_OPTS)
+def triangle_error(tv, ts, tc, vx, vy, vz, px, py, pz, t):
+    """Mesh (C0) error of triangle t: max |z - mesh(x, y)| over its points."""
+    i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
+    a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
+    e = 0.0
+    for i in range(ts[t], ts[t] + tc[t]):
+        d = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        if d > e:
+            e = d
+    return e
+
+
 @njit(parallel=True, **NUMBA_OPTS)
 def c0_errors(tris, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
     """Mesh (C0) error of each triangle of ``tris``: max |z - mesh(x, y)| over its points."""
@@ -234,16 +247,7 @@ def c0_errors(tris, tv, ts, tc, tflag, vx, vy, vz, px, py, pz, out_err):
         if tflag[t] & FILTERED:
             out_err[t] = 0.0
             continue
-        i0 = tv[t, 0]
-        i1 = tv[t, 1]
-        i2 = tv[t, 2]
-        a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
-        e = 0.0
-        for i in range(ts[t], ts[t] + tc[t]):
-            d = abs(pz[i] - (a * px[i] + b * py[i] + c))
-            if d > e:
-                e = d
-        out_err[t] = e
+        out_err[t] = triangle_error(tv, ts, tc, vx, vy, vz, px, py, pz, t)
 
 
 @njit(parallel=True, **NUMBA_OPTS)

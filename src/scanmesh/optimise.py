@@ -35,7 +35,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .fit import c0_errors, facet_plane
+from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
 from .moves import fine, orient
 from .tolerances import (
@@ -69,14 +69,15 @@ TUNING = Tuning(FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_TOL_REL, MINIMAX_STEPS)
 
 
 @njit(**NUMBA_OPTS)
-def _star(tv, tn, tflag, t0, v, out_t):
-    """Triangles around v counter-clockwise from t0 into out_t; their count, or -1 when v is
-    on the outline (or next to a filtered triangle) or its star is larger than out_t."""
+def _ccw(tv, tn, tflag, t0, v, out_t):
+    """The triangles around v counter-clockwise from t0 into out_t, until the walk closes at t0 or
+    reaches the outline; (count, 0 closed / 1 at the outline / -1 at a filtered triangle or past
+    the size of out_t)."""
     n = 0
     t = t0
     while True:
         if n >= out_t.shape[0] or (tflag[t] & FILTERED):
-            return -1
+            return n, -1
         out_t[n] = t
         n += 1
         k = 0
@@ -84,9 +85,17 @@ def _star(tv, tn, tflag, t0, v, out_t):
             k += 1
         t = tn[t, (k + 2) % 3]  # across the side w -> v: the next triangle counter-clockwise
         if t < 0:
-            return -1
+            return n, 1
         if t == t0:
-            return n
+            return n, 0
+
+
+@njit(**NUMBA_OPTS)
+def _star(tv, tn, tflag, t0, v, out_t):
+    """Triangles around v counter-clockwise from t0 into out_t; their count, or -1 when v is
+    on the outline (or next to a filtered triangle) or its star is larger than out_t."""
+    n, end = _ccw(tv, tn, tflag, t0, v, out_t)
+    return n if end == 0 else -1
 
 
 @njit(**NUMBA_OPTS)
@@ -107,18 +116,8 @@ def _open_star(tv, tn, tflag, t0, v, out_t):
             return -1
         t = s
         steps += 1
-    n = 0
-    while True:
-        if n >= out_t.shape[0] or (tflag[t] & FILTERED):
-            return -1
-        out_t[n] = t
-        n += 1
-        k = 0
-        while tv[t, k] != v:
-            k += 1
-        t = tn[t, (k + 2) % 3]
-        if t < 0:
-            return n
+    n, end = _ccw(tv, tn, tflag, t, v, out_t)
+    return n if end == 1 else -1
 
 
 # The "triangle after v -> u" and containment tests below are written out in
@@ -481,6 +480,11 @@ def worst_first_all(M, vz):
             worst_first(M, vz, t)
 
 
+def star_points(mesh, live):
+    """How many points the live triangles around each vertex hold."""
+    return np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=mesh.nv)
+
+
 def outline_edges(mesh, live):
     """The outline's edges (sides of live triangles with nothing across), mesh on their left, in an
     array with room for one more per merge; whether each is still there; how many."""
@@ -559,8 +563,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         # reflex merges test the ear against the whole outline: off when that is too long to scan
         ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
-        load = np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=nv)
-        order = np.argsort(load, kind="stable")
+        order = np.argsort(star_points(mesh, live), kind="stable")
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
         made, j = 0, 0
         while j < len(order):
@@ -579,13 +582,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
 @njit(**NUMBA_OPTS)
 def _tri_error(M, vz, t):
     """Max |z - mesh| over the points of t (the plane form c0_errors uses)."""
-    px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
-    a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-    p = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
-    e = 0.0
-    for i in range(ts[t], ts[t] + tc[t]):
-        e = max(e, abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2])))
-    return e
+    return triangle_error(M[6], M[8], M[9], M[3], M[4], vz, M[0], M[1], M[2], t)
 
 
 def errors(mesh, vz):
@@ -667,7 +664,7 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's 
     diagonal of two live triangles is swapped when the other one gives their points a max error lower
     by ``tune.flip_gain`` (heights held) and both new triangles are fine. A flip lowers the larger of
     the two errors, so sweeps cannot cycle. Returns (flips, where it stopped): short of the end when
-    the point arrays need room, to resume there."""
+    the point arrays need room (the caller then starts the sweep again from the first triangle)."""
     px, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
     nt = ctr[C_NT]
     made = 0
@@ -729,7 +726,9 @@ def flip(mesh, vz, prm, marks=None, tune=TUNING):
             made += m
             if stop >= mesh.nt:
                 break
-            mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows; resumes
+            # compacts in place while the room allows, then sweeps again from the first triangle (starting
+            # at `stop` would skip looking again at sides earlier flips changed: a different mesh)
+            mesh.ensure_points(COARSEN_MAX_POINTS)
         # what this sweep flipped is looked at by the next one
         marks[:] = (marks & (MARK_ALL ^ MARK_FLIP)) | ((marks & MARK_FLIP_NEXT) >> 2)
         total += made
@@ -896,10 +895,8 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
     nothing (at most HEIGHT_SWEEPS); vz changes in place. Returns the moves."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
     ptr, tris = incidence(mesh)
-    live = mesh.live()
-    load = np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=mesh.nv)
     order = np.flatnonzero(ptr[1:] > ptr[:-1])
-    order = order[np.argsort(load[order], kind="stable")]
+    order = order[np.argsort(star_points(mesh, mesh.live())[order], kind="stable")]
     size = CORE_POINTS * int(np.diff(ptr).max()) if len(order) else 0
     aa, ww = np.empty(size), np.empty(size)
     total = 0
