@@ -142,7 +142,7 @@ def _grid_mesh(cloud, nseg, method="paper"):
     from scanmesh import pipeline
 
     fr = pipeline.frame(cloud, 0.05, None)
-    mesh = pipeline.initial_mesh(cloud, fr, *nseg, 0.0)
+    mesh = pipeline.initial_mesh(cloud, fr, *pipeline.start_lines(fr, *nseg, 0.0))
     return mesh, fr
 
 

@@ -20,7 +20,7 @@ def _refined(seed=3, n=6000, precision=0.02, nseg=(6, 5)):
     cloud[:, 2] += rng.normal(0, 0.002, n)
     meth = pipeline.METHODS["ours"]
     fr = pipeline.frame(cloud, precision, None)
-    mesh = pipeline.initial_mesh(cloud, fr, *nseg, 0.0)
+    mesh = pipeline.initial_mesh(cloud, fr, *pipeline.start_lines(fr, *nseg, 0.0))
     pipeline.regular_heights(mesh, fr, meth, *nseg)
     cel, spacing, area = pipeline.bucket_cells(cloud, fr, None)
     prm = pipeline.refine_params(fr, precision, 0.05, 0.3, 0.0, len(cloud), mesh.nt, meth, area)

@@ -72,6 +72,20 @@ def _add_triangulate(sub):
     )
     _add_input_options(p)
     _add_condition_options(p)
+    p.add_argument(
+        "--tiles",
+        default=None,
+        metavar="AUTO|NXxNY",
+        help="mesh in tiles on Dask, the input streamed (AUTO: as many as --memory needs); the seams conform",
+    )
+    p.add_argument("--memory", default=None, help="with --tiles: the memory budget of the run, e.g. 4GB (default 4GB)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --tiles: a Dask scheduler (tcp://host:8786) whose workers share this file system "
+        "(default: a local cluster, one worker per core)",
+    )
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
     p.add_argument(
@@ -438,6 +452,13 @@ def _check_before_reading(args):
     check_load_options(opts["returns"], opts["dem_encoding"], opts["pixel_size"])
     _parse_origin(args.origin)
     if args.command == "triangulate":
+        if args.tiles is None and (args.memory is not None or args.scheduler is not None):
+            raise ScanmeshError("--memory and --scheduler go with --tiles")
+        if args.tiles is not None:
+            from .tiles import parse_memory, parse_tiles
+
+            parse_tiles(args.tiles)
+            parse_memory(args.memory)
         if args.precision is None and args.max_triangles is None:
             args.precision = 0.05
         check_options(**{k: v for k, v in _mesh_options(args, None).items() if k != "progress"})
@@ -455,6 +476,8 @@ def cmd_triangulate(args):
         outputs.update({"--report picture": os.path.join(args.report, "view.png")})
     check_outputs(outputs, [args.cloud], folders={"--report": args.report} if args.report else None)
     _check_before_reading(args)
+    if args.tiles is not None:
+        return _triangulate_tiled(args, t_start)
     progress = _Progress(args.precision, args.quiet)
     seconds = {}
     try:
@@ -482,6 +505,74 @@ def cmd_triangulate(args):
             from .report import write_report
 
             write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
+    if not args.quiet:
+        _summary(stats, args.output)
+    if not stats.precision_met:
+        print(f"scanmesh triangulate: precision {stats.precision:g} not met: {_miss_reason(stats)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _check_tiled(args):
+    """The options a tiled run cannot take: each needs the whole cloud in memory at once."""
+    whole = {
+        "--report": args.report,
+        "--max-triangles": args.max_triangles,
+        "--classes": args.classes,
+        "--returns": args.returns != "all",
+        "--dedupe": args.dedupe,
+        "--remove-outliers": args.remove_outliers,
+        "--top-surface": args.top_surface,
+        "--up": args.up != "+z",
+        "--regular": args.regular,
+    }
+    given = [k for k, v in whole.items() if v]
+    if given:
+        raise ScanmeshError(f"--tiles streams the cloud and cannot take {', '.join(given)}")
+
+
+def _triangulate_tiled(args, t_start):
+    """``triangulate --tiles``: tiles.triangulate_tiled, then the STL and JSON as an untiled run writes them."""
+    from . import tiles
+
+    require_extra("distributed", "tiles", "--tiles")
+    _check_tiled(args)
+    memory = tiles.parse_memory(args.memory) if args.memory is not None else 4 * 10**9
+    grid = tiles.parse_tiles(args.tiles)
+    o = tiles.tiled_options(
+        precision=args.precision,
+        cells=args.cells,
+        nseg=args.nseg,
+        seg_length=args.seg_length,
+        area_min=args.area_min,
+        percent_subd=args.percent_subd,
+        ratio_height=args.ratio_height,
+        origin=_parse_origin(args.origin),
+        method=args.method,
+        min_hole=args.min_hole,
+    )
+
+    def say(stage, **info):
+        if not args.quiet and stage == "tiles":
+            nx, ny = info["tiles"]
+            print(f"scanmesh triangulate: {info['points']:,} points in {nx}x{ny} tiles", file=sys.stderr)
+
+    folder = os.path.dirname(os.path.abspath(args.output))
+    result = tiles.triangulate_tiled(
+        args.cloud, o, tiles=grid, memory=memory, scheduler=args.scheduler, progress=say, folder=folder
+    )
+    with staged_outputs():
+        t0 = time.perf_counter()
+        result.to_stl(args.output, ascii=args.ascii)
+        stats = result.stats
+        stats.stage_seconds["write"] = time.perf_counter() - t0
+        stats.seconds = time.perf_counter() - t_start
+        stats.input = os.path.abspath(args.cloud)
+        stats.output = os.path.abspath(args.output)
+        stats.parameters.update(tiles=args.tiles, memory=memory, scheduler=args.scheduler)
+        stats.peak_memory_mb = _peak_memory_mb()
+        if args.json:
+            _write_json(args.json, stats.to_json())
     if not args.quiet:
         _summary(stats, args.output)
     if not stats.precision_met:

@@ -23,7 +23,8 @@ def require_extra(module, extra, what):
     """Import an optional dependency, or refuse in one line naming the extra that installs it.
 
     The extras are pyproject.toml's: e57 (pye57), pcd (pypcd4), raster
-    (tifffile, Pillow), pictures (matplotlib) and toolpath (opencamlib);
+    (tifffile, Pillow), pictures (matplotlib), toolpath (opencamlib) and
+    tiles (dask[distributed]);
     "all" has every one.
     """
     try:

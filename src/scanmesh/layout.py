@@ -6,6 +6,8 @@ and none of them has to import another to learn them.
 
 from collections import namedtuple
 
+import numpy as np
+
 # tflag bits (uint8 per triangle)
 FILTERED = 1  # dropped from the output (paper 3.4 / categories 1, 2, 4 / trimming / quality)
 STUCK = 2  # no move could be made on it (a split and a pin were refused)
@@ -46,8 +48,12 @@ REFUSED, MADE, NEED_POINTS = 0, 1, 2
 # strict: 1.0 for the paper's termination (a child must hold 3 points off a
 # line), 0.0 for ours (any child is legitimate); lepp: 1.0 for longest-edge
 # propagation in category 5, 0.0 for the paper's plain split; min_hole: holes narrower than this
-# (4 area / perimeter) stay meshed (optimise keeps the opened ones at least this wide).
+# (4 area / perimeter) stay meshed (optimise keeps the opened ones at least this wide); seam_x0, seam_x1,
+# seam_y0, seam_y1: the lines of a tiled run's seams (tiles.py; NaN: none) that no triangle may cross, and
+# with seam_lock 1.0 (a tile, whose seams were decided before it) that no move may put a vertex on.
 Params = namedtuple(
     "Params",
-    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp min_hole",
+    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp min_hole "
+    "seam_x0 seam_x1 seam_y0 seam_y1 seam_lock",
+    defaults=(np.nan, np.nan, np.nan, np.nan, 0.0),
 )

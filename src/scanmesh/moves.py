@@ -100,6 +100,14 @@ def orient(ax, ay, bx, by, cx, cy):
 
 
 @njit(**NUMBA_OPTS)
+def on_seam(prm, ax, ay, bx, by):
+    """Whether the side a-b lies on one of a tiled run's seam lines (``prm.seam_*``, tiles.py)."""
+    return (ax == bx and (ax == prm.seam_x0 or ax == prm.seam_x1)) or (
+        ay == by and (ay == prm.seam_y0 or ay == prm.seam_y1)
+    )
+
+
+@njit(**NUMBA_OPTS)
 def fine(ax, ay, bx, by, cx, cy, floor, rel=SLIVER_REL):
     """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and
     not a sliver (its height at least ``rel`` of its longest side, which a referee
@@ -308,18 +316,19 @@ def side_index(tv, n, p, q):
 
 
 @njit(**NUMBA_OPTS)
-def split_in_two(M, S, prm, t, k, mx, my, row):
+def split_in_two(M, S, prm, t, k, mx, my, row, shape=True):
     """Partition and fit the two children of t split at m on its side k.
 
     Children: (a, m, c) in ``row``, (m, b, c) in ``row + 1``, with side k =
-    a -> b and c opposite.  Returns False when the split would break a child.
+    a -> b and c opposite.  Returns False when the split would break a child
+    (with ``shape``, also when a child would be a sliver).
     """
     vx, vy, tv, ts, tc, tflag = M[3], M[4], M[6], M[8], M[9], M[13]
     a = tv[t, k]
     b = tv[t, (k + 1) % 3]
     c = tv[t, (k + 2) % 3]
     xa, ya, xb, yb, xc, yc = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
-    if not (fine(xa, ya, mx, my, xc, yc, prm.area_floor) and fine(mx, my, xb, yb, xc, yc, prm.area_floor)):
+    if shape and not (fine(xa, ya, mx, my, xc, yc, prm.area_floor) and fine(mx, my, xb, yb, xc, yc, prm.area_floor)):
         return False
     line = S[6]
     line[0], line[1], line[2], line[3] = mx, my, xc, yc
@@ -373,19 +382,23 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
     exactly on the side: lattice data), the eight float32 positions around it
     are tried in turn, the first that keeps every point inside wins.
     """
-    tv, tn = M[6], M[7]
+    vx, vy, tv, tn = M[3], M[4], M[6], M[7]
     a = tv[t, k]
     b = tv[t, (k + 1) % 3]
+    if prm.seam_lock > 0.0 and on_seam(prm, vx[a], vy[a], vx[b], vy[b]):
+        return False  # a tile's seam was decided with its neighbour's points: it gets no vertex here
     n = tn[t, k]
     kn = side_index(tv, n, b, a) if n >= 0 else -1
     if n >= 0 and kn < 0:
         return False
+    seam = on_seam(prm, vx[a], vy[a], vx[b], vy[b])
     found = False
     for trial in range(9):
-        x = float32_step(mx, prm.xshift, trial % 3 - 1 if trial > 0 else 0)
-        y = float32_step(my, prm.yshift, trial // 3 - 1 if trial > 0 else 0)
-        if trial == 4:
-            continue  # (0, 0): the first trial
+        sx, sy = (trial % 3 - 1, trial // 3 - 1) if trial > 0 else (0, 0)
+        if trial == 4 or (seam and ((vx[a] == vx[b] and sx != 0) or (vy[a] == vy[b] and sy != 0))):
+            continue  # (0, 0): the first trial; a vertex on a seam stays on its line
+        x = float32_step(mx, prm.xshift, sx)
+        y = float32_step(my, prm.yshift, sy)
         if split_in_two(M, S, prm, t, k, x, y, 0) and (n < 0 or split_in_two(M, S, prm, n, kn, x, y, 3)):
             found = True
             mx, my = x, y
@@ -400,6 +413,40 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
     if n >= 0:
         commit_in_two(M, S, prm, n, kn, m, t2, t, n2, 3)
     return True
+
+
+@njit(**NUMBA_OPTS)
+def pin_on_outline(M, S, prm, x, y, z, border, nb):
+    """Put a vertex pinned at height z at (x, y), which lies on an axis-parallel outline side: a
+    tile's seam vertex, decided before the tile (tiles.py) by a mesh of its own, so the side is
+    split there whatever the shape of the halves. ``border[:nb[0]]`` lists the triangles that may
+    hold such sides (the new halves are appended). A vertex already at (x, y) is pinned. Returns
+    the vertex, or -1 when (x, y) is on no such side or a point would leave its half."""
+    vx, vy, vpin, tv, tn = M[3], M[4], M[5], M[6], M[7]
+    for j in range(nb[0]):
+        t = border[j]
+        for k in range(3):
+            if tn[t, k] >= 0:
+                continue
+            a, b = tv[t, k], tv[t, (k + 1) % 3]
+            for v in (a, b):
+                if vx[v] == x and vy[v] == y:
+                    vpin[v] = z
+                    return v
+            on = (vx[a] == x and vx[b] == x and min(vy[a], vy[b]) < y < max(vy[a], vy[b])) or (
+                vy[a] == y and vy[b] == y and min(vx[a], vx[b]) < x < max(vx[a], vx[b])
+            )
+            if not on:
+                continue
+            if not split_in_two(M, S, prm, t, k, x, y, 0, False):
+                return -1
+            m = new_vertex(M, x, y, z)
+            t2 = new_triangle(M)
+            commit_in_two(M, S, prm, t, k, m, -1, -1, t2, 0)
+            border[nb[0]] = t2
+            nb[0] += 1
+            return m
+    return -1
 
 
 @njit(**NUMBA_OPTS)
@@ -424,6 +471,8 @@ def cut_corner(M, S, prm, t, k, dist):
     n1 = tn[t, (k + 1) % 3]  # across S2 -> S3
     n2 = tn[t, (k + 2) % 3]  # across S3 -> S1
     x1, y1, x2, y2, x3, y3 = vx[s1], vy[s1], vx[s2], vy[s2], vx[s3], vy[s3]
+    if prm.seam_lock > 0.0 and (on_seam(prm, x1, y1, x2, y2) or on_seam(prm, x3, y3, x1, y1)):
+        return False
     l12 = np.hypot(x2 - x1, y2 - y1)
     l13 = np.hypot(x3 - x1, y3 - y1)
     if not (dist > SIDE_MARGIN_REL * max(l12, l13)) or dist > (1.0 - SIDE_MARGIN_REL) * min(l12, l13):
@@ -710,6 +759,9 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
             n = tn[u, k]
             if n < 0 or in_cav[n] or (tflag[n] & FILTERED) or ncav >= MAX_CAVITY:
                 continue
+            p, q = tv[u, k], tv[u, (k + 1) % 3]
+            if on_seam(prm, vx[p], vy[p], vx[q], vy[q]):
+                continue  # a seam stays a line of sides: the tiles on both sides are meshed against it
             a, b, c = tv[n, 0], tv[n, 1], tv[n, 2]
             if incircle(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], mx, my) > 0.0:
                 cav[ncav] = n

@@ -564,7 +564,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
         # the vertices whose star holds the fewest points go first (cheap, and most likely to go)
         order = np.argsort(star_points(mesh, live), kind="stable")
-        order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0)]
+        order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm)[order]]
         made, j = 0, 0
         while j < len(order):
             m, stop = coarsen_pass(
@@ -897,6 +897,7 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
     ptr, tris = incidence(mesh)
     order = np.flatnonzero(ptr[1:] > ptr[:-1])
     order = order[np.argsort(star_points(mesh, mesh.live())[order], kind="stable")]
+    order = order[~seam_vertices(mesh, prm)[order]]
     size = CORE_POINTS * int(np.diff(ptr).max()) if len(order) else 0
     aa, ww = np.empty(size), np.empty(size)
     total = 0
@@ -906,6 +907,15 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
         if made == 0:
             break
     return total
+
+
+def seam_vertices(mesh, prm):
+    """The vertices on a tile's seams (prm.seam_*, tiles.py): held where they are, at their height,
+    so the tiles on both sides of a seam keep the same vertices there."""
+    vx, vy = mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]
+    if not prm.seam_lock > 0.0:
+        return np.zeros(mesh.nv, bool)
+    return (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
 
 
 def detach_filtered(mesh):

@@ -28,6 +28,7 @@ from .errors import InputError, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
 from .layout import C_NT, C_NV, Params
 from .mesh import Mesh
+from .moves import pin_on_outline, scratch
 from .tolerances import (
     AREA_FLOOR_REL,
     BUDGET_MAX_RUNS,
@@ -272,6 +273,31 @@ class Frame(NamedTuple):
     shift: np.ndarray  # centre - origin: centred -> written coordinates
 
 
+class Survey(NamedTuple):
+    """What meshing needs to know of the whole cloud before any part of it: where it is, its point
+    spacing and occupied area, and the start grid's lines (centred). ``_run`` surveys the cloud it
+    is given; a tiled run (tiles.py) surveys the whole cloud once and gives each part that survey,
+    so every tile has the same frame, grid lines and parameters."""
+
+    frame: Frame
+    spacing: float
+    occupied_area: float
+    n_points: int  # of the whole cloud
+    gx: np.ndarray
+    gy: np.ndarray
+
+
+class Seams(NamedTuple):
+    """A part of a tiled run (tiles.py): its seam lines (centred x0, x1, y0, y1; NaN where none),
+    the vertices pinned before refinement (centred x, y, z), and ``lock``: a tile, whose seams
+    were decided before it (no vertex is added on them), or a seam's own strip (False), which
+    decides its seam: no triangle crosses the line and the vertices on it are its answer."""
+
+    lines: tuple
+    xyz: np.ndarray
+    lock: bool
+
+
 def frame(cloud, precision, origin):
     pmin, pmax = bounds(cloud)
     _refuse_absurd_spread(cloud, pmin, pmax)
@@ -301,7 +327,7 @@ def bucket_cells(cloud, fr, cells):
     return cel, float(np.sqrt(occupied_area / n)), occupied_area
 
 
-def grid_size(fr, nseg, seg_length, occupied_area, n):
+def grid_size(fr, nseg, seg_length, occupied_area, n, check_memory=True):
     """Nseg_x, Nseg_y (3.3): given, or from the segment length (lengthened for sparse clouds)."""
     if nseg is not None:
         nsx, nsy = _pair(nseg, "nseg", int)
@@ -328,7 +354,7 @@ def grid_size(fr, nseg, seg_length, occupied_area, n):
         raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
     need = peak_bytes(n, nsx * nsy)
     have = physical_memory()
-    if need > have:
+    if check_memory and need > have:
         raise ParameterError(
             f"nseg {nsx}x{nsy} on {n:,} points needs about {need / 2**30:.1f} GiB, this machine has "
             f"{have / 2**30:.1f}; use fewer segments"
@@ -350,10 +376,17 @@ def physical_memory():
         return 8 * 2**30
 
 
-def initial_mesh(cloud, fr, nsx, nsy, pad):
-    """The regular grid (3.3) over the bounding box grown by ``pad``, every point assigned to its triangle."""
-    gx = grid_lines(fr.lo[0] - pad, fr.hi[0] + pad, nsx, fr.shift[0])
-    gy = grid_lines(fr.lo[1] - pad, fr.hi[1] + pad, nsy, fr.shift[1])
+def start_lines(fr, nsx, nsy, pad):
+    """The start grid's lines (3.3) over the bounding box grown by ``pad``."""
+    return (
+        grid_lines(fr.lo[0] - pad, fr.hi[0] + pad, nsx, fr.shift[0]),
+        grid_lines(fr.lo[1] - pad, fr.hi[1] + pad, nsy, fr.shift[1]),
+    )
+
+
+def initial_mesh(cloud, fr, gx, gy):
+    """The regular grid on the lines gx, gy (3.3), every point assigned to its triangle."""
+    nsx, nsy = len(gx) - 1, len(gy) - 1
     tv0, tn0 = grid_topology(nsx, nsy)
     nt0, nv0 = len(tv0), (nsx + 1) * (nsy + 1)
     n = len(cloud)
@@ -669,14 +702,77 @@ def within_budget(cloud, dropped, o, asked, budget, progress):
     return best
 
 
-def _run(cloud, dropped, o, progress):
-    """The stages on a clean (N, 3) float64 cloud, each timed; ``o`` holds triangulate's options."""
-    clock = _Clock()
-    meth = METHODS[o.method]
-    n_points = len(cloud)
+def survey(cloud, o, meth):
+    """The Survey of a cloud held in memory: its frame, spacing (from the cells) and start grid;
+    and the cells."""
     fr = frame(cloud, o.precision, o.origin)
+    cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
+    nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, len(cloud))
+    # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
+    gx, gy = start_lines(fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+    return Survey(fr, spacing, occupied_area, len(cloud), gx, gy), cel
+
+
+def seam_params(prm, seams):
+    """prm with a tiled part's seam lines (refine and optimise keep them)."""
+    if seams is None:
+        return prm
+    x0, x1, y0, y1 = (float(v) for v in seams.lines)
+    return prm._replace(seam_x0=x0, seam_x1=x1, seam_y0=y0, seam_y1=y1, seam_lock=1.0 if seams.lock else 0.0)
+
+
+def pin_seams(mesh, prm, seams):
+    """Pin the seam vertices a part is given: a grid vertex at the place takes the height; on a tile,
+    the rest are put on its outline (refine.pin_on_outline). Raises when one lies on neither."""
+    if seams is None or len(seams.xyz) == 0:
+        return
+    xyz = seams.xyz
+    mesh.ensure(mesh.nv + len(xyz) + 1024, mesh.nt + len(xyz) + 1024)
+    gx, gy = mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]
+    border = np.full(mesh.nt + len(xyz) + 1, -1, np.int64)
+    edge = np.flatnonzero((mesh.tn[: mesh.nt] < 0).any(1))
+    border[: len(edge)] = edge
+    nb = np.array([len(edge)], np.int64)
+    S = scratch()
+    grid = {(x, y): v for v, (x, y) in enumerate(zip(gx.tolist(), gy.tolist(), strict=True))}
+    for x, y, z in xyz.tolist():
+        v = grid.get((x, y))
+        if v is not None:
+            mesh.vpin[v] = z
+        elif not seams.lock or pin_on_outline(mesh.arrays(), S, prm, x, y, z, border, nb) < 0:
+            raise InputError(f"seam vertex ({x:.17g}, {y:.17g}) is on no grid vertex or side of its part")
+
+
+def seam_line_vertices(mesh, vz, prm):
+    """A strip's answer: its vertices on its seam line (centred x, y, z), in order along the line."""
+    nv = mesh.nv
+    vx, vy = mesh.vx[:nv], mesh.vy[:nv]
+    on = (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
+    xyz = np.column_stack([vx[on], vy[on], vz[:nv][on]])
+    xyz = xyz[np.lexsort((xyz[:, 0], xyz[:, 1]))]
+    # a vertex only empty triangles touch has no height of its own: both tiles need the same one
+    bad = ~np.isfinite(xyz[:, 2])
+    if bad.any() and not bad.all():
+        along = xyz[:, 1] if np.ptp(xyz[:, 0]) == 0 else xyz[:, 0]
+        xyz[bad, 2] = np.interp(along[bad], along[~bad], xyz[~bad, 2])
+    elif bad.all():
+        xyz[:, 2] = 0.0
+    return xyz
+
+
+def _run(cloud, dropped, o, progress, part=None, seams=None, meth=None):
+    """The stages on a clean (N, 3) float64 cloud, each timed; ``o`` holds triangulate's options.
+    A tiled run (tiles.py) passes the whole cloud's Survey as ``part``, the part's ``seams``, and the
+    method it meshes the part with."""
+    clock = _Clock()
+    meth = METHODS[o.method] if meth is None else meth
+    n_points = len(cloud)
     with clock("cells"):
-        cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
+        if part is None:
+            sv, cel = survey(cloud, o, meth)
+        else:
+            sv, cel = part, bucket_cells(cloud, part.frame, o.cells)[0]
+        fr, spacing, occupied_area = sv.frame, sv.spacing, sv.occupied_area
         noise, supported = noise_estimate(
             cloud,
             fr.centre,
@@ -689,21 +785,22 @@ def _run(cloud, dropped, o, progress):
         del cel  # the grid assigns points from their coordinates
     if progress:
         progress("noise", noise_rms=noise, supported_precision=supported)
+    # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
+    min_hole = MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
+    min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole)
+    nsx, nsy = len(sv.gx) - 1, len(sv.gy) - 1
     with clock("grid"):
-        nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n_points)
-        # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
-        mesh = initial_mesh(cloud, fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+        mesh = initial_mesh(cloud, fr, sv.gx, sv.gy)
+        prm = refine_params(
+            fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area, min_hole
+        )
+        pin_seams(mesh, prm, seams)
+        prm = seam_params(prm, seams)
     with clock("fit"):
         h = regular_heights(mesh, fr, meth, nsx, nsy)
     regular_error, regular_triangles = h.error, int(len(mesh.live()))
     if progress:
         progress("grid", triangles=regular_triangles, round=0, error=h.error)
-    # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
-    min_hole = MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
-    min_close = max(CLOSE_MIN_SPACINGS * spacing, 0.5 * min_hole)
-    prm = refine_params(
-        fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area, min_hole
-    )
     res = refine.Refinement(h, False, [], refine.Named(np.empty((0, 3)), np.empty(0, np.int8)))
     with clock("subdivide"):  # stage 2 recovers outlines and holes even where the grid meets the precision
         if not o.regular:
@@ -740,4 +837,7 @@ def _run(cloud, dropped, o, progress):
         nseg=(nsx, nsy),
         cells=_pair(o.cells, "cells", int) or default_cells(fr.extent[:2]),
     )
-    return Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, len(vertices), facts))
+    result = Triangulation(vertices, triangles, stats.build(mesh, fr, h, nr, tr, len(vertices), facts))
+    if seams is not None and not seams.lock:
+        result.seam = seam_line_vertices(mesh, h.vz, prm)
+    return result

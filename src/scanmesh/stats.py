@@ -32,6 +32,7 @@ _CLI_FIELDS = (
     "dem_encoding",
     "pixel_size",
     "raster_shape",
+    "tiles",
 )
 
 
@@ -99,6 +100,7 @@ class Stats:
     dem_encoding: str | None = None
     pixel_size: Any = None
     raster_shape: Any = None
+    tiles: list | None = None  # a tiled run: each tile's points, triangles, error and seconds
 
     def to_json(self) -> dict:
         """A plain dict for ``json.dumps``: non-finite floats become None, unset CLI fields are left out."""

@@ -1,0 +1,160 @@
+"""Tiled meshing on a local Dask cluster: the seams conform and every covered point is within the precision."""
+
+import json
+
+import numpy as np
+import pytest
+
+import scanmesh
+from helpers import needs
+from scanmesh.check import check_mesh
+from scanmesh.cli import main
+from scanmesh.errors import ParameterError
+from scanmesh.samples import write_cloud
+
+distributed = needs("distributed", "tiles")
+
+from scanmesh import tiles  # noqa: E402
+
+PRECISION = 0.01
+
+
+def _part(n=40000, seed=5, lattice=False):
+    """A wavy 60 x 40 part with a round hole; ``lattice``: the points on a 0.25 grid, so whole rows of
+    them lie exactly on grid and seam lines."""
+    rng = np.random.default_rng(seed)
+    if lattice:
+        g = np.arange(0, 60.0001, 0.25)
+        h = np.arange(0, 40.0001, 0.25)
+        xy = np.column_stack([np.tile(g, len(h)), np.repeat(h, len(g))])
+    else:
+        xy = rng.uniform((0, 0), (60, 40), (n, 2))
+    xy = xy[np.hypot(xy[:, 0] - 38, xy[:, 1] - 17) > 6]
+    z = 0.8 * np.sin(xy[:, 0] / 7) * np.cos(xy[:, 1] / 5) + 0.01 * xy[:, 0]
+    return np.column_stack([xy, z + rng.normal(0, 0.001, len(xy))])
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One local cluster (threads: quick to start) for the module, reached as --scheduler would."""
+    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+    yield c.scheduler_address
+    c.close()
+
+
+@pytest.fixture(scope="module")
+def clouds(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiles")
+    out = {}
+    for name, lattice in (("random", False), ("lattice", True)):
+        cloud = _part(lattice=lattice)
+        write_cloud(d / f"{name}.npy", cloud)
+        out[name] = (d / f"{name}.npy", cloud)
+    return out
+
+
+def _tiled(path, cluster, grid, **kw):
+    return tiles.triangulate_tiled(
+        str(path), tiles.tiled_options(precision=PRECISION, **kw), tiles=grid, scheduler=cluster
+    )
+
+
+def _facets(r):
+    f = r.facets().reshape(-1, 9)
+    return f[np.lexsort(f.T[::-1])]
+
+
+@pytest.mark.parametrize("name", ["random", "lattice"])
+def test_tiles_conform_and_meet_the_precision(clouds, cluster, name):
+    path, cloud = clouds[name]
+    one = _tiled(path, cluster, (1, 1), nseg=(24, 16))
+    six = _tiled(path, cluster, (3, 2), nseg=(24, 16))
+    for r in (one, six):
+        c = check_mesh(r.facets(), cloud, precision=PRECISION)
+        assert c["passed"], c
+        assert c["t_junctions"] == 0 and c["overlaps"] == 0 and c["non_manifold_edges"] == 0
+        assert c["max_error"] <= PRECISION and c["holes"] == 1
+        assert r.stats.precision_met and r.stats.points == len(cloud)
+    assert len(six.stats.tiles) == 6 and sum(t["points"] for t in six.stats.tiles) == len(cloud)
+    # the seams cost a few triangles: each tile's optimise stage stops at them
+    assert one.stats.triangles <= six.stats.triangles <= 1.15 * one.stats.triangles
+
+
+def test_one_tile_is_the_untiled_mesh(clouds, cluster):
+    path, cloud = clouds["random"]
+    one = _tiled(path, cluster, (1, 1), nseg=(24, 16))
+    ref = scanmesh.triangulate(cloud, PRECISION, nseg=(24, 16))
+    assert np.array_equal(_facets(one), _facets(ref))
+
+
+def test_tiled_output_is_deterministic(clouds, cluster):
+    path, _ = clouds["random"]
+    a = _tiled(path, cluster, (3, 2), nseg=(24, 16))
+    b = _tiled(path, cluster, (3, 2), nseg=(24, 16))
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.triangles, b.triangles)
+
+
+def test_auto_tiles_fit_the_memory_budget():
+    rng = np.random.default_rng(1)
+    per = rng.integers(0, 5000, (40, 60))
+    per[:, :10] = 0  # an empty band: tiles follow the points, not the box
+    budget = 2 * (tiles.TILE_WORKER_BYTES + 60_000 * tiles.TILE_BYTES_PER_POINT)  # 60,000 points a tile, 2 workers
+    cols, rows = tiles.plan_tiles(per, None, budget, 2)
+    sizes = [
+        per[rows[b] : rows[b + 1], cols[a] : cols[a + 1]].sum()
+        for a in range(len(cols) - 1)
+        for b in range(len(rows) - 1)
+    ]
+    assert max(sizes) <= 60_000 and sum(sizes) == per.sum()
+    assert cols[0] == 0 and cols[-1] == 60 and rows[0] == 0 and rows[-1] == 40
+    assert np.all(np.diff(cols) >= 2 * tiles.SEAM_STRIP_CELLS) and np.all(np.diff(rows) >= 2 * tiles.SEAM_STRIP_CELLS)
+    with pytest.raises(ParameterError, match="memory budget"):
+        tiles.plan_tiles(per, None, 2 * (tiles.TILE_WORKER_BYTES + 100 * tiles.TILE_BYTES_PER_POINT), 2)
+    with pytest.raises(ParameterError, match="at least"):
+        tiles.plan_tiles(per, (40, 2), None, 2)
+
+
+def test_parse_memory_and_tiles():
+    assert tiles.parse_memory("4GB") == 4 * 10**9 and tiles.parse_memory("512MiB") == 512 * 2**20
+    assert tiles.parse_tiles("auto") is None and tiles.parse_tiles("3x2") == (3, 2)
+    for bad in ("4 parsecs", "-1GB", "0"):
+        with pytest.raises(ParameterError):
+            tiles.parse_memory(bad)
+    for bad in ("3", "0x2", "axb"):
+        with pytest.raises(ParameterError):
+            tiles.parse_tiles(bad)
+
+
+def test_cli_tiles_from_laz(clouds, cluster, tmp_path, capsys):
+    import laspy
+
+    _, cloud = clouds["random"]
+    hdr = laspy.LasHeader(point_format=3, version="1.2")
+    hdr.scales, hdr.offsets = [0.0001] * 3, [0, 0, 0]
+    las = laspy.LasData(hdr)
+    las.x, las.y, las.z = cloud.T
+    las.write(tmp_path / "p.laz")
+    stl, js = tmp_path / "o.stl", tmp_path / "o.json"
+    argv = ["triangulate", tmp_path / "p.laz", "-o", stl, "--precision", PRECISION, "--nseg", "24x16"]
+    code = main([str(a) for a in [*argv, "--tiles", "2x2", "--scheduler", cluster, "--json", js, "--quiet"]])
+    assert code == 0, capsys.readouterr().err
+    m = json.loads(js.read_text())
+    assert len(m["tiles"]) == 4 and m["precision_met"] and m["points"] == len(cloud)
+    assert main(["check", str(stl), str(tmp_path / "p.laz"), "--precision", str(PRECISION), "--quiet"]) == 0
+
+
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        (["--memory", "4GB"], "go with --tiles"),
+        (["--tiles", "0x2"], "--tiles must be"),
+        (["--tiles", "2x2", "--memory", "lots"], "--memory must be"),
+        (["--tiles", "2x2", "--top-surface"], "cannot take --top-surface"),
+        (["--tiles", "2x2", "--max-triangles", "100"], "cannot take --max-triangles"),
+    ],
+)
+def test_cli_tiles_refusals(clouds, tmp_path, capsys, extra, says):
+    path, _ = clouds["random"]
+    code = main(["triangulate", str(path), "-o", str(tmp_path / "o.stl"), *extra])
+    assert code == 2 and says in capsys.readouterr().err
+    assert not (tmp_path / "o.stl").exists()
