@@ -218,3 +218,19 @@ BUDGET_START_REL = 1e-2
 BUDGET_STEP_REL = 0.05
 BUDGET_MAX_RUNS = 24
 BUDGET_START = 1.0
+
+# Tiled runs (tiles.py): a seam's strip spans SEAM_STRIP_CELLS start-grid rectangles on each side of it;
+# the input is streamed TILE_CHUNK_POINTS at a time; AUTO sizes tiles so one worker meshes a tile within
+# its share of --memory, at TILE_BYTES_PER_POINT a point (measured: 958 MB for 13.9 M points untiled,
+# 69 B; with the copy a worker reads and the room for cavities, 100) over TILE_WORKER_BYTES of its own
+# (the interpreter, numba, Dask: about 350 MB measured).
+SEAM_STRIP_CELLS = 2
+TILE_CHUNK_POINTS = 4_000_000
+TILE_BYTES_PER_POINT = 100
+TILE_WORKER_BYTES = 400 * 2**20
+
+# The text reader (read_text.py) parses a file in at most TEXT_CHUNKS pieces of at least TEXT_CHUNK_BYTES,
+# in parallel; a piece may leave TEXT_SLOW_TOKENS tokens (nan, inf, long mantissas) to Python's float.
+TEXT_CHUNKS = 64
+TEXT_CHUNK_BYTES = 1 << 20
+TEXT_SLOW_TOKENS = 4096
