@@ -828,6 +828,12 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
         return 130
+    except SystemError as exc:
+        # a signal that lands while numba compiles or dispatches comes back wrapped: still an interrupt
+        if isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt):
+            print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
+            return 130
+        raise
     finally:
         _on_sigterm(previous)
 

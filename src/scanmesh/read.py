@@ -388,6 +388,11 @@ def _named_columns(path, names):
 
 def _read_text(path):
     skip, delim, cols = _text_layout(path)
+    from .read_text import parse
+
+    fast = parse(path, skip, delim, cols)  # None: loadtxt reads it (and says what is wrong)
+    if fast is not None and len(fast):
+        return fast
     import warnings
 
     try:

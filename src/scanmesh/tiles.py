@@ -118,10 +118,13 @@ def parse_tiles(text):
 
 
 def chunks(path, size=TILE_CHUNK_POINTS):
-    """The cloud's finite (n, 3) float64 rows, ``size`` at a time: .npy by memory map, LAS/LAZ by
-    laspy's chunk iterator; other formats are read whole first (their readers have no chunks)."""
-    low = str(path).lower()
-    if low.endswith(".npy"):
+    """The cloud's (n, 3) float64 rows, about ``size`` at a time: NPY by memory map, LAS/LAZ by
+    laspy's chunk iterator, text by read_text's windows (about 30 bytes a point); other formats are
+    read whole first (their readers have no chunks)."""
+    from .read import _text_layout, sniff
+
+    kind = sniff(path)
+    if kind == "npy":
         try:
             a = np.load(path, mmap_mode="r", allow_pickle=False)
         except Exception as exc:
@@ -130,7 +133,7 @@ def chunks(path, size=TILE_CHUNK_POINTS):
             raise InputError(f"{path}: a tiled run reads NPY arrays of shape (N, 3) numbers, got {a.dtype} {a.shape}")
         for i in range(0, len(a), size):
             yield np.array(a[i : i + size, :3], dtype=np.float64)
-    elif low.endswith((".las", ".laz")):
+    elif kind == "las":
         import laspy
 
         try:
@@ -139,6 +142,14 @@ def chunks(path, size=TILE_CHUNK_POINTS):
                     yield np.column_stack([np.asarray(p.x), np.asarray(p.y), np.asarray(p.z)]).astype(np.float64)
         except Exception as exc:
             raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+    elif kind == "text":
+        from .read_text import parse_chunks
+
+        skip, delim, cols = _text_layout(path)
+        try:
+            yield from parse_chunks(path, skip, delim, cols, 30 * size)
+        except ValueError as exc:
+            raise InputError(f"{path}: not a numeric x y z table that can be streamed ({exc})") from None
     else:
         from .read import read_cloud
 

@@ -1,0 +1,314 @@
+"""Reader: text point clouds (XYZ, TXT, CSV, ASC) parsed at disk speed.
+
+The file is mapped and cut at line ends into TEXT_CHUNKS pieces, parsed in
+parallel by one numba kernel; each piece's rows land at their place in the
+output, so the rows keep the file's order whatever the number of threads.
+
+Every number is the double that Python's ``float`` (and numpy's
+``loadtxt``) makes of it, correctly rounded: a decimal with at most 19
+significant digits whose power of ten is within 10^+-22 is one exact
+multiplication or division (Clinger's fast path); any other token that may
+be a number (nan, inf, a long mantissa, a huge exponent) is left to
+``float``.  The kernel reads a file only when it can read all of it the way
+``np.loadtxt`` would: pure ASCII, every data line with the columns it
+needs, every needed field a number.  Anything else (a token that is not a
+number, a short row, a whitespace-only line in a CSV, a byte outside ASCII,
+control characters) sends the file to ``np.loadtxt``, so the refusals stay
+loadtxt's, word for word.
+"""
+
+import mmap
+
+import numpy as np
+from numba import njit, prange
+
+from .tolerances import NUMBA_OPTS, TEXT_CHUNK_BYTES, TEXT_CHUNKS, TEXT_SLOW_TOKENS
+
+_POW10 = np.array([10.0**k for k in range(23)])  # exact doubles
+_SLOW_CHARS = frozenset("0123456789+-.eEnNaAiIfFtTyY")
+
+OK, FAIL = 0, 1
+
+
+@njit(**NUMBA_OPTS)
+def _number(buf, s, e, pow10):
+    """(value, 0) for the token buf[s:e] on the fast path; (nan, 1) when it is for ``float``, (nan, 2)
+    when it cannot be a number."""
+    i = s
+    neg = False
+    if i < e and (buf[i] == 43 or buf[i] == 45):  # + -
+        neg = buf[i] == 45
+        i += 1
+    m = np.uint64(0)
+    nd = 0
+    e10 = 0
+    digits = False
+    while i < e and 48 <= buf[i] <= 57:
+        d = buf[i] - 48
+        digits = True
+        if m > 0 or d > 0:
+            if nd >= 19:
+                return np.nan, 1
+            m = m * np.uint64(10) + np.uint64(d)
+            nd += 1
+        i += 1
+    if i < e and buf[i] == 46:  # .
+        i += 1
+        while i < e and 48 <= buf[i] <= 57:
+            d = buf[i] - 48
+            digits = True
+            if m > 0 or d > 0:
+                if nd >= 19:
+                    return np.nan, 1
+                m = m * np.uint64(10) + np.uint64(d)
+                nd += 1
+            e10 -= 1
+            i += 1
+    if not digits:
+        return np.nan, 1  # nan, inf, or not a number: float decides
+    if i < e and (buf[i] == 101 or buf[i] == 69):  # e E
+        i += 1
+        eneg = False
+        if i < e and (buf[i] == 43 or buf[i] == 45):
+            eneg = buf[i] == 45
+            i += 1
+        if not (i < e and 48 <= buf[i] <= 57):
+            return np.nan, 2
+        x = 0
+        while i < e and 48 <= buf[i] <= 57:
+            if x < 100000:
+                x = x * 10 + (buf[i] - 48)
+            i += 1
+        e10 += -x if eneg else x
+    if i != e:
+        return np.nan, 2
+    if m == 0:
+        return -0.0 if neg else 0.0, 0
+    if m > np.uint64(2**53) or e10 < -22 or e10 > 22:
+        return np.nan, 1
+    v = np.float64(m) * pow10[e10] if e10 >= 0 else np.float64(m) / pow10[-e10]
+    return -v if neg else v, 0
+
+
+@njit(**NUMBA_OPTS)
+def _is_space(c):
+    return c == 32 or c == 9
+
+
+@njit(**NUMBA_OPTS)
+def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
+    """Parse the lines of buf[start:end] into flat (rows of 3) from row row0; the tokens for ``float`` go to
+    slow[c] as (start, end, flat index). Returns (rows, slow tokens, status)."""
+    pow10 = np.empty(23)
+    p10 = 1.0
+    for k in range(23):
+        pow10[k] = p10
+        p10 *= 10.0
+    need = which.shape[0]
+    row = row0
+    ns = 0
+    pos = start
+    while pos < end:
+        le = pos
+        while le < end and buf[le] != 10:
+            le += 1
+        nxt = le + 1
+        if le > pos and buf[le - 1] == 13:  # CRLF
+            le -= 1
+        ce = pos  # the comment starts at # or //
+        while ce < le:
+            b = buf[ce]
+            if b == 35 or (b == 47 and ce + 1 < le and buf[ce + 1] == 47):
+                break
+            if b >= 128 or (b < 32 and b != 9):
+                return row - row0, ns, FAIL
+            ce += 1
+        for i in range(ce, le):  # a comment is text too: loadtxt decodes it
+            if buf[i] >= 128:
+                return row - row0, ns, FAIL
+        field = 0
+        got = 0
+        p = pos
+        if delim == 0:
+            while True:
+                while p < ce and _is_space(buf[p]):
+                    p += 1
+                if p >= ce:
+                    break
+                s = p
+                while p < ce and not _is_space(buf[p]):
+                    p += 1
+                if field < need and which[field] >= 0:
+                    v, code = _number(buf, s, p, pow10)
+                    if code == 2:
+                        return row - row0, ns, FAIL
+                    k = row * 3 + which[field]
+                    if code == 1:
+                        if ns >= slow.shape[1]:
+                            return row - row0, ns, FAIL
+                        slow[c, ns, 0], slow[c, ns, 1], slow[c, ns, 2] = s, p, k
+                        ns += 1
+                    flat[k] = v
+                    got += 1
+                field += 1
+            if field == 0:
+                pos = nxt
+                continue  # a blank or comment line
+        else:
+            if ce == pos:
+                pos = nxt
+                continue  # an empty or comment line (whitespace alone is a field loadtxt refuses)
+            while True:
+                s = p
+                while p < ce and buf[p] != delim:
+                    p += 1
+                f0, f1 = s, p
+                while f0 < f1 and _is_space(buf[f0]):
+                    f0 += 1
+                while f1 > f0 and _is_space(buf[f1 - 1]):
+                    f1 -= 1
+                if field < need and which[field] >= 0:
+                    if f1 == f0:
+                        return row - row0, ns, FAIL
+                    v, code = _number(buf, f0, f1, pow10)
+                    if code == 2:
+                        return row - row0, ns, FAIL
+                    k = row * 3 + which[field]
+                    if code == 1:
+                        if ns >= slow.shape[1]:
+                            return row - row0, ns, FAIL
+                        slow[c, ns, 0], slow[c, ns, 1], slow[c, ns, 2] = f0, f1, k
+                        ns += 1
+                    flat[k] = v
+                    got += 1
+                field += 1
+                if p >= ce:
+                    break
+                p += 1  # past the delimiter
+        if got < 3:
+            return row - row0, ns, FAIL
+        row += 1
+        pos = nxt
+    return row - row0, ns, OK
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _count_lines(buf, cuts, counts):
+    for c in prange(cuts.shape[0] - 1):
+        n = 0
+        for i in range(cuts[c], cuts[c + 1]):
+            if buf[i] == 10:
+                n += 1
+        counts[c] = n + 1
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow):
+    for c in prange(cuts.shape[0] - 1):
+        rows[c], nslow[c], status[c] = _parse_piece(buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c)
+
+
+@njit(**NUMBA_OPTS)
+def _pack(out, first, rows):
+    """Move each piece's rows down to follow the previous piece's (in place, in order)."""
+    k = 0
+    for c in range(first.shape[0]):
+        for r in range(first[c], first[c] + rows[c]):
+            if k != r:
+                out[k, 0], out[k, 1], out[k, 2] = out[r, 0], out[r, 1], out[r, 2]
+            k += 1
+    return k
+
+
+def parse(path, skip, delim, cols):
+    """The x, y, z columns ``cols`` of the text cloud at ``path`` after ``skip`` lines, split on
+    ``delim`` (None: whitespace) as (N, 3) float64; None when the fast reader cannot read the file
+    the way np.loadtxt would (the caller then asks loadtxt)."""
+    with _mapped(path) as mm:
+        if mm is None:
+            return None
+        return _parse_range(mm, _body(mm, skip), len(mm), delim, cols)
+
+
+def parse_chunks(path, skip, delim, cols, chunk_bytes):
+    """``parse`` a window of about ``chunk_bytes`` at a time (cut at line ends), for a reader that
+    streams; raises ValueError at the first window the fast reader cannot read."""
+    with _mapped(path) as mm:
+        if mm is None:
+            return
+        n = len(mm)
+        a = _body(mm, skip)
+        while a < n:
+            i = mm.find(b"\n", min(n, a + chunk_bytes))
+            b = n if i < 0 else i + 1
+            out = _parse_range(mm, a, b, delim, cols)
+            if out is None:
+                raise ValueError(f"a line it cannot read between bytes {a:,} and {b:,}")
+            yield out
+            a = b
+
+
+class _mapped:
+    """The file mapped read-only (None when it is empty: an empty file cannot be mapped)."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        with open(self.path, "rb") as fh:
+            try:
+                self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+            except ValueError:
+                self.mm = None
+        return self.mm
+
+    def __exit__(self, *exc):
+        if self.mm is not None:
+            self.mm.close()
+
+
+def _body(mm, skip):
+    """Where the data lines start: past a UTF-8 byte-order mark and ``skip`` lines."""
+    n = len(mm)
+    start = 3 if mm[:3] == b"\xef\xbb\xbf" else 0
+    for _ in range(skip):
+        i = mm.find(b"\n", start)
+        start = n if i < 0 else i + 1
+    return start
+
+
+def _parse_range(mm, start, n, delim, cols):
+    """Parse the lines of mm[start:n] (in pieces, in parallel); None when the fast reader cannot."""
+    buf = np.frombuffer(mm, np.uint8)
+    k = int(max(1, min(TEXT_CHUNKS, (n - start) // TEXT_CHUNK_BYTES)))
+    cuts = [start]
+    for c in range(1, k):
+        i = mm.find(b"\n", max(cuts[-1], start + (n - start) * c // k), n)
+        cuts.append(n if i < 0 else i + 1)
+    cuts.append(n)
+    cuts = np.array(cuts, np.int64)
+    counts = np.empty(k, np.int64)
+    _count_lines(buf, cuts, counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    which = np.full(max(cols) + 1, -1, np.int64)
+    for j, col in enumerate(cols):
+        which[col] = j
+    out = np.empty((int(counts.sum()), 3))
+    rows, nslow, status = np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64)
+    slow = np.empty((k, TEXT_SLOW_TOKENS, 3), np.int64)
+    flat = out.reshape(-1)
+    _parse_all(buf, cuts, first, 0 if delim is None else ord(delim), which, flat, rows, nslow, status, slow)
+    del buf
+    if (status != OK).any():
+        return None
+    for c in range(k):
+        for s, e, at in slow[c, : nslow[c]].tolist():
+            token = mm[s:e].decode("ascii")
+            if not set(token) <= _SLOW_CHARS:
+                return None
+            try:
+                flat[at] = float(token)
+            except ValueError:
+                return None
+    used = _pack(out, first, rows)
+    return out[:used]
