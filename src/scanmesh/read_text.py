@@ -231,21 +231,26 @@ def parse(path, skip, delim, cols):
 
 
 def parse_chunks(path, skip, delim, cols, chunk_bytes):
-    """``parse`` a window of about ``chunk_bytes`` at a time (cut at line ends), for a reader that
-    streams; raises ValueError at the first window the fast reader cannot read."""
-    with _mapped(path) as mm:
-        if mm is None:
-            return
-        n = len(mm)
-        a = _body(mm, skip)
-        while a < n:
-            i = mm.find(b"\n", min(n, a + chunk_bytes))
-            b = n if i < 0 else i + 1
-            out = _parse_range(mm, a, b, delim, cols)
+    """``parse`` about ``chunk_bytes`` at a time, read (not mapped: a mapped file's pages would count
+    as the reader's memory) and cut at line ends, for a reader that streams; raises ValueError at
+    the first window the fast reader cannot read."""
+    with open(path, "rb") as fh:
+        head = fh.read(chunk_bytes)
+        start = _body(head, skip) if head else 0
+        carry, at = head[start:], start
+        more = head
+        while more:
+            more = fh.read(chunk_bytes)
+            block = carry + more
+            end = len(block) if not more else block.rfind(b"\n") + 1
+            if end == 0:  # no line end in a whole window: read on
+                carry = block
+                continue
+            out = _parse_range(block, 0, end, delim, cols)
             if out is None:
-                raise ValueError(f"a line it cannot read between bytes {a:,} and {b:,}")
+                raise ValueError(f"a line it cannot read between bytes {at:,} and {at + end:,}")
             yield out
-            a = b
+            carry, at = block[end:], at + end
 
 
 class _mapped:

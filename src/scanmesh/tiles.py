@@ -60,6 +60,8 @@ from .pipeline import (
     start_lines,
 )
 from .tolerances import (
+    CORNER_MARGIN,
+    FINE_CELLS,
     GRID_PAD_SPACINGS,
     NUMBA_OPTS,
     SEAM_STRIP_CELLS,
@@ -125,14 +127,7 @@ def chunks(path, size=TILE_CHUNK_POINTS):
 
     kind = sniff(path)
     if kind == "npy":
-        try:
-            a = np.load(path, mmap_mode="r", allow_pickle=False)
-        except Exception as exc:
-            raise InputError(f"{path}: unreadable NPY file ({exc})") from None
-        if a.ndim != 2 or a.shape[1] < 3 or not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
-            raise InputError(f"{path}: a tiled run reads NPY arrays of shape (N, 3) numbers, got {a.dtype} {a.shape}")
-        for i in range(0, len(a), size):
-            yield np.array(a[i : i + size, :3], dtype=np.float64)
+        yield from _npy_chunks(path, size)
     elif kind == "las":
         import laspy
 
@@ -156,6 +151,28 @@ def chunks(path, size=TILE_CHUNK_POINTS):
         a = read_cloud(path)
         for i in range(0, len(a), size):
             yield a[i : i + size]
+
+
+def _npy_chunks(path, size):
+    """An NPY file's rows read ``size`` at a time (read, not mapped: mapped pages count as memory)."""
+    from numpy.lib import format as npf
+
+    with open(path, "rb") as fh:
+        try:
+            version = npf.read_magic(fh)
+            read = npf.read_array_header_1_0 if version == (1, 0) else npf.read_array_header_2_0
+            shape, fortran, dtype = read(fh)
+        except Exception as exc:
+            raise InputError(f"{path}: unreadable NPY file ({exc})") from None
+        if len(shape) != 2 or shape[1] < 3 or fortran or dtype.hasobject or dtype.names or dtype.kind not in "iuf":
+            raise InputError(f"{path}: a tiled run reads C-ordered NPY arrays of (N, 3) numbers, got {dtype} {shape}")
+        row = shape[1] * dtype.itemsize
+        for i in range(0, shape[0], size):
+            k = min(size, shape[0] - i)
+            buf = fh.read(k * row)
+            if len(buf) < k * row:
+                raise InputError(f"{path}: the NPY file is truncated ({shape[0]:,} rows announced)")
+            yield np.frombuffer(buf, dtype).reshape(k, shape[1])[:, :3].astype(np.float64)
 
 
 def _finite(c):
@@ -191,7 +208,7 @@ def survey_file(path, o, memory, tiles, workers):
         if len(c):
             lo, hi = np.minimum(lo, c.min(0)), np.maximum(hi, c.max(0))
             n += len(c)
-            sample.append(c[:: max(1, len(c) // 20000)])
+            sample.append(c[:: max(1, len(c) // 20000)].copy())  # a view would keep the chunk
     if n < 3:
         raise InputError(f"{path}: {n} finite points; a mesh needs at least 3")
     centre = 0.5 * (lo + hi)
@@ -203,27 +220,63 @@ def survey_file(path, o, memory, tiles, workers):
     _refuse_absurd_spread(np.concatenate(sample), lo, hi)
     ncx, ncy = default_cells(extent[:2]) if o.cells is None else _cells(o.cells)
     wx, wy = (fr.hi[0] - fr.lo[0]) / ncx, (fr.hi[1] - fr.lo[1]) / ncy
+    # the cells' occupancy gives the spacing (as untiled); a finer count sizes the tiles
+    fx, fy = _fine_cells(extent)
     occ = np.zeros(ncx * ncy, np.int64)
+    fine = np.zeros(fx * fy, np.int64)
     for c in chunks(path):
         c, _ = _finite(c)
         k = max(1, min(8, len(c) // 100000))
-        part = np.zeros((k, ncx * ncy), np.int64)
-        _count_cells(c[:, 0], c[:, 1], centre[0], centre[1], fr.lo[0], fr.lo[1], wx, wy, ncx, ncy, part, k)
-        occ += part.sum(0)
+        for cnt, (mx, my) in ((occ, (ncx, ncy)), (fine, (fx, fy))):
+            part = np.zeros((k, mx * my), np.int64)
+            wx_, wy_ = (fr.hi[0] - fr.lo[0]) / mx, (fr.hi[1] - fr.lo[1]) / my
+            _count_cells(c[:, 0], c[:, 1], centre[0], centre[1], fr.lo[0], fr.lo[1], wx_, wy_, mx, my, part, k)
+            cnt += part.sum(0)
     occupied_area = np.count_nonzero(occ) * wx * wy
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
-    gx, gy = start_lines(fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+    cap = tile_points(memory, workers)
+    pad = GRID_PAD_SPACINGS * spacing if meth.pins else 0.0
+    while True:
+        gx, gy = start_lines(fr, nsx, nsy, pad)
+        per = _per_rectangle(fine.reshape(fy, fx), fr, gx, gy)
+        # a corner's patch is 2 x 2 rectangles, a seam's strip 2 * SEAM_STRIP_CELLS wide: both must fit
+        if tiles == (1, 1) or per.max() <= cap / CORNER_MARGIN or o.nseg is not None:
+            break
+        grow = math.ceil(math.sqrt(per.max() * CORNER_MARGIN / cap))
+        nsx, nsy = nsx * grow, nsy * grow  # the start grid's guess, finer: ours barely depends on it
+    if tiles != (1, 1) and per.max() > cap / CORNER_MARGIN:
+        raise ParameterError(
+            f"--nseg {nsx}x{nsy}: a start-grid rectangle holds up to {per.max():,} points, more than a seam's "
+            f"strip may hold in --memory; use a finer --nseg (or leave it out)"
+        )
     sv = Survey(fr, spacing, occupied_area, n, gx, gy)
-    # points per grid rectangle, from the cells (each cell's count at its centre): to size the tiles
-    cxs = fr.lo[0] + wx * (np.arange(ncx) + 0.5)
-    cys = fr.lo[1] + wy * (np.arange(ncy) + 0.5)
-    ci = np.clip(np.searchsorted(gx, cxs, "right") - 1, 0, nsx - 1)
-    cj = np.clip(np.searchsorted(gy, cys, "right") - 1, 0, nsy - 1)
-    per = np.zeros((nsy, nsx), np.int64)
-    np.add.at(per, (np.repeat(cj, ncx), np.tile(ci, ncy)), occ)
     cols, rows = plan_tiles(per, tiles, memory, workers)
     return Tiling(sv, cols, rows, n, dropped)
+
+
+def _fine_cells(extent):
+    """The count grid that sizes tiles: FINE_CELLS along the longer side."""
+    long_side = max(extent[0], extent[1])
+    return max(1, round(FINE_CELLS * extent[0] / long_side)), max(1, round(FINE_CELLS * extent[1] / long_side))
+
+
+def _per_rectangle(fine, fr, gx, gy):
+    """Points per start-grid rectangle (rows x columns), each fine cell's count at its centre."""
+    fy, fx = fine.shape
+    cx = fr.lo[0] + (fr.hi[0] - fr.lo[0]) / fx * (np.arange(fx) + 0.5)
+    cy = fr.lo[1] + (fr.hi[1] - fr.lo[1]) / fy * (np.arange(fy) + 0.5)
+    ci = np.clip(np.searchsorted(gx, cx, "right") - 1, 0, len(gx) - 2)
+    cj = np.clip(np.searchsorted(gy, cy, "right") - 1, 0, len(gy) - 2)
+    per = np.zeros((len(gy) - 1, len(gx) - 1), np.int64)
+    np.add.at(per, (np.repeat(cj, fx), np.tile(ci, fy)), fine.ravel())
+    return per
+
+
+def tile_points(memory, workers):
+    """The points one tile may hold: a worker's share of the budget, less its own, at TILE_BYTES_PER_POINT."""
+    budget = (memory or 4 * 10**9) / max(1, workers) - TILE_WORKER_BYTES
+    return max(1.0, budget / TILE_BYTES_PER_POINT)
 
 
 def _cells(cells):
@@ -260,8 +313,7 @@ def plan_tiles(per, tiles, memory, workers):
                 f"grid rectangles each way (at most {most_x}x{most_y} tiles); use fewer tiles or a finer --nseg"
             )
         return _split(per.sum(0), nx, least), _split(per.sum(1), ny, least)
-    budget = (memory or 4 * 2**30) / max(1, workers) - TILE_WORKER_BYTES
-    cap = max(1.0, budget / TILE_BYTES_PER_POINT)  # points a tile may hold
+    cap = tile_points(memory, workers)
     total = per.sum()
     k = max(1, math.ceil(total / cap))
     while True:
@@ -283,35 +335,73 @@ def plan_tiles(per, tiles, memory, workers):
 # ---------------------------------------------------------------- bucketing
 
 
-class Parts(NamedTuple):
-    """Where each part's points were written: tiles[b][a], vertical[k], horizontal[k] (file paths)."""
+class Part(NamedTuple):
+    """A piece of the work: its points' file, its start-grid columns and rows (lo, hi), its seam lines
+    (centred x0, x1, y0, y1; NaN: none)."""
 
-    tiles: list
-    vertical: list
-    horizontal: list
+    name: str
+    cols: tuple
+    rows: tuple
+    lines: tuple
 
 
-def bucket(path, tiling, folder):
-    """Step 2: every finite point appended (raw float64 x, y, z) to its tile's file and to the file of
-    each seam strip it lies in."""
-    sv, cols, rows = tiling.survey, tiling.cols, tiling.rows
+NAN = float("nan")
+
+
+def parts(sv, cols, rows, folder):
+    """The pieces of step 3 and 4: corners (k, j): the 2 x 2 rectangles around the crossing of inner
+    tile lines cols[k] and rows[j]; vertical seam segments (k, b): SEAM_STRIP_CELLS columns either
+    side of cols[k] along tile row b; horizontal ones (j, a); and the tiles (a, b)."""
     nx, ny = len(cols) - 1, len(rows) - 1
     nsx, nsy = len(sv.gx) - 1, len(sv.gy) - 1
     w = SEAM_STRIP_CELLS
-    tcol = np.repeat(np.arange(nx), np.diff(cols))  # grid column -> tile column
-    trow = np.repeat(np.arange(ny), np.diff(rows))
-    names = Parts(
-        [[os.path.join(folder, f"tile_{a}_{b}.bin") for a in range(nx)] for b in range(ny)],
-        [os.path.join(folder, f"vseam_{k}.bin") for k in range(1, nx)],
-        [os.path.join(folder, f"hseam_{k}.bin") for k in range(1, ny)],
-    )
+    f = os.path.join
+    corners = {
+        (k, j): Part(
+            f(folder, f"corner_{k}_{j}.bin"),
+            (cols[k] - 1, cols[k] + 1),
+            (rows[j] - 1, rows[j] + 1),
+            (sv.gx[cols[k]], NAN, sv.gy[rows[j]], NAN),
+        )
+        for k in range(1, nx)
+        for j in range(1, ny)
+    }
+    vertical = {
+        (k, b): Part(
+            f(folder, f"vseam_{k}_{b}.bin"),
+            (max(0, cols[k] - w), min(nsx, cols[k] + w)),
+            (rows[b], rows[b + 1]),
+            (sv.gx[cols[k]], NAN, NAN, NAN),
+        )
+        for k in range(1, nx)
+        for b in range(ny)
+    }
+    horizontal = {
+        (j, a): Part(
+            f(folder, f"hseam_{j}_{a}.bin"),
+            (cols[a], cols[a + 1]),
+            (max(0, rows[j] - w), min(nsy, rows[j] + w)),
+            (NAN, NAN, sv.gy[rows[j]], NAN),
+        )
+        for j in range(1, ny)
+        for a in range(nx)
+    }
+    tiles = {}
+    for b in range(ny):
+        for a in range(nx):
+            x0, x1, y0, y1 = sv.gx[cols[a]], sv.gx[cols[a + 1]], sv.gy[rows[b]], sv.gy[rows[b + 1]]
+            lines = (x0 if a > 0 else NAN, x1 if a < nx - 1 else NAN, y0 if b > 0 else NAN, y1 if b < ny - 1 else NAN)
+            tiles[(a, b)] = Part(f(folder, f"tile_{a}_{b}.bin"), (cols[a], cols[a + 1]), (rows[b], rows[b + 1]), lines)
+    return corners, vertical, horizontal, tiles
+
+
+def bucket(path, tiling, folder):
+    """Step 2: every finite point appended (raw float64 x, y, z) to the file of each piece it lies in
+    (its tile, and the seam segments and corners whose rectangles hold it)."""
+    sv = tiling.survey
+    pieces = parts(sv, tiling.cols, tiling.rows, folder)
+    every = [p for group in pieces for p in group.values()]
     files = {}
-
-    def out(name):
-        if name not in files:
-            files[name] = open(name, "wb")  # noqa: SIM115 (closed below, all at once)
-        return files[name]
-
     try:
         for c in chunks(path):
             c, _ = _finite(c)
@@ -321,24 +411,16 @@ def bucket(path, tiling, folder):
             j = np.empty(len(c), np.int64)
             _slabs(c[:, 0], sv.frame.centre[0], sv.gx, i)
             _slabs(c[:, 1], sv.frame.centre[1], sv.gy, j)
-            tile = trow[j] * nx + tcol[i]
-            order = np.argsort(tile, kind="stable")
-            bounds = np.searchsorted(tile[order], np.arange(nx * ny + 1))
-            for t in range(nx * ny):
-                if bounds[t + 1] > bounds[t]:
-                    out(names.tiles[t // nx][t % nx]).write(c[order[bounds[t] : bounds[t + 1]]].tobytes())
-            for k in range(1, nx):
-                sel = (i >= max(0, cols[k] - w)) & (i < min(nsx, cols[k] + w))
+            for p in every:
+                sel = (i >= p.cols[0]) & (i < p.cols[1]) & (j >= p.rows[0]) & (j < p.rows[1])
                 if sel.any():
-                    out(names.vertical[k - 1]).write(c[sel].tobytes())
-            for k in range(1, ny):
-                sel = (j >= max(0, rows[k] - w)) & (j < min(nsy, rows[k] + w))
-                if sel.any():
-                    out(names.horizontal[k - 1]).write(c[sel].tobytes())
+                    if p.name not in files:
+                        files[p.name] = open(p.name, "wb")  # noqa: SIM115 (closed below, all at once)
+                    files[p.name].write(c[sel].tobytes())
     finally:
-        for f in files.values():
-            f.close()
-    return names
+        for fh in files.values():
+            fh.close()
+    return pieces
 
 
 def _load(name):
@@ -347,41 +429,51 @@ def _load(name):
     return np.fromfile(name, dtype=np.float64).reshape(-1, 3)
 
 
-# ---------------------------------------------------------------- the parts (run on the workers)
-
-NAN = float("nan")
+# ---------------------------------------------------------------- the pieces (run on the workers)
 
 
-def mesh_strip(name, sv, o, lo, hi, axis, line, pins):
-    """Step 3: a seam's strip (grid lines lo..hi across the seam at grid line ``line`` of ``axis``)
-    meshed by our method without the optimise stage; returns its vertices on the seam line
-    (centred x, y, z). An empty strip has no seam vertices."""
-    cloud = _load(name)
-    if len(cloud) < 3:
-        return np.empty((0, 3))
+def _sub(sv, p):
+    return sv._replace(gx=sv.gx[p.cols[0] : p.cols[1] + 1], gy=sv.gy[p.rows[0] : p.rows[1] + 1])
+
+
+def mesh_seam(p, sv, o, pins):
+    """Step 3: a corner's patch or a seam segment's strip meshed by our method without the optimise
+    stage (no triangle crosses its seam lines), ``pins`` (centred x, y, z) pinned first; returns its
+    vertices on its seam lines (centred x, y, z). Without points to mesh, the start grid's vertices on
+    the lines, at heights interpolated between the pins (0 without any), so both sides still agree."""
+    cloud = _load(p.name)
     meth = dataclasses.replace(METHODS[o.method], optimise=())
-    if axis == 0:
-        part = sv._replace(gx=sv.gx[lo : hi + 1])
-        lines = (sv.gx[line], NAN, NAN, NAN)
+    seams = Seams(p.lines, pins, False)
+    if len(cloud) >= 3:
+        try:
+            return _run(cloud, 0, o, None, part=_sub(sv, p), seams=seams, meth=meth).seam
+        except InputError:
+            pass  # too few points to mesh
+    gx, gy = _sub(sv, p).gx, _sub(sv, p).gy
+    x0, _, y0, _ = p.lines
+    xyz = []
+    if x0 == x0:
+        xyz.append(np.column_stack([np.full(len(gy), x0), gy]))
+    if y0 == y0:
+        xyz.append(np.column_stack([gx, np.full(len(gx), y0)]))
+    xy = np.unique(np.concatenate(xyz), axis=0)
+    along = xy[:, 1] if x0 == x0 else xy[:, 0]
+    if len(pins):
+        key = pins[:, 1] if x0 == x0 else pins[:, 0]
+        z = np.interp(along, key[np.argsort(key)], pins[np.argsort(key), 2])
     else:
-        part = sv._replace(gy=sv.gy[lo : hi + 1])
-        lines = (NAN, NAN, sv.gy[line], NAN)
-    try:
-        r = _run(cloud, 0, o, None, part=part, seams=Seams(lines, pins, False), meth=meth)
-    except InputError:  # too few points to mesh: nothing on both sides to agree on
-        return np.empty((0, 3))
-    return r.seam
+        z = np.zeros(len(xy))
+    return np.column_stack([xy, z])
 
 
-def mesh_tile(name, sv, o, ix, iy, lines, xyz):
-    """Step 4: one tile (grid lines ix[0]..ix[1], iy[0]..iy[1]) with its seam vertices pinned and its
-    seams locked; returns its Triangulation (None when it holds no point)."""
-    cloud = _load(name)
+def mesh_tile(p, sv, o, xyz):
+    """Step 4: one tile with its seam vertices pinned and its seams locked; returns its
+    Triangulation (None when it holds too few points to mesh)."""
+    cloud = _load(p.name)
     if len(cloud) < 3:
         return None
-    part = sv._replace(gx=sv.gx[ix[0] : ix[1] + 1], gy=sv.gy[iy[0] : iy[1] + 1])
     try:
-        return _run(cloud, 0, o, None, part=part, seams=Seams(lines, xyz, True))
+        return _run(cloud, 0, o, None, part=_sub(sv, p), seams=Seams(p.lines, xyz, True))
     except InputError as exc:
         if "no triangle" in str(exc):
             return None  # a tile of a few stray points: nothing to mesh there
@@ -408,14 +500,6 @@ def _client(scheduler, workers, processes):
     return Client(cluster), cluster
 
 
-def _on_line(xyz, axis, lo, hi):
-    """The seam vertices of a line within [lo, hi] along it."""
-    if len(xyz) == 0:
-        return xyz
-    v = xyz[:, 1 - axis]
-    return xyz[(v >= lo) & (v <= hi)]
-
-
 def triangulate_tiled(
     path, o, tiles=None, memory=None, scheduler=None, workers=None, processes=True, progress=None, folder=None
 ):
@@ -433,12 +517,12 @@ def triangulate_tiled(
     folder = tempfile.mkdtemp(prefix="scanmesh-tiles-", dir=folder)
     try:
         t = time.perf_counter()
-        names = bucket(path, tiling, folder)
+        pieces = bucket(path, tiling, folder)
         seconds["bucket"] = time.perf_counter() - t
         t = time.perf_counter()
         client, cluster = _client(scheduler, workers, processes)
         try:
-            results = _mesh_parts(client, names, sv, o, cols, rows)
+            results = _mesh_parts(client, pieces, sv, o, cols, rows)
         finally:
             client.close()
             if cluster is not None:
@@ -454,65 +538,34 @@ def triangulate_tiled(
     return result
 
 
-def _mesh_parts(client, names, sv, o, cols, rows):
-    nx, ny = len(cols) - 1, len(rows) - 1
-    w = SEAM_STRIP_CELLS
-    nsx, nsy = len(sv.gx) - 1, len(sv.gy) - 1
+def _mesh_parts(client, pieces, sv, o, cols, rows):
+    """Steps 3 and 4 on the cluster: the corners, then every seam segment pinned at its corners, then
+    the tiles pinned on their seams; returns the tiles' Triangulations."""
+    corners, vertical, horizontal, tiles = pieces
     none = np.empty((0, 3))
-    vfut = [
-        client.submit(
-            mesh_strip,
-            names.vertical[k - 1],
-            sv,
-            o,
-            max(0, cols[k] - w),
-            min(nsx, cols[k] + w),
-            0,
-            cols[k],
-            none,
-            pure=False,
-        )
-        for k in range(1, nx)
-    ]
-    vseam = client.gather(vfut)
-    hfut = []
-    for k in range(1, ny):
-        y = sv.gy[rows[k]]
-        pins = [s[s[:, 1] == y] for s in vseam if len(s)]
-        pins = np.concatenate(pins) if pins else none
-        hfut.append(
-            client.submit(
-                mesh_strip,
-                names.horizontal[k - 1],
-                sv,
-                o,
-                max(0, rows[k] - w),
-                min(nsy, rows[k] + w),
-                1,
-                rows[k],
-                pins,
-                pure=False,
-            )
-        )
-    hseam = client.gather(hfut)
-    tfut = []
-    for b in range(ny):
-        for a in range(nx):
-            ix, iy = (cols[a], cols[a + 1]), (rows[b], rows[b + 1])
-            x0, x1, y0, y1 = sv.gx[ix[0]], sv.gx[ix[1]], sv.gy[iy[0]], sv.gy[iy[1]]
-            lines = (x0 if a > 0 else NAN, x1 if a < nx - 1 else NAN, y0 if b > 0 else NAN, y1 if b < ny - 1 else NAN)
-            xyz = []
-            if a > 0:
-                xyz.append(_on_line(vseam[a - 1], 0, y0, y1))
-            if a < nx - 1:
-                xyz.append(_on_line(vseam[a], 0, y0, y1))
-            if b > 0:
-                xyz.append(_on_line(hseam[b - 1], 1, x0, x1))
-            if b < ny - 1:
-                xyz.append(_on_line(hseam[b], 1, x0, x1))
-            xyz = np.unique(np.concatenate(xyz), axis=0) if xyz else none
-            tfut.append(client.submit(mesh_tile, names.tiles[b][a], sv, o, ix, iy, lines, xyz, pure=False))
-    return client.gather(tfut)
+    futures = {key: client.submit(mesh_seam, p, sv, o, none, pure=False) for key, p in corners.items()}
+    corner_z = {}
+    for key, xyz in zip(futures, client.gather(list(futures.values())), strict=True):
+        p = corners[key]
+        at = xyz[(xyz[:, 0] == p.lines[0]) & (xyz[:, 1] == p.lines[2])]
+        corner_z[key] = at[0] if len(at) else np.array([p.lines[0], p.lines[2], 0.0])
+
+    def pins(*keys):
+        got = [corner_z[k] for k in keys if k in corner_z]
+        return np.array(got) if got else none
+
+    seg = {}
+    for (k, b), p in vertical.items():
+        seg["v", k, b] = client.submit(mesh_seam, p, sv, o, pins((k, b), (k, b + 1)), pure=False)
+    for (j, a), p in horizontal.items():
+        seg["h", j, a] = client.submit(mesh_seam, p, sv, o, pins((a, j), (a + 1, j)), pure=False)
+    seam = dict(zip(seg, client.gather(list(seg.values())), strict=True))
+    futures = []
+    for (a, b), p in tiles.items():
+        xyz = [seam[key] for key in (("v", a, b), ("v", a + 1, b), ("h", b, a), ("h", b + 1, a)) if key in seam]
+        xyz = np.unique(np.concatenate(xyz), axis=0) if xyz else none
+        futures.append(client.submit(mesh_tile, p, sv, o, xyz, pure=False))
+    return client.gather(futures)
 
 
 def merge(results, tiling, o, seconds):

@@ -228,6 +228,10 @@ SEAM_STRIP_CELLS = 2
 TILE_CHUNK_POINTS = 4_000_000
 TILE_BYTES_PER_POINT = 100
 TILE_WORKER_BYTES = 400 * 2**20
+# Tiles are sized on a count grid of FINE_CELLS along the longer side; a start-grid rectangle may hold at
+# most 1 / CORNER_MARGIN of a tile (a corner's patch is 2 x 2 rectangles), else AUTO refines the start grid.
+FINE_CELLS = 1024
+CORNER_MARGIN = 16
 
 # The text reader (read_text.py) parses a file in at most TEXT_CHUNKS pieces of at least TEXT_CHUNK_BYTES,
 # in parallel; a piece may leave TEXT_SLOW_TOKENS tokens (nan, inf, long mantissas) to Python's float.
