@@ -66,6 +66,7 @@ from .tolerances import (
     MAX_CAVITY,
     NUMBA_OPTS,
     PIN_SNAP_FLOORS,
+    SEAM_SEAT_SPLITS,
     SIDE_MARGIN_REL,
     SLIVER_REL,
 )
@@ -416,13 +417,10 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
 
 
 @njit(**NUMBA_OPTS)
-def pin_on_outline(M, S, prm, x, y, z, border, nb):
-    """Put a vertex pinned at height z at (x, y), which lies on an axis-parallel outline side: a
-    tile's seam vertex, decided before the tile (tiles.py) by a mesh of its own, so the side is
-    split there whatever the shape of the halves. ``border[:nb[0]]`` lists the triangles that may
-    hold such sides (the new halves are appended). A vertex already at (x, y) is pinned. Returns
-    the vertex, or -1 when (x, y) is on no such side or a point would leave its half."""
-    vx, vy, vpin, tv, tn = M[3], M[4], M[5], M[6], M[7]
+def _outline_side(M, x, y, border, nb):
+    """(t, k, v): the axis-parallel outline side k of t that (x, y) lies inside of, among the triangles
+    border[:nb[0]]; or v, a vertex already at (x, y); (-1, -1, -1) when neither."""
+    vx, vy, tv, tn = M[3], M[4], M[6], M[7]
     for j in range(nb[0]):
         t = border[j]
         for k in range(3):
@@ -431,22 +429,49 @@ def pin_on_outline(M, S, prm, x, y, z, border, nb):
             a, b = tv[t, k], tv[t, (k + 1) % 3]
             for v in (a, b):
                 if vx[v] == x and vy[v] == y:
-                    vpin[v] = z
-                    return v
-            on = (vx[a] == x and vx[b] == x and min(vy[a], vy[b]) < y < max(vy[a], vy[b])) or (
+                    return -1, -1, v
+            if (vx[a] == x and vx[b] == x and min(vy[a], vy[b]) < y < max(vy[a], vy[b])) or (
                 vy[a] == y and vy[b] == y and min(vx[a], vx[b]) < x < max(vx[a], vx[b])
-            )
-            if not on:
-                continue
-            if not split_in_two(M, S, prm, t, k, x, y, 0, False):
-                return -1
-            m = new_vertex(M, x, y, z)
-            t2 = new_triangle(M)
-            commit_in_two(M, S, prm, t, k, m, -1, -1, t2, 0)
-            border[nb[0]] = t2
+            ):
+                return t, k, -1
+    return -1, -1, -1
+
+
+@njit(**NUMBA_OPTS)
+def pin_on_outline(M, S, prm, x, y, z, border, nb):
+    """Put a vertex pinned at height z at (x, y), which lies on an axis-parallel outline side: a
+    tile's seam vertex, decided before the tile (tiles.py) by a mesh of its own. The triangle on that
+    side is first split at its longest side while that is another side (as longest-edge bisection
+    would reach it: each seam vertex gets triangles of its own size, not a sliver of a fan from one
+    grid corner), then the side is split there whatever the shape of the halves. ``border[:nb[0]]``
+    lists the triangles that may hold such sides (new ones are appended). A vertex already at (x, y)
+    is pinned. Returns the vertex, or -1 when (x, y) is on no such side or a point would leave its half."""
+    vx, vy, vpin, tv, ctr = M[3], M[4], M[5], M[6], M[16]
+    t, k, v = _outline_side(M, x, y, border, nb)
+    if v >= 0:
+        vpin[v] = z
+        return v
+    for _ in range(SEAM_SEAT_SPLITS):
+        if t < 0:
+            return -1
+        kl, _ = longest_side(vx, vy, tv, t)
+        if kl == k:
+            break
+        first = ctr[C_NT]
+        if not split_midpoint(M, S, prm, t, kl):  # prm locks the seams: no vertex lands on one here
+            break
+        for u in range(first, ctr[C_NT]):
+            border[nb[0]] = u
             nb[0] += 1
-            return m
-    return -1
+        t, k, v = _outline_side(M, x, y, border, nb)
+    if t < 0 or not split_in_two(M, S, prm, t, k, x, y, 0, False):
+        return -1
+    m = new_vertex(M, x, y, z)
+    t2 = new_triangle(M)
+    commit_in_two(M, S, prm, t, k, m, -1, -1, t2, 0)
+    border[nb[0]] = t2
+    nb[0] += 1
+    return m
 
 
 @njit(**NUMBA_OPTS)

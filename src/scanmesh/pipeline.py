@@ -57,6 +57,7 @@ from .tolerances import (
     POINT_ROOM_MIN,
     PRECISION_MARGIN_REL,
     SAME_XY_SPACINGS,
+    SEAM_SEAT_SPLITS,
 )
 from .write import write_stl
 
@@ -727,9 +728,10 @@ def pin_seams(mesh, prm, seams):
     if seams is None or len(seams.xyz) == 0:
         return
     xyz = seams.xyz
-    mesh.ensure(mesh.nv + len(xyz) + 1024, mesh.nt + len(xyz) + 1024)
+    room = (SEAM_SEAT_SPLITS + 1) * 2 * len(xyz)  # a seat's splits make two triangles and one vertex each
+    mesh.ensure(mesh.nv + room + 1024, mesh.nt + room + 1024)
     gx, gy = mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]
-    border = np.full(mesh.nt + len(xyz) + 1, -1, np.int64)
+    border = np.full(mesh.nt + room + 1, -1, np.int64)
     edge = np.flatnonzero((mesh.tn[: mesh.nt] < 0).any(1))
     border[: len(edge)] = edge
     nb = np.array([len(edge)], np.int64)
@@ -794,8 +796,8 @@ def _run(cloud, dropped, o, progress, part=None, seams=None, meth=None):
         prm = refine_params(
             fr, o.precision, o.area_min, o.percent_subd, min_close, n_points, mesh.nt, meth, occupied_area, min_hole
         )
-        pin_seams(mesh, prm, seams)
         prm = seam_params(prm, seams)
+        pin_seams(mesh, prm, seams)
     with clock("fit"):
         h = regular_heights(mesh, fr, meth, nsx, nsy)
     regular_error, regular_triangles = h.error, int(len(mesh.live()))

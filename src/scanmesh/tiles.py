@@ -395,12 +395,45 @@ def parts(sv, cols, rows, folder):
     return corners, vertical, horizontal, tiles
 
 
+def _near(lines, width, n):
+    """For each of n grid columns (or rows): the index k of the line lines[k] it lies within ``width``
+    of (columns lines[k] - width .. lines[k] + width - 1), or -1."""
+    out = np.full(n, -1, np.int64)
+    for k, c in enumerate(lines):
+        out[max(0, c - width) : min(n, c + width)] = k
+    return out
+
+
+def _write_groups(files, names, key, c):
+    """Append each group of rows of c (key >= 0 names the group's file in ``names``) to its file."""
+    keep = np.flatnonzero(key >= 0)
+    if not len(keep):
+        return
+    order = keep[np.argsort(key[keep], kind="stable")]
+    ks = key[order]
+    cuts = np.flatnonzero(np.diff(ks)) + 1
+    for part in np.split(order, cuts):
+        name = names[int(key[part[0]])]
+        if name not in files:
+            files[name] = open(name, "wb")  # noqa: SIM115 (closed by the caller, all at once)
+        files[name].write(c[part].tobytes())
+
+
 def bucket(path, tiling, folder):
     """Step 2: every finite point appended (raw float64 x, y, z) to the file of each piece it lies in
     (its tile, and the seam segments and corners whose rectangles hold it)."""
-    sv = tiling.survey
-    pieces = parts(sv, tiling.cols, tiling.rows, folder)
-    every = [p for group in pieces for p in group.values()]
+    sv, cols, rows = tiling.survey, tiling.cols, tiling.rows
+    nx, ny = len(cols) - 1, len(rows) - 1
+    nsx, nsy = len(sv.gx) - 1, len(sv.gy) - 1
+    corners, vertical, horizontal, tiles = pieces = parts(sv, cols, rows, folder)
+    tcol, trow = np.repeat(np.arange(nx), np.diff(cols)), np.repeat(np.arange(ny), np.diff(rows))
+    # which inner line (1 .. n-1) a column or row is near, for the strips and the corners
+    vk, hk = _near(cols[1:-1], SEAM_STRIP_CELLS, nsx), _near(rows[1:-1], SEAM_STRIP_CELLS, nsy)
+    ck, cr = _near(cols[1:-1], 1, nsx), _near(rows[1:-1], 1, nsy)
+    names_t = [tiles[(a, b)].name for b in range(ny) for a in range(nx)]
+    names_v = [vertical[(k, b)].name for k in range(1, nx) for b in range(ny)]
+    names_h = [horizontal[(j, a)].name for j in range(1, ny) for a in range(nx)]
+    names_c = [corners[(k, j)].name for k in range(1, nx) for j in range(1, ny)]
     files = {}
     try:
         for c in chunks(path):
@@ -411,12 +444,11 @@ def bucket(path, tiling, folder):
             j = np.empty(len(c), np.int64)
             _slabs(c[:, 0], sv.frame.centre[0], sv.gx, i)
             _slabs(c[:, 1], sv.frame.centre[1], sv.gy, j)
-            for p in every:
-                sel = (i >= p.cols[0]) & (i < p.cols[1]) & (j >= p.rows[0]) & (j < p.rows[1])
-                if sel.any():
-                    if p.name not in files:
-                        files[p.name] = open(p.name, "wb")  # noqa: SIM115 (closed below, all at once)
-                    files[p.name].write(c[sel].tobytes())
+            _write_groups(files, names_t, trow[j] * nx + tcol[i], c)
+            v, h, a, b = vk[i], hk[j], ck[i], cr[j]
+            _write_groups(files, names_v, np.where(v >= 0, v * ny + trow[j], -1), c)
+            _write_groups(files, names_h, np.where(h >= 0, h * nx + tcol[i], -1), c)
+            _write_groups(files, names_c, np.where((a >= 0) & (b >= 0), a * (ny - 1) + b, -1), c)
     finally:
         for fh in files.values():
             fh.close()

@@ -232,6 +232,8 @@ TILE_WORKER_BYTES = 400 * 2**20
 # most 1 / CORNER_MARGIN of a tile (a corner's patch is 2 x 2 rectangles), else AUTO refines the start grid.
 FINE_CELLS = 1024
 CORNER_MARGIN = 16
+# A tile seats each seam vertex by at most this many longest-side splits of the triangle on its side.
+SEAM_SEAT_SPLITS = 24
 
 # The text reader (read_text.py) parses a file in at most TEXT_CHUNKS pieces of at least TEXT_CHUNK_BYTES,
 # in parallel; a piece may leave TEXT_SLOW_TOKENS tokens (nan, inf, long mantissas) to Python's float.
