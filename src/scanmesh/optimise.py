@@ -37,7 +37,7 @@ from numba import njit
 
 from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
-from .moves import fine, orient
+from .moves import fine, flip_side, orient
 from .tolerances import (
     COARSEN_MAX_POINTS,
     COARSEN_MAX_STAR,
@@ -620,45 +620,6 @@ def _pair_error(M, vz, a, b, c, d, i0, n0, i1, n1, limit):
 
 
 @njit(**NUMBA_OPTS)
-def _flip(M, t, k, s, d):
-    """Replace t = (a, b, c) (side k is a -> b) and s = (b, a, d) by (c, a, d) in t's slot and
-    (d, b, c) in s's; their points go to the end of the point arrays, partitioned by c-d."""
-    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
-    a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
-    n_bc, n_ca = tn[t, (k + 1) % 3], tn[t, (k + 2) % 3]
-    m = 0
-    while tv[s, m] != b:
-        m += 1
-    n_ad, n_db = tn[s, (m + 1) % 3], tn[s, (m + 2) % 3]  # s: b -> a is side m, a -> d m+1, d -> b m+2
-    start = ctr[C_PEND]
-    k_out = start
-    mid = start
-    for r in range(2):  # (c, a, d)'s points (left of d -> c, or on it) first, then (d, b, c)'s
-        for rr in range(2):
-            src = t if rr == 0 else s
-            for i in range(ts[src], ts[src] + tc[src]):
-                if (orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0) == (r == 0):
-                    px[k_out], py[k_out], pz[k_out] = px[i], py[i], pz[i]
-                    k_out += 1
-        if r == 0:
-            mid = k_out
-    ts[t], tc[t] = start, mid - start
-    ts[s], tc[s] = mid, k_out - mid
-    ctr[C_PEND] = k_out
-    tv[t, 0], tv[t, 1], tv[t, 2] = c, a, d
-    tn[t, 0], tn[t, 1], tn[t, 2] = n_ca, n_ad, s
-    tv[s, 0], tv[s, 1], tv[s, 2] = d, b, c
-    tn[s, 0], tn[s, 1], tn[s, 2] = n_db, n_bc, t
-    for kk in range(3):  # a -> d now borders t, b -> c borders s
-        if n_ad >= 0 and tn[n_ad, kk] == s:
-            tn[n_ad, kk] = t
-        if n_bc >= 0 and tn[n_bc, kk] == t:
-            tn[n_bc, kk] = s
-    tflag[t] |= DIRTY
-    tflag[s] |= DIRTY
-
-
-@njit(**NUMBA_OPTS)
 def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's error, < 0 when unknown
     """One sweep of data-dependent flips over the sides with a marked corner (each side once): the
     diagonal of two live triangles is swapped when the other one gives their points a max error lower
@@ -702,7 +663,7 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's 
                 continue
             if ctr[C_PEND] + tc[t] + tc[s] > px.shape[0]:
                 return made, t
-            _flip(M, t, k, s, d)
+            flip_side(M, t, k, s, d)
             worst_first(M, vz, t)
             worst_first(M, vz, s)
             err_t[t] = _tri_error(M, vz, t)

@@ -62,6 +62,7 @@ from .moves import (
     split_longest,
     split_midpoint,
     swap_points,
+    unsliver,
 )
 from .tolerances import (
     FLOAT32_HALF_ULP,
@@ -176,6 +177,8 @@ def run_queue(M, S, prm, max_splits):
         if not ok and (terr[t] > prm.precision or forced):
             cat = 5
             ok = split_longest(M, S, prm, t)
+            if not ok and prm.lepp > 0.0:  # ours: a sliver no split enters flips its longest side
+                ok = unsliver(M, prm, t) == MADE
             if not ok:
                 tflag[t] |= STUCK
                 ctr[C_REFUSED] += 1
@@ -278,7 +281,13 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
             ctr[C_CAT + 4] += 1
             made += 1
         else:
-            tflag[t] |= STUCK
+            flipped = unsliver(M, prm, t)  # t is a sliver no move enters: its longest side flips
+            if flipped == NEED_POINTS:
+                return made, -1 - j
+            if flipped == MADE:
+                made += 1
+            else:
+                tflag[t] |= STUCK
     return made, tris.shape[0]
 
 
