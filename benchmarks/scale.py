@@ -6,7 +6,7 @@
 Every row runs the command as a user does (a fresh process) three times and
 takes the median; peak memory is the largest sum of the resident memory of
 the command and all its children (the Dask workers of a tiled run), sampled
-every 50 ms.
+every 100 ms.
 Writes ``benchmarks/results/scale/REPORT.md`` and ``results.json``. Clouds
 are made once under ``benchmarks/.cache`` (``scanmesh sample first``).
 """
@@ -45,7 +45,7 @@ def measure(argv):
         except psutil.Error:
             pass
         peak = max(peak, total)
-        time.sleep(0.05)
+        time.sleep(0.1)
     seconds = time.perf_counter() - t0
     err = proc.stderr.read().decode()
     if proc.returncode not in (0,):
@@ -101,8 +101,8 @@ def check_row(stl, path, precision):
     with open(js) as fh:
         c = json.load(fh)
     return dict(
-        seconds=t[0],
-        peak_mb=t[1],
+        check_seconds=t[0],
+        check_peak_mb=t[1],
         passed=c["passed"],
         max_error=c["max_error"],
         t_junctions=c["t_junctions"],
@@ -137,8 +137,9 @@ def main():
     log("check 25 M")
     rows = [check_row(stl, big, 0.001) for _ in range(a.runs)]
     res["time_check_25m"] = dict(
-        seconds=statistics.median(r["seconds"] for r in rows),
-        peak_mb=statistics.median(r["peak_mb"] for r in rows),
+        seconds=statistics.median(r["check_seconds"] for r in rows),
+        seconds_all=[round(r["check_seconds"], 2) for r in rows],
+        peak_mb=statistics.median(r["check_peak_mb"] for r in rows),
         facets=rows[0]["triangles"],
     )
     log("tiled 25 M")
@@ -181,7 +182,8 @@ def write_report(res):
         )
     r = res["time_check_25m"]
     lines.append(
-        f"| time_check_25m (25 M points, {r['facets']:,} facets) | {r['seconds']:.2f} | | {r['peak_mb']:.0f} | <= 5 s |"
+        f"| time_check_25m (25 M points, {r['facets']:,} facets) | {r['seconds']:.2f} | {r['seconds_all']} | "
+        f"{r['peak_mb']:.0f} | <= 5 s |"
     )
     u, t = res["untiled_25m"], res["tiled_25m"]
     lines += [

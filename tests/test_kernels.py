@@ -283,3 +283,45 @@ def test_empty_regions_match_graph_components():
     pairs = np.unique(np.column_stack([label[empty], want[empty]]), axis=0)
     assert len(pairs) == count == len(np.unique(pairs[:, 0])) == len(np.unique(pairs[:, 1]))
     assert (label[~empty] == -1).all()
+
+
+def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
+    from scanmesh.layout import MADE, REFUSED, Params
+
+    rng = np.random.default_rng(9)
+    # t = (a, b, c): a sliver 0.05 high over a 10 long side; s = (b, a, d) below it
+    a, b, c, d = (0.0, 0.0), (10.0, 0.0), (5.0, 0.05), (5.0, -5.0)
+    up = np.column_stack([rng.uniform(1, 9, 300), rng.uniform(0, 0.005, 300)])
+    up = up[naive.orient(np.array(a), np.array(c), up) <= 0]  # inside t: right of a -> c ...
+    up = up[naive.orient(np.array(c), np.array(b), up) <= 0]  # ... and of c -> b
+    down = np.column_stack([rng.uniform(3, 7, 400), rng.uniform(-4, -0.01, 400)])
+    down = down[
+        (naive.orient(np.array(b), np.array(d), down) <= 0) & (naive.orient(np.array(d), np.array(a), down) <= 0)
+    ]
+    xy = np.vstack([up, down])
+    z = 0.1 * xy[:, 0] + xy[:, 1] ** 2
+    n = len(xy)
+    room = np.zeros(n)  # the flip copies the pair's points past the used part
+    mesh = Mesh(np.r_[xy[:, 0], room], np.r_[xy[:, 1], room], np.r_[z, room], vcap=8, tcap=8, used=n)
+    mesh.vx[:4], mesh.vy[:4] = [a[0], b[0], c[0], d[0]], [a[1], b[1], c[1], d[1]]
+    mesh.tv[:2] = [[0, 1, 2], [1, 0, 3]]
+    mesh.tn[:2] = [[1, -1, -1], [0, -1, -1]]
+    mesh.ts[:2], mesh.tc[:2] = [0, len(up)], [len(up), len(down)]
+    mesh.ctr[0], mesh.ctr[1] = 4, 2
+    prm = Params(1e-3, 0.05, 0.3, 1e-9, 0.0, 0.0, 0.0, 1e9, 0.0, 0.0, 1.0, 0.0)
+    assert moves.unsliver(mesh.arrays(), prm, 0) == MADE
+    assert {tuple(mesh.tv[0]), tuple(mesh.tv[1])} == {(2, 0, 3), (3, 1, 2)}  # the diagonal is now c-d
+    got = 0
+    for t in range(2):  # every point inside its new triangle, each fitted again
+        v = mesh.tv[t]
+        s, k = mesh.ts[t], mesh.tc[t]
+        q = np.column_stack([mesh.px[s : s + k], mesh.py[s : s + k]])
+        for i in range(3):
+            p0 = np.array([mesh.vx[v[i]], mesh.vy[v[i]]])
+            p1 = np.array([mesh.vx[v[(i + 1) % 3]], mesh.vy[v[(i + 1) % 3]]])
+            assert (naive.orient(p0, p1, q) >= -1e-12).all()
+        got += k
+        assert mesh.terr[t] >= 0
+    assert got == n
+    # flipping back would make a sliver again: refused
+    assert moves.unsliver(mesh.arrays(), prm, 0) == REFUSED and moves.unsliver(mesh.arrays(), prm, 1) == REFUSED
