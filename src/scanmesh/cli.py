@@ -539,18 +539,8 @@ def _triangulate_tiled(args, t_start):
     _check_tiled(args)
     memory = tiles.parse_memory(args.memory) if args.memory is not None else 4 * 10**9
     grid = tiles.parse_tiles(args.tiles)
-    o = tiles.tiled_options(
-        precision=args.precision,
-        cells=args.cells,
-        nseg=args.nseg,
-        seg_length=args.seg_length,
-        area_min=args.area_min,
-        percent_subd=args.percent_subd,
-        ratio_height=args.ratio_height,
-        origin=_parse_origin(args.origin),
-        method=args.method,
-        min_hole=args.min_hole,
-    )
+    every = _mesh_options(args, None)
+    o = tiles.tiled_options(**{k: every[k] for k in tiles.TILED_OPTIONS})
 
     def say(stage, **info):
         if not args.quiet and stage == "tiles":

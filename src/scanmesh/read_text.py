@@ -91,6 +91,22 @@ def _number(buf, s, e, pow10):
 
 
 @njit(**NUMBA_OPTS)
+def _take(buf, s, e, k, flat, slow, c, ns, pow10):
+    """The token buf[s:e] into flat[k], or (for ``float``) into piece c's slow list; returns the slow
+    count, -1 when the token cannot be a number or the list is full."""
+    v, code = _number(buf, s, e, pow10)
+    if code == 2:
+        return -1
+    if code == 1:
+        if ns >= slow.shape[1]:
+            return -1
+        slow[c, ns, 0], slow[c, ns, 1], slow[c, ns, 2] = s, e, k
+        ns += 1
+    flat[k] = v
+    return ns
+
+
+@njit(**NUMBA_OPTS)
 def _is_space(c):
     return c == 32 or c == 9
 
@@ -139,16 +155,9 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
                 while p < ce and not _is_space(buf[p]):
                     p += 1
                 if field < need and which[field] >= 0:
-                    v, code = _number(buf, s, p, pow10)
-                    if code == 2:
-                        return row - row0, ns, FAIL
-                    k = row * 3 + which[field]
-                    if code == 1:
-                        if ns >= slow.shape[1]:
-                            return row - row0, ns, FAIL
-                        slow[c, ns, 0], slow[c, ns, 1], slow[c, ns, 2] = s, p, k
-                        ns += 1
-                    flat[k] = v
+                    ns = _take(buf, s, p, row * 3 + which[field], flat, slow, c, ns, pow10)
+                    if ns < 0:
+                        return row - row0, 0, FAIL
                     got += 1
                 field += 1
             if field == 0:
@@ -168,18 +177,9 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
                 while f1 > f0 and _is_space(buf[f1 - 1]):
                     f1 -= 1
                 if field < need and which[field] >= 0:
-                    if f1 == f0:
-                        return row - row0, ns, FAIL
-                    v, code = _number(buf, f0, f1, pow10)
-                    if code == 2:
-                        return row - row0, ns, FAIL
-                    k = row * 3 + which[field]
-                    if code == 1:
-                        if ns >= slow.shape[1]:
-                            return row - row0, ns, FAIL
-                        slow[c, ns, 0], slow[c, ns, 1], slow[c, ns, 2] = f0, f1, k
-                        ns += 1
-                    flat[k] = v
+                    ns = _take(buf, f0, f1, row * 3 + which[field], flat, slow, c, ns, pow10) if f1 > f0 else -1
+                    if ns < 0:
+                        return row - row0, 0, FAIL
                     got += 1
                 field += 1
                 if p >= ce:

@@ -656,26 +656,29 @@ def merge(results, tiling, o, seconds):
     return Triangulation(vertices, triangles.reshape(-1, 3), s)
 
 
+TILED_OPTIONS = (
+    "precision",
+    "cells",
+    "nseg",
+    "seg_length",
+    "area_min",
+    "percent_subd",
+    "ratio_height",
+    "origin",
+    "method",
+    "min_hole",
+)  # of triangulate's keywords, the ones a tiled run takes (the rest need the whole cloud at once)
+
+
 def tiled_options(**kw):
-    """Options for triangulate_tiled from triangulate's keywords (the rest at their defaults)."""
-    base = dict(
-        precision=0.05,
-        cells=None,
-        nseg=None,
-        seg_length=None,
-        area_min=0.05,
-        percent_subd=0.30,
-        ratio_height=10.0,
-        origin=None,
-        regular=False,
-        method="ours",
-        min_hole=None,
-        remove_non_height_field=False,
-        remove_outliers=False,
-    )
-    unknown = set(kw) - set(base)
+    """Options for triangulate_tiled from triangulate's keywords (the others at triangulate's defaults)."""
+    from .pipeline import triangulate
+
+    unknown = set(kw) - set(TILED_OPTIONS)
     if unknown:
         raise ParameterError(f"a tiled run does not take {', '.join(sorted(unknown))}")
+    base = {k: v for k, v in triangulate.__kwdefaults__.items() if k in Options._fields}
+    base["precision"] = triangulate.__defaults__[0]
     base.update(kw)
     if base["method"] != "ours":
         raise ParameterError("--tiles meshes with our method only (the paper's has no seams to keep)")
