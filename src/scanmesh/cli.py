@@ -505,6 +505,11 @@ def cmd_triangulate(args):
             from .report import write_report
 
             write_report(args.report, result, cloud, name=os.path.basename(args.cloud))
+    return _finish(stats, args)
+
+
+def _finish(stats, args):
+    """The summary, and the exit status: 1 (and why, on stderr) when the precision is not met."""
     if not args.quiet:
         _summary(stats, args.output)
     if not stats.precision_met:
@@ -563,12 +568,7 @@ def _triangulate_tiled(args, t_start):
         stats.peak_memory_mb = _peak_memory_mb()
         if args.json:
             _write_json(args.json, stats.to_json())
-    if not args.quiet:
-        _summary(stats, args.output)
-    if not stats.precision_met:
-        print(f"scanmesh triangulate: precision {stats.precision:g} not met: {_miss_reason(stats)}", file=sys.stderr)
-        return 1
-    return 0
+    return _finish(stats, args)
 
 
 def _print_check(r):

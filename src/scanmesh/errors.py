@@ -11,6 +11,10 @@ class InputError(ScanmeshError):
     """The input file or array cannot be used."""
 
 
+class NothingToMesh(InputError):
+    """No triangle of the start grid holds points to fit (a tiled run skips such a part)."""
+
+
 class ParameterError(ScanmeshError):
     """A parameter is outside its meaningful range."""
 

@@ -108,6 +108,11 @@ def on_seam(prm, ax, ay, bx, by):
     )
 
 
+def on_seam_lines(vx, vy, prm):
+    """Which of the points (vx, vy) lie on one of the seam lines of ``prm`` (NaN lines: none)."""
+    return (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
+
+
 @njit(**NUMBA_OPTS)
 def fine(ax, ay, bx, by, cx, cy, floor, rel=SLIVER_REL):
     """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and

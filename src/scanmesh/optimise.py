@@ -37,7 +37,7 @@ from numba import njit
 
 from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
-from .moves import fine, flip_side, orient
+from .moves import fine, flip_side, on_seam_lines, orient
 from .tolerances import (
     COARSEN_MAX_POINTS,
     COARSEN_MAX_STAR,
@@ -873,10 +873,9 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
 def seam_vertices(mesh, prm):
     """The vertices on a tile's seams (prm.seam_*, tiles.py): held where they are, at their height,
     so the tiles on both sides of a seam keep the same vertices there."""
-    vx, vy = mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]
     if not prm.seam_lock > 0.0:
         return np.zeros(mesh.nv, bool)
-    return (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
+    return on_seam_lines(mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], prm)
 
 
 def detach_filtered(mesh):

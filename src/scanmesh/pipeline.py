@@ -24,11 +24,11 @@ from numpy.typing import ArrayLike
 
 from . import fit, optimise, quality, refine, stats, trim
 from .cells import Cells, bounds, noise_estimate
-from .errors import InputError, ParameterError
+from .errors import InputError, NothingToMesh, ParameterError
 from .grid import assign_points, grid_lines, grid_topology
 from .layout import C_NT, C_NV, Params
 from .mesh import Mesh
-from .moves import pin_on_outline, scratch
+from .moves import on_seam_lines, pin_on_outline, scratch
 from .tolerances import (
     AREA_FLOOR_REL,
     BUDGET_MAX_RUNS,
@@ -309,10 +309,16 @@ def frame(cloud, precision, origin):
     tr = float(np.trace(cov))
     if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
+    return frame_of(pmin, pmax, precision, origin)
+
+
+def frame_of(pmin, pmax, precision, origin):
+    """The Frame of a cloud with these bounds (the origin chosen when None)."""
+    centre = 0.5 * (pmin + pmax)
     if origin is None:
         origin = choose_origin(pmin, pmax, precision)
     origin = tuple(float(v) for v in origin)
-    return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, extent, origin, centre - np.array(origin))
+    return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, pmax - pmin, origin, centre - np.array(origin))
 
 
 def bucket_cells(cloud, fr, cells):
@@ -507,7 +513,7 @@ def regular_heights(mesh, fr, meth, nsx, nsy):
     fit.fit_mesh(mesh, meth.strict)
     h = fit.unify(mesh, float(fr.shift[2]), meth.rules, meth.max_leverage)
     if len(mesh.live()) == 0:
-        raise InputError(
+        raise NothingToMesh(
             f"no triangle of the {nsx}x{nsy} grid holds 3 points off one line: "
             + ("use a coarser --nseg or a denser cloud" if nsx * nsy > 1 else "the cloud is too sparse")
         )
@@ -724,7 +730,7 @@ def seam_params(prm, seams):
 
 def pin_seams(mesh, prm, seams):
     """Pin the seam vertices a part is given: a grid vertex at the place takes the height; on a tile,
-    the rest are put on its outline (refine.pin_on_outline). Raises when one lies on neither."""
+    the rest are put on its outline (moves.pin_on_outline). Raises when one lies on neither."""
     if seams is None or len(seams.xyz) == 0:
         return
     xyz = seams.xyz
@@ -748,18 +754,24 @@ def pin_seams(mesh, prm, seams):
 def seam_line_vertices(mesh, vz, prm):
     """A strip's answer: its vertices on its seam line (centred x, y, z), in order along the line."""
     nv = mesh.nv
-    vx, vy = mesh.vx[:nv], mesh.vy[:nv]
-    on = (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
-    xyz = np.column_stack([vx[on], vy[on], vz[:nv][on]])
+    on = on_seam_lines(mesh.vx[:nv], mesh.vy[:nv], prm)
+    xyz = np.column_stack([mesh.vx[:nv][on], mesh.vy[:nv][on], vz[:nv][on]])
     xyz = xyz[np.lexsort((xyz[:, 0], xyz[:, 1]))]
     # a vertex only empty triangles touch has no height of its own: both tiles need the same one
     bad = ~np.isfinite(xyz[:, 2])
-    if bad.any() and not bad.all():
-        along = xyz[:, 1] if np.ptp(xyz[:, 0]) == 0 else xyz[:, 0]
-        xyz[bad, 2] = np.interp(along[bad], along[~bad], xyz[~bad, 2])
-    elif bad.all():
-        xyz[:, 2] = 0.0
+    if bad.any():
+        xyz[bad, 2] = line_heights(xyz[bad, :2], xyz[~bad])
     return xyz
+
+
+def line_heights(xy, known):
+    """Heights at the places xy along a seam line, interpolated between the ``known`` (x, y, z) along
+    it (0 without any: a stretch with no point, where any height is one both sides agree on)."""
+    if len(known) == 0:
+        return np.zeros(len(xy))
+    axis = 1 if np.ptp(np.concatenate([xy[:, 0], known[:, 0]])) == 0 else 0  # a vertical line runs along y
+    order = np.argsort(known[:, axis], kind="stable")
+    return np.interp(xy[:, axis], known[order, axis], known[order, 2])
 
 
 def _run(cloud, dropped, o, progress, part=None, seams=None, meth=None):

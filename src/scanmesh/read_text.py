@@ -43,27 +43,24 @@ def _number(buf, s, e, pow10):
     nd = 0
     e10 = 0
     digits = False
-    while i < e and 48 <= buf[i] <= 57:
+    dot = False
+    while i < e:
+        if buf[i] == 46 and not dot:  # the one decimal point
+            dot = True
+            i += 1
+            continue
+        if not 48 <= buf[i] <= 57:
+            break
         d = buf[i] - 48
         digits = True
-        if m > 0 or d > 0:
+        if m > 0 or d > 0:  # leading zeros are not significant digits
             if nd >= 19:
                 return np.nan, 1
             m = m * np.uint64(10) + np.uint64(d)
             nd += 1
-        i += 1
-    if i < e and buf[i] == 46:  # .
-        i += 1
-        while i < e and 48 <= buf[i] <= 57:
-            d = buf[i] - 48
-            digits = True
-            if m > 0 or d > 0:
-                if nd >= 19:
-                    return np.nan, 1
-                m = m * np.uint64(10) + np.uint64(d)
-                nd += 1
+        if dot:
             e10 -= 1
-            i += 1
+        i += 1
     if not digits:
         return np.nan, 1  # nan, inf, or not a number: float decides
     if i < e and (buf[i] == 101 or buf[i] == 69):  # e E
@@ -224,10 +221,15 @@ def parse(path, skip, delim, cols):
     """The x, y, z columns ``cols`` of the text cloud at ``path`` after ``skip`` lines, split on
     ``delim`` (None: whitespace) as (N, 3) float64; None when the fast reader cannot read the file
     the way np.loadtxt would (the caller then asks loadtxt)."""
-    with _mapped(path) as mm:
-        if mm is None:
+    with open(path, "rb") as fh:
+        try:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:  # an empty file cannot be mapped
             return None
+    try:
         return _parse_range(mm, _body(mm, skip), len(mm), delim, cols)
+    finally:
+        mm.close()
 
 
 def parse_chunks(path, skip, delim, cols, chunk_bytes):
@@ -251,25 +253,6 @@ def parse_chunks(path, skip, delim, cols, chunk_bytes):
                 raise ValueError(f"a line it cannot read between bytes {at:,} and {at + end:,}")
             yield out
             carry, at = block[end:], at + end
-
-
-class _mapped:
-    """The file mapped read-only (None when it is empty: an empty file cannot be mapped)."""
-
-    def __init__(self, path):
-        self.path = path
-
-    def __enter__(self):
-        with open(self.path, "rb") as fh:
-            try:
-                self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-            except ValueError:
-                self.mm = None
-        return self.mm
-
-    def __exit__(self, *exc):
-        if self.mm is not None:
-            self.mm.close()
 
 
 def _body(mm, skip):

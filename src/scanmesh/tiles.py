@@ -43,20 +43,20 @@ from numba import njit, prange
 
 from . import stats as stats_mod
 from .cells import cell_of
-from .errors import InputError, ParameterError
+from .errors import InputError, NothingToMesh, ParameterError
 from .grid import slab
 from .pipeline import (
     METHODS,
-    Frame,
     Options,
     Seams,
     Survey,
     Triangulation,
     _refuse_absurd_spread,
     _run,
-    choose_origin,
     default_cells,
+    frame_of,
     grid_size,
+    line_heights,
     start_lines,
 )
 from .tolerances import (
@@ -190,6 +190,15 @@ def _count_cells(x, y, cx, cy, x0, y0, wx, wy, nx, ny, counts, chunks_):
             counts[c, cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)] += 1
 
 
+def _counts(c, fr, nx, ny):
+    """Points of the chunk c per cell of an nx x ny grid over the frame's box (cells.Cells' rule)."""
+    k = max(1, min(8, len(c) // 100000))
+    part = np.zeros((k, nx * ny), np.int64)
+    w = ((fr.hi[0] - fr.lo[0]) / nx, (fr.hi[1] - fr.lo[1]) / ny)
+    _count_cells(c[:, 0], c[:, 1], fr.centre[0], fr.centre[1], fr.lo[0], fr.lo[1], w[0], w[1], nx, ny, part, k)
+    return part.sum(0)
+
+
 @njit(parallel=True, **NUMBA_OPTS)
 def _slabs(v, c, lines, out):
     """Each coordinate's slab of ``lines`` (grid.slab, centred on c)."""
@@ -211,28 +220,21 @@ def survey_file(path, o, memory, tiles, workers):
             sample.append(c[:: max(1, len(c) // 20000)].copy())  # a view would keep the chunk
     if n < 3:
         raise InputError(f"{path}: {n} finite points; a mesh needs at least 3")
-    centre = 0.5 * (lo + hi)
     extent = hi - lo
     if not (extent[0] > 0 and extent[1] > 0):
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
-    origin = tuple(float(v) for v in (choose_origin(lo, hi, o.precision) if o.origin is None else o.origin))
-    fr = Frame(lo, hi, centre, lo - centre, hi - centre, extent, origin, centre - np.array(origin))
+    fr = frame_of(lo, hi, o.precision, o.origin)
     _refuse_absurd_spread(np.concatenate(sample), lo, hi)
-    ncx, ncy = default_cells(extent[:2]) if o.cells is None else _cells(o.cells)
-    wx, wy = (fr.hi[0] - fr.lo[0]) / ncx, (fr.hi[1] - fr.lo[1]) / ncy
     # the cells' occupancy gives the spacing (as untiled); a finer count sizes the tiles
+    ncx, ncy = default_cells(extent[:2]) if o.cells is None else _cells(o.cells)
     fx, fy = _fine_cells(extent)
     occ = np.zeros(ncx * ncy, np.int64)
     fine = np.zeros(fx * fy, np.int64)
     for c in chunks(path):
         c, _ = _finite(c)
-        k = max(1, min(8, len(c) // 100000))
-        for cnt, (mx, my) in ((occ, (ncx, ncy)), (fine, (fx, fy))):
-            part = np.zeros((k, mx * my), np.int64)
-            wx_, wy_ = (fr.hi[0] - fr.lo[0]) / mx, (fr.hi[1] - fr.lo[1]) / my
-            _count_cells(c[:, 0], c[:, 1], centre[0], centre[1], fr.lo[0], fr.lo[1], wx_, wy_, mx, my, part, k)
-            cnt += part.sum(0)
-    occupied_area = np.count_nonzero(occ) * wx * wy
+        occ += _counts(c, fr, ncx, ncy)
+        fine += _counts(c, fr, fx, fy)
+    occupied_area = np.count_nonzero(occ) * ((fr.hi[0] - fr.lo[0]) / ncx) * ((fr.hi[1] - fr.lo[1]) / ncy)
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
     cap = tile_points(memory, workers)
@@ -476,26 +478,20 @@ def mesh_seam(p, sv, o, pins):
     cloud = _load(p.name)
     meth = dataclasses.replace(METHODS[o.method], optimise=())
     seams = Seams(p.lines, pins, False)
+    part = _sub(sv, p)
     if len(cloud) >= 3:
         try:
-            return _run(cloud, 0, o, None, part=_sub(sv, p), seams=seams, meth=meth).seam
-        except InputError:
-            pass  # too few points to mesh
-    gx, gy = _sub(sv, p).gx, _sub(sv, p).gy
+            return _run(cloud, 0, o, None, part=part, seams=seams, meth=meth).seam
+        except NothingToMesh:
+            pass
     x0, _, y0, _ = p.lines
-    xyz = []
+    xy = []
     if x0 == x0:
-        xyz.append(np.column_stack([np.full(len(gy), x0), gy]))
+        xy.append(np.column_stack([np.full(len(part.gy), x0), part.gy]))
     if y0 == y0:
-        xyz.append(np.column_stack([gx, np.full(len(gx), y0)]))
-    xy = np.unique(np.concatenate(xyz), axis=0)
-    along = xy[:, 1] if x0 == x0 else xy[:, 0]
-    if len(pins):
-        key = pins[:, 1] if x0 == x0 else pins[:, 0]
-        z = np.interp(along, key[np.argsort(key)], pins[np.argsort(key), 2])
-    else:
-        z = np.zeros(len(xy))
-    return np.column_stack([xy, z])
+        xy.append(np.column_stack([part.gx, np.full(len(part.gx), y0)]))
+    xy = np.unique(np.concatenate(xy), axis=0)
+    return np.column_stack([xy, line_heights(xy, pins)])
 
 
 def mesh_tile(p, sv, o, xyz):
@@ -506,10 +502,8 @@ def mesh_tile(p, sv, o, xyz):
         return None
     try:
         return _run(cloud, 0, o, None, part=_sub(sv, p), seams=Seams(p.lines, xyz, True))
-    except InputError as exc:
-        if "no triangle" in str(exc):
-            return None  # a tile of a few stray points: nothing to mesh there
-        raise
+    except NothingToMesh:
+        return None  # a tile of a few stray points
 
 
 # ---------------------------------------------------------------- coordinating
