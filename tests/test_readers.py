@@ -35,6 +35,40 @@ def test_e57(tmp_path):
     assert np.allclose(read_cloud(tmp_path / "p.e57"), pts)
 
 
+@pytest.mark.parametrize("ext", ["las", "laz"])
+def test_las_read_in_chunks_equals_a_whole_read(ext, tmp_path, monkeypatch):
+    """LAS/LAZ are read chunk by chunk into one array: the same rows, bit for bit, as laspy's whole
+    read, with the class and return filters applied chunk by chunk, and the same counts."""
+    import laspy
+
+    from scanmesh import read
+
+    rng = np.random.default_rng(7)
+    pts = sample("first", 2500, seed=6)
+    hdr = laspy.LasHeader(point_format=3, version="1.2")
+    hdr.scales, hdr.offsets = [0.0001] * 3, [10.0, -5.0, 0.0]
+    las = laspy.LasData(hdr)
+    las.x, las.y, las.z = pts.T
+    las.classification = rng.choice([1, 2, 9], len(pts))
+    las.number_of_returns = rng.integers(1, 4, len(pts))
+    las.return_number = np.minimum(rng.integers(1, 4, len(pts)), las.number_of_returns)
+    las.write(tmp_path / f"p.{ext}")
+    whole = laspy.read(tmp_path / f"p.{ext}")
+    xyz = np.column_stack([whole.x, whole.y, whole.z])
+    monkeypatch.setattr(read, "LAS_CHUNK_POINTS", 333)  # 8 chunks, the last one short
+    for classes, returns, keep in [
+        (None, "all", np.ones(len(pts), bool)),
+        ({2, 9}, "all", np.isin(whole.classification, [2, 9])),
+        (None, "first", np.asarray(whole.return_number) == 1),
+        ({2}, "last", (np.asarray(whole.classification) == 2) & (whole.return_number == whole.number_of_returns)),
+    ]:
+        meta = {}
+        got = read._read_las(tmp_path / f"p.{ext}", classes, returns, meta)
+        assert got.dtype == np.float64 and got.flags.c_contiguous
+        assert np.array_equal(got, xyz[keep]), (classes, returns)
+        assert meta["points_in_file"] == len(pts) and meta["points_filtered_out"] == int((~keep).sum())
+
+
 def test_grey_png_and_geotiff(tmp_path):
     tifffile = needs("tifffile", "raster")
     Image = needs("PIL.Image", "raster")

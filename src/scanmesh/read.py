@@ -19,6 +19,7 @@ import tempfile
 import numpy as np
 
 from .errors import InputError, require_extra
+from .tolerances import LAS_CHUNK_POINTS
 
 TEXT_EXTENSIONS = {".xyz", ".txt", ".csv", ".asc", ".pts"}
 
@@ -217,27 +218,60 @@ def las_units(header):
     return None
 
 
-def _read_las(path, classes=None, returns="all", meta=None):
+def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all"):
+    """A LAS/LAZ file's kept points as (m, 3) float64 arrays of about ``size`` points, in file order,
+    then (points in the file, units). Chunks of a LAZ file decompress on every core (lazrs)."""
     import laspy
 
     try:
-        las = laspy.read(path)
-        keep = np.ones(len(las.points), bool)
-        if classes is not None:
-            keep &= np.isin(np.asarray(las.classification), np.asarray(list(classes)))
-        if returns != "all":
-            rn = np.asarray(las.return_number)
-            keep &= rn == 1 if returns == "first" else rn == np.asarray(las.number_of_returns)
-        pts = np.column_stack([np.asarray(las.x)[keep], np.asarray(las.y)[keep], np.asarray(las.z)[keep]])
-        pts = pts.astype(np.float64)
-        units = las_units(las.header)
+        with laspy.open(path) as f:
+            units = las_units(f.header)
+            n = 0
+            for p in f.chunk_iterator(size):
+                n += len(p)
+                keep = None
+                if classes is not None:
+                    keep = np.isin(np.asarray(p.classification), np.asarray(list(classes)))
+                if returns != "all":
+                    rn = np.asarray(p.return_number)
+                    first_last = rn == 1 if returns == "first" else rn == np.asarray(p.number_of_returns)
+                    keep = first_last if keep is None else keep & first_last
+                xyz = np.empty((len(p), 3))
+                xyz[:, 0], xyz[:, 1], xyz[:, 2] = p.x, p.y, p.z
+                yield xyz if keep is None else xyz[keep]
     except InputError:
         raise
     except Exception as exc:  # laspy raises LaspyException and others for damaged files
         raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+    return n, units
+
+
+def _read_las(path, classes=None, returns="all", meta=None):
+    """The kept points, filled chunk by chunk into one array: the file's records never sit in
+    memory whole (a whole read held about 4x the cloud at its peak, and decompressed on one core)."""
+    import laspy
+
+    try:
+        with laspy.open(path) as f:
+            announced = int(f.header.point_count)
+    except Exception as exc:
+        raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+    pts = np.empty((announced, 3))
+    k = 0
+    it = las_chunks(path, LAS_CHUNK_POINTS, classes, returns)
+    while True:
+        try:
+            xyz = next(it)
+        except StopIteration as stop:
+            n, units = stop.value
+            break
+        if k + len(xyz) > announced:
+            raise InputError(f"{path}: unreadable LAS/LAZ file (more points than the header's {announced:,})")
+        pts[k : k + len(xyz)] = xyz
+        k += len(xyz)
     if meta is not None:
-        meta.update(units=units, points_in_file=int(len(keep)), points_filtered_out=int((~keep).sum()))
-    return pts
+        meta.update(units=units, points_in_file=int(n), points_filtered_out=int(n - k))
+    return pts[:k]
 
 
 def _read_pcd(path):

@@ -129,14 +129,9 @@ def chunks(path, size=TILE_CHUNK_POINTS):
     if kind == "npy":
         yield from _npy_chunks(path, size)
     elif kind == "las":
-        import laspy
+        from .read import las_chunks
 
-        try:
-            with laspy.open(path) as f:
-                for p in f.chunk_iterator(size):
-                    yield np.column_stack([np.asarray(p.x), np.asarray(p.y), np.asarray(p.z)]).astype(np.float64)
-        except Exception as exc:
-            raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+        yield from las_chunks(path, size)
     elif kind == "text":
         from .read_text import parse_chunks
 
