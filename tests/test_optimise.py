@@ -103,6 +103,49 @@ def test_collapse_error_equals_a_brute_force_recomputation():
     assert checked > 20
 
 
+def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points():
+    """_best_candidate (bounds first, scans in bound order) picks what trying every neighbour in
+    order picks: the first of least error within the precision; its owners put each of the star's
+    points in a new triangle that holds it."""
+    mesh, vz, prm = _refined()
+    vt = np.full(mesh.nv, -1, np.int64)
+    live = mesh.live()
+    vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
+    star = np.empty(64, np.int64)
+    M = mesh.arrays()
+    chosen = refused = 0
+    for v in range(mesh.nv):
+        if vt[v] < 0:
+            continue
+        ns = optimise._star(mesh.tv, mesh.tn, mesh.tflag, vt[v], v, star)
+        if ns < 3:
+            continue
+        tris = star[:ns].copy()
+        cand = np.array([mesh.tv[t][(list(mesh.tv[t]).index(v) + 1) % 3] for t in tris], np.int64)
+        for precision in (prm.precision, 0.5 * prm.precision):
+            p = prm._replace(precision=precision)
+            errs = [optimise._collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
+            ok = [q for q, e in enumerate(errs) if e <= precision]
+            own, spare = np.full(4096, -1, np.int64), np.full(4096, -1, np.int64)
+            u, owner = optimise._best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
+            if not ok:
+                assert u == -1
+                refused += 1
+                continue
+            first = min(ok, key=lambda q: (errs[q], q))
+            assert u == cand[first]
+            chosen += 1
+            vxy = np.column_stack([mesh.vx, mesh.vy])
+            pts = np.concatenate([_points_of(mesh, t) for t in tris])
+            for i, q in enumerate(owner[: len(pts)]):
+                tri = [u if x == v else x for x in mesh.tv[tris[q]]]
+                assert u not in mesh.tv[tris[q]]  # a kept triangle
+                assert (naive.barycentric(vxy[tri], pts[i : i + 1, :2]) >= -1e-9).all()
+        if chosen > 40 and refused > 5:
+            break
+    assert chosen > 40 and refused > 5
+
+
 def test_flip_error_equals_a_brute_force_recomputation_and_never_rises():
     mesh, vz, prm = _refined(seed=5)
     before, n = _max_error(mesh, vz)

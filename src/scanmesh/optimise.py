@@ -126,18 +126,26 @@ def _open_star(tv, tn, tflag, t0, v, out_t):
 
 
 @njit(**NUMBA_OPTS)
-def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
+def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=False, own=None):
     """Max |z - mesh| over the star's points after v -> u; inf when the collapse is not allowed or the
-    error passes ``precision`` (the caller passes the best error so far when that is lower)."""
+    error passes ``precision`` (the caller passes the best error so far when that is lower).
+    ``cores_only``: over each triangle's worst points only (worst_first), the scan's first half, so
+    a lower bound of the whole scan's result. ``own``: where to write each point's new triangle (its
+    place in star), in the order of the star's point ranges, for _commit."""
     px, py, pz, vx, vy, tv, ts, tc = M[0], M[1], M[2], M[3], M[4], M[6], M[8], M[9]
     # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
     # Their corners and planes are worked out once here, not once per point.
     nx = np.empty((ns, 3))
     ny = np.empty((ns, 3))
     pl = np.empty((ns, 3))
+    place = np.empty(ns, np.int64)  # new triangle -> its place in star
+    base = np.empty(ns, np.int64)  # where each star triangle's points start in own
     m = 0
+    n_own = 0
     for j in range(ns):
         t = star[j]
+        base[j] = n_own
+        n_own += tc[t]
         a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
         if a == u or b == u or c == u:
             continue
@@ -149,11 +157,12 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
         nx[m, 0], nx[m, 1], nx[m, 2] = vx[a], vx[b], vx[c]
         ny[m, 0], ny[m, 1], ny[m, 2] = vy[a], vy[b], vy[c]
         pl[m, 0], pl[m, 1], pl[m, 2] = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+        place[m] = j
         m += 1
     worst = 0.0
     last = 0  # neighbouring points mostly fall in the same new triangle: try it first
     # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
-    for j in range(2 * ns):
+    for j in range(ns if cores_only else 2 * ns):
         t = star[j % ns]
         cut = ts[t] + min(tc[t], CORE_POINTS)
         lo, hi = (ts[t], cut) if j < ns else (cut, ts[t] + tc[t])
@@ -172,6 +181,8 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
             if found < 0:
                 return np.inf
             last = found
+            if own is not None:
+                own[base[j % ns] + i - ts[t]] = place[found]
             e = abs(pz[i] - (pl[found, 0] * x + pl[found, 1] * y + pl[found, 2]))
             if e > worst:
                 worst = e
@@ -181,9 +192,35 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor):
 
 
 @njit(**NUMBA_OPTS)
-def _commit(M, star, ns, v, u, vt):
-    """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points."""
-    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
+def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
+    """The candidate u of least error within the precision for v -> u, the first in cand's order
+    on a tie (-1 when none), and the array of own/spare that holds its points' new triangles. The
+    same choice as trying them in order, but each is first bounded below on the star's worst
+    points, and the whole scans go in the order of those bounds: the best comes early, and a
+    candidate whose bound passes it is never scanned."""
+    for q in range(nc):
+        bound[q] = _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True)
+    best, best_q = np.inf, -1
+    for _ in range(nc):
+        q = -1
+        for r in range(nc):  # the unscanned candidate of least bound (first on a tie)
+            if bound[r] <= prm.precision and (q < 0 or bound[r] < bound[q]):
+                q = r
+        if q < 0 or bound[q] > best or (bound[q] == best and q > best_q):
+            break  # it and every later one can at most tie the best, from a later place
+        e = _collapse_error(M, vz, star, ns, v, cand[q], min(prm.precision, best), prm.area_floor, False, spare)
+        bound[q] = np.inf  # scanned
+        if e < best or (e == best and q < best_q):
+            best, best_q = e, q
+            own, spare = spare, own
+    return (cand[best_q] if best_q >= 0 else -1), own
+
+
+@njit(**NUMBA_OPTS)
+def _commit(M, star, ns, v, u, vt, owner):
+    """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
+    each one's new triangle, as _collapse_error wrote it)."""
+    px, py, pz, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[6], M[7], M[8], M[9], M[13], M[16]
     # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
     for j in range(ns):
         t = star[j]
@@ -207,8 +244,7 @@ def _commit(M, star, ns, v, u, vt):
                 tn[n0, kk] = n1
             if n1 >= 0 and tn[n1, kk] == t:
                 tn[n1, kk] = n0
-    # the points of the star, by new triangle, to the end of the point arrays (old ranges saved first);
-    # each point goes to the first new triangle (in star order) holding it, in one sweep: count, then fill
+    # the points of the star, by new triangle, to the end of the point arrays (old ranges saved first)
     s0 = np.empty(ns, np.int64)
     c0 = np.empty(ns, np.int64)
     total = 0
@@ -216,48 +252,25 @@ def _commit(M, star, ns, v, u, vt):
         s0[j] = ts[star[j]]
         c0[j] = tc[star[j]]
         total += c0[j]
-    corner = np.empty((ns, 3), np.int64)
-    for q in range(ns):
-        t = star[q]
-        corner[q, 0] = -1
-        if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
-            continue
-        for kk in range(3):
-            corner[q, kk] = u if tv[t, kk] == v else tv[t, kk]
-    owner = np.empty(total, np.int64)
     count = np.zeros(ns, np.int64)
-    n = 0
-    for j in range(ns):
-        for i in range(s0[j], s0[j] + c0[j]):
-            owner[n] = -1
-            for q in range(ns):
-                a, b, c = corner[q, 0], corner[q, 1], corner[q, 2]
-                if (
-                    a >= 0
-                    and orient(vx[a], vy[a], vx[b], vy[b], px[i], py[i]) >= 0.0
-                    and orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) >= 0.0
-                    and orient(vx[c], vy[c], vx[a], vy[a], px[i], py[i]) >= 0.0
-                ):
-                    owner[n] = q
-                    count[q] += 1
-                    break
-            n += 1
+    for n in range(total):
+        count[owner[n]] += 1
     k_out = ctr[C_PEND]
     fill = np.empty(ns, np.int64)
     for q in range(ns):
         fill[q] = k_out
-        if corner[q, 0] >= 0:
-            ts[star[q]] = k_out  # t keeps its slot; its old range is dead
-            tc[star[q]] = count[q]
+        t = star[q]
+        if not (tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u):  # kept (the two on v-u hold no point now)
+            ts[t] = k_out  # t keeps its slot; its old range is dead
+            tc[t] = count[q]
         k_out += count[q]
     n = 0
     for j in range(ns):
         for i in range(s0[j], s0[j] + c0[j]):
             q = owner[n]
             n += 1
-            if q >= 0:
-                px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
-                fill[q] += 1
+            px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
+            fill[q] += 1
     for q in range(ns):
         t = star[q]
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
@@ -368,6 +381,9 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
     cand = np.empty(COARSEN_MAX_STAR, np.int64)
+    bound = np.empty(COARSEN_MAX_STAR)
+    own = np.empty(COARSEN_MAX_POINTS, np.int64)
+    spare = np.empty(COARSEN_MAX_POINTS, np.int64)
     made = 0
     for j in range(order.shape[0]):
         v = order[j]
@@ -400,16 +416,8 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
         if ctr[C_PEND] + total > px.shape[0]:
             return made, j
         marks[v] &= ALL_FLAGS ^ MARK_COARSEN
-        best_u = -1
-        best = np.inf
-        for q in range(nc):
-            u = cand[q]
-            # a candidate worse than the best so far can stop early: only the best is kept
-            e = _collapse_error(M, vz, star, ns, v, u, min(prm.precision, best), prm.area_floor)
-            if e < best:
-                best = e
-                best_u = u
-        if best_u < 0 or best > prm.precision:
+        best_u, owner = _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
+        if best_u < 0:
             continue
         for q in range(ns):  # live triangles per vertex, after the collapse
             t = star[q]
@@ -425,7 +433,7 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
             if h >= 0:
                 hole_area[h], hole_perim[h] = _merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
             _outline_merge(oe, olive, ctr_e, b, v, a)
-        _commit(M, star, ns, v, best_u, vt)
+        _commit(M, star, ns, v, best_u, vt, owner)
         for q in range(ns):
             if not (M[13][star[q]] & FILTERED):
                 worst_first(M, vz, star[q])
