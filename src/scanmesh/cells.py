@@ -10,9 +10,9 @@ surfaces fitted to patches of neighbouring cells.
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .tolerances import NUMBA_OPTS
+from .tolerances import FILL_CHUNKS, NUMBA_OPTS
 
 
 @njit(**NUMBA_OPTS)
@@ -26,37 +26,66 @@ def cell_of(v, lo, width, n):
     return i
 
 
-@njit(**NUMBA_OPTS)
+@njit(parallel=True, **NUMBA_OPTS)
 def bounds(cloud):
-    """(min, max) of an (N, 3) cloud in one pass (numpy's axis-0 reductions stride through it)."""
-    lo = cloud[0].copy()
-    hi = cloud[0].copy()
-    for p in range(1, cloud.shape[0]):
+    """(min, max) of an (N, 3) cloud in one pass, in FILL_CHUNKS slices on the cores (numpy's axis-0
+    reductions stride through it); min and max are exact, so any thread count gives the same."""
+    n = cloud.shape[0]
+    chunks = max(1, min(FILL_CHUNKS, n))
+    step = (n + chunks - 1) // chunks
+    lo = np.empty((chunks, 3))
+    hi = np.empty((chunks, 3))
+    for c in prange(chunks):
+        a = min(n - 1, c * step)
         for k in range(3):
-            v = cloud[p, k]
-            if v < lo[k]:
-                lo[k] = v
-            elif v > hi[k]:
-                hi[k] = v
-    return lo, hi
+            lo[c, k] = cloud[a, k]
+            hi[c, k] = cloud[a, k]
+        for p in range(a + 1, min(n, (c + 1) * step)):
+            for k in range(3):
+                v = cloud[p, k]
+                if v < lo[c, k]:
+                    lo[c, k] = v
+                elif v > hi[c, k]:
+                    hi[c, k] = v
+    out_lo = lo[0].copy()
+    out_hi = hi[0].copy()
+    for c in range(1, chunks):
+        for k in range(3):
+            out_lo[k] = min(out_lo[k], lo[c, k])
+            out_hi[k] = max(out_hi[k], hi[c, k])
+    return out_lo, out_hi
 
 
-@njit(**NUMBA_OPTS)
+@njit(parallel=True, **NUMBA_OPTS)
 def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):
+    """A counting sort of the points by cell, in FILL_CHUNKS contiguous slices counted and filled
+    on the cores: chunk c's points of a cell follow the earlier chunks' ones, so each cell lists its
+    points in input order whatever the number of threads (as grid.fill_by_owner does)."""
     n = x.shape[0]
+    nc = nx * ny
+    chunks = max(1, min(FILL_CHUNKS, n // max(nc, 1)))
+    step = (n + chunks - 1) // chunks
     cell = np.empty(n, np.int32)
-    start = np.zeros(nx * ny + 1, np.int64)
-    for p in range(n):
-        c = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
-        cell[p] = c
-        start[c + 1] += 1
-    for c in range(nx * ny):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    for p in range(n):
-        c = cell[p]
-        pts[fill[c]] = p
-        fill[c] += 1
+    count = np.zeros((chunks, nc), np.int64)
+    for c in prange(chunks):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            k = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
+            cell[p] = k
+            count[c, k] += 1
+    start = np.zeros(nc + 1, np.int64)
+    s = 0
+    for k in range(nc):
+        start[k] = s
+        for c in range(chunks):
+            m = count[c, k]
+            count[c, k] = s  # from here on: where chunk c's next point of cell k goes
+            s += m
+    start[nc] = s
+    for c in prange(chunks):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            k = cell[p]
+            pts[count[c, k]] = p
+            count[c, k] += 1
     return start
 
 

@@ -8,8 +8,9 @@ Lengths are in the cloud's units (millimetres by convention).
 # reassociated sums would make it (and the output bytes) unreproducible.
 NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False)
 
-# The grid's counting sort (grid.fill_by_owner) works in at most this many slices of the cloud, in
-# parallel; the output is the same for any number of threads.
+# The counting sorts of the cells and the grid (cells._bucket, grid.fill_by_owner) and the bounds
+# work in at most this many slices of the cloud, in parallel; the output is the same for any number
+# of threads.
 FILL_CHUNKS = 8
 
 # A triangle's points are "collinear in XY" when the determinant of their XY
