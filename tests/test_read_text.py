@@ -1,10 +1,14 @@
 """The fast text reader reads exactly what np.loadtxt reads, and leaves to it every file it cannot."""
 
+from decimal import Decimal
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from numba import njit
 
+from scanmesh import read_text
 from scanmesh.read import _text_layout, read_cloud
 from scanmesh.read_text import parse, parse_chunks
 
@@ -75,9 +79,54 @@ def test_the_fast_path_is_taken_and_exact(tmp_path):
         got = parse(p, 0, delim, (0, 1, 2))
         assert got is not None, fmt
         assert np.array_equal(got, _loadtxt(p, delim)), fmt
-    # 17 significant digits everywhere: more than float() should read one by one, so loadtxt reads it
-    np.savetxt(p, a, fmt="%.17g")
+    # 17 and 19 significant digits (numpy's default %.18e) take the double-double path
+    for fmt in ("%.17g", "%.18e"):
+        np.savetxt(p, a, fmt=fmt)
+        got = parse(p, 0, None, (0, 1, 2))
+        assert got is not None, fmt
+        assert np.array_equal(got, _loadtxt(p, None)) and np.array_equal(read_cloud(p), got), fmt
+    # more than 19 significant digits everywhere: more than float() should read one by one
+    np.savetxt(p, a, fmt="%.21e")
     assert parse(p, 0, None, (0, 1, 2)) is None and np.array_equal(read_cloud(p), _loadtxt(p, None))
+
+
+@njit
+def _kernel_number(b, p10):
+    return read_text._number(b, 0, b.shape[0], p10)
+
+
+def _halfway(d):
+    """The exact decimal halfway between the double d and the next one up (a tie to round)."""
+    return str((Decimal(d) + Decimal(float(np.nextafter(d, np.inf)))) / 2)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.one_of(
+        st.floats(allow_nan=False, allow_infinity=False).map(lambda d: "%.17g" % d),
+        st.floats(allow_nan=False, allow_infinity=False).map(lambda d: "%.18e" % d),
+        st.floats(allow_nan=False, allow_infinity=False).map(repr),
+        st.builds(lambda m, e: f"{m}e{e}", st.integers(10**15, 10**19 - 1), st.integers(-330, 330)),
+        st.builds(lambda m, e: f"-{m}e{e}", st.integers(1, 10**19 - 1), st.integers(-40, 40)),
+        st.floats(min_value=1e-280, max_value=1e280).map(_halfway),
+    )
+)
+def test_every_number_the_kernel_reads_is_pythons_float(token):
+    """What the kernel reads itself (code 0) is float(token) bit for bit; ties and the rest go to float."""
+    v, code = _kernel_number(np.frombuffer(token.encode(), np.uint8), read_text.P10)
+    assert code in (0, 1)
+    if code == 0:
+        ref = float(token)
+        assert v == ref and np.signbit(v) == np.signbit(ref), (token, v, ref)
+
+
+def test_the_double_double_path_leaves_ties_to_float():
+    # 2^53 + 1 lies halfway between two doubles: only float (round half to even) may decide
+    for token in ("9007199254740993", "9007199254740993e0", _halfway(0.1), _halfway(1e200)):
+        assert _kernel_number(np.frombuffer(token.encode(), np.uint8), read_text.P10)[1] == 1, token
+    for token in ("18014398509481985", "0.30000000000000004", "1.234567890123456789e-200"):
+        v, code = _kernel_number(np.frombuffer(token.encode(), np.uint8), read_text.P10)
+        assert code == 0 and v == float(token), token
 
 
 def test_header_columns_and_windows(tmp_path):

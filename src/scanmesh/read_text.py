@@ -5,11 +5,15 @@ parallel by one numba kernel; each piece's rows land at their place in the
 output, so the rows keep the file's order whatever the number of threads.
 
 Every number is the double that Python's ``float`` (and numpy's
-``loadtxt``) makes of it, correctly rounded: a decimal with at most 19
-significant digits whose power of ten is within 10^+-22 is one exact
-multiplication or division (Clinger's fast path); any other token that may
-be a number (nan, inf, a long mantissa, a huge exponent) is left to
-``float``.  The kernel reads a file only when it can read all of it the way
+``loadtxt``) makes of it, correctly rounded. A decimal m x 10^e with at
+most 19 significant digits is read in the kernel: when m < 2^53 and
+|e| <= 22 by one exact multiplication or division (Clinger's fast path),
+else as a double-double product of m and 10^e (a table made exactly with
+Python's integers) whose rounding is kept only when it is certain (the
+product's error bound is far from half a unit in the last place: numpy's
+``%.18e`` and ``%.17g`` files read this way).  Any other token that may be
+a number (nan, inf, more digits, a tie the product cannot settle, a tiny or
+huge exponent) is left to ``float``.  The kernel reads a file only when it can read all of it the way
 ``np.loadtxt`` would: pure ASCII, every data line with the columns it
 needs, every needed field a number.  Anything else (a token that is not a
 number, a short row, a whitespace-only line in a CSV, a byte outside ASCII,
@@ -17,6 +21,7 @@ control characters) sends the file to ``np.loadtxt``, so the refusals stay
 loadtxt's, word for word.
 """
 
+import math
 import mmap
 
 import numpy as np
@@ -24,14 +29,64 @@ from numba import njit, prange
 
 from .tolerances import NUMBA_OPTS, TEXT_CHUNK_BYTES, TEXT_CHUNKS, TEXT_SLOW_TOKENS
 
-_POW10 = np.array([10.0**k for k in range(23)])  # exact doubles
 _SLOW_CHARS = frozenset("0123456789+-.eEnNaAiIfFtTyY")
 
 OK, FAIL = 0, 1
 
+# 10^e for e in [P10_MIN, P10_MAX] as double-doubles (hi, lo), hi + lo within 2^-106 of 10^e; both
+# parts stay normal doubles over this range, and the exact powers 10^0..10^22 have lo = 0
+P10_MIN, P10_MAX = -290, 290
+# the double-double product's relative error is below 7 x 2^-106; its rounding is trusted when it
+# stays this far (relative) from a half unit in the last place
+DD_ERROR_REL = 2.0**-100
+
+
+def _pow10_table():
+    from fractions import Fraction
+
+    rows = []
+    for e in range(P10_MIN, P10_MAX + 1):
+        x = Fraction(10) ** e
+        hi = float(x)  # correctly rounded: Python divides integers exactly rounded
+        rows.append((hi, float(x - Fraction(hi))))
+    return np.array(rows)
+
+
+P10 = _pow10_table()
+
 
 @njit(**NUMBA_OPTS)
-def _number(buf, s, e, pow10):
+def _split(a):
+    """Veltkamp's split of a into two halves of 26 bits (no fma in numba)."""
+    c = 134217729.0 * a  # 2^27 + 1
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+@njit(**NUMBA_OPTS)
+def _dd_decimal(m, e10, p10):
+    """m x 10^e10 (m < 10^19, e10 in the table) correctly rounded, and whether the rounding is certain."""
+    hi = np.float64(m)
+    lo = np.float64(np.int64(m - np.uint64(hi)))  # exact: |m - hi| < 2^11
+    ph, pl = p10[e10 - P10_MIN, 0], p10[e10 - P10_MIN, 1]
+    p = hi * ph
+    ah, al = _split(hi)
+    bh, bl = _split(ph)
+    perr = ((ah * bh - p) + ah * bl + al * bh) + al * bl  # hi * ph = p + perr exactly (Dekker)
+    q = perr + (hi * pl + lo * ph)
+    r = p + q
+    t = q - (r - p)  # r + t = p + q exactly (|p| >= |q|)
+    if not (2.0**-1000 < r < 2.0**1000):
+        return r, False  # subnormal, huge or not finite: float decides
+    f, ex = math.frexp(r)
+    half = 2.0 ** (ex - 54)  # half a unit in the last place of r
+    if t < 0.0 and f == 0.5:
+        half *= 0.5  # below a power of two the doubles are twice as dense
+    return r, abs(t) + DD_ERROR_REL * r < half
+
+
+@njit(**NUMBA_OPTS)
+def _number(buf, s, e, p10):
     """(value, 0) for the token buf[s:e] on the fast path; (nan, 1) when it is for ``float``, (nan, 2)
     when it cannot be a number."""
     i = s
@@ -81,17 +136,22 @@ def _number(buf, s, e, pow10):
         return np.nan, 2
     if m == 0:
         return -0.0 if neg else 0.0, 0
-    if m > np.uint64(2**53) or e10 < -22 or e10 > 22:
+    if m <= np.uint64(2**53) and -22 <= e10 <= 22:  # Clinger: one correctly rounded operation
+        v = np.float64(m) * p10[e10 - P10_MIN, 0] if e10 >= 0 else np.float64(m) / p10[-e10 - P10_MIN, 0]
+        return -v if neg else v, 0
+    if not P10_MIN <= e10 <= P10_MAX:
         return np.nan, 1
-    v = np.float64(m) * pow10[e10] if e10 >= 0 else np.float64(m) / pow10[-e10]
+    v, certain = _dd_decimal(m, e10, p10)
+    if not certain:
+        return np.nan, 1
     return -v if neg else v, 0
 
 
 @njit(**NUMBA_OPTS)
-def _take(buf, s, e, k, flat, slow, c, ns, pow10):
+def _take(buf, s, e, k, flat, slow, c, ns, p10):
     """The token buf[s:e] into flat[k], or (for ``float``) into piece c's slow list; returns the slow
     count, -1 when the token cannot be a number or the list is full."""
-    v, code = _number(buf, s, e, pow10)
+    v, code = _number(buf, s, e, p10)
     if code == 2:
         return -1
     if code == 1:
@@ -109,14 +169,9 @@ def _is_space(c):
 
 
 @njit(**NUMBA_OPTS)
-def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
+def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10):
     """Parse the lines of buf[start:end] into flat (rows of 3) from row row0; the tokens for ``float`` go to
     slow[c] as (start, end, flat index). Returns (rows, slow tokens, status)."""
-    pow10 = np.empty(23)
-    p10 = 1.0
-    for k in range(23):
-        pow10[k] = p10
-        p10 *= 10.0
     need = which.shape[0]
     row = row0
     ns = 0
@@ -152,7 +207,7 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
                 while p < ce and not _is_space(buf[p]):
                     p += 1
                 if field < need and which[field] >= 0:
-                    ns = _take(buf, s, p, row * 3 + which[field], flat, slow, c, ns, pow10)
+                    ns = _take(buf, s, p, row * 3 + which[field], flat, slow, c, ns, p10)
                     if ns < 0:
                         return row - row0, 0, FAIL
                     got += 1
@@ -174,7 +229,7 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c):
                 while f1 > f0 and _is_space(buf[f1 - 1]):
                     f1 -= 1
                 if field < need and which[field] >= 0:
-                    ns = _take(buf, f0, f1, row * 3 + which[field], flat, slow, c, ns, pow10) if f1 > f0 else -1
+                    ns = _take(buf, f0, f1, row * 3 + which[field], flat, slow, c, ns, p10) if f1 > f0 else -1
                     if ns < 0:
                         return row - row0, 0, FAIL
                     got += 1
@@ -200,9 +255,11 @@ def _count_lines(buf, cuts, counts):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow):
+def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow, p10):
     for c in prange(cuts.shape[0] - 1):
-        rows[c], nslow[c], status[c] = _parse_piece(buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c)
+        rows[c], nslow[c], status[c] = _parse_piece(
+            buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c, p10
+        )
 
 
 @njit(**NUMBA_OPTS)
@@ -285,7 +342,7 @@ def _parse_range(mm, start, n, delim, cols):
     rows, nslow, status = np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64)
     slow = np.empty((k, TEXT_SLOW_TOKENS, 3), np.int64)
     flat = out.reshape(-1)
-    _parse_all(buf, cuts, first, 0 if delim is None else ord(delim), which, flat, rows, nslow, status, slow)
+    _parse_all(buf, cuts, first, 0 if delim is None else ord(delim), which, flat, rows, nslow, status, slow, P10)
     del buf
     if (status != OK).any():
         return None
