@@ -33,7 +33,7 @@ the mesh valid: conforming, up, every covered point within the precision.
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
@@ -480,10 +480,11 @@ def worst_first(M, vz, t):
             lo += 1
 
 
-@njit(**NUMBA_OPTS)
+@njit(parallel=True, **NUMBA_OPTS)
 def worst_first_all(M, vz):
+    """worst_first on every live triangle, on the cores (each reorders only its own range)."""
     tflag, ctr = M[13], M[16]
-    for t in range(ctr[C_NT]):
+    for t in prange(ctr[C_NT]):
         if not (tflag[t] & FILTERED):
             worst_first(M, vz, t)
 
