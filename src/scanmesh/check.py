@@ -89,8 +89,19 @@ def _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny):
     return i0, i1, j0, j1
 
 
+def facet_table(vx, vy, tri):
+    """Per facet, in one row of 8 (one cache line): its first corner (ax, ay), its two sides from
+    there (ux, uy), (wx, wy) and their cross product: what locating a point reads of it."""
+    a, b, d = tri[:, 0], tri[:, 1], tri[:, 2]
+    ux, uy, wx, wy = vx[b] - vx[a], vy[b] - vy[a], vx[d] - vx[a], vy[d] - vy[a]
+    f = np.zeros((len(tri), 8))
+    f[:, 0], f[:, 1], f[:, 2], f[:, 3], f[:, 4], f[:, 5] = vx[a], vy[a], ux, uy, wx, wy
+    f[:, 6] = ux * wy - uy * wx
+    return f
+
+
 @njit(parallel=True, **NUMBA_OPTS)
-def _locate_points(pts, centre, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
+def _locate_points(pts, centre, ftab, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
     """Signed vertical error z - mesh(x, y) of each point (rows of pts less centre),
     and the facet it lies in (-1: uncovered)."""
     n = pts.shape[0]
@@ -104,18 +115,26 @@ def _locate_points(pts, centre, vx, vy, vz, tri, start, items, x0, y0, w, nx, ny
         c = _cell(y, y0, w, ny) * nx + _cell(x, x0, w, nx)
         for q in range(start[c], start[c + 1]):
             t = items[q]
-            a, b, d = tri[t, 0], tri[t, 1], tri[t, 2]
-            ax, ay = vx[a], vy[a]
-            ux, uy = vx[b] - ax, vy[b] - ay
-            wx, wy = vx[d] - ax, vy[d] - ay
-            den = ux * wy - uy * wx
+            ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
+            wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
             if den == 0.0:
                 continue
             qx, qy = x - ax, y - ay
-            l1 = (qx * wy - qy * wx) / den
-            l2 = (ux * qy - uy * qx) / den
+            s1 = qx * wy - qy * wx
+            s2 = ux * qy - uy * qx
+            # most facets of a bucket are far: refuse them on the products alone, a hair more
+            # loosely than the test below (so the divisions decide every close call as before)
+            slack = 1.000001 * INSIDE_REL * abs(den)
+            if den > 0.0:
+                if s1 < -slack or s2 < -slack or den - s1 - s2 < -slack:
+                    continue
+            elif s1 > slack or s2 > slack or den - s1 - s2 > slack:
+                continue
+            l1 = s1 / den
+            l2 = s2 / den
             l0 = 1.0 - l1 - l2
             if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
+                a, b, d = tri[t, 0], tri[t, 1], tri[t, 2]
                 out_err[p] = (pts[p, 2] - centre[2]) - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
                 out_tri[p] = t
                 break
@@ -339,8 +358,7 @@ def locate(
     _locate_points(
         pts,
         np.asarray(centre, np.float64),
-        vx,
-        vy,
+        facet_table(vx, vy, tri),
         vz,
         tri,
         fi.start,
