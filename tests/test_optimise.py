@@ -69,20 +69,25 @@ def _max_error(mesh, vz):
     return naive.c0_error(vxyz, tri, pts), len(pts)
 
 
-def test_collapse_error_equals_a_brute_force_recomputation():
-    mesh, vz, prm = _refined()
+def _interior_stars(mesh):
+    """(v, its star's triangles) for every interior vertex of the live mesh."""
     vt = np.full(mesh.nv, -1, np.int64)
     live = mesh.live()
     vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
     star = np.empty(64, np.int64)
-    checked = 0
     for v in range(mesh.nv):
         if vt[v] < 0:
             continue
         ns = optimise._star(mesh.tv, mesh.tn, mesh.tflag, vt[v], v, star)
-        if ns < 3:
-            continue
-        tris = star[:ns].copy()
+        if ns >= 3:
+            yield v, star[:ns].copy()
+
+
+def test_collapse_error_equals_a_brute_force_recomputation():
+    mesh, vz, prm = _refined()
+    checked = 0
+    for v, tris in _interior_stars(mesh):
+        ns = len(tris)
         pts = np.concatenate([_points_of(mesh, t) for t in tris])
         if len(pts) == 0:
             continue
@@ -108,19 +113,10 @@ def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points
     order picks: the first of least error within the precision; its owners put each of the star's
     points in a new triangle that holds it."""
     mesh, vz, prm = _refined()
-    vt = np.full(mesh.nv, -1, np.int64)
-    live = mesh.live()
-    vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
-    star = np.empty(64, np.int64)
     M = mesh.arrays()
     chosen = refused = 0
-    for v in range(mesh.nv):
-        if vt[v] < 0:
-            continue
-        ns = optimise._star(mesh.tv, mesh.tn, mesh.tflag, vt[v], v, star)
-        if ns < 3:
-            continue
-        tris = star[:ns].copy()
+    for v, tris in _interior_stars(mesh):
+        ns = len(tris)
         cand = np.array([mesh.tv[t][(list(mesh.tv[t]).index(v) + 1) % 3] for t in tris], np.int64)
         for precision in (prm.precision, 0.5 * prm.precision):
             p = prm._replace(precision=precision)
