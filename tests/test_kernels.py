@@ -325,3 +325,24 @@ def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
     assert got == n
     # flipping back would make a sliver again: refused
     assert moves.unsliver(mesh.arrays(), prm, 0) == REFUSED and moves.unsliver(mesh.arrays(), prm, 1) == REFUSED
+
+
+def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
+    """A sparse cloud under a fine grid: most heights come from the hinge prior alone. The LU of
+    that SPD system must keep the symmetric order (diagonal pivots): SuperLU's default partial
+    pivoting filled it 124-fold (2.4 s a solve for 1,393 points)."""
+    import scipy.sparse.linalg
+
+    systems = []
+    solve = fit.solve_spd
+    monkeypatch.setattr(fit, "solve_spd", lambda mat, rhs, guess=None: systems.append(mat) or solve(mat, rhs, guess))
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 89, (1400, 2)) * [1, 40 / 89]
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) + 0.1 * xy[:, 1]])
+    scanmesh.triangulate(cloud, precision=0.005, nseg=(100, 50), regular=True)
+    mat = systems[0].tocsc()
+    assert mat.shape[0] > 5000
+    lu = scipy.sparse.linalg.splu(mat, permc_spec=fit.LU_ORDER, options=fit.LU_OPTIONS)
+    assert lu.L.nnz + lu.U.nnz < 20 * mat.nnz
+    x = lu.solve(np.ones(mat.shape[0]))
+    assert np.allclose(mat @ x, 1.0, atol=1e-8)

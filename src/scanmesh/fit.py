@@ -365,6 +365,14 @@ def hinge_rows(tv, tn, tris, live, vx, vy):
     ).tocsr()
 
 
+# SuperLU on an SPD matrix: a symmetric fill-reducing order, and the diagonal as the pivot (stable
+# for SPD). Its default partial pivoting (threshold 1.0) breaks the order: measured on 1,393 points
+# under a 100x50 grid (the hinge prior alone holds most vertices), 8.1 M factor entries and 2.4 s
+# per solve against 0.70 M and 0.03 s.
+LU_ORDER = "MMD_AT_PLUS_A"
+LU_OPTIONS = dict(SymmetricMode=True, DiagPivotThresh=0.0)
+
+
 def solve_spd(mat, rhs, guess=None):
     """Solve the symmetric positive definite ``mat`` x = ``rhs``.
 
@@ -380,7 +388,7 @@ def solve_spd(mat, rhs, guess=None):
         x, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=LSQ_CG_RTOL, maxiter=LSQ_CG_MAXITER, M=pre)
         if info == 0:
             return x
-    lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec="MMD_AT_PLUS_A", options=dict(SymmetricMode=True))
+    lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
     return lu.solve(rhs)
 
 
