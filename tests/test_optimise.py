@@ -326,3 +326,29 @@ def test_outline_merges_keep_holes_notches_and_never_overlap():
     owner, _ = check.locate(r.vertices + r.stats.origin, r.triangles, notch)
     assert (owner >= 0).mean() < 0.35
     assert max(counts) <= 1.3 * min(counts), counts
+
+
+def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(monkeypatch):
+    """Collapses and flips move points to the end of the point arrays, compacted when the room
+    runs out; a pass that ran out goes on where it stopped, so a tight room (many compactions)
+    gives the same mesh as a roomy one."""
+    from scanmesh import mesh as mesh_mod
+    from scanmesh.layout import C_PEND
+
+    compactions = []
+    compact = mesh_mod._compact
+    monkeypatch.setattr(mesh_mod, "_compact", lambda *a: compactions.append(1) or compact(*a))
+    monkeypatch.setattr(optimise, "COARSEN_MAX_POINTS", 1000)  # the room a pass asks for
+    out = []
+    for room in (None, 1500):
+        mesh, vz, prm = _refined()
+        if room is not None:
+            mesh.ensure_points(len(mesh.px) - int(mesh.tc[: mesh.nt].sum()))  # packs the points at the front
+            end = int(mesh.ctr[C_PEND]) + room
+            mesh.px, mesh.py, mesh.pz = mesh.px[:end].copy(), mesh.py[:end].copy(), mesh.pz[:end].copy()
+        del compactions[:]
+        done = optimise.optimise(mesh, vz, prm)
+        out.append((len(compactions), done, mesh.tv[mesh.live()].copy(), vz[: mesh.nv].copy()))
+    (n_roomy, done_a, tv_a, vz_a), (n_tight, done_b, tv_b, vz_b) = out
+    assert n_tight > 10 * max(n_roomy, 1)
+    assert done_a == done_b and np.array_equal(tv_a, tv_b) and np.array_equal(vz_a, vz_b)

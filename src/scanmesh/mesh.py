@@ -142,6 +142,34 @@ def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
             k += 1
 
 
+@njit(**NUMBA_OPTS)
+def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
+    """Triangles tris[:n] whose new points (count each) were written one after another from ``end``:
+    each goes back into its own old range [s0, s0 + c0) when it fits there, the rest close up from
+    ``end``. Sets their ranges; returns the new end. Fewer points move to the end, so the point
+    arrays are compacted less often (each compaction moves every point)."""
+    src = end
+    for q in range(n):  # into the old ranges first: nothing after end is overwritten yet
+        if 0 < count[q] <= c0[q]:
+            for i in range(count[q]):
+                px[s0[q] + i], py[s0[q] + i], pz[s0[q] + i] = px[src + i], py[src + i], pz[src + i]
+        src += count[q]
+    src = end
+    dst = end
+    for q in range(n):
+        t = tris[q]
+        if count[q] <= c0[q]:
+            ts[t] = s0[q]
+        else:  # forward, never past its own source
+            for i in range(count[q]):
+                px[dst + i], py[dst + i], pz[dst + i] = px[src + i], py[src + i], pz[src + i]
+            ts[t] = dst
+            dst += count[q]
+        tc[t] = count[q]
+        src += count[q]
+    return dst
+
+
 def _grow(a, cap, fill):
     out = np.full((cap,) + a.shape[1:], fill, a.dtype)
     out[: len(a)] = a

@@ -59,6 +59,7 @@ from .layout import (
     QUEUED,
     REFUSED,
 )
+from .mesh import settle
 from .tolerances import (
     CUT_SLIVER_REL,
     LEPP_MAX_PATH,
@@ -733,7 +734,8 @@ def insert_point(M, S, prm, t, x, y, z):
 @njit(**NUMBA_OPTS)
 def flip_side(M, t, k, s, d):
     """Replace t = (a, b, c) (side k is a -> b) and s = (b, a, d) by (c, a, d) in t's slot and
-    (d, b, c) in s's; their points go to the end of the point arrays, partitioned by c-d."""
+    (d, b, c) in s's; their points partitioned by c-d (mesh.settle: back into an old range that
+    holds them, else to the end of the point arrays)."""
     px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
     a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
     n_bc, n_ca = tn[t, (k + 1) % 3], tn[t, (k + 2) % 3]
@@ -753,9 +755,9 @@ def flip_side(M, t, k, s, d):
                     k_out += 1
         if r == 0:
             mid = k_out
-    ts[t], tc[t] = start, mid - start
-    ts[s], tc[s] = mid, k_out - mid
-    ctr[C_PEND] = k_out
+    pair = np.array([t, s])
+    count = np.array([mid - start, k_out - mid])
+    ctr[C_PEND] = settle(px, py, pz, ts, tc, pair, 2, ts[pair], tc[pair], count, start)
     tv[t, 0], tv[t, 1], tv[t, 2] = c, a, d
     tn[t, 0], tn[t, 1], tn[t, 2] = n_ca, n_ad, s
     tv[s, 0], tv[s, 1], tv[s, 2] = d, b, c

@@ -37,6 +37,7 @@ from numba import njit, prange
 
 from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
+from .mesh import settle
 from .moves import fine, flip_side, on_seam_lines, orient
 from .tolerances import (
     COARSEN_MAX_POINTS,
@@ -259,18 +260,16 @@ def _commit(M, star, ns, v, u, vt, owner):
     fill = np.empty(ns, np.int64)
     for q in range(ns):
         fill[q] = k_out
-        t = star[q]
-        if not (tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u):  # kept (the two on v-u hold no point now)
-            ts[t] = k_out  # t keeps its slot; its old range is dead
-            tc[t] = count[q]
         k_out += count[q]
     n = 0
-    for j in range(ns):
+    for j in range(ns):  # into the free room at the end first: the old ranges are still being read
         for i in range(s0[j], s0[j] + c0[j]):
             q = owner[n]
             n += 1
             px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
             fill[q] += 1
+    # the kept triangles keep their slots; the two on v-u hold no point now
+    k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND])
     for q in range(ns):
         t = star[q]
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
@@ -629,16 +628,17 @@ def _pair_error(M, vz, a, b, c, d, i0, n0, i1, n1, limit):
 
 
 @njit(**NUMBA_OPTS)
-def flip_pass(M, vz, err_t, area_floor, tune, marks):  # err_t: each triangle's error, < 0 when unknown
-    """One sweep of data-dependent flips over the sides with a marked corner (each side once): the
-    diagonal of two live triangles is swapped when the other one gives their points a max error lower
-    by ``tune.flip_gain`` (heights held) and both new triangles are fine. A flip lowers the larger of
-    the two errors, so sweeps cannot cycle. Returns (flips, where it stopped): short of the end when
-    the point arrays need room (the caller then starts the sweep again from the first triangle)."""
+def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each triangle's error, < 0 when unknown
+    """One sweep of data-dependent flips over the sides with a marked corner (each side once), from
+    triangle ``start`` on: the diagonal of two live triangles is swapped when the other one gives
+    their points a max error lower by ``tune.flip_gain`` (heights held) and both new triangles are
+    fine. A flip lowers the larger of the two errors, so sweeps cannot cycle. Returns (flips, where
+    it stopped): short of the end when the point arrays need room (the caller makes room and goes
+    on from there, so the sweep is the same whenever the room runs out)."""
     px, vx, vy, tv, tn, ts, tc, tflag, ctr = M[0], M[3], M[4], M[6], M[7], M[8], M[9], M[13], M[16]
     nt = ctr[C_NT]
     made = 0
-    for t in range(nt):
+    for t in range(start, nt):
         if tflag[t] & FILTERED:
             continue
         for k in range(3):
@@ -690,15 +690,13 @@ def flip(mesh, vz, prm, marks=None, tune=TUNING):
     err_t = np.full(mesh.nt, -1.0)  # unknown yet
     total = 0
     for _ in range(FLIP_SWEEPS):
-        made = 0
+        made, stop = 0, 0
         while True:
-            m, stop = flip_pass(mesh.arrays(), vz, err_t, prm.area_floor, tune, marks)
+            m, stop = flip_pass(mesh.arrays(), vz, err_t, prm.area_floor, tune, marks, stop)
             made += m
             if stop >= mesh.nt:
                 break
-            # compacts in place while the room allows, then sweeps again from the first triangle (starting
-            # at `stop` would skip looking again at sides earlier flips changed: a different mesh)
-            mesh.ensure_points(COARSEN_MAX_POINTS)
+            mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
         # what this sweep flipped is looked at by the next one
         marks[:] = (marks & (MARK_ALL ^ MARK_FLIP)) | ((marks & MARK_FLIP_NEXT) >> 2)
         total += made
