@@ -144,22 +144,53 @@ def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
 
 @njit(**NUMBA_OPTS)
 def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
-    """Triangles tris[:n] whose new points (count each) were written one after another from ``end``:
-    each goes back into its own old range [s0, s0 + c0) when it fits there, the rest close up from
-    ``end``. Sets their ranges; returns the new end. Fewer points move to the end, so the point
-    arrays are compacted less often (each compaction moves every point)."""
+    """Triangles tris[:n] whose new points (count each) were written one after another from ``end``,
+    their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
+    block of its own old range when it fits there, else into the first block with room left, else
+    it closes up from ``end``. Sets their ranges;
+    returns the new end. Fewer points move to the end, so the point arrays are compacted less
+    often (each compaction moves every point)."""
+    # the old ranges merged where one ends at the next one's start: free blocks, in memory order
+    order = np.argsort(s0[:n])
+    pos = np.empty(n, np.int64)  # each block's first free place, and its room
+    room = np.empty(n, np.int64)
+    block = np.empty(n, np.int64)  # the block each old range is in
+    nb = -1
+    for k in range(n):
+        q = order[k]
+        if nb >= 0 and pos[nb] + room[nb] == s0[q]:
+            room[nb] += c0[q]
+        else:
+            nb += 1
+            pos[nb], room[nb] = s0[q], c0[q]
+        block[q] = nb
+    nb += 1
+    home = np.full(n, -1, np.int64)
+    for q in range(n):
+        if count[q] == 0:
+            continue
+        j = block[q] if room[block[q]] >= count[q] else -1  # its own block first
+        for r in range(nb):
+            if j < 0 and room[r] >= count[q]:
+                j = r
+        if j >= 0:
+            home[q] = pos[j]
+            pos[j] += count[q]
+            room[j] -= count[q]
     src = end
     for q in range(n):  # into the old ranges first: nothing after end is overwritten yet
-        if 0 < count[q] <= c0[q]:
+        if home[q] >= 0:
             for i in range(count[q]):
-                px[s0[q] + i], py[s0[q] + i], pz[s0[q] + i] = px[src + i], py[src + i], pz[src + i]
+                px[home[q] + i], py[home[q] + i], pz[home[q] + i] = px[src + i], py[src + i], pz[src + i]
         src += count[q]
     src = end
     dst = end
     for q in range(n):
         t = tris[q]
-        if count[q] <= c0[q]:
+        if count[q] == 0:
             ts[t] = s0[q]
+        elif home[q] >= 0:
+            ts[t] = home[q]
         else:  # forward, never past its own source
             for i in range(count[q]):
                 px[dst + i], py[dst + i], pz[dst + i] = px[src + i], py[src + i], pz[src + i]
