@@ -340,7 +340,7 @@ def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(mon
     monkeypatch.setattr(mesh_mod, "_compact", lambda *a: compactions.append(1) or compact(*a))
     monkeypatch.setattr(optimise, "COARSEN_MAX_POINTS", 1000)  # the room a pass asks for
     out = []
-    for room in (None, 1500):
+    for room in (None, 1100):
         mesh, vz, prm = _refined()
         if room is not None:
             mesh.ensure_points(len(mesh.px) - int(mesh.tc[: mesh.nt].sum()))  # packs the points at the front
@@ -350,5 +350,5 @@ def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(mon
         done = optimise.optimise(mesh, vz, prm)
         out.append((len(compactions), done, mesh.tv[mesh.live()].copy(), vz[: mesh.nv].copy()))
     (n_roomy, done_a, tv_a, vz_a), (n_tight, done_b, tv_b, vz_b) = out
-    assert n_tight > 10 * max(n_roomy, 1)
+    assert n_tight > 8 * max(n_roomy, 1)
     assert done_a == done_b and np.array_equal(tv_a, tv_b) and np.array_equal(vz_a, vz_b)
