@@ -45,8 +45,9 @@ def test_input_array_is_not_modified(first_200k):
 GOLDEN = {
     # 1189 -> 1185 when coarsening took stars of up to 20,000 points (was 2,000); 1185 -> 1101 with
     # flips, minimax heights and collapses along the outline (and the grid's points in input order);
-    # unchanged by reflex merges (this rectangle's outline has no reflex corner)
-    "ours": dict(triangles_vertices=(1101, 589), error=0.049786899182502786, points_covered=200000),
+    # unchanged by reflex merges (this rectangle's outline has no reflex corner); 1101 -> 1089 when
+    # coarsening took its vertices in the order of the least bound of the error their collapse leaves
+    "ours": dict(triangles_vertices=(1089, 581), error=0.04806007766479681, points_covered=200000),
     "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
 }
 
