@@ -614,6 +614,7 @@ def main():
         help="comma list of sections to skip: targets,tables,regular,sweeps,peers,peergrid,pictures,real,scaling "
         "(the other sections of an earlier results.json are kept)",
     )
+    ap.add_argument("--surfaces", default="first,second,mask", help="comma list of the surfaces to run (default all)")
     args = ap.parse_args()
     scale = "quick" if args.quick else "full"
     out = args.out or os.path.join(HERE, "results", scale)
@@ -634,7 +635,7 @@ def main():
 
     if "targets" not in skip:
         res["target"] = target_row(sizes, cache, out)
-    for name in ("first", "second", "mask"):
+    for name in [n for n in ("first", "second", "mask") if n in args.surfaces.split(",")]:
         spec = PAPER[name]
         path, cloud = cloud_for(name, sizes[name], cache)
         extent = np.ptp(cloud[:, :2], axis=0)
