@@ -624,7 +624,7 @@ def main():
     sizes = {name: (1_000_000 if args.quick else spec["n"]) for name, spec in SAMPLES.items()}
     res = dict(machine=machine(), scale=scale, sizes=sizes)
     previous = os.path.join(out, "results.json")
-    if skip and os.path.exists(previous):
+    if (skip or set(args.surfaces.split(",")) != {"first", "second", "mask"}) and os.path.exists(previous):
         # a partial run updates the sections it runs and keeps the others
         with open(previous) as fh:
             old = json.load(fh)
