@@ -9,10 +9,12 @@ of v's star take u instead of v) when, with every height held, every point
 of v's star is still within the precision of the mesh, no triangle turns over
 or becomes a sliver, and no point loses its triangle: a vertex on the outline
 merges along it, into an outline neighbour, where the outline is straight or
-convex (the corner it cuts off holds no point), never at a reflex corner.  The points are checked
-before anything changes, so a pass never breaks the bound and needs no undo.
-The star's points go to the end of the point arrays (see mesh.py),
-partitioned among the new triangles.
+convex (the corner it cuts off holds no point), and at a reflex corner over a
+low empty ear.  The points are checked before anything changes, so a pass
+never breaks the bound and needs no undo.  The star's points are partitioned
+among the new triangles, back into the star's old ranges where they fit
+(mesh.settle), else at the end of the point arrays.  A pass takes the
+vertices cheapest first (collapse_bounds).
 
 ``flip``: data-dependent edge flips.  The diagonal of two live triangles is
 swapped when the other diagonal gives their points a lower max error; this
