@@ -557,18 +557,18 @@ def _hole_loops(oe, ne, vx, vy, nv):
     return hole_of, area, perim
 
 
-@njit(**NUMBA_OPTS)
+@njit(parallel=True, **NUMBA_OPTS)
 def collapse_bounds(M, vz, prm, vt, order):
     """For each vertex of ``order``: the least lower bound, over its neighbours, of the error a
     collapse into it leaves (_collapse_error on the star's worst points), inf where none is
     allowed; 0 for outline vertices (their merges are tested along the outline)."""
     tv, tn, tflag = M[6], M[7], M[13]
-    star = np.empty(COARSEN_MAX_STAR, np.int64)
     out = np.full(order.shape[0], np.inf)
-    for j in range(order.shape[0]):
+    for j in prange(order.shape[0]):  # read only: on the cores
         v = order[j]
         if vt[v] < 0:
             continue
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
         ns = _star(tv, tn, tflag, vt[v], v, star)
         if ns < 0:
             out[j] = 0.0
