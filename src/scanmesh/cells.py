@@ -57,35 +57,45 @@ def bounds(cloud):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
+def sort_plan(key, nkeys, chunks):
+    """A counting sort of ``key`` (values in [0, nkeys)) in ``chunks`` contiguous slices of the input,
+    counted on the cores: (start, at), key k's items at [start[k], start[k + 1]) and slice c's first
+    one at at[c, k], after the earlier slices' ones. Filling slice by slice from ``at`` keeps each
+    key's items in input order whatever the number of threads."""
+    n = key.shape[0]
+    step = (n + chunks - 1) // chunks
+    at = np.zeros((chunks, nkeys), np.int64)
+    for c in prange(chunks):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            at[c, key[p]] += 1
+    start = np.zeros(nkeys + 1, np.int64)
+    s = 0
+    for k in range(nkeys):
+        start[k] = s
+        for c in range(chunks):
+            m = at[c, k]
+            at[c, k] = s
+            s += m
+    start[nkeys] = s
+    return start, at
+
+
+@njit(parallel=True, **NUMBA_OPTS)
 def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):
-    """A counting sort of the points by cell, in FILL_CHUNKS contiguous slices counted and filled
-    on the cores: chunk c's points of a cell follow the earlier chunks' ones, so each cell lists its
-    points in input order whatever the number of threads (as grid.fill_by_owner does)."""
+    """The points by cell (sort_plan in FILL_CHUNKS slices, filled on the cores); returns the starts."""
     n = x.shape[0]
     nc = nx * ny
     chunks = max(1, min(FILL_CHUNKS, n // max(nc, 1)))
     step = (n + chunks - 1) // chunks
     cell = np.empty(n, np.int32)
-    count = np.zeros((chunks, nc), np.int64)
-    for c in prange(chunks):
-        for p in range(c * step, min(n, (c + 1) * step)):
-            k = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
-            cell[p] = k
-            count[c, k] += 1
-    start = np.zeros(nc + 1, np.int64)
-    s = 0
-    for k in range(nc):
-        start[k] = s
-        for c in range(chunks):
-            m = count[c, k]
-            count[c, k] = s  # from here on: where chunk c's next point of cell k goes
-            s += m
-    start[nc] = s
+    for p in prange(n):
+        cell[p] = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
+    start, at = sort_plan(cell, nc, chunks)
     for c in prange(chunks):
         for p in range(c * step, min(n, (c + 1) * step)):
             k = cell[p]
-            pts[count[c, k]] = p
-            count[c, k] += 1
+            pts[at[c, k]] = p
+            at[c, k] += 1
     return start
 
 

@@ -10,6 +10,7 @@ to a triangle by a cross product against the diagonal.
 import numpy as np
 from numba import njit, prange
 
+from .cells import sort_plan
 from .fit import snap
 from .tolerances import FILL_CHUNKS, NUMBA_OPTS
 
@@ -87,29 +88,20 @@ def grid_owner(x, y, centre, gx, gy, out):
 def fill_by_owner(x, y, z, centre, owner, nt, chunks, px, py, pz, ts, tc):
     """px/py/pz (centred) in triangle order, each triangle's points in input order; the ranges ts/tc.
 
-    A counting sort in ``chunks`` contiguous slices of the input, counted and filled in parallel:
-    the slice of chunk c within triangle t starts after the earlier chunks' points of t, so the
-    order is the input order whatever the number of threads."""
+    cells.sort_plan in ``chunks`` contiguous slices of the input, filled on the cores: the order is
+    the input order whatever the number of threads."""
     n = owner.shape[0]
     step = (n + chunks - 1) // chunks
-    count = np.zeros((chunks, nt), np.int64)
-    for c in prange(chunks):
-        for p in range(c * step, min(n, (c + 1) * step)):
-            count[c, owner[p]] += 1
-    s = 0
+    start, at = sort_plan(owner, nt, chunks)
     for t in range(nt):
-        ts[t] = s
-        for c in range(chunks):
-            k = count[c, t]
-            count[c, t] = s  # from here on: where chunk c's next point of t goes
-            s += k
-        tc[t] = s - ts[t]
+        ts[t] = start[t]
+        tc[t] = start[t + 1] - start[t]
     cx, cy, cz = centre[0], centre[1], centre[2]
     for c in prange(chunks):
         for p in range(c * step, min(n, (c + 1) * step)):
             t = owner[p]
-            k = count[c, t]
-            count[c, t] = k + 1
+            k = at[c, t]
+            at[c, t] = k + 1
             px[k] = x[p] - cx
             py[k] = y[p] - cy
             pz[k] = z[p] - cz

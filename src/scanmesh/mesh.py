@@ -147,9 +147,8 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
     """Triangles tris[:n] whose new points (count each) were written one after another from ``end``,
     their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
     block of its own old range when it fits there, else into the first block with room left, else
-    it closes up from ``end``. Sets their ranges;
-    returns the new end. Fewer points move to the end, so the point arrays are compacted less
-    often (each compaction moves every point)."""
+    it closes up from ``end``. Sets their ranges; returns the new end. Fewer points move to the
+    end, so the point arrays are compacted less often (each compaction moves every point)."""
     # the old ranges merged where one ends at the next one's start: free blocks, in memory order
     order = np.argsort(s0[:n])
     pos = np.empty(n, np.int64)  # each block's first free place, and its room
@@ -169,11 +168,12 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
     for q in range(n):
         if count[q] == 0:
             continue
-        j = block[q] if room[block[q]] >= count[q] else -1  # its own block first
-        for r in range(nb):
-            if j < 0 and room[r] >= count[q]:
-                j = r
-        if j >= 0:
+        j = block[q]  # its own block first, else the first with room
+        r = 0
+        while room[j] < count[q] and r < nb:
+            j = r
+            r += 1
+        if room[j] >= count[q]:
             home[q] = pos[j]
             pos[j] += count[q]
             room[j] -= count[q]

@@ -129,6 +129,18 @@ def _open_star(tv, tn, tflag, t0, v, out_t):
 
 
 @njit(**NUMBA_OPTS)
+def _neighbours(tv, star, ns, v, out):
+    """The vertex after v in each triangle of v's (closed) star: v's neighbours, once each."""
+    for q in range(ns):
+        t = star[q]
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        out[q] = tv[t, (k + 1) % 3]
+    return ns
+
+
+@njit(**NUMBA_OPTS)
 def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=False, own=None):
     """Max |z - mesh| over the star's points after v -> u; inf when the collapse is not allowed or the
     error passes ``precision`` (the caller passes the best error so far when that is lower).
@@ -247,7 +259,7 @@ def _commit(M, star, ns, v, u, vt, owner):
                 tn[n0, kk] = n1
             if n1 >= 0 and tn[n1, kk] == t:
                 tn[n1, kk] = n0
-    # the points of the star, by new triangle, to the end of the point arrays (old ranges saved first)
+    # the points of the star, by new triangle (old ranges saved first)
     s0 = np.empty(ns, np.int64)
     c0 = np.empty(ns, np.int64)
     total = 0
@@ -270,7 +282,7 @@ def _commit(M, star, ns, v, u, vt, owner):
             n += 1
             px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
             fill[q] += 1
-    # the kept triangles keep their slots; the two on v-u hold no point now
+    # back into the old ranges where they fit (the two triangles on v-u hold no point now)
     k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND])
     for q in range(ns):
         t = star[q]
@@ -395,13 +407,7 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
         nc = 0
         outline = ns < 0
         if ns >= 3:  # an interior vertex: into any neighbour
-            for q in range(ns):
-                t = star[q]
-                k = 0
-                while tv[t, k] != v:
-                    k += 1
-                cand[nc] = tv[t, (k + 1) % 3]
-                nc += 1
+            nc = _neighbours(tv, star, ns, v, cand)
         elif outline:  # along the outline, into either outline neighbour
             ns, cand[0], cand[1] = _outline_move(
                 M, prm, v, t0, deg, star, oe, olive, ctr_e[0], hole_of, hole_area, hole_perim, ear_height
@@ -573,13 +579,9 @@ def collapse_bounds(M, vz, prm, vt, order):
         if ns < 0:
             out[j] = 0.0
             continue
-        for q in range(ns):
-            t = star[q]
-            k = 0
-            while tv[t, k] != v:
-                k += 1
-            e = _collapse_error(M, vz, star, ns, v, tv[t, (k + 1) % 3], prm.precision, prm.area_floor, True)
-            out[j] = min(out[j], e)
+        cand = np.empty(COARSEN_MAX_STAR, np.int64)
+        for q in range(_neighbours(tv, star, ns, v, cand)):
+            out[j] = min(out[j], _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True))
     return out
 
 
