@@ -322,9 +322,14 @@ def test_outline_merges_keep_holes_notches_and_never_overlap():
         assert rep["passed"] and rep["overlaps"] == 0 and rep["t_junctions"] == 0
         assert rep["holes"] == 2 and rep["covered_fraction"] == 1.0
         counts.append(r.stats.triangles)
-    # on the fine start the notch is resolved: reflex merges leave it open (without them 29% is covered)
+    # on the fine start the notch is resolved, and reflex merges leave it open: they move the outline
+    # out by at most EAR_HEIGHT_REL closeness floors (~2.1 mm here) in all, so 29% of the notch is
+    # covered without them (trimming's cells), 38% with them, and its centre line stays open but for
+    # the rounded end (y 10.7-12)
     owner, _ = check.locate(r.vertices + r.stats.origin, r.triangles, notch)
-    assert (owner >= 0).mean() < 0.35
+    assert (owner >= 0).mean() < 0.4
+    centre = np.column_stack([np.full(100, 30.0), np.linspace(0.0, 9.5, 100), np.zeros(100)])
+    assert (check.locate(r.vertices + r.stats.origin, r.triangles, centre)[0] < 0).all()
     assert max(counts) <= 1.3 * min(counts), counts
 
 

@@ -45,6 +45,7 @@ class Mesh:
         self.ctr = np.zeros(N_CTR, np.int64)
         self.ctr[C_PEND] = len(px) if used is None else used
         self.lsq_eps = None  # the least-squares prior weight, fixed by the first global solve
+        self.overhang = None  # optimise: how far the outline edge leaving each vertex lies outside trimming's
 
     @property
     def nv(self):

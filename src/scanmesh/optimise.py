@@ -350,14 +350,16 @@ def _merged_hole(vx, vy, area, perim, b, v, a):
 
 
 @njit(**NUMBA_OPTS)
-def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, hole_perim, ear_height):
+def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, hole_perim, overhang, ear_height):
     """For an outline vertex v: its fan into star, and the outline neighbours (a, b) it may merge
     into along the outline b -> v -> a (mesh on the left); (count, a, b), count -1 when it may not.
 
     Straight or convex there, the merged fan covers the same area or less (the cut-off corner must
     hold no point: the error test finds every point a new triangle). At a reflex corner it grows
-    over the empty ear (b, v, a): only when the ear is at most ear_height high, no other part of the
-    outline enters it, and a hole it shrinks stays at least --min-hole wide (4 area / perimeter)."""
+    over the empty ear (b, v, a): only when the new side b -> a stays within ear_height of the
+    outline trimming made (overhang: how far each outline edge, by the vertex it leaves, may already
+    lie outside it, plus the ear's height), no other part of the outline enters the ear, and a hole
+    it shrinks stays at least --min-hole wide (4 area / perimeter)."""
     vx, vy, tv = M[3], M[4], M[6]
     ns = _open_star(tv, M[7], M[13], t0, v, star)
     if ns < 2 or ns != deg[v]:
@@ -372,7 +374,7 @@ def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, h
     a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
     turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
     if turn < 0.0:
-        if -turn > ear_height * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
+        if -turn > (ear_height - max(overhang[b], overhang[v])) * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
             return -1, -1, -1
         h = hole_of[v]
         if h >= 0:
@@ -385,11 +387,14 @@ def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, h
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, ear_height):
+def coarsen_pass(
+    M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, overhang, ear_height
+):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
     many, for the ear test; hole_of, hole_area, hole_perim: each vertex's hole and each hole's
-    size, kept up to date; ear_height 0 turns reflex merges off); returns (collapses made, where it
+    size, kept up to date; overhang: how far the outline edge leaving each vertex may lie outside
+    trimming's outline, kept up to date; ear_height 0 turns reflex merges off); returns (collapses made, where it
     stopped): short of the end when the point arrays need room, to resume there."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
@@ -410,7 +415,7 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
             nc = _neighbours(tv, star, ns, v, cand)
         elif outline:  # along the outline, into either outline neighbour
             ns, cand[0], cand[1] = _outline_move(
-                M, prm, v, t0, deg, star, oe, olive, ctr_e[0], hole_of, hole_area, hole_perim, ear_height
+                M, prm, v, t0, deg, star, oe, olive, ctr_e[0], hole_of, hole_area, hole_perim, overhang, ear_height
             )
             nc = 2 if ns > 0 else 0
         if nc == 0:
@@ -439,6 +444,10 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, h
             h = hole_of[v]
             if h >= 0:
                 hole_area[h], hole_perim[h] = _merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
+            # b -> a lies within the ear's height of b -> v -> a (not outside it at a convex corner)
+            turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+            ear = -turn / np.hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
+            overhang[b] = max(overhang[b], overhang[v]) + ear
             _outline_merge(oe, olive, ctr_e, b, v, a)
         _commit(M, star, ns, v, best_u, vt, owner)
         for q in range(ns):
@@ -589,6 +598,9 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    if mesh.overhang is None or len(mesh.overhang) < mesh.nv:  # trimming's outline: nothing outside it yet
+        mesh.overhang = np.concatenate([[] if mesh.overhang is None else mesh.overhang, np.zeros(mesh.nv)])[: mesh.nv]
+    overhang = mesh.overhang
     total = 0
     for _ in range(COARSEN_PASSES):
         nt, nv = mesh.nt, mesh.nv
@@ -611,7 +623,21 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         made, j = 0, 0
         while j < len(order):
             m, stop = coarsen_pass(
-                mesh.arrays(), vz, prm, vt, deg, order[j:], marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, ear
+                mesh.arrays(),
+                vz,
+                prm,
+                vt,
+                deg,
+                order[j:],
+                marks,
+                oe,
+                olive,
+                ctr_e,
+                hole_of,
+                hole_area,
+                hole_perim,
+                overhang,
+                ear,
             )
             made, j = made + m, j + stop
             if j < len(order):

@@ -77,14 +77,15 @@ COARSEN_PASSES = 3
 COARSEN_MAX_STAR = 24
 COARSEN_MAX_POINTS = 100000
 # An outline vertex at a reflex corner merges along the outline (the mesh grows over the empty ear
-# it leaves) when the ear is at most EAR_HEIGHT_REL x the closeness floor high (trimming's own
-# scale: it never cuts an empty corner that close to the data), no other part of the outline
-# enters it, and a hole it shrinks stays at least --min-hole wide. Measured on `mask` (1 M points,
-# 0.5 mm, the four Nseg cases of Table 9, holes allowed to shrink freely): 0 (reflex corners kept)
-# 773-1,401 triangles; 0.5: 676-1,042; 1: 587-720; 2: 560-612, but at 2 a 3 mm notch in the
-# outline of a synthetic part (tests/test_optimise.py) was a third filled in; at 1 it stays as open
-# as with 0. The test scans the outline, so it is off on outlines of more than EAR_MAX_OUTLINE edges.
-EAR_HEIGHT_REL = 1.0
+# it leaves) when the new side stays within EAR_HEIGHT_REL x the closeness floor of trimming's
+# outline (ear heights add up along the outline: Mesh.overhang), no other part of the outline enters
+# the ear, and a hole it shrinks stays at least --min-hole wide. The floor is half --min-hole by
+# default, so at 2 the outline moves out by at most one min-hole. Measured on `mask` at 0.5 mm, the
+# four Nseg cases of Table 9: full size, 2: 1,138-1,239 triangles (8.9% apart), where a bound of 1
+# per ear (heights not added up) gave 1,185-1,472 (24%); 1 M points, 2: 550-626, 1.5: 562-671,
+# 1: 597-777. A 3 mm notch of a synthetic part (tests/test_optimise.py) stays open along its length.
+# The test scans the outline, so it is off on outlines of more than EAR_MAX_OUTLINE edges.
+EAR_HEIGHT_REL = 2.0
 EAR_MAX_OUTLINE = 20000
 # A reflex merge on a hole keeps the hole this much wider than --min-hole (the referee's rounding).
 HOLE_MARGIN_REL = 1e-6
