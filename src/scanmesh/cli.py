@@ -840,5 +840,18 @@ def _on_sigterm(handler):
         return None
 
 
+def entry():
+    """The ``scanmesh`` command: main(), then out without the interpreter's teardown, which spends
+    about 0.25 s unloading numba's kernels and threads after any run (measured on a 250 k and a
+    13.9 M point cloud alike). By then every output is written and closed, and a Dask cluster shut."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe: nothing more can be said
+        pass
+    os._exit(code if isinstance(code, int) else 1)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
