@@ -1,8 +1,11 @@
 """The optimise stage's passes, each on its own against a NumPy reference, and --max-triangles."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from scipy.spatial import cKDTree
 
 import naive
 import scanmesh
@@ -304,7 +307,7 @@ def test_cli_max_triangles_exit_status_and_json(tmp_path):
     assert main(["triangulate", str(cloud), "-o", str(out), "--max-triangles", "1", "--quiet"]) == 2
 
 
-def test_outline_merges_keep_holes_notches_and_never_overlap():
+def test_outline_merges_keep_holes_notches_and_never_overlap(monkeypatch):
     # a round part with two round holes and a 3 mm notch open to the outside
     rng = np.random.default_rng(8)
     xy = rng.uniform(0, 60, (80000, 2))
@@ -331,6 +334,21 @@ def test_outline_merges_keep_holes_notches_and_never_overlap():
     centre = np.column_stack([np.full(100, 30.0), np.linspace(0.0, 9.5, 100), np.zeros(100)])
     assert (check.locate(r.vertices + r.stats.origin, r.triangles, centre)[0] < 0).all()
     assert max(counts) <= 1.3 * min(counts), counts
+    # the ears' heights add up (Mesh.overhang): merge after merge, the mesh grows at most
+    # EAR_HEIGHT_REL closeness floors past trimming's outline (here 1.2 mm; 2.3 mm, over the bound,
+    # when each ear is bounded on its own)
+    monkeypatch.setitem(pipeline.METHODS, "ours", dataclasses.replace(pipeline.METHODS["ours"], optimise=()))
+    r0 = scanmesh.triangulate(cloud, 0.05, nseg=(60, 60))
+    step = 0.05
+    g = np.stack(np.meshgrid(np.arange(0, 60, step), np.arange(0, 60, step)), -1).reshape(-1, 2)
+    g = np.column_stack([g, np.zeros(len(g))])
+    covered = check.locate(r.vertices + r.stats.origin, r.triangles, g)[0] >= 0
+    covered0 = check.locate(r0.vertices + r0.stats.origin, r0.triangles, g)[0] >= 0
+    grown = covered & ~covered0
+    assert grown.sum() > 1000  # the merges did grow the mesh over ears
+    out = cKDTree(g[covered0, :2]).query(g[grown, :2])[0].max()
+    floor = 0.5 * r.stats.min_hole  # the closeness floor: half a min-hole by default
+    assert out <= optimise.EAR_HEIGHT_REL * floor + step, (out, floor)
 
 
 def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(monkeypatch):
