@@ -166,3 +166,29 @@ def test_exit_1_when_over_precision(tmp_path, capsys):
     np.save(tmp_path / "c.npy", cloud)
     assert main(["check", str(tmp_path / "m.stl"), str(tmp_path / "c.npy"), "--precision", "0.5", "--quiet"]) == 1
     assert main(["check", str(tmp_path / "m.stl"), str(tmp_path / "c.npy"), "--precision", "1.5", "--quiet"]) == 0
+
+
+@pytest.mark.parametrize("cells", [(97, 61), (400, 23), (64, 64)])
+def test_overreach_cells_are_the_centres_that_locate_finds(cells):
+    """_overreach marks the grid cells whose centre lies in a facet by testing each facet's box:
+    the same cells as locating every centre, on a trimmed mesh with a hole and centres on edges."""
+    import scanmesh
+    from scanmesh.check import _centres_in_mesh, facet_index, facet_table, locate
+
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(0, 20, (20000, 2))
+    xy = xy[(np.hypot(xy[:, 0] - 10, xy[:, 1] - 10) < 9.5) & (np.hypot(xy[:, 0] - 7, xy[:, 1] - 9) > 2.5)]
+    r = scanmesh.triangulate(np.column_stack([xy, np.sin(xy[:, 0] / 3)]), 0.02, nseg=(16, 16))
+    meshes = [(r.vertices, r.triangles), (grid_facets(8, 8.0).reshape(-1, 3), np.arange(128 * 3).reshape(-1, 3))]
+    for v, tri in meshes:
+        v = v - 0.5 * (v.min(axis=0) + v.max(axis=0))
+        vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+        nx, ny = cells
+        w = max(np.ptp(vx) / nx, np.ptp(vy) / ny) * (1 + 1e-12)
+        gx, gy = np.meshgrid(vx.min() + (np.arange(nx) + 0.5) * w, vy.min() + (np.arange(ny) + 0.5) * w)
+        grid = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+        found = locate(v, tri, grid, np.zeros(3), facet_index(vx, vy, tri))[0] >= 0
+        marked = np.zeros(nx * ny, np.bool_)
+        _centres_in_mesh(facet_table(vx, vy, tri), vx.min(), vy.min(), w, nx, ny, marked)
+        assert 0 < found.sum() < len(found) or tri.shape[0] == 128
+        assert (marked == found).all()

@@ -417,11 +417,36 @@ def _overreach(v, tri, fi, cloud, centre):
     cx0, cy0 = vx.min(), vy.min()
     occ = np.zeros(cnx * cny, np.bool_)
     _occupancy(cloud, centre, cx0, cy0, cw, cnx, cny, occ)
-    gx, gy = np.meshgrid(cx0 + (np.arange(cnx) + 0.5) * cw, cy0 + (np.arange(cny) + 0.5) * cw)
-    grid = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])  # in v's own frame
-    owner, _ = locate(v, tri, grid, np.zeros(3), fi)
-    in_mesh = owner >= 0
+    in_mesh = np.zeros(cnx * cny, np.bool_)
+    _centres_in_mesh(facet_table(vx, vy, tri), cx0, cy0, cw, cnx, cny, in_mesh)
     return float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _centres_in_mesh(ftab, x0, y0, w, nx, ny, out):
+    """Mark the cells of an nx x ny grid whose centre lies in a facet: each facet tests the centres
+    in its box (a cell wider, for the slack) by _locate_points' own test, so the same cells as
+    locating every centre, without a point array of the grid (3 M centres for 25 M points)."""
+    for t in prange(ftab.shape[0]):
+        ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
+        wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
+        if den == 0.0:
+            continue
+        i0 = max(int(np.floor((ax + min(0.0, ux, wx) - x0) / w)) - 1, 0)
+        i1 = min(int(np.floor((ax + max(0.0, ux, wx) - x0) / w)) + 1, nx - 1)
+        j0 = max(int(np.floor((ay + min(0.0, uy, wy) - y0) / w)) - 1, 0)
+        j1 = min(int(np.floor((ay + max(0.0, uy, wy) - y0) / w)) + 1, ny - 1)
+        for j in range(j0, j1 + 1):
+            y = y0 + (j + 0.5) * w
+            for i in range(i0, i1 + 1):
+                if out[j * nx + i]:
+                    continue
+                qx, qy = (x0 + (i + 0.5) * w) - ax, y - ay
+                l1 = (qx * wy - qy * wx) / den
+                l2 = (ux * qy - uy * qx) / den
+                l0 = 1.0 - l1 - l2
+                if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
+                    out[j * nx + i] = True
 
 
 def check_mesh(
