@@ -403,7 +403,7 @@ def _facet_faults(v, tri, normals):
     )
 
 
-def _overreach(v, tri, fi, cloud, centre):
+def _overreach(v, tri, cloud, centre):
     """Share of the mesh's XY area over cells (OVERREACH_CELL spacings wide) that hold no point."""
     vx, vy = v[:, 0], v[:, 1]
     ex, ey = np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1])
@@ -532,7 +532,7 @@ def check_mesh(
         points_over_precision=int((abs_err > precision).sum()) if precision is not None else None,
         mesh_area=faults["area_xy"],
         mesh_area_3d=faults["area_3d"],
-        overreach_fraction=_overreach(v, tri, fi, cloud, centre),
+        overreach_fraction=_overreach(v, tri, cloud, centre),
         holes=len(holes),
         hole_narrowest=holes[0][1] if holes else None,
         hole_sizes=[dict(area=a, width=w) for a, w, _ in holes[:20]],

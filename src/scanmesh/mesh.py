@@ -32,6 +32,8 @@ class Mesh:
         self.vx = np.zeros(vcap)
         self.vy = np.zeros(vcap)
         self.vpin = np.full(vcap, np.nan)
+        # optimise: how far the outline edge leaving each vertex lies outside trimming's outline
+        self.overhang = np.zeros(vcap)
         self.tv = np.full((tcap, 3), -1, np.int32)
         self.tn = np.full((tcap, 3), -1, np.int32)
         self.ts = np.zeros(tcap, np.int64)
@@ -45,7 +47,6 @@ class Mesh:
         self.ctr = np.zeros(N_CTR, np.int64)
         self.ctr[C_PEND] = len(px) if used is None else used
         self.lsq_eps = None  # the least-squares prior weight, fixed by the first global solve
-        self.overhang = None  # optimise: how far the outline edge leaving each vertex lies outside trimming's
 
     @property
     def nv(self):
@@ -62,6 +63,7 @@ class Mesh:
             self.vx = _grow(self.vx, cap, 0.0)
             self.vy = _grow(self.vy, cap, 0.0)
             self.vpin = _grow(self.vpin, cap, np.nan)
+            self.overhang = _grow(self.overhang, cap, 0.0)
         if tneed > len(self.tv):
             cap = max(tneed, 2 * len(self.tv))
             self.tv = _grow(self.tv, cap, -1)

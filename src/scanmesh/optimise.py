@@ -598,10 +598,6 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
-    known = 0 if mesh.overhang is None else len(mesh.overhang)
-    if known < mesh.nv:  # trimming's outline (and any vertex refinement added since): nothing outside it yet
-        mesh.overhang = np.concatenate([mesh.overhang[:known] if known else np.zeros(0), np.zeros(mesh.nv - known)])
-    overhang = mesh.overhang
     total = 0
     for _ in range(COARSEN_PASSES):
         nt, nv = mesh.nt, mesh.nv
@@ -637,7 +633,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
                 hole_of,
                 hole_area,
                 hole_perim,
-                overhang,
+                mesh.overhang,
                 ear,
             )
             made, j = made + m, j + stop
