@@ -49,6 +49,7 @@ REAL = [
     ("Fuji Terrain-RGB, 30 m pixels (m)", "fuji-terrain-rgb/fuji.png", 5.0, dict(pixel_size=30.0), "+z", False),
 ]
 DELAUNAY_MAX_POINTS = 2_000_000  # scipy's Qhull takes ~35 s per 2 M random points
+PEER_MAX_TRIANGLES = 2_000_000  # a raster peer's search stops missing beyond this (~60 s a try on 25 M points)
 
 
 def log(*a):
@@ -122,7 +123,22 @@ def smallest_regular(cloud, precision, extent, params):
 # ---------------------------------------------------------------- peers
 
 
+_RASTERS = {}
+
+
 def rasterize(cloud, spacing):
+    """The raster of ``_rasterize``, kept per cloud and spacing: the raster peers of every precision
+    share it (it takes ~160 s on the 25 M points of `mask`)."""
+    key = (cloud.__array_interface__["data"][0], cloud.shape)
+    if _RASTERS.get("cloud") != key:  # one cloud at a time: a raster is 200 MB at full size
+        _RASTERS.clear()
+        _RASTERS["cloud"] = key
+    if spacing not in _RASTERS:
+        _RASTERS[spacing] = _rasterize(cloud, spacing)
+    return _RASTERS[spacing]
+
+
+def _rasterize(cloud, spacing):
     """z at the centre of each pixel of the given size, from the cloud.
 
     Each pixel takes a least-squares plane through the points of its 3x3
@@ -207,13 +223,23 @@ def height_field_ok(c):
 
 
 def _search(evaluate, lo, hi, precision, steps=9, log_scale=True):
-    """Bisect a threshold in [lo, hi] (larger = coarser) for the coarsest verified result."""
+    """Bisect a threshold in [lo, hi] (larger = coarser) for the coarsest verified result.
+
+    A miss with more than PEER_MAX_TRIANGLES ends the search: every later try is finer, so larger
+    still (on `mask` at 0.05 the raster peers stay at 0.093 from 0.7 M triangles down to their
+    pixels, and the search ran for an hour).  It then returns a row that says so."""
     best = None
     for _ in range(steps):
         mid = np.sqrt(lo * hi) if log_scale else 0.5 * (lo + hi)
         m = evaluate(mid)
         if m["error"] <= precision:
             best, lo = m, mid
+        elif m["triangles"] > PEER_MAX_TRIANGLES and best is None:
+            return dict(
+                name=m["name"],
+                failed=f"no threshold met it within {PEER_MAX_TRIANGLES:,} triangles; at threshold "
+                f"{m['threshold']:.4g} it had {m['triangles']:,} with checked max error {m['checked_error']:.4f}",
+            )
         else:
             hi = mid
     return best
@@ -541,12 +567,14 @@ def peer_rows(name, cloud, spec, extent):
     return dict(precision=p, spacing=spacing, rows=peers)
 
 
-def peer_grid(name, cloud, spec, extent, table, previous=None):
+def peer_grid(name, cloud, spec, extent, table, previous=None, peers=None):
     """At every precision of the paper's table: each peer driven to it, and ours in every Nseg case
     (from ``table``; the report picks the lightest peer that meets it, ``report.meets``). The
     peers of ``previous`` (an earlier run's peer_grid on the same cloud) are reused: they do not
-    depend on scanmesh."""
+    depend on scanmesh; so are those of ``peers``, this run's peer_rows)."""
     known = {row["precision"]: row["peers"] for row in previous or []}
+    if peers:  # the peers section's precision is one of the table's: its peers are already run
+        known.setdefault(peers["precision"], peers["rows"][1:])
     spacing = float(np.sqrt(np.prod(extent) / len(cloud)))
     out = []
     for p in spec["precisions"]:
@@ -653,7 +681,8 @@ def main():
         if "peers" not in skip:
             sec["peers"] = peer_rows(name, cloud, spec, extent)
         if "peergrid" not in skip and "table" in sec:
-            sec["peer_grid"] = peer_grid(name, cloud, spec, extent, sec["table"], sec.get("peer_grid"))
+            known = sec.get("peer_grid"), sec.get("peers")
+            sec["peer_grid"] = peer_grid(name, cloud, spec, extent, sec["table"], *known)
         if "pictures" not in skip:
             sec["picture"] = picture(name, cloud, spec, out)
         with open(os.path.join(out, "results.json"), "w") as fh:
