@@ -127,14 +127,17 @@ _RASTERS = {}
 
 
 def rasterize(cloud, spacing):
-    """The raster of ``_rasterize``, kept per cloud and spacing: the raster peers of every precision
-    share it (it takes ~160 s on the 25 M points of `mask`)."""
+    """(z, x0, y0, seconds) of ``_rasterize``, kept per cloud and spacing: the raster peers of every
+    precision share it (it takes ~160 s on the 25 M points of `mask`); ``seconds`` is the time it
+    took to make, which each peer's time includes."""
     key = (cloud.__array_interface__["data"][0], cloud.shape)
     if _RASTERS.get("cloud") != key:  # one cloud at a time: a raster is 200 MB at full size
         _RASTERS.clear()
         _RASTERS["cloud"] = key
     if spacing not in _RASTERS:
-        _RASTERS[spacing] = _rasterize(cloud, spacing)
+        t = time.perf_counter()
+        z, x0, y0 = _rasterize(cloud, spacing)
+        _RASTERS[spacing] = z, x0, y0, time.perf_counter() - t
     return _RASTERS[spacing]
 
 
@@ -248,9 +251,7 @@ def _search(evaluate, lo, hi, precision, steps=9, log_scale=True):
 def peer_delatin(cloud, precision, spacing):
     from pydelatin import Delatin
 
-    t = time.perf_counter()
-    z, x0, y0 = rasterize(cloud, spacing)
-    t_raster = time.perf_counter() - t
+    z, x0, y0, t_raster = rasterize(cloud, spacing)
     ny = z.shape[0]
 
     def evaluate(thr):
@@ -268,19 +269,19 @@ def peer_delatin(cloud, precision, spacing):
 def peer_martini(cloud, precision, spacing):
     from pymartini import Martini
 
-    t = time.perf_counter()
     ext = max(np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1]))
     size = 2 ** int(np.ceil(np.log2(ext / spacing))) + 1
     size = min(size, 4097)  # martini's grid is square, 2^k + 1; larger does not fit in memory here
     step = ext / (size - 1)
-    z, x0, y0 = rasterize(cloud, step)
+    z, x0, y0, t_raster = rasterize(cloud, step)
+    t = time.perf_counter()
     z = z[:size, :size]
     h, w = z.shape
     # pad the square grid by repeating the edge, and drop the facets over the padding afterwards
     grid = np.pad(z, ((0, size - h), (0, size - w)), mode="edge").astype(np.float32)
     m = Martini(size)
     tile = m.create_tile(grid)
-    t_build = time.perf_counter() - t
+    t_build = time.perf_counter() - t + t_raster
 
     def evaluate(thr):
         t = time.perf_counter()
