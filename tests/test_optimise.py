@@ -375,3 +375,27 @@ def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(mon
     (n_roomy, done_a, tv_a, vz_a), (n_tight, done_b, tv_b, vz_b) = out
     assert n_tight > 8 * max(n_roomy, 1)
     assert done_a == done_b and np.array_equal(tv_a, tv_b) and np.array_equal(vz_a, vz_b)
+
+
+def test_collapses_worked_out_ahead_on_the_cores_give_the_serial_pass(monkeypatch):
+    """think_ahead's answers are used only where no earlier collapse of the batch touched the star:
+    any batch size (1, a few, one batch larger than the pass, where most answers go stale) gives
+    the mesh of the serial pass that works every collapse out in turn."""
+
+    def serial(M, vz, prm, vt, order, marks, u, off, owner):
+        u[: len(order)] = optimise.NOT_AHEAD
+
+    out = {}
+    for batch in ("serial", 1, 7, 4096):
+        if batch == "serial":
+            monkeypatch.setattr(optimise, "think_ahead", serial)
+        else:
+            monkeypatch.undo()
+            monkeypatch.setattr(optimise, "COARSEN_BATCH", batch)
+        mesh, vz, prm = _refined(n=20000, nseg=(10, 8))
+        made = optimise.coarsen(mesh, vz, prm)
+        out[batch] = (made, mesh.tv[mesh.live()].copy(), mesh.ts[mesh.live()].copy())
+    made, tv, ts = out["serial"]
+    assert made > 100
+    for batch in (1, 7, 4096):
+        assert out[batch][0] == made and np.array_equal(out[batch][1], tv) and np.array_equal(out[batch][2], ts)

@@ -14,7 +14,10 @@ low empty ear.  The points are checked before anything changes, so a pass
 never breaks the bound and needs no undo.  The star's points are partitioned
 among the new triangles, back into the star's old ranges where they fit
 (mesh.settle), else at the end of the point arrays.  A pass takes the
-vertices cheapest first (collapse_bounds).
+vertices cheapest first (collapse_bounds), and works out each batch's best
+collapses on the cores first (think_ahead): an answer is used only while no
+earlier collapse of the batch has touched that star, so the result is the
+serial pass's.
 
 ``flip``: data-dependent edge flips.  The diagonal of two live triangles is
 swapped when the other diagonal gives their points a lower max error; this
@@ -42,6 +45,8 @@ from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
 from .mesh import settle
 from .moves import fine, flip_side, on_seam_lines, orient
 from .tolerances import (
+    COARSEN_BATCH,
+    COARSEN_BATCH_POINTS,
     COARSEN_MAX_POINTS,
     COARSEN_MAX_STAR,
     COARSEN_PASSES,
@@ -388,20 +393,36 @@ def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, h
 
 @njit(**NUMBA_OPTS)
 def coarsen_pass(
-    M, vz, prm, vt, deg, order, marks, oe, olive, ctr_e, hole_of, hole_area, hole_perim, overhang, ear_height
+    M,
+    vz,
+    prm,
+    vt,
+    deg,
+    order,
+    marks,
+    oe,
+    olive,
+    ctr_e,
+    hole_of,
+    hole_area,
+    hole_perim,
+    overhang,
+    ear_height,
+    ahead=None,
 ):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
     many, for the ear test; hole_of, hole_area, hole_perim: each vertex's hole and each hole's
     size, kept up to date; overhang: how far the outline edge leaving each vertex may lie outside
     trimming's outline, kept up to date; ear_height 0 turns reflex merges off); returns (collapses made, where it
-    stopped): short of the end when the point arrays need room, to resume there."""
+    stopped): short of the end when the point arrays need room, to resume there. ``ahead``: the
+    answers of ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     star = np.empty(COARSEN_MAX_STAR, np.int64)
     cand = np.empty(COARSEN_MAX_STAR, np.int64)
     bound = np.empty(COARSEN_MAX_STAR)
-    own = np.empty(COARSEN_MAX_POINTS, np.int64)
-    spare = np.empty(COARSEN_MAX_POINTS, np.int64)
+    own = np.empty(COARSEN_MAX_POINTS, np.int8)  # a place in the star: < COARSEN_MAX_STAR
+    spare = np.empty(COARSEN_MAX_POINTS, np.int8)
     made = 0
     for j in range(order.shape[0]):
         v = order[j]
@@ -428,9 +449,17 @@ def coarsen_pass(
         if ctr[C_PEND] + total > px.shape[0]:
             return made, j
         marks[v] &= ALL_FLAGS ^ MARK_COARSEN
-        best_u, owner = _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
+        if ahead is not None and not outline and ahead.u[j] != NOT_AHEAD and ahead.stamp[v] != ahead.batch:
+            # worked out on the cores against this same star: no collapse since has touched it
+            best_u, owner = ahead.u[j], ahead.owner[ahead.off[j] : ahead.off[j] + total]
+        else:
+            best_u, owner = _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
         if best_u < 0:
             continue
+        if ahead is not None:  # every vertex whose star this collapse changes
+            for q in range(ns):
+                for k in range(3):
+                    ahead.stamp[tv[star[q], k]] = ahead.batch
         for q in range(ns):  # live triangles per vertex, after the collapse
             t = star[q]
             if tv[t, 0] == best_u or tv[t, 1] == best_u or tv[t, 2] == best_u:
@@ -572,6 +601,57 @@ def _hole_loops(oe, ne, vx, vy, nv):
     return hole_of, area, perim
 
 
+NOT_AHEAD = -2  # think_ahead's answer for a vertex it left to the pass
+
+Ahead = namedtuple("Ahead", "u off owner stamp batch")
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
+    """_best_candidate for each marked interior vertex of ``order``, on the cores, against the mesh as
+    it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
+    owner[off[j]:]. Only reads the mesh (the scratch is per vertex), so the answers do not depend
+    on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass."""
+    tv, tn, tflag, tc = M[6], M[7], M[13], M[9]
+    n = order.shape[0]
+    total = np.zeros(n, np.int64)
+    for j in prange(n):
+        u[j] = NOT_AHEAD
+        v = order[j]
+        if vt[v] < 0 or not (marks[v] & MARK_COARSEN):
+            continue
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
+        ns = _star(tv, tn, tflag, vt[v], v, star)
+        if ns < 3:
+            continue
+        for q in range(ns):
+            total[j] += tc[star[q]]
+        if total[j] > COARSEN_MAX_POINTS:
+            total[j] = 0
+    s = 0
+    for j in range(n):  # room for the answer's owners and the candidate scans' spare
+        off[j] = s
+        if total[j] > 0 and s + 2 * total[j] <= owner.shape[0]:
+            s += 2 * total[j]
+        else:
+            total[j] = 0
+    for j in prange(n):
+        if total[j] == 0:
+            continue
+        v = order[j]
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
+        cand = np.empty(COARSEN_MAX_STAR, np.int64)
+        bound = np.empty(COARSEN_MAX_STAR)
+        ns = _star(tv, tn, tflag, vt[v], v, star)
+        nc = _neighbours(tv, star, ns, v, cand)
+        mine = owner[off[j] : off[j] + total[j]]
+        best, held = _best_candidate(
+            M, vz, star, ns, v, cand, nc, prm, bound, mine, owner[off[j] + total[j] : off[j] + 2 * total[j]]
+        )
+        mine[:] = held  # the answer in the first half, wherever the scans left it
+        u[j] = best
+
+
 @njit(parallel=True, **NUMBA_OPTS)
 def collapse_bounds(M, vz, prm, vt, order):
     """For each vertex of ``order``: the least lower bound, over its neighbours, of the error a
@@ -618,14 +698,23 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm)[order]]
         order = order[np.argsort(collapse_bounds(mesh.arrays(), vz, prm, vt, order), kind="stable")]
         made, j = 0, 0
+        u = np.empty(COARSEN_BATCH, np.int64)
+        off = np.empty(COARSEN_BATCH, np.int64)
+        owner = np.empty(COARSEN_BATCH_POINTS, np.int8)  # places in a star, as coarsen_pass's own
+        stamp = np.full(nv, -1, np.int64)
+        batch = 0
         while j < len(order):
+            # the next batch's collapses worked out on the cores, then made in order (tolerances.COARSEN_BATCH)
+            part = order[j : j + COARSEN_BATCH]
+            batch += 1
+            think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
             m, stop = coarsen_pass(
                 mesh.arrays(),
                 vz,
                 prm,
                 vt,
                 deg,
-                order[j:],
+                part,
                 marks,
                 oe,
                 olive,
@@ -635,9 +724,10 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
                 hole_perim,
                 mesh.overhang,
                 ear,
+                Ahead(u, off, owner, stamp, batch),
             )
             made, j = made + m, j + stop
-            if j < len(order):
+            if stop < len(part):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
         total += made
         if made == 0:
@@ -742,12 +832,24 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each tria
     return made, nt
 
 
+@njit(parallel=True, **NUMBA_OPTS)
+def measure_marked(M, vz, err_t, marks):
+    """err_t of each live triangle with a corner marked for flips, where still unknown, on the cores:
+    the numbers the sweep would measure one by one as it reaches them."""
+    tv, tflag, ctr = M[6], M[13], M[16]
+    for t in prange(ctr[C_NT]):
+        if err_t[t] < 0.0 and not (tflag[t] & FILTERED):
+            if (marks[tv[t, 0]] | marks[tv[t, 1]] | marks[tv[t, 2]]) & MARK_FLIP:
+                err_t[t] = _tri_error(M, vz, t)
+
+
 def flip(mesh, vz, prm, marks=None, tune=TUNING):
     """Sweeps of ``flip_pass`` until one flips nothing (at most FLIP_SWEEPS); returns the flips."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
     err_t = np.full(mesh.nt, -1.0)  # unknown yet
     total = 0
     for _ in range(FLIP_SWEEPS):
+        measure_marked(mesh.arrays(), vz, err_t, marks)
         made, stop = 0, 0
         while True:
             m, stop = flip_pass(mesh.arrays(), vz, err_t, prm.area_floor, tune, marks, stop)

@@ -76,6 +76,12 @@ LOCAL_RINGS = 2
 COARSEN_PASSES = 3
 COARSEN_MAX_STAR = 24
 COARSEN_MAX_POINTS = 100000
+# A coarsening pass works out the next COARSEN_BATCH vertices' best collapses on the cores, against
+# the mesh as it is, then makes them in order, using each answer only when no collapse before it in
+# the batch touched that vertex's star (else it works it out again): the serial pass's result,
+# byte for byte. COARSEN_BATCH_POINTS caps the point-owner room the batch's answers keep.
+COARSEN_BATCH = 64
+COARSEN_BATCH_POINTS = 2_000_000
 # An outline vertex at a reflex corner merges along the outline (the mesh grows over the empty ear
 # it leaves) when the new side stays within EAR_HEIGHT_REL x the closeness floor of trimming's
 # outline (ear heights add up along the outline: Mesh.overhang), no other part of the outline enters
