@@ -380,22 +380,24 @@ def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(mon
 def test_collapses_worked_out_ahead_on_the_cores_give_the_serial_pass(monkeypatch):
     """think_ahead's answers are used only where no earlier collapse of the batch touched the star:
     any batch size (1, a few, one batch larger than the pass, where most answers go stale) gives
-    the mesh of the serial pass that works every collapse out in turn."""
+    the mesh of the serial pass that works every collapse out in turn (as on one thread)."""
+    answered = []
+    think = optimise.think_ahead
 
-    def serial(M, vz, prm, vt, order, marks, u, off, owner):
-        u[: len(order)] = optimise.NOT_AHEAD
+    def counting(M, vz, prm, vt, order, marks, u, off, owner):
+        think(M, vz, prm, vt, order, marks, u, off, owner)
+        answered.append(int((u[: len(order)] >= 0).sum()))  # collapses it found
 
+    monkeypatch.setattr(optimise, "think_ahead", counting)
     out = {}
     for batch in ("serial", 1, 7, 4096):
-        if batch == "serial":
-            monkeypatch.setattr(optimise, "think_ahead", serial)
-        else:
-            monkeypatch.undo()
+        monkeypatch.setattr(optimise, "_use_cores", lambda on=batch != "serial": on)
+        if batch != "serial":
             monkeypatch.setattr(optimise, "COARSEN_BATCH", batch)
         mesh, vz, prm = _refined(n=20000, nseg=(10, 8))
         made = optimise.coarsen(mesh, vz, prm)
         out[batch] = (made, mesh.tv[mesh.live()].copy(), mesh.ts[mesh.live()].copy())
     made, tv, ts = out["serial"]
-    assert made > 100
+    assert made > 100 and sum(answered) > made  # the batched runs found their collapses ahead
     for batch in (1, 7, 4096):
         assert out[batch][0] == made and np.array_equal(out[batch][1], tv) and np.array_equal(out[batch][2], ts)

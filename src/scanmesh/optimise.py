@@ -38,7 +38,7 @@ the mesh valid: conforming, up, every covered point within the precision.
 from collections import namedtuple
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from .fit import c0_errors, facet_plane, triangle_error
 from .layout import ALL_FLAGS, C_NT, C_PEND, DIRTY, FILTERED
@@ -674,6 +674,13 @@ def collapse_bounds(M, vz, prm, vt, order):
     return out
 
 
+def _use_cores():
+    """Whether coarsening works its collapses out ahead on the cores: not on one thread, where each
+    answer a later collapse makes stale would only be worked out twice (the tiled runs' workers get
+    one thread each)."""
+    return get_num_threads() > 1
+
+
 def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
@@ -703,11 +710,15 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         owner = np.empty(COARSEN_BATCH_POINTS, np.int8)  # places in a star, as coarsen_pass's own
         stamp = np.full(nv, -1, np.int64)
         batch = 0
+        cores = _use_cores()
         while j < len(order):
-            # the next batch's collapses worked out on the cores, then made in order (tolerances.COARSEN_BATCH)
-            part = order[j : j + COARSEN_BATCH]
-            batch += 1
-            think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
+            ahead = None
+            part = order[j:]
+            if cores:  # the next batch's collapses worked out on the cores, then made in order
+                part = order[j : j + COARSEN_BATCH]
+                batch += 1
+                think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
+                ahead = Ahead(u, off, owner, stamp, batch)
             m, stop = coarsen_pass(
                 mesh.arrays(),
                 vz,
@@ -724,7 +735,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
                 hole_perim,
                 mesh.overhang,
                 ear,
-                Ahead(u, off, owner, stamp, batch),
+                ahead,
             )
             made, j = made + m, j + stop
             if stop < len(part):

@@ -38,6 +38,7 @@ import tempfile
 import time
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -465,11 +466,21 @@ def _sub(sv, p):
     return sv._replace(gx=sv.gx[p.cols[0] : p.cols[1] + 1], gy=sv.gy[p.rows[0] : p.rows[1] + 1])
 
 
-def mesh_seam(p, sv, o, pins):
+def _share_cores(threads):
+    """numba's threads for this task (the calling thread's own setting): a worker's share of the
+    machine's cores, so workers that each run a thread per core do not oversubscribe them (the
+    kernels launched often, coarsening's batches, then wait on descheduled threads)."""
+    if threads:
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+
+
+def mesh_seam(p, sv, o, pins, threads=None):
     """Step 3: a corner's patch or a seam segment's strip meshed by our method without the optimise
     stage (no triangle crosses its seam lines), ``pins`` (centred x, y, z) pinned first; returns its
     vertices on its seam lines (centred x, y, z). Without points to mesh, the start grid's vertices on
-    the lines, at heights interpolated between the pins (0 without any), so both sides still agree."""
+    the lines, at heights interpolated between the pins (0 without any), so both sides still agree.
+    ``threads``: numba's threads for it (_share_cores)."""
+    _share_cores(threads)
     cloud = _load(p.name)
     meth = dataclasses.replace(METHODS[o.method], optimise=())
     seams = Seams(p.lines, pins, False)
@@ -489,9 +500,10 @@ def mesh_seam(p, sv, o, pins):
     return np.column_stack([xy, line_heights(xy, pins)])
 
 
-def mesh_tile(p, sv, o, xyz):
+def mesh_tile(p, sv, o, xyz, threads=None):
     """Step 4: one tile with its seam vertices pinned and its seams locked; returns its
     Triangulation (None when it holds too few points to mesh)."""
+    _share_cores(threads)
     cloud = _load(p.name)
     if len(cloud) < 3:
         return None
@@ -543,7 +555,9 @@ def triangulate_tiled(
         t = time.perf_counter()
         client, cluster = _client(scheduler, workers, processes)
         try:
-            results = _mesh_parts(client, pieces, sv, o, cols, rows)
+            # a local cluster's workers share this machine's cores; a real cluster's keep their own
+            threads = None if scheduler else max(1, (os.cpu_count() or 1) // workers)
+            results = _mesh_parts(client, pieces, sv, o, cols, rows, threads)
         finally:
             client.close()
             if cluster is not None:
@@ -559,12 +573,13 @@ def triangulate_tiled(
     return result
 
 
-def _mesh_parts(client, pieces, sv, o, cols, rows):
+def _mesh_parts(client, pieces, sv, o, cols, rows, threads=None):
     """Steps 3 and 4 on the cluster: the corners, then every seam segment pinned at its corners, then
-    the tiles pinned on their seams; returns the tiles' Triangulations."""
+    the tiles pinned on their seams; returns the tiles' Triangulations. ``threads``: numba's threads
+    per task (None: the workers' own)."""
     corners, vertical, horizontal, tiles = pieces
     none = np.empty((0, 3))
-    futures = {key: client.submit(mesh_seam, p, sv, o, none, pure=False) for key, p in corners.items()}
+    futures = {key: client.submit(mesh_seam, p, sv, o, none, threads, pure=False) for key, p in corners.items()}
     corner_z = {}
     for key, xyz in zip(futures, client.gather(list(futures.values())), strict=True):
         p = corners[key]
@@ -577,15 +592,15 @@ def _mesh_parts(client, pieces, sv, o, cols, rows):
 
     seg = {}
     for (k, b), p in vertical.items():
-        seg["v", k, b] = client.submit(mesh_seam, p, sv, o, pins((k, b), (k, b + 1)), pure=False)
+        seg["v", k, b] = client.submit(mesh_seam, p, sv, o, pins((k, b), (k, b + 1)), threads, pure=False)
     for (j, a), p in horizontal.items():
-        seg["h", j, a] = client.submit(mesh_seam, p, sv, o, pins((a, j), (a + 1, j)), pure=False)
+        seg["h", j, a] = client.submit(mesh_seam, p, sv, o, pins((a, j), (a + 1, j)), threads, pure=False)
     seam = dict(zip(seg, client.gather(list(seg.values())), strict=True))
     futures = []
     for (a, b), p in tiles.items():
         xyz = [seam[key] for key in (("v", a, b), ("v", a + 1, b), ("h", b, a), ("h", b + 1, a)) if key in seam]
         xyz = np.unique(np.concatenate(xyz), axis=0) if xyz else none
-        futures.append(client.submit(mesh_tile, p, sv, o, xyz, pure=False))
+        futures.append(client.submit(mesh_tile, p, sv, o, xyz, threads, pure=False))
     return client.gather(futures)
 
 
