@@ -303,10 +303,13 @@ def boundary_loops(verts, tri):
 
 
 def _grid_for(xmin, ymin, xmax, ymax, n_items):
-    """A square bucket grid over a box with about two items per bucket."""
+    """A square bucket grid over a box with two buckets per item: a facet's bounding box then
+    overlaps few buckets beyond its own, so a point tests few facets (locating the 25 M points of
+    the scale benchmark against 55 k facets: 2.6-3.3 s at two items per bucket, 1.9 s here; the
+    same facets found, as each point takes the first facet in index order that holds it)."""
     ex = max(xmax - xmin, 1e-12)
     ey = max(ymax - ymin, 1e-12)
-    w = max(np.sqrt(ex * ey / max(n_items / 2.0, 1.0)), 1e-12)
+    w = max(np.sqrt(ex * ey / max(2.0 * n_items, 1.0)), 1e-12)
     nx = int(min(max(np.ceil(ex / w), 1), 4096))
     ny = int(min(max(np.ceil(ey / w), 1), 4096))
     w = max(ex / nx, ey / ny) * (1 + 1e-12)
