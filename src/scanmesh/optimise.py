@@ -306,6 +306,13 @@ def _commit(M, star, ns, v, u, vt, owner):
     vt[v] = -1
 
 
+# What a coarsening pass keeps of the outline: its edges (oe), whether each is still there (olive)
+# and how many (ctr_e), for the ear test; each vertex's hole and each hole's area and perimeter;
+# how far the outline edge leaving each vertex may lie outside trimming's (overhang); the ear
+# height reflex merges may add up to (0: no reflex merges)
+Outline = namedtuple("Outline", "oe olive ctr_e hole_of hole_area hole_perim overhang ear_height")
+
+
 @njit(**NUMBA_OPTS)
 def _ear_clear(vx, vy, oe, olive, ne, b, v, a):
     """Whether no other part of the outline enters the ear (b, v, a) (clockwise: v is a reflex
@@ -355,7 +362,7 @@ def _merged_hole(vx, vy, area, perim, b, v, a):
 
 
 @njit(**NUMBA_OPTS)
-def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, hole_perim, overhang, ear_height):
+def _outline_move(M, prm, v, t0, deg, star, ol):
     """For an outline vertex v: its fan into star, and the outline neighbours (a, b) it may merge
     into along the outline b -> v -> a (mesh on the left); (count, a, b), count -1 when it may not.
 
@@ -364,8 +371,9 @@ def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, h
     over the empty ear (b, v, a): only when the new side b -> a stays within ear_height of the
     outline trimming made (overhang: how far each outline edge, by the vertex it leaves, may already
     lie outside it, plus the ear's height), no other part of the outline enters the ear, and a hole
-    it shrinks stays at least --min-hole wide (4 area / perimeter)."""
+    it shrinks stays at least --min-hole wide (4 area / perimeter). ``ol``: the Outline."""
     vx, vy, tv = M[3], M[4], M[6]
+    overhang, ear_height = ol.overhang, ol.ear_height
     ns = _open_star(tv, M[7], M[13], t0, v, star)
     if ns < 2 or ns != deg[v]:
         return -1, -1, -1  # the outline touches itself at v (two fans): merging one would leave the other
@@ -381,43 +389,24 @@ def _outline_move(M, prm, v, t0, deg, star, oe, olive, ne, hole_of, hole_area, h
     if turn < 0.0:
         if -turn > (ear_height - max(overhang[b], overhang[v])) * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
             return -1, -1, -1
-        h = hole_of[v]
+        h = ol.hole_of[v]
         if h >= 0:
-            area, perim = _merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
+            area, perim = _merged_hole(vx, vy, ol.hole_area[h], ol.hole_perim[h], b, v, a)
             if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + HOLE_MARGIN_REL) * perim:
                 return -1, -1, -1
-        if not _ear_clear(vx, vy, oe, olive, ne, b, v, a):
+        if not _ear_clear(vx, vy, ol.oe, ol.olive, ol.ctr_e[0], b, v, a):
             return -1, -1, -1
     return ns, a, b
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(
-    M,
-    vz,
-    prm,
-    vt,
-    deg,
-    order,
-    marks,
-    oe,
-    olive,
-    ctr_e,
-    hole_of,
-    hole_area,
-    hole_perim,
-    overhang,
-    ear_height,
-    ahead=None,
-):
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, ahead=None):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
-    vertex, deg: how many; oe/olive/ctr_e: the outline's edges, whether each is still there, how
-    many, for the ear test; hole_of, hole_area, hole_perim: each vertex's hole and each hole's
-    size, kept up to date; overhang: how far the outline edge leaving each vertex may lie outside
-    trimming's outline, kept up to date; ear_height 0 turns reflex merges off); returns (collapses made, where it
+    vertex, deg: how many; ol: the Outline, kept up to date); returns (collapses made, where it
     stopped): short of the end when the point arrays need room, to resume there. ``ahead``: the
     answers of ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
+    hole_of, hole_area, hole_perim, overhang = ol.hole_of, ol.hole_area, ol.hole_perim, ol.overhang
     star = np.empty(COARSEN_MAX_STAR, np.int64)
     cand = np.empty(COARSEN_MAX_STAR, np.int64)
     bound = np.empty(COARSEN_MAX_STAR)
@@ -435,9 +424,7 @@ def coarsen_pass(
         if ns >= 3:  # an interior vertex: into any neighbour
             nc = _neighbours(tv, star, ns, v, cand)
         elif outline:  # along the outline, into either outline neighbour
-            ns, cand[0], cand[1] = _outline_move(
-                M, prm, v, t0, deg, star, oe, olive, ctr_e[0], hole_of, hole_area, hole_perim, overhang, ear_height
-            )
+            ns, cand[0], cand[1] = _outline_move(M, prm, v, t0, deg, star, ol)
             nc = 2 if ns > 0 else 0
         if nc == 0:
             continue
@@ -477,7 +464,7 @@ def coarsen_pass(
             turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
             ear = -turn / np.hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
             overhang[b] = max(overhang[b], overhang[v]) + ear
-            _outline_merge(oe, olive, ctr_e, b, v, a)
+            _outline_merge(ol.oe, ol.olive, ol.ctr_e, b, v, a)
         _commit(M, star, ns, v, best_u, vt, owner)
         for q in range(ns):
             if not (M[13][star[q]] & FILTERED):
@@ -696,6 +683,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         hole_of, hole_area, hole_perim = _hole_loops(oe, int(ctr_e[0]), mesh.vx, mesh.vy, nv)
         # reflex merges test the ear against the whole outline: off when that is too long to scan
         ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
+        ol = Outline(oe, olive, ctr_e, hole_of, hole_area, hole_perim, mesh.overhang, ear)
         # the collapses that look cheapest go first: by the least bound of the error each vertex's
         # collapse leaves (outline vertices first), then by the points of its star (fewest first).
         # Measured on 1 M point clouds, the four Nseg cases of Tables 3, 7 and 9: fewer triangles in
@@ -719,24 +707,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
                 batch += 1
                 think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
                 ahead = Ahead(u, off, owner, stamp, batch)
-            m, stop = coarsen_pass(
-                mesh.arrays(),
-                vz,
-                prm,
-                vt,
-                deg,
-                part,
-                marks,
-                oe,
-                olive,
-                ctr_e,
-                hole_of,
-                hole_area,
-                hole_perim,
-                mesh.overhang,
-                ear,
-                ahead,
-            )
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, part, marks, ol, ahead)
             made, j = made + m, j + stop
             if stop < len(part):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
