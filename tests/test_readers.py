@@ -41,7 +41,7 @@ def test_las_read_in_chunks_equals_a_whole_read(ext, tmp_path, monkeypatch):
     read, with the class and return filters applied chunk by chunk, and the same counts."""
     import laspy
 
-    from scanmesh import read
+    from scanmesh import read_las
 
     rng = np.random.default_rng(7)
     pts = sample("first", 2500, seed=6)
@@ -55,7 +55,7 @@ def test_las_read_in_chunks_equals_a_whole_read(ext, tmp_path, monkeypatch):
     las.write(tmp_path / f"p.{ext}")
     whole = laspy.read(tmp_path / f"p.{ext}")
     xyz = np.column_stack([whole.x, whole.y, whole.z])
-    monkeypatch.setattr(read, "LAS_CHUNK_POINTS", 333)  # 8 chunks, the last one short
+    monkeypatch.setattr(read_las, "LAS_CHUNK_POINTS", 333)  # 8 chunks, the last one short
     for classes, returns, keep in [
         (None, "all", np.ones(len(pts), bool)),
         ({2, 9}, "all", np.isin(whole.classification, [2, 9])),
@@ -63,7 +63,7 @@ def test_las_read_in_chunks_equals_a_whole_read(ext, tmp_path, monkeypatch):
         ({2}, "last", (np.asarray(whole.classification) == 2) & (whole.return_number == whole.number_of_returns)),
     ]:
         meta = {}
-        got = read._read_las(tmp_path / f"p.{ext}", classes, returns, meta)
+        got = read_las.read_las(tmp_path / f"p.{ext}", classes, returns, meta)
         assert got.dtype == np.float64 and got.flags.c_contiguous
         assert np.array_equal(got, xyz[keep]), (classes, returns)
         assert meta["points_in_file"] == len(pts) and meta["points_filtered_out"] == int((~keep).sum())

@@ -19,7 +19,6 @@ import tempfile
 import numpy as np
 
 from .errors import InputError, require_extra
-from .tolerances import LAS_CHUNK_POINTS
 
 TEXT_EXTENSIONS = {".xyz", ".txt", ".csv", ".asc", ".pts"}
 
@@ -145,7 +144,9 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
         raise InputError(f"{path}: --classes and --returns apply to LAS/LAZ files only, this is {kind.upper()}")
     meta = {"format": kind, "units": None}
     if kind == "las":
-        pts = _read_las(path, classes, returns, meta)
+        from .read_las import read_las  # numba: loaded only for LAS/LAZ
+
+        pts = read_las(path, classes, returns, meta)
     elif kind in ("png", "tiff"):
         pts = _read_raster(path, kind, dem_encoding, pixel_size, meta)
     else:
@@ -190,88 +191,6 @@ def _read_ply(path):
     except Exception as exc:  # plyfile raises several types for truncated/garbled files
         raise InputError(f"{path}: unreadable PLY file ({exc})") from None
     return pts
-
-
-LINEAR_UNITS = {9001: "metre", 9002: "foot", 9003: "US survey foot", 9030: "nautical mile", 9036: "kilometre"}
-
-
-def las_units(header):
-    """The linear unit of a LAS file's coordinate system, from its GeoTIFF keys or WKT (None if unknown)."""
-    import re
-
-    for vlr in header.vlrs:
-        for key in getattr(vlr, "geo_keys", []) or []:
-            if key.id == 3076 and key.value_offset in LINEAR_UNITS:  # ProjLinearUnitsGeoKey
-                return LINEAR_UNITS[key.value_offset]
-            if key.id == 3072 and (32601 <= key.value_offset <= 32660 or 32701 <= key.value_offset <= 32760):
-                return "metre"  # a WGS 84 UTM zone
-    for vlr in header.vlrs:
-        wkt = getattr(vlr, "string", None)
-        if isinstance(wkt, bytes):
-            wkt = wkt.decode("ascii", "replace")
-        if wkt:
-            units = re.findall(r'UNIT\["([^"]+)"', wkt)
-            if units:
-                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(
-                    units[-1].lower(), units[-1]
-                )
-    return None
-
-
-def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all"):
-    """A LAS/LAZ file's kept points as (m, 3) float64 arrays of about ``size`` points, in file order,
-    then (points in the file, units). Chunks of a LAZ file decompress on every core (lazrs)."""
-    import laspy
-
-    try:
-        with laspy.open(path) as f:
-            units = las_units(f.header)
-            n = 0
-            for p in f.chunk_iterator(size):
-                n += len(p)
-                keep = None
-                if classes is not None:
-                    keep = np.isin(np.asarray(p.classification), np.asarray(list(classes)))
-                if returns != "all":
-                    rn = np.asarray(p.return_number)
-                    first_last = rn == 1 if returns == "first" else rn == np.asarray(p.number_of_returns)
-                    keep = first_last if keep is None else keep & first_last
-                xyz = np.empty((len(p), 3))
-                xyz[:, 0], xyz[:, 1], xyz[:, 2] = p.x, p.y, p.z
-                yield xyz if keep is None else xyz[keep]
-    except InputError:
-        raise
-    except Exception as exc:  # laspy raises LaspyException and others for damaged files
-        raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
-    return n, units
-
-
-def _read_las(path, classes=None, returns="all", meta=None):
-    """The kept points, filled chunk by chunk into one array: the file's records never sit in
-    memory whole (a whole read held about 4x the cloud at its peak, and decompressed on one core)."""
-    import laspy
-
-    try:
-        with laspy.open(path) as f:
-            announced = int(f.header.point_count)
-    except Exception as exc:
-        raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
-    pts = np.empty((announced, 3))
-    k = 0
-    it = las_chunks(path, LAS_CHUNK_POINTS, classes, returns)
-    while True:
-        try:
-            xyz = next(it)
-        except StopIteration as stop:
-            n, units = stop.value
-            break
-        if k + len(xyz) > announced:
-            raise InputError(f"{path}: unreadable LAS/LAZ file (more points than the header's {announced:,})")
-        pts[k : k + len(xyz)] = xyz
-        k += len(xyz)
-    if meta is not None:
-        meta.update(units=units, points_in_file=int(n), points_filtered_out=int(n - k))
-    return pts[:k]
 
 
 def _read_pcd(path):

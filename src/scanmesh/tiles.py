@@ -130,7 +130,7 @@ def chunks(path, size=TILE_CHUNK_POINTS):
     if kind == "npy":
         yield from _npy_chunks(path, size)
     elif kind == "las":
-        from .read import las_chunks
+        from .read_las import las_chunks
 
         yield from las_chunks(path, size)
     elif kind == "text":

@@ -227,7 +227,7 @@ BUDGET_STEP_REL = 0.05
 BUDGET_MAX_RUNS = 24
 BUDGET_START = 1.0
 
-# LAS/LAZ files are read this many points at a time into one array (read.las_chunks): lazrs
+# LAS/LAZ files are read this many points at a time into one array (read_las.read_las): lazrs
 # decompresses a read's LAZ chunks on every core. Measured on `first` (13.9 M points, 117 MB LAZ):
 # 2.3-3.0 s and 425 MB at 1 M (0.25 M: 3.5 s; 4 M: 3.6 s), against 4.9-6.1 s and 1,138 MB read whole.
 LAS_CHUNK_POINTS = 1_000_000
