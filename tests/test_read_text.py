@@ -157,3 +157,57 @@ def test_fuzz_against_loadtxt(tmp_path, tokens, delim):
     p = tmp_path / "t.txt"
     p.write_text("".join(tokens))
     assert _same(parse(p, 0, delim, (0, 1, 2)), _loadtxt(p, delim))
+
+
+def _both_ways(text, delim, cols=(0, 1, 2)):
+    buf = text.encode("latin-1")
+    return [read_text._parse_range(buf, 0, len(buf), delim, cols, fast) for fast in (True, False)]
+
+
+FIELDS = ["1", "-2.5", "3e2", "4E-3", "0", "-0", "+0.0", ".5", "5.", "-.0", "007", "1e22", "7e23", "9e-23", "123456.7e-9"]
+HOSTILE = ["1e", "1.2.3", "+", "12345678901234567", "1e400", "x", "#c", "//c", "/", "\x00", "\xe9", "", "1e0001"]
+LINES = st.builds(
+    lambda fields, sep, end: sep.join(fields) + end,
+    st.lists(st.sampled_from(FIELDS) | st.sampled_from(HOSTILE), max_size=5),
+    st.sampled_from([" ", "\t", "  ", ",", ", ", ";", " ,"]),
+    st.sampled_from(["\n", "\r\n", "\r", "", " \n", "# c\n", "\r \n"]),
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.lists(LINES, max_size=8).map("".join),
+    st.sampled_from([None, ",", ";"]),
+    st.sampled_from([(0, 1, 2), (2, 0, 1), (1, 3, 0)]),
+)
+def test_one_pass_lines_read_what_the_careful_path_reads(text, delim, cols):
+    """_fast_line takes a line only when it reads it as _parse_piece's careful path does: the same
+    rows bit for bit (signed zeros included) or the same refusal, on plain and hostile lines alike."""
+    fast, careful = _both_ways(text, delim, cols)
+    assert (fast is None) == (careful is None)
+    if fast is not None:
+        assert fast.shape == careful.shape and np.array_equal(fast, careful, equal_nan=True)
+        assert np.array_equal(np.signbit(fast), np.signbit(careful))
+
+
+def test_the_one_pass_takes_plain_lines():
+    """Plain lines are read by _fast_line (rows written without the careful path), the rest declined."""
+    which = np.array([0, 1, 2], np.int64)
+    for line, delim, taken in [
+        ("1.5 -2 3e2\n", 0, True),
+        ("  1\t2 3  \r\n", 0, True),
+        ("1, 2 ,3,abc\n", ord(","), False),
+        ("1,2,3,4\n", ord(","), True),
+        ("1 2 3 # c\n", 0, False),
+        ("1 2\n", 0, False),
+        ("\n", 0, False),
+        ("1 2 12345678901234567\n", 0, False),
+    ]:
+        buf = np.frombuffer(line.encode(), np.uint8)
+        flat = np.full(3, np.nan)
+        nxt = read_text._fast_line(buf, 0, len(buf), delim, which, flat, 0, read_text.P10)
+        assert (nxt == len(buf)) == taken, line
+        if taken:
+            assert np.array_equal(
+                flat, np.loadtxt([line], delimiter=chr(delim) if delim else None, usecols=(0, 1, 2))
+            ), line

@@ -3,6 +3,10 @@
 The file is mapped and cut at line ends into TEXT_CHUNKS pieces, parsed in
 parallel by one numba kernel; each piece's rows land at their place in the
 output, so the rows keep the file's order whatever the number of threads.
+A plain line (numbers of at most 15 digits on Clinger's path, blanks, the
+delimiter, CR LF) is read in one pass (``_fast_line``: 400 MB of `first`
+in 0.75 s on 2 cores, against 1.38 s by the careful path alone); any other
+line goes to the careful path below, which reads it as before.
 
 Every number is the double that Python's ``float`` (and numpy's
 ``loadtxt``) makes of it, correctly rounded. A decimal m x 10^e with at
@@ -32,6 +36,11 @@ from .tolerances import NUMBA_OPTS, TEXT_CHUNK_BYTES, TEXT_CHUNKS, TEXT_SLOW_TOK
 _SLOW_CHARS = frozenset("0123456789+-.eEnNaAiIfFtTyY")
 
 OK, FAIL = 0, 1
+
+# delimiters whose lines the one-pass _fast_line leaves to the careful path: blanks (it skips them
+# around fields), bytes of a number (it would read them as one) and comment starts (they end the
+# data before any split)
+FAST_DELIM_REFUSED = " \t+-.0123456789eE#/"
 
 # 10^e for e in [P10_MIN, P10_MAX] as double-doubles (hi, lo), hi + lo within 2^-106 of 10^e; both
 # parts stay normal doubles over this range, and the exact powers 10^0..10^22 have lo = 0
@@ -169,14 +178,131 @@ def _is_space(c):
 
 
 @njit(**NUMBA_OPTS)
-def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10):
+def _fast_number(buf, p, end, p10):
+    """The plain decimal at buf[p:] (sign, at most 15 significant digits, one point, an exponent that
+    keeps it on Clinger's path) in one pass, as _number computes it: (value, end of the token), or
+    (nan, -1) for anything else (the line is then left to _parse_piece's careful path)."""
+    neg = False
+    if p < end and (buf[p] == 43 or buf[p] == 45):  # + -
+        neg = buf[p] == 45
+        p += 1
+    m = 0
+    nd = 0
+    e10 = 0
+    digits = False
+    while p < end:  # the integer part
+        d = np.int64(buf[p]) - 48
+        if d < 0 or d > 9:
+            break
+        digits = True
+        if m > 0 or d > 0:
+            nd += 1
+        m = m * 10 + d
+        p += 1
+    if p < end and buf[p] == 46:  # the decimal point
+        p += 1
+        while p < end:
+            d = np.int64(buf[p]) - 48
+            if d < 0 or d > 9:
+                break
+            digits = True
+            if m > 0 or d > 0:
+                nd += 1
+            m = m * 10 + d
+            e10 -= 1
+            p += 1
+    if not digits or nd > 15:
+        return np.nan, -1
+    if p < end and (buf[p] == 101 or buf[p] == 69):  # e E
+        p += 1
+        eneg = False
+        if p < end and (buf[p] == 43 or buf[p] == 45):
+            eneg = buf[p] == 45
+            p += 1
+        x = 0
+        nx = 0
+        while p < end and 48 <= buf[p] <= 57 and nx < 4:
+            x = x * 10 + (np.int64(buf[p]) - 48)
+            nx += 1
+            p += 1
+        if nx == 0 or nx == 4:
+            return np.nan, -1
+        e10 += -x if eneg else x
+    if m == 0:
+        return -0.0 if neg else 0.0, p
+    if not -22 <= e10 <= 22:
+        return np.nan, -1
+    v = np.float64(m) * p10[e10 - P10_MIN, 0] if e10 >= 0 else np.float64(m) / p10[-e10 - P10_MIN, 0]
+    return -v if neg else v, p
+
+
+@njit(**NUMBA_OPTS)
+def _fast_line(buf, pos, end, delim, which, flat, row, p10):
+    """The line at buf[pos:] in one pass when it is plain (numbers, blanks, ``delim``, CR LF): its
+    needed fields into flat[3 * row:], and where the next line starts; -1 (flat untouched where it
+    matters: the careful path writes the row again) for any other line: a comment, a blank line,
+    a short row, a byte or a number the fast pass does not take."""
+    need = which.shape[0]
+    field = 0
+    got = 0
+    p = pos
+    while True:
+        while p < end and (buf[p] == 32 or buf[p] == 9):
+            p += 1
+        if delim == 0 and (p >= end or buf[p] == 10 or buf[p] == 13):
+            break
+        if field < need and which[field] >= 0:
+            v, q = _fast_number(buf, p, end, p10)
+            if q < 0:
+                return -1
+            flat[row * 3 + which[field]] = v
+            got += 1
+            p = q
+        else:  # a field not read: any plain bytes
+            while p < end:
+                b = buf[p]
+                if b == 32 or b == 9 or b == 10 or b == 13 or b == delim:
+                    break
+                if not (48 <= b <= 57 or b == 46 or b == 43 or b == 45 or b == 101 or b == 69):
+                    return -1
+                p += 1
+        field += 1
+        if delim != 0:
+            while p < end and (buf[p] == 32 or buf[p] == 9):
+                p += 1
+            if p < end and buf[p] == delim:
+                p += 1
+                continue
+            break
+        if p < end and not (buf[p] == 32 or buf[p] == 9 or buf[p] == 10 or buf[p] == 13):
+            return -1  # a number run into other bytes
+    if got < 3:
+        return -1
+    if p >= end:
+        return end
+    if buf[p] == 10:
+        return p + 1
+    if buf[p] == 13 and (p + 1 == end or buf[p + 1] == 10):
+        return min(end, p + 2)
+    return -1
+
+
+@njit(**NUMBA_OPTS)
+def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
     """Parse the lines of buf[start:end] into flat (rows of 3) from row row0; the tokens for ``float`` go to
-    slow[c] as (start, end, flat index). Returns (rows, slow tokens, status)."""
+    slow[c] as (start, end, flat index). Returns (rows, slow tokens, status). With ``fast``, each line is
+    first offered to _fast_line, the careful path reading only the lines it declines."""
     need = which.shape[0]
     row = row0
     ns = 0
     pos = start
     while pos < end:
+        if fast:
+            nxt = _fast_line(buf, pos, end, delim, which, flat, row, p10)
+            if nxt >= 0:
+                row += 1
+                pos = nxt
+                continue
         le = pos
         while le < end and buf[le] != 10:
             le += 1
@@ -255,10 +381,10 @@ def _count_lines(buf, cuts, counts):
 
 
 @njit(parallel=True, **NUMBA_OPTS)
-def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow, p10):
+def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow, p10, fast):
     for c in prange(cuts.shape[0] - 1):
         rows[c], nslow[c], status[c] = _parse_piece(
-            buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c, p10
+            buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c, p10, fast
         )
 
 
@@ -322,8 +448,9 @@ def _body(mm, skip):
     return start
 
 
-def _parse_range(mm, start, n, delim, cols):
-    """Parse the lines of mm[start:n] (in pieces, in parallel); None when the fast reader cannot."""
+def _parse_range(mm, start, n, delim, cols, fast=True):
+    """Parse the lines of mm[start:n] (in pieces, in parallel); None when the fast reader cannot.
+    ``fast=False`` reads every line the careful way (the tests compare the two)."""
     buf = np.frombuffer(mm, np.uint8)
     k = int(max(1, min(TEXT_CHUNKS, (n - start) // TEXT_CHUNK_BYTES)))
     cuts = [start]
@@ -342,7 +469,9 @@ def _parse_range(mm, start, n, delim, cols):
     rows, nslow, status = np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64)
     slow = np.empty((k, TEXT_SLOW_TOKENS, 3), np.int64)
     flat = out.reshape(-1)
-    _parse_all(buf, cuts, first, 0 if delim is None else ord(delim), which, flat, rows, nslow, status, slow, P10)
+    fast = fast and (delim is None or delim not in FAST_DELIM_REFUSED)
+    code = 0 if delim is None else ord(delim)
+    _parse_all(buf, cuts, first, code, which, flat, rows, nslow, status, slow, P10, fast)
     del buf
     if (status != OK).any():
         return None
