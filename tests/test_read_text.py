@@ -164,7 +164,24 @@ def _both_ways(text, delim, cols=(0, 1, 2)):
     return [read_text._parse_range(buf, 0, len(buf), delim, cols, fast) for fast in (True, False)]
 
 
-FIELDS = ["1", "-2.5", "3e2", "4E-3", "0", "-0", "+0.0", ".5", "5.", "-.0", "007", "1e22", "7e23", "9e-23", "123456.7e-9"]
+FIELDS = [
+    "1",
+    "-2.5",
+    "3e2",
+    "4E-3",
+    "0",
+    "-0",
+    "+0.0",
+    ".5",
+    "5.",
+    "-.0",
+    "007",
+    "1e22",
+    "7e23",
+    "9e-23",
+    "123456.7e-9",
+    "91399620.84340797",
+]
 HOSTILE = ["1e", "1.2.3", "+", "12345678901234567", "1e400", "x", "#c", "//c", "/", "\x00", "\xe9", "", "1e0001"]
 LINES = st.builds(
     lambda fields, sep, end: sep.join(fields) + end,

@@ -179,39 +179,29 @@ def _is_space(c):
 
 @njit(**NUMBA_OPTS)
 def _fast_number(buf, p, end, p10):
-    """The plain decimal at buf[p:] (sign, at most 15 significant digits, one point, an exponent that
-    keeps it on Clinger's path) in one pass, as _number computes it: (value, end of the token), or
-    (nan, -1) for anything else (the line is then left to _parse_piece's careful path)."""
+    """The plain decimal at buf[p:] (sign, at most 15 digits, one point, an exponent that keeps it on
+    Clinger's path) in one pass, as _number computes it: (value, end of the token), or (nan, -1)
+    for anything else (the line is then left to _parse_piece's careful path)."""
     neg = False
     if p < end and (buf[p] == 43 or buf[p] == 45):  # + -
         neg = buf[p] == 45
         p += 1
     m = 0
-    nd = 0
-    e10 = 0
-    digits = False
-    while p < end:  # the integer part
-        d = np.int64(buf[p]) - 48
-        if d < 0 or d > 9:
-            break
-        digits = True
-        if m > 0 or d > 0:
-            nd += 1
-        m = m * 10 + d
+    s = p
+    while p < end and 48 <= buf[p] <= 57:  # the integer part
+        m = m * 10 + (np.int64(buf[p]) - 48)
         p += 1
+    nd = p - s
+    e10 = 0
     if p < end and buf[p] == 46:  # the decimal point
         p += 1
-        while p < end:
-            d = np.int64(buf[p]) - 48
-            if d < 0 or d > 9:
-                break
-            digits = True
-            if m > 0 or d > 0:
-                nd += 1
-            m = m * 10 + d
-            e10 -= 1
+        s = p
+        while p < end and 48 <= buf[p] <= 57:
+            m = m * 10 + (np.int64(buf[p]) - 48)
             p += 1
-    if not digits or nd > 15:
+        e10 = s - p
+        nd -= e10
+    if nd == 0 or nd > 15:  # no digit, or perhaps more than 15 significant ones (m may have wrapped)
         return np.nan, -1
     if p < end and (buf[p] == 101 or buf[p] == 69):  # e E
         p += 1
