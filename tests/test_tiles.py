@@ -158,3 +158,46 @@ def test_cli_tiles_refusals(clouds, tmp_path, capsys, extra, says):
     code = main(["triangulate", str(path), "-o", str(tmp_path / "o.stl"), *extra])
     assert code == 2 and says in capsys.readouterr().err
     assert not (tmp_path / "o.stl").exists()
+
+
+@pytest.mark.parametrize("direct", [True, False])
+def test_piece_files_hold_exactly_what_was_written(tmp_path, monkeypatch, direct):
+    """A piece file, written past the page cache in whole blocks (the last one padded, then cut) or
+    buffered, holds the bytes appended to it, in order: writes shorter than a block, across the
+    staging buffer, and a file system that refuses a direct write part way (EINVAL)."""
+    import errno
+    import os
+
+    rng = np.random.default_rng(3)
+    stage = tiles._Stage(3 * tiles.PIECE_BLOCK)  # a small staging buffer: writes span it
+    sizes = [0, 1, 24, tiles.PIECE_BLOCK, 5000, 3 * tiles.PIECE_BLOCK + 7, 20000, 24]
+    data = [rng.integers(0, 256, n).astype(np.uint8) for n in sizes]
+    if not direct:  # the file system refuses direct writes from the third one on
+        calls = {"n": 0}
+        write = os.write
+
+        def refuse(fd, b):
+            calls["n"] += 1
+            if calls["n"] >= 3:
+                raise OSError(errno.EINVAL, "no direct I/O here")
+            return write(fd, b)
+
+        monkeypatch.setattr(tiles.os, "write", refuse)
+    f = tiles._PieceFile(str(tmp_path / "p.bin"), stage)
+    for d in data:
+        f.write(d)
+    f.close()
+    assert (tmp_path / "p.bin").read_bytes() == b"".join(d.tobytes() for d in data)
+    assert direct == (f.fh is None)
+
+
+def test_bucket_groups_rows_as_a_stable_sort_by_piece():
+    """_group_rows puts the rows of each key together, in input order, and leaves out key -1."""
+    rng = np.random.default_rng(4)
+    c = rng.normal(size=(5000, 3))
+    key = rng.integers(-1, 7, len(c))
+    out = np.empty_like(c)
+    start = tiles._group_rows(key, 7, c, out)
+    for k in range(7):
+        assert np.array_equal(out[start[k] : start[k + 1]], c[key == k])
+    assert start[-1] == int((key >= 0).sum())

@@ -30,6 +30,7 @@ has the seam's sides as sides.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import logging
 import math
 import os
@@ -43,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import stats as stats_mod
-from .cells import cell_of
+from .cells import bounds, cell_of
 from .errors import InputError, NothingToMesh, ParameterError
 from .grid import slab
 from .pipeline import (
@@ -65,6 +66,8 @@ from .tolerances import (
     FINE_CELLS,
     GRID_PAD_SPACINGS,
     NUMBA_OPTS,
+    PIECE_BLOCK,
+    PIECE_STAGE,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
     TILE_CHUNK_POINTS,
@@ -168,12 +171,25 @@ def _npy_chunks(path, size):
             buf = fh.read(k * row)
             if len(buf) < k * row:
                 raise InputError(f"{path}: the NPY file is truncated ({shape[0]:,} rows announced)")
-            yield np.frombuffer(buf, dtype).reshape(k, shape[1])[:, :3].astype(np.float64)
+            yield np.frombuffer(buf, dtype).reshape(k, shape[1])[:, :3].astype(np.float64, copy=False)
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _non_finite(c):
+    """How many rows of the (n, 3) chunk c hold a NaN or an infinity (one pass, on the cores)."""
+    bad = 0
+    for p in prange(c.shape[0]):
+        if not (np.isfinite(c[p, 0]) and np.isfinite(c[p, 1]) and np.isfinite(c[p, 2])):
+            bad += 1
+    return bad
 
 
 def _finite(c):
+    """The chunk's finite rows, and how many it dropped."""
+    if _non_finite(c) == 0:
+        return c, 0
     ok = np.isfinite(c).all(1)
-    return (c, 0) if ok.all() else (c[ok], int((~ok).sum()))
+    return c[ok], int((~ok).sum())
 
 
 @njit(parallel=True, **NUMBA_OPTS)
@@ -211,7 +227,8 @@ def survey_file(path, o, memory, tiles, workers):
         c, d = _finite(c)
         dropped += d
         if len(c):
-            lo, hi = np.minimum(lo, c.min(0)), np.maximum(hi, c.max(0))
+            c_lo, c_hi = bounds(c)
+            lo, hi = np.minimum(lo, c_lo), np.maximum(hi, c_hi)
             n += len(c)
             sample.append(c[:: max(1, len(c) // 20000)].copy())  # a view would keep the chunk
     if n < 3:
@@ -402,19 +419,119 @@ def _near(lines, width, n):
     return out
 
 
-def _write_groups(files, names, key, c):
-    """Append each group of rows of c (key >= 0 names the group's file in ``names``) to its file."""
-    keep = np.flatnonzero(key >= 0)
-    if not len(keep):
-        return
-    order = keep[np.argsort(key[keep], kind="stable")]
-    ks = key[order]
-    cuts = np.flatnonzero(np.diff(ks)) + 1
-    for part in np.split(order, cuts):
-        name = names[int(key[part[0]])]
+@njit(parallel=True, **NUMBA_OPTS)
+def _piece_keys(x, y, cx, cy, gx, gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys):
+    """Each point's pieces, from its start-grid rectangle (i, j), of nx x ny tiles: keys[0] its tile,
+    keys[1] its vertical seam strip, keys[2] its horizontal one, keys[3] its corner patch (-1: none)."""
+    for p in prange(x.shape[0]):
+        i = slab(x[p] - cx, gx)
+        j = slab(y[p] - cy, gy)
+        keys[0, p] = trow[j] * nx + tcol[i]
+        keys[1, p] = vk[i] * ny + trow[j] if vk[i] >= 0 else -1
+        keys[2, p] = hk[j] * nx + tcol[i] if hk[j] >= 0 else -1
+        keys[3, p] = ck[i] * (ny - 1) + cr[j] if ck[i] >= 0 and cr[j] >= 0 else -1
+
+
+@njit(**NUMBA_OPTS)
+def _group_rows(key, nkeys, c, out):
+    """The rows of c whose key is >= 0 into out, grouped by key, in input order within a group (a
+    counting sort); returns the groups' starts (nkeys + 1)."""
+    start = np.zeros(nkeys + 1, np.int64)
+    for p in range(key.shape[0]):
+        if key[p] >= 0:
+            start[key[p] + 1] += 1
+    for k in range(nkeys):
+        start[k + 1] += start[k]
+    at = start[:nkeys].copy()
+    for p in range(key.shape[0]):
+        k = key[p]
+        if k >= 0:
+            out[at[k], 0], out[at[k], 1], out[at[k], 2] = c[p, 0], c[p, 1], c[p, 2]
+            at[k] += 1
+    return start
+
+
+class _Stage:
+    """One buffer aligned for direct writes, shared by the piece files of a bucket pass."""
+
+    def __init__(self, size=PIECE_STAGE):
+        raw = np.empty(size + PIECE_BLOCK, np.uint8)
+        at = -raw.ctypes.data % PIECE_BLOCK
+        self.buf = raw[at : at + size]
+
+
+class _PieceFile:
+    """A piece's temporary file, appended to: past the page cache in whole blocks where the system
+    allows it (O_DIRECT), the last short block padded and the file cut back to its length on close;
+    a plain buffered file elsewhere, or from the first direct write the file system refuses."""
+
+    def __init__(self, name, stage):
+        self.name, self.stage, self.size = name, stage, 0
+        self.carry = b""  # the bytes past the last whole block written
+        self.fd, self.fh = -1, None
+        try:
+            self.fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_DIRECT, 0o600)
+        except (AttributeError, OSError):  # no O_DIRECT here (macOS, Windows) or not on this file system
+            self.fh = open(name, "wb")  # noqa: SIM115 (closed by close())
+
+    def write(self, data):
+        data = memoryview(data).cast("B")
+        self.size += len(data)
+        buf, at = self.stage.buf, 0
+        while self.fh is None and at < len(data):
+            n = len(self.carry)
+            take = min(len(data) - at, len(buf) - n)
+            whole = (n + take) // PIECE_BLOCK * PIECE_BLOCK
+            if whole == 0:  # less than a block in all: kept for the next write
+                self.carry += bytes(data[at : at + take])
+                return
+            buf[:n] = np.frombuffer(self.carry, np.uint8)
+            buf[n:whole] = np.frombuffer(data[at : at + whole - n], np.uint8)
+            self.carry = b""
+            at += whole - n
+            self._direct(buf[:whole])
+        if self.fh is not None:
+            self.fh.write(data[at:])
+
+    def _direct(self, block):
+        try:
+            if os.write(self.fd, block) != len(block):
+                raise OSError(errno.EIO, f"{self.name}: a short write")
+            return
+        except OSError as exc:
+            if exc.errno != errno.EINVAL:  # a full disk and the like are errors; EINVAL: no direct I/O
+                raise
+        os.close(self.fd)  # on as a buffered file after the whole blocks written
+        self.fd = -1
+        self.fh = open(self.name, "r+b")  # noqa: SIM115 (closed by close())
+        self.fh.seek(0, os.SEEK_END)
+        self.fh.write(block)
+
+    def close(self):
+        if self.fh is None and self.carry:
+            pad = self.stage.buf[:PIECE_BLOCK]
+            pad[: len(self.carry)] = np.frombuffer(self.carry, np.uint8)
+            pad[len(self.carry) :] = 0
+            self.carry = b""
+            self._direct(pad)
+        if self.fh is None:
+            os.ftruncate(self.fd, self.size)
+            os.close(self.fd)
+        else:
+            self.fh.write(self.carry)
+            self.fh.truncate(self.size)
+            self.fh.close()
+
+
+def _write_groups(files, names, key, c, out, stage):
+    """Append each group of rows of c (key >= 0 names the group's file in ``names``) to its file;
+    ``out``: room for the rows, grouped there first."""
+    start = _group_rows(key, len(names), c, out)
+    for k in np.flatnonzero(np.diff(start)):
+        name = names[k]
         if name not in files:
-            files[name] = open(name, "wb")  # noqa: SIM115 (closed by the caller, all at once)
-        files[name].write(c[part].tobytes())
+            files[name] = _PieceFile(name, stage)
+        files[name].write(out[start[k] : start[k + 1]])
 
 
 def bucket(path, tiling, folder):
@@ -428,25 +545,24 @@ def bucket(path, tiling, folder):
     # which inner line (1 .. n-1) a column or row is near, for the strips and the corners
     vk, hk = _near(cols[1:-1], SEAM_STRIP_CELLS, nsx), _near(rows[1:-1], SEAM_STRIP_CELLS, nsy)
     ck, cr = _near(cols[1:-1], 1, nsx), _near(rows[1:-1], 1, nsy)
-    names_t = [tiles[(a, b)].name for b in range(ny) for a in range(nx)]
-    names_v = [vertical[(k, b)].name for k in range(1, nx) for b in range(ny)]
-    names_h = [horizontal[(j, a)].name for j in range(1, ny) for a in range(nx)]
-    names_c = [corners[(k, j)].name for k in range(1, nx) for j in range(1, ny)]
-    files = {}
+    names = [
+        [tiles[(a, b)].name for b in range(ny) for a in range(nx)],
+        [vertical[(k, b)].name for k in range(1, nx) for b in range(ny)],
+        [horizontal[(j, a)].name for j in range(1, ny) for a in range(nx)],
+        [corners[(k, j)].name for k in range(1, nx) for j in range(1, ny)],
+    ]
+    files, stage = {}, _Stage()
     try:
         for c in chunks(path):
             c, _ = _finite(c)
             if not len(c):
                 continue
-            i = np.empty(len(c), np.int64)
-            j = np.empty(len(c), np.int64)
-            _slabs(c[:, 0], sv.frame.centre[0], sv.gx, i)
-            _slabs(c[:, 1], sv.frame.centre[1], sv.gy, j)
-            _write_groups(files, names_t, trow[j] * nx + tcol[i], c)
-            v, h, a, b = vk[i], hk[j], ck[i], cr[j]
-            _write_groups(files, names_v, np.where(v >= 0, v * ny + trow[j], -1), c)
-            _write_groups(files, names_h, np.where(h >= 0, h * nx + tcol[i], -1), c)
-            _write_groups(files, names_c, np.where((a >= 0) & (b >= 0), a * (ny - 1) + b, -1), c)
+            keys = np.empty((4, len(c)), np.int64)
+            centre = sv.frame.centre
+            _piece_keys(c[:, 0], c[:, 1], centre[0], centre[1], sv.gx, sv.gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys)
+            out = np.empty((len(c), 3))
+            for key, group in zip(keys, names, strict=True):
+                _write_groups(files, group, key, c, out, stage)
     finally:
         for fh in files.values():
             fh.close()

@@ -241,6 +241,12 @@ SEAM_STRIP_CELLS = 2
 TILE_CHUNK_POINTS = 4_000_000
 TILE_BYTES_PER_POINT = 100
 TILE_WORKER_BYTES = 400 * 2**20
+# The pieces' temporary files are written past the page cache (O_DIRECT, where the system has it) in
+# blocks of PIECE_BLOCK bytes, through one staging buffer of PIECE_STAGE bytes. Measured on the VM here,
+# 1 GB: 0.5 s direct against 4.4 s buffered (the buffered path's kernel time); pieces of a cloud larger
+# than memory outgrow the cache anyway.
+PIECE_BLOCK = 4096
+PIECE_STAGE = 8 * 2**20
 # Tiles are sized on a count grid of FINE_CELLS along the longer side; a start-grid rectangle may hold at
 # most 1 / CORNER_MARGIN of a tile (a corner's patch is 2 x 2 rectangles), else AUTO refines the start grid.
 FINE_CELLS = 1024
