@@ -201,3 +201,48 @@ def test_bucket_groups_rows_as_a_stable_sort_by_piece():
     for k in range(7):
         assert np.array_equal(out[start[k] : start[k + 1]], c[key == k])
     assert start[-1] == int((key >= 0).sum())
+
+
+@pytest.mark.parametrize("header", ["exact", "wrong"])
+def test_survey_of_a_laz_takes_its_header_bounds_when_they_are_exact(clouds, tmp_path, monkeypatch, header):
+    """The survey of a LAS/LAZ file counts its cells over the header's bounds in one pass when that
+    pass finds them exact (an .npy takes two), and passes again over the true ones when the header
+    lies: either way the Survey and the tiles of the same points read as an .npy."""
+    import struct
+
+    import laspy
+
+    from scanmesh.read import read_cloud
+
+    _, cloud = clouds["random"]
+    hdr = laspy.LasHeader(point_format=3, version="1.2")
+    hdr.scales, hdr.offsets = [0.0001] * 3, [0, 0, 0]
+    las = laspy.LasData(hdr)
+    las.x, las.y, las.z = cloud.T
+    las.write(tmp_path / "p.laz")
+    if header == "wrong":  # Min X (LAS 1.2 header, byte 187) a metre below the points
+        raw = bytearray((tmp_path / "p.laz").read_bytes())
+        raw[187:195] = struct.pack("<d", struct.unpack("<d", raw[187:195])[0] - 1.0)
+        (tmp_path / "p.laz").write_bytes(bytes(raw))
+    points = read_cloud(tmp_path / "p.laz")
+    np.save(tmp_path / "p.npy", points)
+    passes = {"n": 0}
+    chunks = tiles.chunks
+
+    def counted(path, *a):
+        passes["n"] += 1
+        return chunks(path, *a)
+
+    monkeypatch.setattr(tiles, "chunks", counted)
+    o = tiles.tiled_options(precision=PRECISION)
+    got = tiles.survey_file(str(tmp_path / "p.laz"), o, 2 * 10**9, (2, 2), 2)
+    assert passes["n"] == (1 if header == "exact" else 2)
+    want = tiles.survey_file(str(tmp_path / "p.npy"), o, 2 * 10**9, (2, 2), 2)
+    assert passes["n"] == (3 if header == "exact" else 4)  # the .npy: a pass for the bounds, one for the counts
+    assert _same(got[:4], want[:4])  # survey (frame, spacing, area, points, grid lines), tile columns and rows
+
+
+def _same(a, b):
+    if isinstance(a, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return np.array_equal(a, b)

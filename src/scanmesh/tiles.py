@@ -3,7 +3,8 @@
 The data flow, every step on the coordinator streaming the input in chunks
 (never the whole cloud in memory), the meshing on Dask workers:
 
-1. survey: one pass for the bounds, one for the cells' occupancy; from them
+1. survey: one pass for the bounds (for LAS/LAZ the header's, when the next
+   pass finds them exact), one for the cells' occupancy; from them
    the frame, the point spacing and the start grid lines of the whole cloud,
    exactly what an untiled run computes (``pipeline.Survey``), and the tiles:
    blocks of whole grid rectangles sized for the memory budget;
@@ -218,35 +219,93 @@ def _slabs(v, c, lines, out):
         out[p] = slab(v[p] - c, lines)
 
 
-def survey_file(path, o, memory, tiles, workers):
-    """Steps 1 of the module docstring: the whole cloud's Survey and its tiles."""
-    meth = METHODS[o.method]
+class _Scan(NamedTuple):
+    """What one pass over the cloud finds: its finite points' bounds and count, the rows dropped, an
+    even sample; and with a frame, the cells' counts and the fine counts over it."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    n: int
+    dropped: int
+    sample: np.ndarray
+    occ: np.ndarray | None
+    fine: np.ndarray | None
+
+
+def _scan(path, fr=None, cells=None):
+    """One pass over the cloud at ``path``; with ``fr``, its cells' counts too (``cells``: the
+    --cells option, None for the default)."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     n, dropped, sample = 0, 0, []
+    occ = fine = None
+    if fr is not None:
+        ncx, ncy = default_cells(fr.extent[:2]) if cells is None else _cells(cells)
+        fx, fy = _fine_cells(fr.extent)
+        occ, fine = np.zeros(ncx * ncy, np.int64), np.zeros(fx * fy, np.int64)
     for c in chunks(path):
         c, d = _finite(c)
         dropped += d
-        if len(c):
-            c_lo, c_hi = bounds(c)
-            lo, hi = np.minimum(lo, c_lo), np.maximum(hi, c_hi)
-            n += len(c)
-            sample.append(c[:: max(1, len(c) // 20000)].copy())  # a view would keep the chunk
-    if n < 3:
-        raise InputError(f"{path}: {n} finite points; a mesh needs at least 3")
-    extent = hi - lo
+        if not len(c):
+            continue
+        c_lo, c_hi = bounds(c)
+        lo, hi = np.minimum(lo, c_lo), np.maximum(hi, c_hi)
+        n += len(c)
+        sample.append(c[:: max(1, len(c) // 20000)].copy())  # a view would keep the chunk
+        if fr is not None:
+            occ += _counts(c, fr, ncx, ncy)
+            fine += _counts(c, fr, fx, fy)
+    return _Scan(lo, hi, n, dropped, np.concatenate(sample) if sample else np.empty((0, 3)), occ, fine)
+
+
+def _header_box(path):
+    """A LAS/LAZ file's bounds as its header states them (None for other formats, or a box a frame
+    cannot be made of): the survey counts over it at once, and checks it against the points."""
+    from .read import sniff
+
+    if sniff(path) != "las":
+        return None
+    import laspy
+
+    try:
+        with laspy.open(path) as f:
+            lo, hi = np.asarray(f.header.mins, np.float64), np.asarray(f.header.maxs, np.float64)
+    except Exception:  # a damaged header: the passes over the points say what is wrong
+        return None
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (hi[:2] > lo[:2]).all() and (hi >= lo).all()):
+        return None
+    return lo, hi
+
+
+def _check_scan(path, s):
+    if s.n < 3:
+        raise InputError(f"{path}: {s.n} finite points; a mesh needs at least 3")
+    extent = s.hi - s.lo
     if not (extent[0] > 0 and extent[1] > 0):
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
-    fr = frame_of(lo, hi, o.precision, o.origin)
-    _refuse_absurd_spread(np.concatenate(sample), lo, hi)
-    # the cells' occupancy gives the spacing (as untiled); a finer count sizes the tiles
-    ncx, ncy = default_cells(extent[:2]) if o.cells is None else _cells(o.cells)
-    fx, fy = _fine_cells(extent)
-    occ = np.zeros(ncx * ncy, np.int64)
-    fine = np.zeros(fx * fy, np.int64)
-    for c in chunks(path):
-        c, _ = _finite(c)
-        occ += _counts(c, fr, ncx, ncy)
-        fine += _counts(c, fr, fx, fy)
+    _refuse_absurd_spread(s.sample, s.lo, s.hi)
+
+
+def survey_file(path, o, memory, tiles, workers):
+    """Steps 1 of the module docstring: the whole cloud's Survey and its tiles. Two passes: the bounds,
+    then the cells' counts over the frame they give; for LAS/LAZ the header's bounds stand for the
+    first pass when the second finds them exact (else it runs again over the true ones)."""
+    meth = METHODS[o.method]
+    box = _header_box(path)
+    s = None if box is not None else _scan(path)
+    for _ in range(2):
+        if s is not None:  # the points' own bounds
+            _check_scan(path, s)
+            box = s.lo, s.hi
+        fr = frame_of(box[0], box[1], o.precision, o.origin)
+        s = _scan(path, fr, o.cells)
+        if np.array_equal(s.lo, box[0]) and np.array_equal(s.hi, box[1]):
+            break
+    else:
+        raise InputError(f"{path}: the file changed while it was read")
+    _check_scan(path, s)
+    n, dropped, occ, fine = s.n, s.dropped, s.occ, s.fine
+    ncx, ncy = default_cells(fr.extent[:2]) if o.cells is None else _cells(o.cells)
+    fx, fy = _fine_cells(fr.extent)
     occupied_area = np.count_nonzero(occ) * ((fr.hi[0] - fr.lo[0]) / ncx) * ((fr.hi[1] - fr.lo[1]) / ncy)
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
