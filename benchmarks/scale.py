@@ -112,6 +112,25 @@ def check_row(stl, path, precision):
     )
 
 
+def tiled_row(path, stl, precision, memory):
+    """A tiled run (once), its stages' seconds from its JSON, and the referee's verdict."""
+    js = stl + ".json"
+    cmd = scanmesh(
+        "triangulate", path, "-o", stl, "--precision", precision, "--tiles", "AUTO", "--memory", memory,
+        "--json", js, "--quiet",
+    )  # fmt: skip
+    r = median_of(cmd, 1)
+    with open(js) as fh:
+        r["stages"] = {k: round(v, 1) for k, v in json.load(fh)["stage_seconds"].items()}
+    r.update(check_row(stl, path, precision))
+    return r
+
+
+def stages(r):
+    s = r.get("stages", {})
+    return " / ".join(f"{s[k]:.0f}" for k in ("survey", "bucket", "mesh")) if s else "-"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--big", action="store_true", help="also 200 M points tiled (NPY and LAZ), --memory 4GB")
@@ -144,19 +163,13 @@ def main():
     )
     log("tiled 25 M")
     stl = os.path.join(OUT, "tiled-25m.stl")
-    cmd = scanmesh("triangulate", big, "-o", stl, "--precision", 0.001, "--tiles", "AUTO", "--memory", "2GB", "--quiet")
-    res["tiled_25m"] = median_of(cmd, 1)
-    res["tiled_25m"].update(check_row(stl, big, 0.001))
+    res["tiled_25m"] = tiled_row(big, stl, 0.001, "2GB")
     if a.big:
         for ext in ("npy", "laz"):
             path = cloud(200_000_000, ext)
             stl = os.path.join(OUT, f"tiled-200m-{ext}.stl")
             log("tiled 200 M", ext)
-            cmd = scanmesh(
-                "triangulate", path, "-o", stl, "--precision", 0.005, "--tiles", "AUTO", "--memory", "4GB", "--quiet"
-            )
-            res[f"tiled_200m_{ext}"] = median_of(cmd, 1)
-            res[f"tiled_200m_{ext}"].update(check_row(stl, path, 0.005))
+            res[f"tiled_200m_{ext}"] = tiled_row(path, stl, 0.005, "4GB")
     with open(os.path.join(OUT, "results.json"), "w") as fh:
         json.dump(res, fh, indent=1, sort_keys=True)
     write_report(res)
@@ -188,26 +201,27 @@ def write_report(res):
     u, t = res["untiled_25m"], res["tiled_25m"]
     lines += [
         "",
-        "| 25 M points, 0.001 | triangles | seconds | peak MB | check | max error | T-junctions | overlaps |",
-        "|---|---|---|---|---|---|---|---|",
+        "| 25 M points, 0.001 | triangles | seconds | survey / bucket / mesh | peak MB | check | max error "
+        "| T-junctions | overlaps |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in (("untiled", u), ("tiled AUTO, --memory 2GB", t)):
         lines.append(
-            f"| {name} | {r['triangles']:,} | {r['seconds']:.1f} | {r['peak_mb']:.0f} | "
+            f"| {name} | {r['triangles']:,} | {r['seconds']:.1f} | {stages(r)} | {r['peak_mb']:.0f} | "
             f"{'passed' if r['passed'] else 'FAILED'} | {r['max_error']:.5f} | {r['t_junctions']} | {r['overlaps']} |"
         )
     lines.append(f"\nTiled / untiled triangles: {t['triangles'] / u['triangles']:.3f} (target <= 1.05).")
     if "tiled_200m_npy" in res:
         lines += [
             "",
-            "| 200 M points, 0.005, --tiles AUTO --memory 4GB | triangles | seconds | peak MB | check "
-            "| max error | T-junctions | overlaps |",
-            "|---|---|---|---|---|---|---|---|",
+            "| 200 M points, 0.005, --tiles AUTO --memory 4GB | triangles | seconds | survey / bucket / mesh "
+            "| peak MB | check | max error | T-junctions | overlaps |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for ext in ("npy", "laz"):
             r = res[f"tiled_200m_{ext}"]
             lines.append(
-                f"| {ext} | {r['triangles']:,} | {r['seconds']:.0f} | {r['peak_mb']:.0f} | "
+                f"| {ext} | {r['triangles']:,} | {r['seconds']:.0f} | {stages(r)} | {r['peak_mb']:.0f} | "
                 f"{'passed' if r['passed'] else 'FAILED'} | {r['max_error']:.5f} | {r['t_junctions']} | "
                 f"{r['overlaps']} |"
             )
