@@ -125,15 +125,19 @@ def test_parse_memory_and_tiles():
             tiles.parse_tiles(bad)
 
 
-def test_cli_tiles_from_laz(clouds, cluster, tmp_path, capsys):
+def _write_laz(path, cloud):
     import laspy
 
-    _, cloud = clouds["random"]
     hdr = laspy.LasHeader(point_format=3, version="1.2")
     hdr.scales, hdr.offsets = [0.0001] * 3, [0, 0, 0]
     las = laspy.LasData(hdr)
     las.x, las.y, las.z = cloud.T
-    las.write(tmp_path / "p.laz")
+    las.write(path)
+
+
+def test_cli_tiles_from_laz(clouds, cluster, tmp_path, capsys):
+    _, cloud = clouds["random"]
+    _write_laz(tmp_path / "p.laz", cloud)
     stl, js = tmp_path / "o.stl", tmp_path / "o.json"
     argv = ["triangulate", tmp_path / "p.laz", "-o", stl, "--precision", PRECISION, "--nseg", "24x16"]
     code = main([str(a) for a in [*argv, "--tiles", "2x2", "--scheduler", cluster, "--json", js, "--quiet"]])
@@ -210,16 +214,9 @@ def test_survey_of_a_laz_takes_its_header_bounds_when_they_are_exact(clouds, tmp
     lies: either way the Survey and the tiles of the same points read as an .npy."""
     import struct
 
-    import laspy
-
     from scanmesh.read import read_cloud
 
-    _, cloud = clouds["random"]
-    hdr = laspy.LasHeader(point_format=3, version="1.2")
-    hdr.scales, hdr.offsets = [0.0001] * 3, [0, 0, 0]
-    las = laspy.LasData(hdr)
-    las.x, las.y, las.z = cloud.T
-    las.write(tmp_path / "p.laz")
+    _write_laz(tmp_path / "p.laz", clouds["random"][1])
     if header == "wrong":  # Min X (LAS 1.2 header, byte 187) a metre below the points
         raw = bytearray((tmp_path / "p.laz").read_bytes())
         raw[187:195] = struct.pack("<d", struct.unpack("<d", raw[187:195])[0] - 1.0)

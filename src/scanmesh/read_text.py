@@ -95,14 +95,18 @@ def _dd_decimal(m, e10, p10):
 
 
 @njit(**NUMBA_OPTS)
+def _sign(buf, i, e):
+    """Whether buf[i] is a minus sign, and where the digits start (past a + or a -)."""
+    if i < e and (buf[i] == 43 or buf[i] == 45):
+        return buf[i] == 45, i + 1
+    return False, i
+
+
+@njit(**NUMBA_OPTS)
 def _number(buf, s, e, p10):
     """(value, 0) for the token buf[s:e] on the fast path; (nan, 1) when it is for ``float``, (nan, 2)
     when it cannot be a number."""
-    i = s
-    neg = False
-    if i < e and (buf[i] == 43 or buf[i] == 45):  # + -
-        neg = buf[i] == 45
-        i += 1
+    neg, i = _sign(buf, s, e)
     m = np.uint64(0)
     nd = 0
     e10 = 0
@@ -128,11 +132,7 @@ def _number(buf, s, e, p10):
     if not digits:
         return np.nan, 1  # nan, inf, or not a number: float decides
     if i < e and (buf[i] == 101 or buf[i] == 69):  # e E
-        i += 1
-        eneg = False
-        if i < e and (buf[i] == 43 or buf[i] == 45):
-            eneg = buf[i] == 45
-            i += 1
+        eneg, i = _sign(buf, i + 1, e)
         if not (i < e and 48 <= buf[i] <= 57):
             return np.nan, 2
         x = 0
@@ -182,10 +182,7 @@ def _fast_number(buf, p, end, p10):
     """The plain decimal at buf[p:] (sign, at most 15 digits, one point, an exponent that keeps it on
     Clinger's path) in one pass, as _number computes it: (value, end of the token), or (nan, -1)
     for anything else (the line is then left to _parse_piece's careful path)."""
-    neg = False
-    if p < end and (buf[p] == 43 or buf[p] == 45):  # + -
-        neg = buf[p] == 45
-        p += 1
+    neg, p = _sign(buf, p, end)
     m = 0
     s = p
     while p < end and 48 <= buf[p] <= 57:  # the integer part
@@ -204,11 +201,7 @@ def _fast_number(buf, p, end, p10):
     if nd == 0 or nd > 15:  # no digit, or perhaps more than 15 significant ones (m may have wrapped)
         return np.nan, -1
     if p < end and (buf[p] == 101 or buf[p] == 69):  # e E
-        p += 1
-        eneg = False
-        if p < end and (buf[p] == 43 or buf[p] == 45):
-            eneg = buf[p] == 45
-            p += 1
+        eneg, p = _sign(buf, p + 1, end)
         x = 0
         nx = 0
         while p < end and 48 <= buf[p] <= 57 and nx < 4:
