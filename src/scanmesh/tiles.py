@@ -212,13 +212,6 @@ def _counts(c, fr, nx, ny):
     return part.sum(0)
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _slabs(v, c, lines, out):
-    """Each coordinate's slab of ``lines`` (grid.slab, centred on c)."""
-    for p in prange(v.shape[0]):
-        out[p] = slab(v[p] - c, lines)
-
-
 class _Scan(NamedTuple):
     """What one pass over the cloud finds: its finite points' bounds and count, the rows dropped, an
     even sample; and with a frame, the cells' counts and the fine counts over it."""
