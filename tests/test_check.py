@@ -192,3 +192,17 @@ def test_overreach_cells_are_the_centres_that_locate_finds(cells):
         _centres_in_mesh(facet_table(vx, vy, tri), vx.min(), vy.min(), w, nx, ny, marked)
         assert 0 < found.sum() < len(found) or tri.shape[0] == 128
         assert (marked == found).all()
+
+
+def test_error_summary_matches_numpy():
+    """The referee's one-pass summary of the errors: numpy's count, first argmax (ties included),
+    maximum, sum of squares and count over the precision, uncovered points (err 0) included."""
+    from scanmesh.check import _error_summary
+
+    rng = np.random.default_rng(21)
+    err = np.round(rng.normal(0, 1, 100_003), 1)  # many ties, the largest too
+    owner = np.where(rng.random(len(err)) < 0.1, -1, 1)
+    err[owner < 0] = 0.0
+    covered, worst, top, sq, over = _error_summary(owner, err, 0.5)
+    assert covered == (owner >= 0).sum() and worst == np.argmax(np.abs(err)) and top == np.abs(err).max()
+    assert sq == pytest.approx(np.dot(err, err), rel=1e-12) and over == (np.abs(err) > 0.5).sum()

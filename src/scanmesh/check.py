@@ -406,10 +406,57 @@ def _facet_faults(v, tri, normals):
     )
 
 
+ERROR_CHUNKS = 8  # _error_summary's slices: its sums and ties do not depend on the number of threads
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _error_summary(owner, err, precision):
+    """How many points are covered (owner >= 0), the first index of the largest |err| (err is 0 where
+    uncovered), that |err|, the sum of err^2, and how many |err| exceed ``precision``: one pass in
+    ERROR_CHUNKS slices on the cores, combined in order (no |err| array of the cloud's size)."""
+    n = err.shape[0]
+    step = (n + ERROR_CHUNKS - 1) // ERROR_CHUNKS
+    cov = np.zeros(ERROR_CHUNKS, np.int64)
+    arg = np.zeros(ERROR_CHUNKS, np.int64)
+    top = np.full(ERROR_CHUNKS, -1.0)
+    sq = np.zeros(ERROR_CHUNKS)
+    over = np.zeros(ERROR_CHUNKS, np.int64)
+    for c in prange(ERROR_CHUNKS):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            e = abs(err[p])  # 0 where uncovered
+            if owner[p] >= 0:
+                cov[c] += 1
+                sq[c] += err[p] * err[p]
+            if e > precision:
+                over[c] += 1
+            if e > top[c]:
+                top[c], arg[c] = e, p
+    worst, best = 0, -1.0
+    for c in range(ERROR_CHUNKS):
+        if top[c] > best:
+            best, worst = top[c], arg[c]
+    return cov.sum(), worst, max(best, 0.0), sq.sum(), over.sum()
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def _xy_extent(cloud):
+    """(x range, y range) of the cloud, in slices on the cores (min and max are exact)."""
+    n = cloud.shape[0]
+    step = (n + ERROR_CHUNKS - 1) // ERROR_CHUNKS
+    lo = np.full((ERROR_CHUNKS, 2), np.inf)
+    hi = np.full((ERROR_CHUNKS, 2), -np.inf)
+    for c in prange(ERROR_CHUNKS):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            for k in range(2):
+                lo[c, k] = min(lo[c, k], cloud[p, k])
+                hi[c, k] = max(hi[c, k], cloud[p, k])
+    return hi[:, 0].max() - lo[:, 0].min(), hi[:, 1].max() - lo[:, 1].min()
+
+
 def _overreach(v, tri, cloud, centre):
     """Share of the mesh's XY area over cells (OVERREACH_CELL spacings wide) that hold no point."""
     vx, vy = v[:, 0], v[:, 1]
-    ex, ey = np.ptp(cloud[:, 0]), np.ptp(cloud[:, 1])
+    ex, ey = _xy_extent(cloud)
     lo, hi = np.percentile(cloud[:: max(1, len(cloud) // 100000), :2], [1, 99], axis=0)
     if max(ex, ey) > 1e3 * max(hi - lo):  # a few stray points set the box: the spacing is the others'
         ex, ey = hi - lo
@@ -490,9 +537,7 @@ def check_mesh(
     faults = _facet_faults(v, tri, normals)
     fi = facet_index(vx, vy, tri)
     owner, err = locate(v, tri, cloud, centre, fi)
-    covered = int((owner >= 0).sum())
-    abs_err = np.abs(err)
-    worst = int(np.argmax(abs_err))
+    covered, worst, max_abs, sum_sq, over = _error_summary(owner, err, np.inf if precision is None else precision)
     overlaps = int(_count_overlaps(vx, vy, tri, fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, OVERLAP_REL))
     vstart, vitems = _bucket_points(vx, vy, fi.x0, fi.y0, fi.w, fi.nx, fi.ny)
     tj = int(
@@ -500,7 +545,7 @@ def check_mesh(
     )
     uses = faults["uses"]
     holes = sorted(boundary_loops(v, tri), key=lambda h: h[1])
-    max_error = float(abs_err[worst]) if covered else 0.0
+    max_error = float(max_abs) if covered else 0.0
     valid = (
         overlaps == 0
         and tj == 0
@@ -528,11 +573,11 @@ def check_mesh(
         min_covered=min_covered,
         nonfinite_facets=int((~finite).sum()),
         max_error=max_error,
-        rms_error=float(np.sqrt(np.dot(err, err) / covered)) if covered else 0.0,
+        rms_error=float(np.sqrt(sum_sq / covered)) if covered else 0.0,
         worst_point=[float(c) for c in cloud[worst]] if covered else None,
         worst_point_signed_error=float(err[worst]) if covered else 0.0,
         precision=precision,
-        points_over_precision=int((abs_err > precision).sum()) if precision is not None else None,
+        points_over_precision=int(over) if precision is not None else None,
         mesh_area=faults["area_xy"],
         mesh_area_3d=faults["area_3d"],
         overreach_fraction=_overreach(v, tri, cloud, centre),
