@@ -170,6 +170,15 @@ def main():
             stl = os.path.join(OUT, f"tiled-200m-{ext}.stl")
             log("tiled 200 M", ext)
             res[f"tiled_200m_{ext}"] = tiled_row(path, stl, 0.005, "4GB")
+    else:  # the 200 M rows take half an hour: a run without --big keeps the last ones, marked as such
+        try:
+            with open(os.path.join(OUT, "results.json")) as fh:
+                last = json.load(fh)
+        except (OSError, ValueError):
+            last = {}
+        for key in ("tiled_200m_npy", "tiled_200m_laz"):
+            if key in last:
+                res[key] = dict(last[key], kept_from_an_earlier_run=True)
     with open(os.path.join(OUT, "results.json"), "w") as fh:
         json.dump(res, fh, indent=1, sort_keys=True)
     write_report(res)
@@ -179,7 +188,9 @@ def write_report(res):
     lines = [
         "# Scale: whole commands, the referee, tiles",
         "",
-        "Made by `python benchmarks/scale.py" + (" --big" if "tiled_200m_npy" in res else "") + "` on this machine "
+        "Made by `python benchmarks/scale.py"
+        + (" --big" if "tiled_200m_npy" in res and not res["tiled_200m_npy"].get("kept_from_an_earlier_run") else "")
+        + "` on this machine "
         f"({os.cpu_count()} cores). Whole commands in a fresh process, median of 3; peak memory is the largest sum "
         "of the resident memory of the command and its children.",
         "",
@@ -213,6 +224,10 @@ def write_report(res):
     lines.append(f"\nTiled / untiled triangles: {t['triangles'] / u['triangles']:.3f} (target <= 1.05).")
     if "tiled_200m_npy" in res:
         lines += [
+            "",
+            "The 200 M rows are from an earlier `--big` run, on its code."
+            if res["tiled_200m_npy"].get("kept_from_an_earlier_run")
+            else "",
             "",
             "| 200 M points, 0.005, --tiles AUTO --memory 4GB | triangles | seconds | survey / bucket / mesh "
             "| peak MB | check | max error | T-junctions | overlaps |",
