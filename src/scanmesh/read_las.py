@@ -66,10 +66,10 @@ def _too_many(path, announced):
     return InputError(f"{path}: unreadable LAS/LAZ file (more points than the header's {announced:,})")
 
 
-def _chunks(path, size, classes, returns, out=None):
-    """Yields each chunk's kept points as (m, 3) float64 rows, in file order, then returns (points in
-    the file, units). With ``out``, unfiltered chunks are written into out's next rows (and a view of
-    them yielded); a chunk past out's end raises InputError."""
+def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all", into=None):
+    """A LAS/LAZ file's kept points as (m, 3) float64 arrays of about ``size`` points, in file order,
+    then (points in the file, units). With ``into``, each chunk's rows are written to into's next
+    rows (a view of them yielded), and more rows than it holds raise InputError."""
     import laspy
 
     try:
@@ -81,15 +81,14 @@ def _chunks(path, size, classes, returns, out=None):
             for p in f.chunk_iterator(size):
                 n += len(p)
                 keep = _keep(p, classes, returns)
-                raw = p.array
-                if out is not None and keep is None:
-                    if k + len(p) > len(out):
-                        raise _too_many(path, len(out))
-                    xyz = out[k : k + len(p)]
+                ix, iy, iz = (p.array[d] if keep is None else p.array[d][keep] for d in ("X", "Y", "Z"))
+                if into is None:
+                    xyz = np.empty((len(ix), 3))
+                elif k + len(ix) > len(into):
+                    raise _too_many(path, len(into))
                 else:
-                    xyz = np.empty((len(p), 3))
-                scale_into(raw["X"], raw["Y"], raw["Z"], scales, offsets, xyz)
-                xyz = xyz if keep is None else xyz[keep]
+                    xyz = into[k : k + len(ix)]
+                scale_into(ix, iy, iz, scales, offsets, xyz)
                 k += len(xyz)
                 yield xyz
     except InputError:
@@ -97,12 +96,6 @@ def _chunks(path, size, classes, returns, out=None):
     except Exception as exc:  # laspy raises LaspyException and others for damaged files
         raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
     return n, units
-
-
-def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all"):
-    """A LAS/LAZ file's kept points as (m, 3) float64 arrays of about ``size`` points, in file order,
-    then (points in the file, units)."""
-    return (yield from _chunks(path, size, classes, returns))
 
 
 def read_las(path, classes=None, returns="all", meta=None):
@@ -116,20 +109,14 @@ def read_las(path, classes=None, returns="all", meta=None):
     except Exception as exc:
         raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
     pts = np.empty((announced, 3))
-    filtered = classes is not None or returns != "all"
     k = 0
-    it = _chunks(path, LAS_CHUNK_POINTS, classes, returns, out=pts)
+    it = las_chunks(path, LAS_CHUNK_POINTS, classes, returns, into=pts)
     while True:
         try:
-            xyz = next(it)
+            k += len(next(it))
         except StopIteration as stop:
             n, units = stop.value
             break
-        if filtered:  # the kept rows copied to their place (unfiltered ones were written there)
-            if k + len(xyz) > announced:
-                raise _too_many(path, announced)
-            pts[k : k + len(xyz)] = xyz
-        k += len(xyz)
     if meta is not None:
         meta.update(units=units, points_in_file=int(n), points_filtered_out=int(n - k))
     return pts[:k]
