@@ -232,8 +232,7 @@ def _scan(path, fr=None, cells=None):
     n, dropped, sample = 0, 0, []
     occ = fine = None
     if fr is not None:
-        ncx, ncy = default_cells(fr.extent[:2]) if cells is None else _cells(cells)
-        fx, fy = _fine_cells(fr.extent)
+        ncx, ncy, fx, fy = _count_grids(fr, cells)
         occ, fine = np.zeros(ncx * ncy, np.int64), np.zeros(fx * fy, np.int64)
     for c in chunks(path):
         c, d = _finite(c)
@@ -248,6 +247,13 @@ def _scan(path, fr=None, cells=None):
             occ += _counts(c, fr, ncx, ncy)
             fine += _counts(c, fr, fx, fy)
     return _Scan(lo, hi, n, dropped, np.concatenate(sample) if sample else np.empty((0, 3)), occ, fine)
+
+
+def _count_grids(fr, cells):
+    """The survey's two count grids over the frame: the cells (--cells, or the default), whose
+    occupancy gives the spacing as untiled, and the fine grid that sizes the tiles."""
+    ncx, ncy = default_cells(fr.extent[:2]) if cells is None else _cells(cells)
+    return (ncx, ncy, *_fine_cells(fr.extent))
 
 
 def _header_box(path):
@@ -297,8 +303,7 @@ def survey_file(path, o, memory, tiles, workers):
         raise InputError(f"{path}: the file changed while it was read")
     _check_scan(path, s)
     n, dropped, occ, fine = s.n, s.dropped, s.occ, s.fine
-    ncx, ncy = default_cells(fr.extent[:2]) if o.cells is None else _cells(o.cells)
-    fx, fy = _fine_cells(fr.extent)
+    ncx, ncy, fx, fy = _count_grids(fr, o.cells)
     occupied_area = np.count_nonzero(occ) * ((fr.hi[0] - fr.lo[0]) / ncx) * ((fr.hi[1] - fr.lo[1]) / ncy)
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
@@ -604,16 +609,18 @@ def bucket(path, tiling, folder):
         [corners[(k, j)].name for k in range(1, nx) for j in range(1, ny)],
     ]
     files, stage = {}, _Stage()
+    centre = sv.frame.centre
+    keys = out = np.empty((0, 3))
     try:
         for c in chunks(path):
             c, _ = _finite(c)
             if not len(c):
                 continue
-            keys = np.empty((4, len(c)), np.int64)
-            centre = sv.frame.centre
-            _piece_keys(c[:, 0], c[:, 1], centre[0], centre[1], sv.gx, sv.gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys)
-            out = np.empty((len(c), 3))
-            for key, group in zip(keys, names, strict=True):
+            if len(out) < len(c):  # room for a chunk's keys and grouped rows, made once
+                keys, out = np.empty((4, len(c)), np.int64), np.empty((len(c), 3))
+            key4 = keys[:, : len(c)]
+            _piece_keys(c[:, 0], c[:, 1], centre[0], centre[1], sv.gx, sv.gy, nx, ny, tcol, trow, vk, hk, ck, cr, key4)
+            for key, group in zip(key4, names, strict=True):
                 _write_groups(files, group, key, c, out, stage)
     finally:
         for fh in files.values():
