@@ -146,12 +146,15 @@ def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
 
 
 @njit(**NUMBA_OPTS)
-def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
-    """Triangles tris[:n] whose new points (count each) were written one after another from ``end``,
-    their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
-    block of its own old range when it fits there, else into the first block with room left, else
-    it closes up from ``end``. Sets their ranges; returns the new end. Fewer points move to the
-    end, so the point arrays are compacted less often (each compaction moves every point)."""
+def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
+    """Triangles tris[:n] whose new points (count each) are one after another in sx, sy, sz, their
+    old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free block of
+    its own old range when it fits there, else into the first block with room left, else after
+    ``end``, closed up. Sets their ranges; returns the new end. Fewer points move to the end, so
+    the point arrays are compacted less often (each compaction moves every point).
+
+    s* may be the point arrays' own room from ``end`` on (px[end:], ...): the old ranges lie
+    before it, and each range closed up moves to a place no later than its own."""
     # the old ranges merged where one ends at the next one's start: free blocks, in memory order
     order = np.argsort(s0[:n])
     pos = np.empty(n, np.int64)  # each block's first free place, and its room
@@ -180,13 +183,13 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
             home[q] = pos[j]
             pos[j] += count[q]
             room[j] -= count[q]
-    src = end
+    src = 0
     for q in range(n):  # into the old ranges first: nothing after end is overwritten yet
         if home[q] >= 0:
             for i in range(count[q]):
-                px[home[q] + i], py[home[q] + i], pz[home[q] + i] = px[src + i], py[src + i], pz[src + i]
+                px[home[q] + i], py[home[q] + i], pz[home[q] + i] = sx[src + i], sy[src + i], sz[src + i]
         src += count[q]
-    src = end
+    src = 0
     dst = end
     for q in range(n):
         t = tris[q]
@@ -196,7 +199,7 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end):
             ts[t] = home[q]
         else:  # forward, never past its own source
             for i in range(count[q]):
-                px[dst + i], py[dst + i], pz[dst + i] = px[src + i], py[src + i], pz[src + i]
+                px[dst + i], py[dst + i], pz[dst + i] = sx[src + i], sy[src + i], sz[src + i]
             ts[t] = dst
             dst += count[q]
         tc[t] = count[q]

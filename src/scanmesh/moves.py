@@ -757,7 +757,9 @@ def flip_side(M, t, k, s, d):
             mid = k_out
     pair = np.array([t, s])
     count = np.array([mid - start, k_out - mid])
-    ctr[C_PEND] = settle(px, py, pz, ts, tc, pair, 2, ts[pair], tc[pair], count, start)
+    # the pair's points were partitioned into the room from start on: settle reads them there
+    new = px[start:], py[start:], pz[start:]
+    ctr[C_PEND] = settle(px, py, pz, ts, tc, pair, 2, ts[pair], tc[pair], count, start, *new)
     tv[t, 0], tv[t, 1], tv[t, 2] = c, a, d
     tn[t, 0], tn[t, 1], tn[t, 2] = n_ca, n_ad, s
     tv[s, 0], tv[s, 1], tv[s, 2] = d, b, c

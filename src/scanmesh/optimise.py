@@ -237,9 +237,10 @@ def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
 
 
 @njit(**NUMBA_OPTS)
-def _commit(M, star, ns, v, u, vt, owner):
+def _commit(M, star, ns, v, u, vt, owner, sx, sy, sz):
     """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
-    each one's new triangle, as _collapse_error wrote it)."""
+    each one's new triangle, as _collapse_error wrote it) by new triangle into sx, sy, sz, and from
+    there into place (mesh.settle)."""
     px, py, pz, tv, tn, ts, tc, tflag, ctr = M[0], M[1], M[2], M[6], M[7], M[8], M[9], M[13], M[16]
     # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
     for j in range(ns):
@@ -273,22 +274,31 @@ def _commit(M, star, ns, v, u, vt, owner):
         c0[j] = tc[star[j]]
         total += c0[j]
     count = np.zeros(ns, np.int64)
-    for n in range(total):
-        count[owner[n]] += 1
-    k_out = ctr[C_PEND]
+    run, prev = 0, owner[0] if total > 0 else 0
+    for n in range(total):  # by runs: neighbouring points mostly share their new triangle
+        if owner[n] != prev:
+            count[prev] += run
+            run, prev = 0, owner[n]
+        run += 1
+    count[prev] += run
     fill = np.empty(ns, np.int64)
+    k = 0
     for q in range(ns):
-        fill[q] = k_out
-        k_out += count[q]
+        fill[q] = k
+        k += count[q]
+    # into the scratch arrays by new triangle: a few cache-warm streams, where the free room at
+    # the end of the point arrays is cold memory (measured on mask 25.6 M at Nseg 200x200: this
+    # copy 3.0 -> 1.3 s)
     n = 0
-    for j in range(ns):  # into the free room at the end first: the old ranges are still being read
+    for j in range(ns):
         for i in range(s0[j], s0[j] + c0[j]):
             q = owner[n]
             n += 1
-            px[fill[q]], py[fill[q]], pz[fill[q]] = px[i], py[i], pz[i]
-            fill[q] += 1
+            f = fill[q]
+            sx[f], sy[f], sz[f] = px[i], py[i], pz[i]
+            fill[q] = f + 1
     # back into the old ranges where they fit (the two triangles on v-u hold no point now)
-    k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND])
+    k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
     for q in range(ns):
         t = star[q]
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
@@ -400,11 +410,12 @@ def _outline_move(M, prm, v, t0, deg, star, ol):
 
 
 @njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, ahead=None):
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, scratch, ahead=None):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; ol: the Outline, kept up to date); returns (collapses made, where it
-    stopped): short of the end when the point arrays need room, to resume there. ``ahead``: the
-    answers of ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
+    stopped): short of the end when the point arrays need room, to resume there. ``scratch``: (3,
+    COARSEN_MAX_POINTS) room for a star's points in _commit. ``ahead``: the answers of
+    ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
     px, vx, vy, vpin, tv, tc, ctr = M[0], M[3], M[4], M[5], M[6], M[9], M[16]
     hole_of, hole_area, hole_perim, overhang = ol.hole_of, ol.hole_area, ol.hole_perim, ol.overhang
     star = np.empty(COARSEN_MAX_STAR, np.int64)
@@ -465,7 +476,7 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, ahead=None):
             ear = -turn / np.hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
             overhang[b] = max(overhang[b], overhang[v]) + ear
             _outline_merge(ol.oe, ol.olive, ol.ctr_e, b, v, a)
-        _commit(M, star, ns, v, best_u, vt, owner)
+        _commit(M, star, ns, v, best_u, vt, owner, scratch[0], scratch[1], scratch[2])
         for q in range(ns):
             if not (M[13][star[q]] & FILTERED):
                 worst_first(M, vz, star[q])
@@ -672,6 +683,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
     """Collapse edges while every point stays within the precision (heights held); returns the count.
     With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    scratch = np.empty((3, COARSEN_MAX_POINTS))  # a star's points, for _commit
     total = 0
     for _ in range(COARSEN_PASSES):
         nt, nv = mesh.nt, mesh.nv
@@ -707,7 +719,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
                 batch += 1
                 think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
                 ahead = Ahead(u, off, owner, stamp, batch)
-            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, part, marks, ol, ahead)
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, part, marks, ol, scratch, ahead)
             made, j = made + m, j + stop
             if stop < len(part):
                 mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
