@@ -138,6 +138,48 @@ def test_compaction_keeps_every_triangles_points():
     assert again == before and len(mesh.px) == cap and int(mesh.ctr[11]) == 550
 
 
+@pytest.mark.parametrize("source", ["scratch", "room"])
+def test_settle_gives_each_triangle_its_new_points_in_free_space(source):
+    """mesh.settle from separate arrays (a coarsening commit) and from the point arrays' own room
+    (a flip): each triangle ends up holding exactly its new points, in order, in one range that
+    was free (its old ranges, merged where they touch, or the room), and nothing else moves."""
+    from scanmesh.mesh import settle
+
+    rng = np.random.default_rng(11)
+    cap, end = 1000, 600
+    px, py, pz = (rng.uniform(0, 1, cap) for _ in range(3))
+    keep = np.concatenate([px[:600], py[:600], pz[:600]])
+    # four old ranges: 100-140 and 140-200 touch (one free block of 100), 300-330, 450-520
+    s0 = np.array([100, 140, 300, 450])
+    c0 = np.array([40, 60, 30, 70])
+    count = np.array([60, 30, 75, 35])  # 200 points: two share the merged block, one its own, one the room
+    tris = np.array([5, 2, 7, 0])
+    new = rng.uniform(2, 3, (3, count.sum()))  # apart from every other value
+    if source == "room":
+        px[end : end + count.sum()], py[end : end + count.sum()], pz[end : end + count.sum()] = new
+        src = px[end:], py[end:], pz[end:]
+    else:
+        src = new[0].copy(), new[1].copy(), new[2].copy()
+    ts, tc = np.zeros(8, np.int64), np.zeros(8, np.int64)
+    got_end = settle(px, py, pz, ts, tc, tris, 4, s0, c0, count, end, *src)
+    assert got_end == end + 75  # only the 75 find no free block that holds them
+    free = np.zeros(cap, bool)
+    for s, c in zip(s0, c0, strict=True):
+        free[s : s + c] = True
+    free[end:] = True
+    taken = np.zeros(cap, bool)
+    at = np.concatenate([[0], np.cumsum(count)])
+    for q, t in enumerate(tris):
+        assert tc[t] == count[q]
+        r = slice(ts[t], ts[t] + tc[t])
+        assert free[r].all() and not taken[r].any()
+        taken[r] = True
+        for a, b in zip((px, py, pz), new, strict=True):
+            assert np.array_equal(a[r], b[at[q] : at[q + 1]])
+    outside = np.tile(~free[:600], 3)  # the other triangles' points stay put
+    assert np.array_equal(np.concatenate([px[:600], py[:600], pz[:600]])[outside], keep[outside])
+
+
 def _grid_mesh(cloud, nseg, method="paper"):
     from scanmesh import pipeline
 
