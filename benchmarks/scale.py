@@ -95,6 +95,18 @@ def cloud(n, ext):
     return path
 
 
+def warm_up():
+    """One untimed command per reader and the referee on a small cloud: after an edit of the sources
+    the first command compiles the kernels (about a minute), which would otherwise land in a timed row."""
+    log("warm up")
+    stl = os.path.join(OUT, "warm.stl")
+    for ext in ("npy", "xyz", "laz"):
+        path = cloud(250_000, ext)
+        subprocess.run(scanmesh("triangulate", path, "-o", stl, "--precision", 0.005, "--quiet"), check=True)
+    subprocess.run(scanmesh("check", stl, path, "--precision", 0.005, "--quiet"), check=True)
+    os.remove(stl)
+
+
 def check_row(stl, path, precision):
     js = stl + ".check.json"
     t = measure(scanmesh("check", stl, path, "--precision", precision, "--json", js, "--quiet"))
@@ -138,6 +150,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
     res = {}
+    warm_up()
     n = 13_936_807  # the paper's first
     for ext in ("npy", "xyz", "laz"):
         path = cloud(n, ext)
