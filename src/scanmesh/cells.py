@@ -58,16 +58,18 @@ def bounds(cloud):
 
 @njit(parallel=True, **NUMBA_OPTS)
 def sort_plan(key, nkeys, chunks):
-    """A counting sort of ``key`` (values in [0, nkeys)) in ``chunks`` contiguous slices of the input,
-    counted on the cores: (start, at), key k's items at [start[k], start[k + 1]) and slice c's first
-    one at at[c, k], after the earlier slices' ones. Filling slice by slice from ``at`` keeps each
-    key's items in input order whatever the number of threads."""
+    """A counting sort of ``key`` (values in [0, nkeys); an item whose key is negative is left out) in
+    ``chunks`` contiguous slices of the input, counted on the cores: (start, at), key k's items at
+    [start[k], start[k + 1]) and slice c's first one at at[c, k], after the earlier slices' ones.
+    Filling slice by slice from ``at`` keeps each key's items in input order whatever the number of
+    threads."""
     n = key.shape[0]
     step = (n + chunks - 1) // chunks
     at = np.zeros((chunks, nkeys), np.int64)
     for c in prange(chunks):
         for p in range(c * step, min(n, (c + 1) * step)):
-            at[c, key[p]] += 1
+            if key[p] >= 0:
+                at[c, key[p]] += 1
     start = np.zeros(nkeys + 1, np.int64)
     s = 0
     for k in range(nkeys):

@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import stats as stats_mod
-from .cells import bounds, cell_of
+from .cells import bounds, cell_of, sort_plan
 from .errors import InputError, NothingToMesh, ParameterError
 from .grid import slab
 from .pipeline import (
@@ -64,6 +64,7 @@ from .pipeline import (
 )
 from .tolerances import (
     CORNER_MARGIN,
+    FILL_CHUNKS,
     FINE_CELLS,
     GRID_PAD_SPACINGS,
     NUMBA_OPTS,
@@ -489,22 +490,20 @@ def _piece_keys(x, y, cx, cy, gx, gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys):
         keys[3, p] = ck[i] * (ny - 1) + cr[j] if ck[i] >= 0 and cr[j] >= 0 else -1
 
 
-@njit(**NUMBA_OPTS)
+@njit(parallel=True, **NUMBA_OPTS)
 def _group_rows(key, nkeys, c, out):
-    """The rows of c whose key is >= 0 into out, grouped by key, in input order within a group (a
-    counting sort); returns the groups' starts (nkeys + 1)."""
-    start = np.zeros(nkeys + 1, np.int64)
-    for p in range(key.shape[0]):
-        if key[p] >= 0:
-            start[key[p] + 1] += 1
-    for k in range(nkeys):
-        start[k + 1] += start[k]
-    at = start[:nkeys].copy()
-    for p in range(key.shape[0]):
-        k = key[p]
-        if k >= 0:
-            out[at[k], 0], out[at[k], 1], out[at[k], 2] = c[p, 0], c[p, 1], c[p, 2]
-            at[k] += 1
+    """The rows of c whose key is >= 0 into out, grouped by key, in input order within a group
+    (cells.sort_plan in FILL_CHUNKS slices, filled on the cores); returns the groups' starts (nkeys + 1)."""
+    n = key.shape[0]
+    step = (n + FILL_CHUNKS - 1) // FILL_CHUNKS
+    start, at = sort_plan(key, nkeys, FILL_CHUNKS)
+    for s in prange(FILL_CHUNKS):
+        for p in range(s * step, min(n, (s + 1) * step)):
+            k = key[p]
+            if k >= 0:
+                i = at[s, k]
+                at[s, k] = i + 1
+                out[i, 0], out[i, 1], out[i, 2] = c[p, 0], c[p, 1], c[p, 2]
     return start
 
 
