@@ -16,8 +16,8 @@ import numpy as np
 
 import scanmesh
 from run import smallest_regular  # the same search the benchmark tables use
-from scanmesh.check import check_mesh
-from scanmesh.samples import sample
+from scanmesh.referee.check import check_mesh
+from scanmesh.tools.samples import sample
 
 
 def checked(result, cloud, precision):

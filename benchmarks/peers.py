@@ -68,9 +68,9 @@ def greedy_insertion(cloud, precision, max_passes=500):
 
 
 def main(argv=None):
-    from scanmesh import condition
-    from scanmesh.check import check_mesh
-    from scanmesh.read import load
+    from scanmesh.io.load import load
+    from scanmesh.referee.check import check_mesh
+    from scanmesh.stages import condition
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cloud")

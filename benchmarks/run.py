@@ -23,9 +23,9 @@ import numpy as np
 import scanmesh
 from paper import PAPER
 from peers import greedy_insertion
-from scanmesh.check import check_mesh
-from scanmesh.cli import _no_hugepages
-from scanmesh.samples import SAMPLES, sample
+from scanmesh.cli.process import no_hugepages
+from scanmesh.referee.check import check_mesh
+from scanmesh.tools.samples import SAMPLES, sample
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -399,8 +399,8 @@ def peer_delatin_raster(z, pixel, cloud, precision):
 
 def real_data():
     """Ours, the greedy insertion peer and (rasters) pydelatin on the scans of ../shared/data."""
-    from scanmesh import condition
-    from scanmesh.read import load
+    from scanmesh.io.load import load
+    from scanmesh.stages import condition
 
     rows = []
     for label, rel, p, opts, up, top in REAL:
@@ -595,7 +595,7 @@ def peer_grid(name, cloud, spec, extent, table, previous=None, peers=None):
 
 def picture(name, cloud, spec, out):
     """The same picture `scanmesh render` draws, for one case of the surface."""
-    from scanmesh.render import render
+    from scanmesh.tools.render import render
 
     case, p = spec["cases"][1], spec["precisions"][-1]
     r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
@@ -659,7 +659,7 @@ def main():
             old = json.load(fh)
         old.update(machine=res["machine"])
         res = old
-    _no_hugepages()  # as the CLI does: the in-process tables time what a user's command would
+    no_hugepages()  # as the CLI does: the in-process tables time what a user's command would
     scanmesh.triangulate(sample("first", 20000), precision=0.05, nseg=(2, 2))  # compile before timing
 
     if "targets" not in skip:

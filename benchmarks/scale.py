@@ -78,7 +78,7 @@ def cloud(n, ext):
         return npy if ext == "npy" else path
     a = np.load(npy, mmap_mode="r")
     if ext == "xyz":
-        from scanmesh.samples import write_cloud
+        from scanmesh.tools.samples import write_cloud
 
         write_cloud(path, np.asarray(a))
     elif ext == "laz":

@@ -20,9 +20,11 @@ import time
 import numpy as np
 
 import scanmesh
-from scanmesh import toolpath as tp
-from scanmesh.check import check_mesh, locate, weld
-from scanmesh.samples import sample
+from scanmesh.referee.check import check_mesh, weld
+from scanmesh.referee.locate import locate
+from scanmesh.tools import gcode
+from scanmesh.tools import toolpath as tp
+from scanmesh.tools.samples import sample
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -46,7 +48,7 @@ def finishing_row(label, facets, opts, reference, lines):
     surface = tp.Surface(facets, opts.tool)
     passes = tp.finishing(surface, opts)
     seconds = time.perf_counter() - t
-    prog = tp.gcode(tp.machinable(surface, passes, 0.0), opts, float(surface.hi[2]) + 6.0, label)
+    prog = gcode.gcode(tp.machinable(surface, passes, 0.0), opts, float(surface.hi[2]) + 6.0, label)
     verts, tri = weld(facets)
     worst = 0.0
     for p0, p1 in lines:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from scanmesh.check import check_mesh
+from scanmesh.referee.check import check_mesh
 
 
 def referee(result, cloud, precision=None):

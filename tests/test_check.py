@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from scanmesh.check import check_mesh
 from scanmesh.cli import main
-from scanmesh.read_mesh import read_mesh
-from scanmesh.write import write_stl
+from scanmesh.io.meshes import read_mesh
+from scanmesh.io.stl import write_stl
+from scanmesh.referee.check import check_mesh
 
 
 def grid_facets(n=4, size=4.0, z=lambda x, y: 0.0 * x):
@@ -173,7 +173,8 @@ def test_overreach_cells_are_the_centres_that_locate_finds(cells):
     """_overreach marks the grid cells whose centre lies in a facet by testing each facet's box:
     the same cells as locating every centre, on a trimmed mesh with a hole and centres on edges."""
     import scanmesh
-    from scanmesh.check import _centres_in_mesh, facet_index, facet_table, locate
+    from scanmesh.referee.coverage import centres_in_mesh
+    from scanmesh.referee.locate import facet_index, facet_table, locate
 
     rng = np.random.default_rng(2)
     xy = rng.uniform(0, 20, (20000, 2))
@@ -189,7 +190,7 @@ def test_overreach_cells_are_the_centres_that_locate_finds(cells):
         grid = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
         found = locate(v, tri, grid, np.zeros(3), facet_index(vx, vy, tri))[0] >= 0
         marked = np.zeros(nx * ny, np.bool_)
-        _centres_in_mesh(facet_table(vx, vy, tri), vx.min(), vy.min(), w, nx, ny, marked)
+        centres_in_mesh(facet_table(vx, vy, tri), vx.min(), vy.min(), w, nx, ny, marked)
         assert 0 < found.sum() < len(found) or tri.shape[0] == 128
         assert (marked == found).all()
 
@@ -197,12 +198,12 @@ def test_overreach_cells_are_the_centres_that_locate_finds(cells):
 def test_error_summary_matches_numpy():
     """The referee's one-pass summary of the errors: numpy's count, first argmax (ties included),
     maximum, sum of squares and count over the precision, uncovered points (err 0) included."""
-    from scanmesh.check import _error_summary
+    from scanmesh.referee.coverage import error_summary
 
     rng = np.random.default_rng(21)
     err = np.round(rng.normal(0, 1, 100_003), 1)  # many ties, the largest too
     owner = np.where(rng.random(len(err)) < 0.1, -1, 1)
     err[owner < 0] = 0.0
-    covered, worst, top, sq, over = _error_summary(owner, err, 0.5)
+    covered, worst, top, sq, over = error_summary(owner, err, 0.5)
     assert covered == (owner >= 0).sum() and worst == np.argmax(np.abs(err)) and top == np.abs(err).max()
     assert sq == pytest.approx(np.dot(err, err), rel=1e-12) and over == (np.abs(err) > 0.5).sum()

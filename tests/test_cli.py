@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from scanmesh.cli import main
-from scanmesh.samples import sample, write_cloud
+from scanmesh.tools.samples import sample, write_cloud
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "examples", "first-100k.xyz")
 
@@ -81,7 +81,7 @@ def test_ascii_stl(cloud_file, tmp_path, capsys):
 
 
 def test_text_formats_read_alike(tmp_path):
-    from scanmesh.read import read_cloud
+    from scanmesh.io.load import read_cloud
 
     pts = sample("first", 500, seed=2)
     (tmp_path / "a.xyz").write_text("\n".join("%.6f %.6f %.6f" % tuple(p) for p in pts))
@@ -98,7 +98,7 @@ def test_text_formats_read_alike(tmp_path):
 def test_las_and_laz_roundtrip(tmp_path):
     import laspy
 
-    from scanmesh.read import read_cloud
+    from scanmesh.io.load import read_cloud
 
     pts = sample("first", 1000, seed=3)
     for ext in ("las", "laz"):

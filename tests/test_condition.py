@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from scanmesh import condition
 from scanmesh.errors import ParameterError
+from scanmesh.stages import condition
 
 
 def plane(n=20000, seed=0):
@@ -65,7 +65,7 @@ def test_bad_up_is_refused():
 
 def test_noise_estimate_is_noise_not_shape():
     import scanmesh
-    from scanmesh.samples import sample
+    from scanmesh.tools.samples import sample
 
     rng = np.random.default_rng(4)
     p = plane(40000)

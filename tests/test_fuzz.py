@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 from scanmesh.cli import main
 from scanmesh.errors import InputError
-from scanmesh.read_mesh import read_mesh
-from scanmesh.samples import sample, write_cloud
+from scanmesh.io.meshes import read_mesh
+from scanmesh.tools.samples import sample, write_cloud
 
 FUZZ = settings(
     max_examples=60, deadline=5000, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import scanmesh
-from scanmesh.samples import sample
+from scanmesh.tools.samples import sample
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from scanmesh.cli import main
-from scanmesh.samples import sample, write_cloud
+from scanmesh.tools.samples import sample, write_cloud
 
 
 @pytest.fixture
@@ -105,13 +105,13 @@ def test_outputs_land_together_or_not_at_all(job, monkeypatch, capsys):
     d, _ = job
     out, js = d / "o.stl", d / "o.json"
     out.write_bytes(b"previous mesh")
-    import scanmesh.cli as cli
-    from scanmesh.write import _atomic_write
+    import scanmesh.cli.triangulate as cli
+    from scanmesh.io.outputs import atomic_write
 
     def full_disk(fh):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli, "_write_json", lambda path, data: _atomic_write(path, full_disk))
+    monkeypatch.setattr(cli, "write_json", lambda path, data: atomic_write(path, full_disk))
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(out), "--json", str(js), "--quiet"]) == 2
     _one_line(capsys, "No space left on device")
     assert out.read_bytes() == b"previous mesh" and not js.exists()
@@ -144,7 +144,7 @@ def test_output_to_a_link_to_stdout_is_refused_when_stdout_is_a_pipe(job):
 
 
 def _facets_stl(path, facets):
-    from scanmesh.write import STL_RECORD
+    from scanmesh.io.stl import STL_RECORD
 
     rec = np.zeros(len(facets), STL_RECORD)
     rec["v"] = facets
@@ -157,7 +157,7 @@ def _facets_stl(path, facets):
 def test_check_fails_a_mesh_that_misses_the_cloud_or_is_not_finite(job, case, capsys):
     """Class 7: 0% covered is a failure; NaN corners make the mesh invalid and the JSON stays JSON."""
     d, _ = job
-    from scanmesh.read_mesh import read_mesh
+    from scanmesh.io.meshes import read_mesh
 
     facets = read_mesh(d / "m.stl")[0]
     if case == "shifted":
@@ -184,7 +184,7 @@ def test_check_fails_a_mesh_that_misses_the_cloud_or_is_not_finite(job, case, ca
 def test_geotiff_nodata_is_not_terrain_and_an_anisotropic_scale_is_kept(tmp_path):
     """Class 9."""
     tifffile = pytest.importorskip("tifffile", reason="needs the raster extra")
-    from scanmesh.read import load
+    from scanmesh.io.load import load
 
     z = np.arange(12, dtype=np.float32).reshape(3, 4)
     z[1, 2] = -9999.0
@@ -213,9 +213,9 @@ def test_a_raster_beyond_the_pixel_budget_is_refused_before_decoding(tmp_path, k
     tifffile = pytest.importorskip("tifffile", reason="needs the raster extra")
     from PIL import Image
 
-    import scanmesh.read as read
+    import scanmesh.io.raster as raster
 
-    monkeypatch.setattr(read, "RASTER_MAX_PIXELS", 10_000)  # the real budget is 60 M: same code, small file
+    monkeypatch.setattr(raster, "RASTER_MAX_PIXELS", 10_000)  # the real budget is 60 M: same code, small file
     a = np.zeros((200, 100), np.uint8)
     if kind == "png":
         Image.fromarray(a).save(tmp_path / "big.png")
@@ -246,7 +246,7 @@ def test_a_raster_beyond_the_pixel_budget_is_refused_before_decoding(tmp_path, k
 )
 def test_every_parameter_is_refused_before_the_cloud_is_read(tmp_path, extra, monkeypatch, capsys):
     """Class 14: a 50 M-line file used to be read (30 s, 2.8 GB) before the refusal."""
-    import scanmesh.read as read
+    import scanmesh.io.load as read
 
     np.savetxt(tmp_path / "c.xyz", np.random.default_rng(0).uniform(0, 10, (100, 3)))
 
@@ -370,10 +370,10 @@ def test_the_grid_follows_the_points_not_the_box(tmp_path, case):
 
 
 def test_the_memory_guard_counts_points_and_grid(monkeypatch, tmp_path, capsys):
-    import scanmesh.pipeline as pipeline
+    import scanmesh.survey as survey
 
-    assert pipeline.peak_bytes(13_936_807, 5000) > 0.8 * 898 * 2**20  # the measured peak of that run
-    monkeypatch.setattr(pipeline, "physical_memory", lambda: 300 * 2**20)
+    assert survey.peak_bytes(13_936_807, 5000) > 0.8 * 898 * 2**20  # the measured peak of that run
+    monkeypatch.setattr(survey, "physical_memory", lambda: 300 * 2**20)
     np.save(tmp_path / "c.npy", sample("first", 2_000_000, seed=0))
     assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]) == 2
     _one_line(capsys, "needs about 0.3 GiB, this machine has 0.3")
@@ -397,7 +397,7 @@ def test_an_empty_or_nearly_empty_mesh_is_not_met(job, capsys):
 
 def test_a_csv_header_names_the_columns(tmp_path):
     """Class 10."""
-    from scanmesh.read import read_cloud
+    from scanmesh.io.load import read_cloud
 
     xyz = np.random.default_rng(3).uniform(0, 10, (50, 3))
     with open(tmp_path / "n.csv", "w") as fh:
@@ -476,8 +476,8 @@ def test_former_tracebacks_are_one_line(job, case, says, capsys):
 
 def test_small_silent_handlings_are_right(job, capsys):
     """Class 17: BOM, upper-case ASCII STL, padded binary STL, interleaved negative OBJ indices."""
-    from scanmesh.read import read_cloud
-    from scanmesh.read_mesh import read_mesh
+    from scanmesh.io.load import read_cloud
+    from scanmesh.io.meshes import read_mesh
 
     d, _ = job
     (d / "bom.xyz").write_bytes(b"\xef\xbb\xbf1 2 3\n4 5 6\n7 8 10\n")

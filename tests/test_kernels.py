@@ -5,9 +5,12 @@ import pytest
 
 import naive
 import scanmesh
-from scanmesh import fit, moves
-from scanmesh.layout import FILTERED, FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
-from scanmesh.mesh import Mesh
+from scanmesh.core import layout, predicates, tolerances
+from scanmesh.core.layout import FILTERED, FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
+from scanmesh.core.mesh import Mesh
+from scanmesh.stages import fit, lsq
+from scanmesh.stages.moves import base as moves
+from scanmesh.stages.moves import flip
 
 
 def test_fit_range_is_least_squares():
@@ -66,7 +69,7 @@ def test_incircle_matches_the_circumcircle():
         ux = ((ax**2 + ay**2) * (by - cy) + (bx**2 + by**2) * (cy - ay) + (cx**2 + cy**2) * (ay - by)) / den
         uy = ((ax**2 + ay**2) * (cx - bx) + (bx**2 + by**2) * (ax - cx) + (cx**2 + cy**2) * (bx - ax)) / den
         inside = np.hypot(d[0] - ux, d[1] - uy) < np.hypot(ax - ux, ay - uy)
-        assert (moves.incircle(ax, ay, bx, by, cx, cy, *d) > 0) == inside
+        assert (predicates.incircle(ax, ay, bx, by, cx, cy, *d) > 0) == inside
 
 
 def test_lsq_heights_match_a_dense_least_squares():
@@ -96,7 +99,7 @@ def test_lsq_heights_keep_pins_and_solve_the_rest():
     mesh.ts[:2], mesh.tc[:2] = [0, lower.sum()], [lower.sum(), (~lower).sum()]
     mesh.ctr[0], mesh.ctr[1] = 4, 2
     mesh.vpin[1] = 5.0
-    z = fit.lsq_heights(mesh, 0.0)
+    z = lsq.lsq_heights(mesh, 0.0)
     pts = np.column_stack([mesh.px, mesh.py, mesh.pz])
     ref = naive.mesh_heights_lsq(
         np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]]), pts, pinned={1: 5.0}
@@ -143,7 +146,7 @@ def test_settle_gives_each_triangle_its_new_points_in_free_space(source):
     """mesh.settle from separate arrays (a coarsening commit) and from the point arrays' own room
     (a flip): each triangle ends up holding exactly its new points, in order, in one range that
     was free (its old ranges, merged where they touch, or the room), and nothing else moves."""
-    from scanmesh.mesh import settle
+    from scanmesh.core.mesh import settle
 
     rng = np.random.default_rng(11)
     cap, end = 1000, 600
@@ -181,10 +184,11 @@ def test_settle_gives_each_triangle_its_new_points_in_free_space(source):
 
 
 def _grid_mesh(cloud, nseg, method="paper"):
-    from scanmesh import pipeline
+    from scanmesh import survey
+    from scanmesh.stages import grid
 
-    fr = pipeline.frame(cloud, 0.05, None)
-    mesh = pipeline.initial_mesh(cloud, fr, *pipeline.start_lines(fr, *nseg, 0.0))
+    fr = survey.frame(cloud, 0.05, None)
+    mesh = grid.initial_mesh(cloud, fr, *survey.start_lines(fr, *nseg, 0.0))
     return mesh, fr
 
 
@@ -203,8 +207,8 @@ def test_assign_points_matches_the_ownership_rule():
 
 
 def test_filter_poor_matches_a_python_loop():
-    from scanmesh import quality
-    from scanmesh.layout import FILTERED
+    from scanmesh.core.layout import FILTERED
+    from scanmesh.stages import quality
 
     rng = np.random.default_rng(9)
     xy = rng.uniform(0, 20, (3000, 2))
@@ -213,19 +217,19 @@ def test_filter_poor_matches_a_python_loop():
     mesh, fr = _grid_mesh(cloud, (6, 6))
     nt = mesh.nt
     fit.fit_mesh(mesh, True)
-    h = fit.unify(mesh, float(fr.shift[2]), fit.PAPER_RULES, np.inf)
+    h = fit.unify(mesh, float(fr.shift[2]), layout.PAPER_RULES, np.inf)
     before = (mesh.tflag[:nt] & FILTERED) != 0
     ref = naive.filter_poor(
         mesh.tv[:nt], mesh.tn[:nt], before, h.vz, mesh.tstat[:nt, ST_ZMIN], mesh.tstat[:nt, ST_ZMAX], 1.5, 1e-9
     )
-    removed, _ = quality.filter_poor(nt, mesh.tv, mesh.tn, mesh.tflag, mesh.tstat, h.vz, 1.5, 1e-9)
+    removed, _ = quality.filter_poor(mesh.arrays(), h.vz, 1.5, 1e-9)
     after = (mesh.tflag[:nt] & FILTERED) != 0
     assert removed > 0  # the step and the hole leave poor boundary triangles: the test is not vacuous
     assert removed == int(ref.sum() - before.sum()) and np.array_equal(after, ref)
 
 
 def test_patch_noise_matches_a_quadratic_lstsq_per_patch():
-    from scanmesh.cells import Cells, patch_noise
+    from scanmesh.stages.cells import Cells, patch_noise
 
     rng = np.random.default_rng(11)
     xy = rng.uniform(0, 8, (3000, 2))
@@ -243,7 +247,7 @@ def test_patch_noise_matches_a_quadratic_lstsq_per_patch():
 
 
 def test_locate_matches_barycentric_search():
-    from scanmesh.check import locate
+    from scanmesh.referee.locate import locate
 
     rng = np.random.default_rng(12)
     xy = rng.uniform(0, 10, (4000, 2))
@@ -266,9 +270,7 @@ def test_local_normal_equations_match_barycentric_blocks():
     tris = np.arange(nt)
     m = np.empty((nt, 6))
     rr = np.empty((nt, 3))
-    fit.local_normal_equations(
-        tris, mesh.tv, mesh.ts, mesh.tc, mesh.tflag, mesh.vx, mesh.vy, mesh.px, mesh.py, mesh.pz, m, rr
-    )
+    lsq.local_normal_equations(mesh.arrays(), tris, m, rr)
     vxy = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv]])
     pts = np.column_stack([mesh.px, mesh.py, mesh.pz])
     want_m, want_r = naive.barycentric_blocks(
@@ -288,7 +290,7 @@ def test_coarsening_keeps_every_point_within_the_precision():
     assert naive.c0_error(r.vertices, r.triangles, cloud) <= 0.01
 
 
-@pytest.mark.parametrize("rule", [fit.Z_MAX, fit.Z_MIN, fit.Z_AVG])
+@pytest.mark.parametrize("rule", [layout.Z_MAX, layout.Z_MIN, layout.Z_AVG])
 def test_paper_vertex_heights_match_the_incident_planes(rule):
     rng = np.random.default_rng(15)
     xy = rng.uniform(0, 12, (3000, 2))
@@ -298,9 +300,7 @@ def test_paper_vertex_heights_match_the_incident_planes(rule):
     nt, nv = mesh.nt, mesh.nv
     out = np.empty(nv)
     zshift = float(fr.shift[2])
-    fit.vertex_heights(
-        nt, nv, mesh.tv, mesh.tplane, mesh.tstat, mesh.tflag, mesh.vx, mesh.vy, rule, zshift, np.inf, out
-    )
+    fit.vertex_heights(mesh.arrays(), rule, zshift, np.inf, out)
     live = (mesh.tflag[:nt] & FILTERED) == 0
     vxy = np.column_stack([mesh.vx[:nv], mesh.vy[:nv]])
     want = naive.paper_vertex_heights(mesh.tv[:nt][live], mesh.tplane[:nt][live], vxy, rule)
@@ -311,7 +311,7 @@ def test_paper_vertex_heights_match_the_incident_planes(rule):
 
 
 def test_empty_regions_match_graph_components():
-    from scanmesh.trim import empty_regions
+    from scanmesh.stages.trim import empty_regions
 
     rng = np.random.default_rng(16)
     cloud = np.column_stack([rng.uniform(0, 10, (500, 2)), np.zeros(500)])
@@ -328,7 +328,7 @@ def test_empty_regions_match_graph_components():
 
 
 def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
-    from scanmesh.layout import MADE, REFUSED, Params
+    from scanmesh.core.layout import MADE, REFUSED, Params
 
     rng = np.random.default_rng(9)
     # t = (a, b, c): a sliver 0.05 high over a 10 long side; s = (b, a, d) below it
@@ -351,7 +351,7 @@ def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
     mesh.ts[:2], mesh.tc[:2] = [0, len(up)], [len(up), len(down)]
     mesh.ctr[0], mesh.ctr[1] = 4, 2
     prm = Params(1e-3, 0.05, 0.3, 1e-9, 0.0, 0.0, 0.0, 1e9, 0.0, 0.0, 1.0, 0.0)
-    assert moves.unsliver(mesh.arrays(), prm, 0) == MADE
+    assert flip.unsliver(mesh.arrays(), prm, 0) == MADE
     assert {tuple(mesh.tv[0]), tuple(mesh.tv[1])} == {(2, 0, 3), (3, 1, 2)}  # the diagonal is now c-d
     got = 0
     for t in range(2):  # every point inside its new triangle, each fitted again
@@ -366,7 +366,7 @@ def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
         assert mesh.terr[t] >= 0
     assert got == n
     # flipping back would make a sliver again: refused
-    assert moves.unsliver(mesh.arrays(), prm, 0) == REFUSED and moves.unsliver(mesh.arrays(), prm, 1) == REFUSED
+    assert flip.unsliver(mesh.arrays(), prm, 0) == REFUSED and flip.unsliver(mesh.arrays(), prm, 1) == REFUSED
 
 
 def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
@@ -376,15 +376,15 @@ def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
     import scipy.sparse.linalg
 
     systems = []
-    solve = fit.solve_spd
-    monkeypatch.setattr(fit, "solve_spd", lambda mat, rhs, guess=None: systems.append(mat) or solve(mat, rhs, guess))
+    solve = lsq.solve_spd
+    monkeypatch.setattr(lsq, "solve_spd", lambda mat, rhs, guess=None: systems.append(mat) or solve(mat, rhs, guess))
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 89, (1400, 2)) * [1, 40 / 89]
     cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) + 0.1 * xy[:, 1]])
     scanmesh.triangulate(cloud, precision=0.005, nseg=(100, 50), regular=True)
     mat = systems[0].tocsc()
     assert mat.shape[0] > 5000
-    lu = scipy.sparse.linalg.splu(mat, permc_spec=fit.LU_ORDER, options=fit.LU_OPTIONS)
+    lu = scipy.sparse.linalg.splu(mat, permc_spec=tolerances.LU_ORDER, options=tolerances.LU_OPTIONS)
     assert lu.L.nnz + lu.U.nnz < 20 * mat.nnz
     x = lu.solve(np.ones(mat.shape[0]))
     assert np.allclose(mat @ x, 1.0, atol=1e-8)

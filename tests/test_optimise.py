@@ -10,9 +10,15 @@ from scipy.spatial import cKDTree
 import naive
 import scanmesh
 from helpers import referee
-from scanmesh import check, optimise, pipeline, refine
-from scanmesh.layout import FILTERED
-from scanmesh.samples import sample
+from scanmesh import methods, pipeline
+from scanmesh.core import tolerances
+from scanmesh.core.layout import FILTERED
+from scanmesh.referee import locate
+from scanmesh.stages import optimise
+from scanmesh.stages.optimise import coarsen as coarsening
+from scanmesh.stages.optimise import flip as flipping
+from scanmesh.stages.optimise import heights, stars
+from scanmesh.tools.samples import sample
 
 
 def _refined(seed=3, n=6000, precision=0.02, nseg=(6, 5)):
@@ -21,14 +27,8 @@ def _refined(seed=3, n=6000, precision=0.02, nseg=(6, 5)):
     xy = rng.uniform(0, 20, (n, 2))
     cloud = np.column_stack([xy, 0.02 * (xy[:, 0] - 8) ** 2 - 0.03 * (xy[:, 1] - 9) ** 2 + 0.3 * np.sin(xy[:, 0])])
     cloud[:, 2] += rng.normal(0, 0.002, n)
-    meth = pipeline.METHODS["ours"]
-    fr = pipeline.frame(cloud, precision, None)
-    mesh = pipeline.initial_mesh(cloud, fr, *pipeline.start_lines(fr, *nseg, 0.0))
-    pipeline.regular_heights(mesh, fr, meth, *nseg)
-    cel, spacing, area = pipeline.bucket_cells(cloud, fr, None)
-    prm = pipeline.refine_params(fr, precision, 0.05, 0.3, 0.0, len(cloud), mesh.nt, meth, area)
-    res = refine.refine(mesh, prm, meth, float(fr.shift[2]), 0.1 * spacing, 1.0, None)
-    return mesh, res.heights.vz.copy(), prm
+    s = pipeline.run(cloud, 0, scanmesh.Options(precision=precision, nseg=nseg), until="subdivide")
+    return s.mesh, s.heights.vz.copy(), s.prm
 
 
 def _live_arrays(mesh, vz):
@@ -81,7 +81,7 @@ def _interior_stars(mesh):
     for v in range(mesh.nv):
         if vt[v] < 0:
             continue
-        ns = optimise._star(mesh.tv, mesh.tn, mesh.tflag, vt[v], v, star)
+        ns = stars.closed_star(mesh.arrays(), vt[v], v, star)
         if ns >= 3:
             yield v, star[:ns].copy()
 
@@ -95,7 +95,7 @@ def test_collapse_error_equals_a_brute_force_recomputation():
         if len(pts) == 0:
             continue
         for u in {int(x) for t in tris for x in mesh.tv[t] if x != v}:
-            got = optimise._collapse_error(mesh.arrays(), vz, tris, ns, v, u, np.inf, prm.area_floor)
+            got = coarsening._collapse_error(mesh.arrays(), vz, tris, ns, v, u, np.inf, prm.area_floor)
             new = np.array([[u if x == v else x for x in mesh.tv[t]] for t in tris if u not in mesh.tv[t]])
             vxy = np.column_stack([mesh.vx, mesh.vy])
             ok = all(_area2(vxy[tri]) > 0 for tri in new)
@@ -123,10 +123,10 @@ def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points
         cand = np.array([mesh.tv[t][(list(mesh.tv[t]).index(v) + 1) % 3] for t in tris], np.int64)
         for precision in (prm.precision, 0.5 * prm.precision):
             p = prm._replace(precision=precision)
-            errs = [optimise._collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
+            errs = [coarsening._collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
             ok = [q for q, e in enumerate(errs) if e <= precision]
             own, spare = np.full(4096, -1, np.int64), np.full(4096, -1, np.int64)
-            u, owner = optimise._best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
+            u, owner = coarsening._best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
             if not ok:
                 assert u == -1
                 refused += 1
@@ -162,13 +162,13 @@ def test_flip_error_equals_a_brute_force_recomputation_and_never_rises():
             pts = np.concatenate([_points_of(mesh, t), _points_of(mesh, s)])
             if len(pts) == 0:
                 continue
-            got = optimise._pair_error(
+            got = flipping._pair_error(
                 mesh.arrays(), vz, a, b, c, d, mesh.ts[t], mesh.tc[t], mesh.ts[s], mesh.tc[s], np.inf
             )
             assert got == pytest.approx(naive.c0_error(vxyz, np.array([[c, a, d], [d, b, c]]), pts), abs=1e-12)
             checked += 1
     assert checked > 20
-    flips = optimise.flip(mesh, vz, prm)
+    flips = flipping.flip(mesh, vz, prm)
     after, n_after = _max_error(mesh, vz)
     assert flips > 0 and n_after == n  # no point lost or doubled
     assert after <= before + 1e-12
@@ -185,7 +185,7 @@ def test_minimax_height_matches_a_linear_program(seed):
     # minimise t subject to  aa - ww h <= t  and  ww h - aa <= t
     a_ub = np.block([[-ww[:, None], -np.ones((n, 1))], [ww[:, None], -np.ones((n, 1))]])
     lp = linprog([0, 1], A_ub=a_ub, b_ub=np.concatenate([-aa, aa]), bounds=[(None, None), (0, None)])
-    h, f = optimise.minimax_height(aa.copy(), ww.copy(), n, 0.0, 1e-9, 200)
+    h, f = heights.minimax_height(aa.copy(), ww.copy(), n, 0.0, 1e-9, 200)
     assert f == pytest.approx(np.abs(aa - ww * h).max(), abs=1e-12)  # the error it reports is the error at h
     assert f <= lp.fun + 1e-8
 
@@ -195,8 +195,8 @@ def test_height_moves_never_break_the_bound_and_lower_each_star():
     before_vz = vz.copy()
     before, _ = _max_error(mesh, vz)
     vxyz0, tri, live = _live_arrays(mesh, before_vz)
-    optimise.worst_first_all(mesh.arrays(), vz)
-    moved = optimise.fit_heights(mesh, vz, prm)
+    stars.worst_first_all(mesh.arrays(), vz)
+    moved = heights.fit_heights(mesh, vz, prm)
     assert moved > 0
     after, _ = _max_error(mesh, vz)
     assert after <= prm.precision and after <= before + 1e-12
@@ -281,8 +281,8 @@ def test_fit_heights_leaves_unmet_stars_alone():
     mesh.pz[s] += 10 * prm.precision  # a point no height meets (an outlier, named by refinement)
     corners = mesh.tv[t].copy()
     before = vz[corners].copy()
-    optimise.worst_first_all(mesh.arrays(), vz)
-    optimise.fit_heights(mesh, vz, prm)
+    stars.worst_first_all(mesh.arrays(), vz)
+    heights.fit_heights(mesh, vz, prm)
     assert np.array_equal(vz[corners], before)  # the outlier does not pull the surface to it
 
 
@@ -329,41 +329,41 @@ def test_outline_merges_keep_holes_notches_and_never_overlap(monkeypatch):
     # out by at most EAR_HEIGHT_REL closeness floors (~2.1 mm here) in all, so 29% of the notch is
     # covered without them (trimming's cells), 38% with them, and its centre line stays open but for
     # the rounded end (y 10.7-12)
-    owner, _ = check.locate(r.vertices + r.stats.origin, r.triangles, notch)
+    owner, _ = locate.locate(r.vertices + r.stats.origin, r.triangles, notch)
     assert (owner >= 0).mean() < 0.4
     centre = np.column_stack([np.full(100, 30.0), np.linspace(0.0, 9.5, 100), np.zeros(100)])
-    assert (check.locate(r.vertices + r.stats.origin, r.triangles, centre)[0] < 0).all()
+    assert (locate.locate(r.vertices + r.stats.origin, r.triangles, centre)[0] < 0).all()
     assert max(counts) <= 1.3 * min(counts), counts
     # the ears' heights add up (Mesh.overhang): merge after merge, the mesh grows at most
     # EAR_HEIGHT_REL closeness floors past trimming's outline (here 1.2 mm; 2.3 mm, over the bound,
     # when each ear is bounded on its own)
-    monkeypatch.setitem(pipeline.METHODS, "ours", dataclasses.replace(pipeline.METHODS["ours"], optimise=()))
+    monkeypatch.setitem(methods.METHODS, "ours", dataclasses.replace(methods.METHODS["ours"], optimise=()))
     r0 = scanmesh.triangulate(cloud, 0.05, nseg=(60, 60))
     step = 0.05
     g = np.stack(np.meshgrid(np.arange(0, 60, step), np.arange(0, 60, step)), -1).reshape(-1, 2)
     g = np.column_stack([g, np.zeros(len(g))])
-    covered = check.locate(r.vertices + r.stats.origin, r.triangles, g)[0] >= 0
-    covered0 = check.locate(r0.vertices + r0.stats.origin, r0.triangles, g)[0] >= 0
+    covered = locate.locate(r.vertices + r.stats.origin, r.triangles, g)[0] >= 0
+    covered0 = locate.locate(r0.vertices + r0.stats.origin, r0.triangles, g)[0] >= 0
     grown = covered & ~covered0
     assert grown.sum() > 1000  # the merges did grow the mesh over ears
     out = cKDTree(g[covered0, :2]).query(g[grown, :2])[0].max()
     floor = 0.5 * r.stats.min_hole  # the closeness floor: half a min-hole by default
-    assert out <= optimise.EAR_HEIGHT_REL * floor + step, (out, floor)
+    assert out <= tolerances.EAR_HEIGHT_REL * floor + step, (out, floor)
 
 
 def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(monkeypatch):
     """Collapses and flips move points to the end of the point arrays, compacted when the room
     runs out; a pass that ran out goes on where it stopped, so a tight room (many compactions)
     gives the same mesh as a roomy one."""
-    from scanmesh import mesh as mesh_mod
-    from scanmesh.layout import C_PEND
+    from scanmesh.core import mesh as mesh_mod
+    from scanmesh.core.layout import C_PEND
 
     compactions = []
     compact = mesh_mod._compact
     monkeypatch.setattr(mesh_mod, "_compact", lambda *a: compactions.append(1) or compact(*a))
-    monkeypatch.setattr(optimise, "COARSEN_MAX_POINTS", 1000)  # the room a pass asks for
+    monkeypatch.setattr(coarsening, "COARSEN_MAX_POINTS", 1000)  # the room a pass asks for
     out = []
-    for room in (None, 1100):
+    for room in (None, 1005):  # a room just above what a pass asks for: many compactions
         mesh, vz, prm = _refined()
         if room is not None:
             mesh.ensure_points(len(mesh.px) - int(mesh.tc[: mesh.nt].sum()))  # packs the points at the front
@@ -382,20 +382,20 @@ def test_collapses_worked_out_ahead_on_the_cores_give_the_serial_pass(monkeypatc
     any batch size (1, a few, one batch larger than the pass, where most answers go stale) gives
     the mesh of the serial pass that works every collapse out in turn (as on one thread)."""
     answered = []
-    think = optimise.think_ahead
+    think = coarsening.think_ahead
 
     def counting(M, vz, prm, vt, order, marks, u, off, owner):
         think(M, vz, prm, vt, order, marks, u, off, owner)
         answered.append(int((u[: len(order)] >= 0).sum()))  # collapses it found
 
-    monkeypatch.setattr(optimise, "think_ahead", counting)
+    monkeypatch.setattr(coarsening, "think_ahead", counting)
     out = {}
     for batch in ("serial", 1, 7, 4096):
-        monkeypatch.setattr(optimise, "_use_cores", lambda on=batch != "serial": on)
+        monkeypatch.setattr(coarsening, "_use_cores", lambda on=batch != "serial": on)
         if batch != "serial":
-            monkeypatch.setattr(optimise, "COARSEN_BATCH", batch)
+            monkeypatch.setattr(coarsening, "COARSEN_BATCH", batch)
         mesh, vz, prm = _refined(n=20000, nseg=(10, 8))
-        made = optimise.coarsen(mesh, vz, prm)
+        made = coarsening.coarsen(mesh, vz, prm)
         out[batch] = (made, mesh.tv[mesh.live()].copy(), mesh.ts[mesh.live()].copy())
     made, tv, ts = out["serial"]
     assert made > 100 and sum(answered) > made  # the batched runs found their collapses ahead

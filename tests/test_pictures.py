@@ -11,9 +11,9 @@ import pytest
 import scanmesh
 from helpers import needs
 from scanmesh.cli import main
-from scanmesh.render import render, shaded_view
-from scanmesh.report import write_report
-from scanmesh.samples import sample, write_cloud
+from scanmesh.tools.render import render, shaded_view
+from scanmesh.tools.report import write_report
+from scanmesh.tools.samples import sample, write_cloud
 
 needs("matplotlib", "pictures")
 needs("PIL.Image", "raster")

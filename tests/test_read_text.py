@@ -8,9 +8,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from scanmesh import read_text
-from scanmesh.read import _text_layout, read_cloud
-from scanmesh.read_text import parse, parse_chunks
+from scanmesh.io import text_parse as read_text
+from scanmesh.io.load import read_cloud
+from scanmesh.io.text import text_layout
+from scanmesh.io.text_parse import parse, parse_chunks
 
 
 def _loadtxt(path, delim):
@@ -134,7 +135,7 @@ def test_header_columns_and_windows(tmp_path):
     a = np.round(rng.uniform(-50, 50, (30000, 4)), 4)
     p = tmp_path / "h.csv"
     p.write_text("\ufeffid,Z,x,y\n" + "".join(f"{r[0]},{r[1]},{r[2]},{r[3]}\n" for r in a))
-    skip, delim, cols = _text_layout(p)
+    skip, delim, cols = text_layout(p)
     assert (skip, delim, cols) == (1, ",", (2, 3, 1))
     whole = parse(p, skip, delim, cols)
     assert np.array_equal(whole, a[:, [2, 3, 1]])

@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from helpers import needs
 from scanmesh.cli import main
 from scanmesh.errors import InputError
-from scanmesh.read import load, read_cloud
-from scanmesh.samples import sample, write_cloud
+from scanmesh.io.load import load, read_cloud
+from scanmesh.tools.samples import sample, write_cloud
 
 
 def test_pcd_ascii_binary_and_compressed(tmp_path):
@@ -41,7 +41,7 @@ def test_las_read_in_chunks_equals_a_whole_read(ext, tmp_path, monkeypatch):
     read, with the class and return filters applied chunk by chunk, and the same counts."""
     import laspy
 
-    from scanmesh import read_las
+    from scanmesh.io import las as read_las
 
     rng = np.random.default_rng(7)
     pts = sample("first", 2500, seed=6)

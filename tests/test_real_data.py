@@ -13,7 +13,7 @@ import pytest
 
 from helpers import needs
 from scanmesh.cli import main
-from scanmesh.read import load
+from scanmesh.io.load import load
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
 
@@ -72,7 +72,7 @@ def test_mug_has_nans_counted():
     if not os.path.exists(path):
         pytest.skip("mug not present")
     pts, _ = load(path)
-    from scanmesh import condition
+    from scanmesh.stages import condition
 
     kept, dropped = condition.drop_nonfinite(pts)
     assert dropped == 97920 and len(kept) == 307200 - 97920

@@ -7,14 +7,16 @@ import pytest
 
 import scanmesh
 from helpers import needs
-from scanmesh.check import check_mesh
 from scanmesh.cli import main
 from scanmesh.errors import ParameterError
-from scanmesh.samples import write_cloud
+from scanmesh.referee.check import check_mesh
+from scanmesh.tools.samples import write_cloud
 
 distributed = needs("distributed", "tiles")
 
 from scanmesh import tiles  # noqa: E402
+from scanmesh.core import tolerances  # noqa: E402
+from scanmesh.tiles import bucket, plan, stream  # noqa: E402
 
 PRECISION = 0.01
 
@@ -98,8 +100,10 @@ def test_auto_tiles_fit_the_memory_budget():
     rng = np.random.default_rng(1)
     per = rng.integers(0, 5000, (40, 60))
     per[:, :10] = 0  # an empty band: tiles follow the points, not the box
-    budget = 2 * (tiles.TILE_WORKER_BYTES + 60_000 * tiles.TILE_BYTES_PER_POINT)  # 60,000 points a tile, 2 workers
-    cols, rows = tiles.plan_tiles(per, None, budget, 2)
+    budget = 2 * (
+        tolerances.TILE_WORKER_BYTES + 60_000 * tolerances.TILE_BYTES_PER_POINT
+    )  # 60,000 points a tile, 2 workers
+    cols, rows = plan.plan_tiles(per, None, budget, 2)
     sizes = [
         per[rows[b] : rows[b + 1], cols[a] : cols[a + 1]].sum()
         for a in range(len(cols) - 1)
@@ -107,11 +111,13 @@ def test_auto_tiles_fit_the_memory_budget():
     ]
     assert max(sizes) <= 60_000 and sum(sizes) == per.sum()
     assert cols[0] == 0 and cols[-1] == 60 and rows[0] == 0 and rows[-1] == 40
-    assert np.all(np.diff(cols) >= 2 * tiles.SEAM_STRIP_CELLS) and np.all(np.diff(rows) >= 2 * tiles.SEAM_STRIP_CELLS)
+    assert np.all(np.diff(cols) >= 2 * tolerances.SEAM_STRIP_CELLS) and np.all(
+        np.diff(rows) >= 2 * tolerances.SEAM_STRIP_CELLS
+    )
     with pytest.raises(ParameterError, match="memory budget"):
-        tiles.plan_tiles(per, None, 2 * (tiles.TILE_WORKER_BYTES + 100 * tiles.TILE_BYTES_PER_POINT), 2)
+        plan.plan_tiles(per, None, 2 * (tolerances.TILE_WORKER_BYTES + 100 * tolerances.TILE_BYTES_PER_POINT), 2)
     with pytest.raises(ParameterError, match="at least"):
-        tiles.plan_tiles(per, (40, 2), None, 2)
+        plan.plan_tiles(per, (40, 2), None, 2)
 
 
 def test_parse_memory_and_tiles():
@@ -173,8 +179,8 @@ def test_piece_files_hold_exactly_what_was_written(tmp_path, monkeypatch, direct
     import os
 
     rng = np.random.default_rng(3)
-    stage = tiles._Stage(3 * tiles.PIECE_BLOCK)  # a small staging buffer: writes span it
-    sizes = [0, 1, 24, tiles.PIECE_BLOCK, 5000, 3 * tiles.PIECE_BLOCK + 7, 20000, 24]
+    stage = bucket._Stage(3 * tolerances.PIECE_BLOCK)  # a small staging buffer: writes span it
+    sizes = [0, 1, 24, tolerances.PIECE_BLOCK, 5000, 3 * tolerances.PIECE_BLOCK + 7, 20000, 24]
     data = [rng.integers(0, 256, n).astype(np.uint8) for n in sizes]
     if not direct:  # the file system refuses direct writes from the third one on
         calls = {"n": 0}
@@ -186,8 +192,8 @@ def test_piece_files_hold_exactly_what_was_written(tmp_path, monkeypatch, direct
                 raise OSError(errno.EINVAL, "no direct I/O here")
             return write(fd, b)
 
-        monkeypatch.setattr(tiles.os, "write", refuse)
-    f = tiles._PieceFile(str(tmp_path / "p.bin"), stage)
+        monkeypatch.setattr(bucket.os, "write", refuse)
+    f = bucket._PieceFile(str(tmp_path / "p.bin"), stage)
     for d in data:
         f.write(d)
     f.close()
@@ -201,7 +207,7 @@ def test_bucket_groups_rows_as_a_stable_sort_by_piece():
     c = rng.normal(size=(5000, 3))
     key = rng.integers(-1, 7, len(c))
     out = np.empty_like(c)
-    start = tiles._group_rows(key, 7, c, out)
+    start = bucket._group_rows(key, 7, c, out)
     for k in range(7):
         assert np.array_equal(out[start[k] : start[k + 1]], c[key == k])
     assert start[-1] == int((key >= 0).sum())
@@ -214,7 +220,7 @@ def test_survey_of_a_laz_takes_its_header_bounds_when_they_are_exact(clouds, tmp
     lies: either way the Survey and the tiles of the same points read as an .npy."""
     import struct
 
-    from scanmesh.read import read_cloud
+    from scanmesh.io.load import read_cloud
 
     _write_laz(tmp_path / "p.laz", clouds["random"][1])
     if header == "wrong":  # Min X (LAS 1.2 header, byte 187) a metre below the points
@@ -224,17 +230,17 @@ def test_survey_of_a_laz_takes_its_header_bounds_when_they_are_exact(clouds, tmp
     points = read_cloud(tmp_path / "p.laz")
     np.save(tmp_path / "p.npy", points)
     passes = {"n": 0}
-    chunks = tiles.chunks
+    chunks = stream.chunks
 
     def counted(path, *a):
         passes["n"] += 1
         return chunks(path, *a)
 
-    monkeypatch.setattr(tiles, "chunks", counted)
+    monkeypatch.setattr(plan, "chunks", counted)
     o = tiles.tiled_options(precision=PRECISION)
-    got = tiles.survey_file(str(tmp_path / "p.laz"), o, 2 * 10**9, (2, 2), 2)
+    got = plan.survey_file(str(tmp_path / "p.laz"), o, 2 * 10**9, (2, 2), 2)
     assert passes["n"] == (1 if header == "exact" else 2)
-    want = tiles.survey_file(str(tmp_path / "p.npy"), o, 2 * 10**9, (2, 2), 2)
+    want = plan.survey_file(str(tmp_path / "p.npy"), o, 2 * 10**9, (2, 2), 2)
     assert passes["n"] == (3 if header == "exact" else 4)  # the .npy: a pass for the bounds, one for the counts
     assert _same(got[:4], want[:4])  # survey (frame, spacing, area, points, grid lines), tile columns and rows
 

@@ -8,10 +8,12 @@ import pytest
 
 import scanmesh
 from helpers import needs
-from scanmesh import toolpath as tp
-from scanmesh.check import check_mesh, locate
 from scanmesh.cli import main
-from scanmesh.samples import sample, write_cloud
+from scanmesh.referee.check import check_mesh
+from scanmesh.referee.locate import locate
+from scanmesh.tools import gcode
+from scanmesh.tools import toolpath as tp
+from scanmesh.tools.samples import sample, write_cloud
 
 needs("opencamlib", "toolpath")
 
@@ -32,7 +34,7 @@ def test_end_to_end_gcode_parses_back_finite_above_the_surface_with_rapids_at_sa
     d, fig = small_job
     text = (d / "p.nc").read_text()
     assert text.startswith("(scanmesh toolpath: tool ball:3 mm") and "G21" in text and text.rstrip().endswith("M2")
-    moves = tp.parse_gcode(text)
+    moves = gcode.parse_gcode(text)
     xyz = np.array([m[1:] for m in moves], dtype=float)
     started = ~np.isnan(xyz).any(axis=1)  # the first move sets Z only
     assert np.isfinite(xyz[started]).all() and started[1:].all()
@@ -42,7 +44,7 @@ def test_end_to_end_gcode_parses_back_finite_above_the_surface_with_rapids_at_sa
     for i in np.flatnonzero(kinds == "G0")[1:]:  # ... and starts there, or is the retract to it
         assert xyz[i - 1, 2] == pytest.approx(safe) or xyz[i, :2] == pytest.approx(xyz[i - 1, :2])
     # Z never below the drop-cutter surface (OpenCAMLib's BatchDropCutter on the same mesh), less 4 decimals
-    from scanmesh.read_mesh import mesh_with_origin
+    from scanmesh.io.meshes import mesh_with_origin
 
     facets, _, _ = mesh_with_origin(d / "m.stl", with_normals=True)
     surface = tp.Surface(facets, tp.parse_tool("ball:3"))
@@ -58,7 +60,7 @@ def test_end_to_end_gcode_parses_back_finite_above_the_surface_with_rapids_at_sa
 
 def test_roughing_clears_levels_down_to_the_allowance_and_no_lower(small_job):
     d, fig = small_job
-    from scanmesh.read_mesh import mesh_with_origin
+    from scanmesh.io.meshes import mesh_with_origin
 
     facets, _, _ = mesh_with_origin(d / "m.stl", with_normals=True)
     opts = tp.Options(tool=tp.parse_tool("flat:4"), stepover=0.5, step_down=0.8, allowance=0.4)
@@ -153,7 +155,7 @@ def test_dialects(small_job, dialect, first, last):
 
 def test_waterline_loops_are_closed_and_at_their_levels(small_job):
     d, _ = small_job
-    from scanmesh.read_mesh import mesh_with_origin
+    from scanmesh.io.meshes import mesh_with_origin
 
     facets, _, _ = mesh_with_origin(d / "m.stl", with_normals=True)
     s = tp.Surface(facets, tp.parse_tool("ball:2"))
@@ -214,7 +216,7 @@ def test_preview_draws_the_path(small_job):
 def test_time_estimate_is_length_over_feed():
     passes = [np.array([[0.0, 0.0, 1.0], [10.0, 0.0, 1.0]]), np.array([[0.0, 1.0, 2.0], [10.0, 1.0, 2.0]])]
     opts = tp.Options(tool=tp.parse_tool("ball:3"), feed=100.0, plunge_feed=10.0, rapid=1000.0, spindle=0)
-    prog = tp.gcode(passes, opts, safe_z=5.0, header="test")
+    prog = gcode.gcode(passes, opts, safe_z=5.0, header="test")
     assert prog.cut_length == pytest.approx(20.0)
     assert prog.plunge_length == pytest.approx(4.0 + 3.0)  # 5 -> 1 and 5 -> 2
     assert prog.rapid_length == pytest.approx(4.0 + math.hypot(10.0, 1.0) + 3.0)  # retract, across, retract
@@ -233,5 +235,5 @@ def test_a_local_origin_is_stated_in_the_program(tmp_path, capsys):
     )
     head = out.read_text().splitlines()[0]
     assert "coordinates relative to origin 500000,4000000,100" in head
-    xyz = np.array([m[1:] for m in tp.parse_gcode(out.read_text())][1:], dtype=float)
+    xyz = np.array([m[1:] for m in gcode.parse_gcode(out.read_text())][1:], dtype=float)
     assert np.abs(xyz[:, :2]).max() < 100  # the program runs in the STL's local frame

@@ -11,7 +11,9 @@ True
 """
 
 import hashlib as _hashlib
+import importlib as _importlib
 import os as _os
+import sys as _sys
 
 
 def _numba_cache_guard():
@@ -19,16 +21,20 @@ def _numba_cache_guard():
 
     numba checks only the source file of a kernel itself, so a kernel keeps a
     stale compiled copy of a constant (tolerances.py) or of a kernel it calls
-    from another module.  One hash over the package's sources, kept beside
-    the cache, catches every such change; a read-only install is left alone.
+    from another module.  One hash over the package's sources (every folder),
+    kept beside the cache, catches every such change; a read-only install is
+    left alone.
     """
     here = _os.path.dirname(_os.path.abspath(__file__))
-    cache = _os.path.join(here, "__pycache__")
     digest = _hashlib.sha256()
-    for name in sorted(f for f in _os.listdir(here) if f.endswith(".py")):
-        with open(_os.path.join(here, name), "rb") as fh:
-            digest.update(name.encode() + fh.read())
-    stamp = _os.path.join(cache, "numba-sources.sha256")
+    caches = []
+    for folder, dirs, files in sorted(_os.walk(here)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        caches.append(_os.path.join(folder, "__pycache__"))
+        for name in sorted(f for f in files if f.endswith(".py")):
+            with open(_os.path.join(folder, name), "rb") as fh:
+                digest.update(_os.path.relpath(_os.path.join(folder, name), here).encode() + fh.read())
+    stamp = _os.path.join(here, "__pycache__", "numba-sources.sha256")
     try:
         with open(stamp) as fh:
             if fh.read() == digest.hexdigest():
@@ -36,10 +42,12 @@ def _numba_cache_guard():
     except OSError:
         pass
     try:
-        _os.makedirs(cache, exist_ok=True)
-        for name in _os.listdir(cache):
-            if name.endswith((".nbi", ".nbc")):
-                _os.remove(_os.path.join(cache, name))
+        for cache in caches:
+            if _os.path.isdir(cache):
+                for name in _os.listdir(cache):
+                    if name.endswith((".nbi", ".nbc")):
+                        _os.remove(_os.path.join(cache, name))
+        _os.makedirs(_os.path.dirname(stamp), exist_ok=True)
         with open(stamp, "w") as fh:
             fh.write(digest.hexdigest())
     except OSError:
@@ -48,8 +56,53 @@ def _numba_cache_guard():
 
 _numba_cache_guard()
 
+from .api import Triangulation, triangulate  # noqa: E402
 from .errors import InputError, ParameterError, ScanmeshError  # noqa: E402
-from .pipeline import Triangulation, triangulate  # noqa: E402
+from .options import Options  # noqa: E402
 
-__all__ = ["triangulate", "Triangulation", "ScanmeshError", "InputError", "ParameterError"]
+# the modules users import by their old flat names: scanmesh.check, scanmesh.read_mesh, ...
+_MOVED = {
+    "check": "referee.check",
+    "read_mesh": "io.meshes",
+    "read": "io.load",
+    "write": "io.stl",
+    "samples": "tools.samples",
+    "render": "tools.render",
+    "report": "tools.report",
+    "toolpath": "tools.toolpath",
+}
+
+
+class _MovedFinder:
+    """``import scanmesh.check`` (and the rest of _MOVED) gives the module at its new place."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        short = name.rpartition(".")[2]
+        if not name.startswith(__name__ + ".") or name.count(".") != 1 or short not in _MOVED:
+            return None
+        from importlib.machinery import ModuleSpec
+
+        return ModuleSpec(name, _MovedFinder, origin=_MOVED[short])
+
+    @staticmethod
+    def create_module(spec):
+        return _importlib.import_module(f"{__name__}.{spec.origin}")
+
+    @staticmethod
+    def exec_module(module):
+        pass
+
+
+_sys.meta_path.append(_MovedFinder)
+
+
+def __getattr__(name):
+    """``scanmesh.check.check_mesh`` without importing scanmesh.check first."""
+    if name in _MOVED:
+        return _importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["triangulate", "Triangulation", "Options", "ScanmeshError", "InputError", "ParameterError"]
 __version__ = "0.1.0"

@@ -15,8 +15,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .layout import C_CAT, C_PINS, C_REFUSED
-from .tolerances import MIN_COVERED_FRACTION
+from .core.layout import C_CAT, C_PINS, C_REFUSED, Z_RULE_NAMES
+from .core.tolerances import MIN_COVERED_FRACTION
 
 CATEGORY_NAMES = ("cat1_corner_kept", "cat2_corner_cut", "cat3_midpoint", "cat4_far_corner_cut", "cat5_longest_side")
 
@@ -129,7 +129,7 @@ def json_safe(value):
 class RunFacts(NamedTuple):
     """What a run measured and used, besides the stages' own results."""
 
-    options: dict  # triangulate's options as given (pipeline.Options)
+    options: dict  # the run's Options (options.Options), as a dict
     points: int
     dropped: int
     spacing: float
@@ -152,8 +152,6 @@ class RunFacts(NamedTuple):
 
 def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
     """The metrics from the mesh, its heights ``h``, the named points ``nr``, the trim ``tr`` and the facts ``f``."""
-    from .fit import Z_RULE_NAMES
-
     o = f.options
     precision = o["precision"]
 
@@ -164,7 +162,6 @@ def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
     kept = f.points - nr.removed
     covered = int(mesh.tc[live].sum()) + int((nr.owners >= 0).sum())
     covered_fraction = covered / kept if kept else 0.0
-    nsx, nsy = f.nseg
     return Stats(
         method=o["method"],
         points=f.points,
@@ -196,10 +193,7 @@ def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
         supported_precision=f.supported,
         precision_below_noise=bool(precision < f.supported),
         min_hole=f.min_hole,
-        holes_opened=tr.holes_opened if tr else None,
-        gaps_meshed=tr.gaps_meshed if tr else None,
-        gap_widest=tr.gap_widest if tr else None,
-        trimmed_triangles=tr.trimmed if tr else None,
+        **_trim_figures(tr),
         regular_error=f.regular_error,
         regular_triangles=f.regular_triangles,
         vertex_rule=Z_RULE_NAMES[h.rule],
@@ -212,17 +206,33 @@ def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
         bbox_max=[float(c) for c in fr.pmax],
         seconds=f.seconds["total"],
         stage_seconds={k: t for k, t in f.seconds.items() if k != "total"},
-        parameters=dict(
-            precision=precision,
-            method=o["method"],
-            cells=[int(c) for c in f.cells],
-            nseg=[int(nsx), int(nsy)],
-            seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
-            area_min=float(o["area_min"]),
-            percent_subd=float(o["percent_subd"]),
-            ratio_height=float(o["ratio_height"]),
-            min_hole=f.min_hole,
-            regular=bool(o["regular"]),
-            origin=list(fr.origin),
-        ),
+        parameters=_parameters(o, f, fr),
+    )
+
+
+def _trim_figures(tr):
+    """How empty area went (None without trimming: the paper's method)."""
+    return dict(
+        holes_opened=tr.holes_opened if tr else None,
+        gaps_meshed=tr.gaps_meshed if tr else None,
+        gap_widest=tr.gap_widest if tr else None,
+        trimmed_triangles=tr.trimmed if tr else None,
+    )
+
+
+def _parameters(o, f, fr):
+    """Every parameter the run used, as it used them (the grid's Nseg and segment lengths included)."""
+    nsx, nsy = f.nseg
+    return dict(
+        precision=o["precision"],
+        method=o["method"],
+        cells=[int(c) for c in f.cells],
+        nseg=[int(nsx), int(nsy)],
+        seg_length=[float(fr.extent[0] / nsx), float(fr.extent[1] / nsy)],
+        area_min=float(o["area_min"]),
+        percent_subd=float(o["percent_subd"]),
+        ratio_height=float(o["ratio_height"]),
+        min_hole=f.min_hole,
+        regular=bool(o["regular"]),
+        origin=list(fr.origin),
     )

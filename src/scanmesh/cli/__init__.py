@@ -1,0 +1,93 @@
+"""scanmesh: dense scanned point clouds to light STL meshes within a vertical tolerance, for 3-axis CNC.
+
+    scanmesh triangulate CLOUD -o OUT.stl [--precision P] [--max-triangles N] [params] [--json METRICS.json]
+    scanmesh check MESH.stl CLOUD [--precision P] [--json OUT.json]
+    scanmesh render MESH [--cloud CLOUD] -o view.png
+    scanmesh toolpath MESH -o PART.nc [--tool ball:3] [--strategy parallel-x|parallel-y|waterline]
+    scanmesh sample NAME -n N -o CLOUD
+
+Exit status: 0 done (for triangulate: every covered point within the
+precision), 1 done but not met (triangulate: the mesh is written and one line
+on stderr says why; check: the mesh fails), 2 refused (one line on stderr,
+nothing half-written).
+"""
+
+import argparse
+import os
+import re
+import sys
+import warnings
+
+from ..errors import ScanmeshError
+from .args import add_check, add_render, add_sample, add_toolpath, add_triangulate
+from .check import cmd_check
+from .process import no_hugepages, on_sigterm, terminated
+from .render import cmd_render
+from .sample import cmd_sample
+from .toolpath import cmd_toolpath
+from .triangulate import cmd_triangulate
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see --help)\n")
+
+
+def main(argv=None):
+    parser = Parser(prog="scanmesh", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    add_triangulate(sub)
+    add_check(sub)
+    add_render(sub)
+    add_toolpath(sub)
+    add_sample(sub)
+    args = parser.parse_args(argv)
+    # the command speaks in its own one-line messages: library warnings (matplotlib glyphs, numpy casts)
+    # would be more lines on stderr for the same run
+    warnings.filterwarnings("ignore")
+    no_hugepages()
+    previous = on_sigterm(terminated)  # SIGTERM cleans up as Ctrl-C does
+    try:
+        commands = dict(
+            triangulate=cmd_triangulate, check=cmd_check, render=cmd_render, toolpath=cmd_toolpath, sample=cmd_sample
+        )
+        return commands[args.command](args)
+    except ScanmeshError as exc:
+        msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always
+        # a very long path is shortened in the middle, so the reason after it is never cut off
+        msg = re.sub(r"\S{120,}", lambda m: m.group(0)[:50] + "..." + m.group(0)[-60:], msg)
+        print(f"scanmesh {args.command}: {msg[:2000]}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"scanmesh {args.command}: out of memory", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except SystemError as exc:
+        # a signal that lands while numba compiles or dispatches comes back wrapped: still an interrupt
+        if isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt):
+            print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
+            return 130
+        raise
+    finally:
+        on_sigterm(previous)
+
+
+def entry():
+    """The ``scanmesh`` command: main(), then out without the interpreter's teardown, which spends
+    a quarter of a second unloading numba's kernels (docs/decisions.md). By then every output is
+    written and closed, and a Dask cluster shut."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe: nothing more can be said
+        pass
+    os._exit(code if isinstance(code, int) else 1)
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,33 @@
+"""``scanmesh check``: the referee's figures for any mesh against a cloud."""
+
+import os
+
+import numpy as np
+
+from ..errors import ScanmeshError
+from ..io.outputs import check_outputs
+from ..stages import condition
+from .args import check_before_reading, condition_options, load_options, parse_origin, write_json
+from .summary import print_check
+
+
+def cmd_check(args):
+    from ..io.load import read_cloud
+    from ..referee.check import check_files
+
+    check_outputs({"--json": args.json}, [args.mesh, args.cloud])
+    check_before_reading(args)
+    if not (0 <= args.min_covered <= 1):
+        raise ScanmeshError(f"--min-covered must be between 0 and 1, got {args.min_covered}")
+    if args.precision is not None and not (args.precision > 0 and np.isfinite(args.precision)):
+        raise ScanmeshError(f"--precision must be a positive number, got {args.precision}")
+    cloud, _ = condition.apply(read_cloud(args.cloud, **load_options(args)), condition_options(args))
+    report = check_files(
+        args.mesh, cloud, precision=args.precision, origin=parse_origin(args.origin), min_covered=args.min_covered
+    )
+    report["cloud"] = os.path.abspath(args.cloud)
+    if args.json:
+        write_json(args.json, report)
+    if not args.quiet:
+        print_check(report)
+    return 0 if report["passed"] else 1

@@ -1,0 +1,31 @@
+"""``scanmesh render``: pictures of a mesh."""
+
+import os
+
+import numpy as np
+
+from ..errors import require_extra
+from ..io.outputs import check_outputs
+from .args import check_before_reading, load_options, parse_origin
+
+
+def cmd_render(args):
+    from ..io.load import read_cloud
+    from ..io.meshes import open_mesh
+    from ..stages.condition import to_up
+    from ..tools.render import render
+
+    check_outputs({"-o": args.output}, [args.mesh, args.cloud])
+    check_before_reading(args)
+    require_extra("matplotlib", "pictures", "scanmesh render")
+    mesh = open_mesh(args.mesh, parse_origin(args.origin))
+    facets = mesh.facets + np.asarray(mesh.origin, dtype=np.float64)
+    verts, idx = np.unique(facets.reshape(-1, 3), axis=0, return_inverse=True)
+    cloud = None
+    if args.cloud:
+        cloud = to_up(read_cloud(args.cloud, **load_options(args)), args.up)
+        cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    title = os.path.basename(args.mesh)
+    unit = mesh.unit or "mm"
+    render(verts, idx.reshape(-1, 3), args.output, cloud=cloud, precision=args.precision, title=title, unit=unit)
+    return 0

@@ -1,0 +1,1 @@
+"""What every stage shares: the mesh arrays, their layout, the tolerances, the predicates."""

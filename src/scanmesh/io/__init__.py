@@ -1,0 +1,1 @@
+"""Reading clouds and meshes, one module per format behind ``load``, and writing outputs."""

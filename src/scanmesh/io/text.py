@@ -1,0 +1,76 @@
+"""Text clouds (XYZ/TXT/CSV/ASC): the layout of the file (header, delimiter, columns), then the
+numba parser of text_parse.py, or numpy's loadtxt for whatever it cannot read the same way."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+
+
+def text_layout(path):
+    """(rows to skip, delimiter, the x, y, z columns) from the first lines of a text cloud.
+
+    A first line that is not numbers is a header; when it names columns x,
+    y and z (any case, quoted or not) those columns are read, else the first
+    three.  A UTF-8 byte-order mark is not part of the first value.
+    """
+    skip = 0
+    with open(path, "rb") as fh:
+        for raw in fh:
+            try:
+                line = raw.decode("utf-8-sig" if skip == 0 else "utf-8").strip()
+            except UnicodeDecodeError:
+                raise InputError(f"{path}: not a text point cloud (binary data on line {skip + 1})") from None
+            if not line or line.startswith("#") or line.startswith("//"):
+                skip += 1
+                continue
+            delim = "," if "," in line else (";" if ";" in line else None)
+            fields = [f.strip().strip("\"'").lower() for f in line.split(delim)]
+            try:
+                if len(fields) < 3:
+                    raise ValueError
+                [float(f) for f in fields[:3]]
+            except ValueError:
+                return skip + 1, delim, _named_columns(path, fields)  # a header line
+            return skip, delim, (0, 1, 2)
+    return skip, None, (0, 1, 2)
+
+
+def _named_columns(path, names):
+    """The indices of x, y and z in a header's names; the first three columns when it names none."""
+    if not {"x", "y", "z"} & set(names):
+        return (0, 1, 2)
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise InputError(f"{path}: the header names columns but not {', '.join(missing)}")
+    return tuple(names.index(c) for c in ("x", "y", "z"))
+
+
+def read_text(path):
+    skip, delim, cols = text_layout(path)
+    from .text_parse import parse
+
+    fast = parse(path, skip, delim, cols)  # None: loadtxt reads it (and says what is wrong)
+    if fast is not None and len(fast):
+        return fast
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body is reported below, not as a warning
+            a = np.loadtxt(
+                path,
+                delimiter=delim,
+                skiprows=skip,
+                usecols=cols,
+                comments=("#", "//"),
+                ndmin=2,
+                encoding="utf-8-sig",
+            )
+    except (ValueError, IndexError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else "unparsable"
+        raise InputError(f"{path}: not a numeric x y z table ({msg})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text point cloud (binary data)") from None
+    return np.ascontiguousarray(a, dtype=np.float64)

@@ -1,0 +1,1 @@
+"""``scanmesh check``: the independent referee (it imports only io/ and the tolerances)."""

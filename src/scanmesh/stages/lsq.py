@@ -1,0 +1,268 @@
+"""Least-squares vertex heights (ours): one sparse solve over the shared vertices, pins held.
+
+Every covered point's vertical residual is linear in the heights of its
+triangle's corners, so the normal equations are sparse (a vertex couples
+with its neighbours). A weak hinge prior (zero on any plane) keeps them
+definite where a vertex sees few points or none. ``fit.unify`` calls
+``lsq_heights``; refine's later rounds solve only around what changed."""
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+from numba import njit, prange
+
+from ..core.layout import C_NT, FILTERED
+from ..core.predicates import snap
+from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_OPTIONS, LU_ORDER, NUMBA_OPTS
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def local_normal_equations(M, tris, out_m, out_r):
+    """Blocks of the least-squares system for vertex heights, one per triangle of ``tris``.
+
+    With barycentric coordinates l_a of each point, out_m[j] holds the upper
+    triangle of sum(l_a l_b) (order 00, 01, 02, 11, 12, 22) and out_r[j]
+    sum(l_a z), for t = tris[j].
+    """
+    px, py, pz, vx, vy, tv, ts, tc, tflag = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc, M.tflag
+    for j in prange(tris.shape[0]):
+        t = tris[j]
+        for k in range(6):
+            out_m[j, k] = 0.0
+        for k in range(3):
+            out_r[j, k] = 0.0
+        if tflag[t] & FILTERED:
+            continue
+        i0 = tv[t, 0]
+        i1 = tv[t, 1]
+        i2 = tv[t, 2]
+        x0, y0 = vx[i0], vy[i0]
+        ax, ay = vx[i1] - x0, vy[i1] - y0
+        bx, by = vx[i2] - x0, vy[i2] - y0
+        d = ax * by - ay * bx
+        m00 = m01 = m02 = m11 = m12 = m22 = r0 = r1 = r2 = 0.0
+        for i in range(ts[t], ts[t] + tc[t]):
+            qx = px[i] - x0
+            qy = py[i] - y0
+            l1 = (qx * by - qy * bx) / d
+            l2 = (ax * qy - ay * qx) / d
+            l0 = 1.0 - l1 - l2
+            z = pz[i]
+            m00 += l0 * l0
+            m01 += l0 * l1
+            m02 += l0 * l2
+            m11 += l1 * l1
+            m12 += l1 * l2
+            m22 += l2 * l2
+            r0 += l0 * z
+            r1 += l1 * z
+            r2 += l2 * z
+        out_m[j, 0] = m00
+        out_m[j, 1] = m01
+        out_m[j, 2] = m02
+        out_m[j, 3] = m11
+        out_m[j, 4] = m12
+        out_m[j, 5] = m22
+        out_r[j, 0] = r0
+        out_r[j, 1] = r1
+        out_r[j, 2] = r2
+
+
+@njit(**NUMBA_OPTS)
+def snap_all(z, zshift):
+    for i in range(z.shape[0]):
+        z[i] = snap(z[i], zshift)
+
+
+def hinge_rows(tv, tn, tris, live, vx, vy):
+    """Sparse rows (E, V) of the hinge residuals of the sides of ``tris`` with a live triangle across.
+
+    For side a -> b of t = (a, b, c) with the live neighbour (b, a, d), the
+    residual is z_d minus the plane of t at d: zero for any plane, so a prior
+    on it bends the mesh as little as it can without biasing planar data.
+    Each side is taken once (from its lower-numbered triangle when both are in ``tris``).
+    """
+    rows, cols, vals = [], [], []
+    e = 0
+    in_tris = np.zeros(len(live), bool)
+    in_tris[tris] = True
+    for k in range(3):
+        t = tris
+        n = tn[t, k]
+        ok = n >= 0
+        nk = n[ok]
+        ok[ok] = live[nk] & ((nk > t[ok]) | ~in_tris[nk])
+        t, n = t[ok], n[ok]
+        a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+        d = np.full(len(t), -1, np.int64)
+        for j in range(3):
+            hit = (tv[n, j] == b) & (tv[n, (j + 1) % 3] == a)
+            d[hit] = tv[n[hit], (j + 2) % 3]
+        x0, y0, x1, y1, x2, y2 = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+        den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        l1 = ((vx[d] - x0) * (y2 - y0) - (x2 - x0) * (vy[d] - y0)) / den
+        l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
+        r = e + np.arange(len(t))
+        rows += [r, r, r, r]
+        cols += [d, a, b, c]
+        vals += [np.ones(len(t)), -(1.0 - l1 - l2), -l1, -l2]
+        e += len(t)
+    if e == 0:
+        return None
+    return scipy.sparse.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(e, len(vx))
+    ).tocsr()
+
+
+def solve_spd(mat, rhs, guess=None):
+    """Solve the symmetric positive definite ``mat`` x = ``rhs``.
+
+    With a guess (the previous round's heights), conjugate gradients with a
+    Jacobi preconditioner, which converges in a few dozen steps when a round
+    changed the mesh only locally; else, or when they do not converge, a
+    sparse LU factorisation in symmetric mode.  The mesh error is measured
+    afterwards on the heights found, so the tolerance only costs optimality.
+    """
+    if guess is not None:
+        inv_diag = 1.0 / mat.diagonal()
+        pre = scipy.sparse.linalg.LinearOperator(mat.shape, matvec=lambda v: inv_diag * v, dtype=np.float64)
+        x, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=LSQ_CG_RTOL, maxiter=LSQ_CG_MAXITER, M=pre)
+        if info == 0:
+            return x
+    lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
+    return lu.solve(rhs)
+
+
+def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR_WEIGHT):
+    """Vertex heights minimising the squared vertical residual of every covered point.
+
+    The mesh is linear on each triangle, so the residuals are linear in the
+    vertex heights; the normal equations are sparse (a vertex couples with its
+    neighbours).  Pinned vertices (``vpin`` not NaN) keep their height.  A
+    weak hinge prior of relative strength ``weight`` (``hinge_rows``: zero on
+    a plane) keeps the system definite: a vertex with no point near it takes
+    its height from its neighbours, so a triangle with 0, 1 or 2 points needs
+    no plane of its own.
+
+    Local mode (refine's later rounds): only the triangles ``tris`` take part,
+    and the vertices where ``held`` is True keep their ``guess`` heights;
+    ``guess`` also starts the iterative solve.  Returns the (V,) heights,
+    float32-snapped, with held vertices unchanged.
+    """
+    nt, nv = mesh.nt, mesh.nv
+    live_mask = (mesh.tflag[:nt] & FILTERED) == 0
+    if tris is None:
+        tris = np.flatnonzero(live_mask)
+    tris = np.asarray(tris, np.int64)
+    mat, rhs, tri = _data_equations(mesh, tris)
+    if held is None or mesh.lsq_eps is None:
+        diag = mat.diagonal()
+        has_points = diag > 0
+        mesh.lsq_eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
+    mat, in_mesh = _with_prior(mesh, mat, tri, tris, live_mask, mesh.lsq_eps)
+    pinned = ~np.isnan(mesh.vpin[:nv])
+    z = np.zeros(nv) if guess is None else guess[:nv].copy()
+    z[pinned] = mesh.vpin[:nv][pinned]
+    fixed = pinned | ~in_mesh
+    if held is not None:
+        fixed |= held[:nv]
+    free = np.flatnonzero(~fixed)
+    if len(free):
+        g = None if guess is None else guess[free]
+        sub = mat[free]
+        rhs_free = rhs[free] - sub[:, np.flatnonzero(fixed)] @ z[fixed]
+        z[free] = solve_spd(sub[:, free].tocsr(), rhs_free, g)
+    if held is None:
+        z[~in_mesh] = 0.0
+    snap_all(z, zshift)
+    if held is not None:
+        z[held[:nv]] = guess[:nv][held[:nv]]
+    return z
+
+
+def _data_equations(mesh, tris):
+    """The normal equations of the points of ``tris`` (V x V, CSR), their right side, the corners."""
+    nv = mesh.nv
+    m = np.zeros((len(tris), 6))
+    r = np.zeros((len(tris), 3))
+    local_normal_equations(mesh.arrays(), tris, m, r)
+    tri = mesh.tv[tris].astype(np.int64)
+    a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
+    upper = a != b
+    rows = np.concatenate([tri[:, a].ravel(), tri[:, b[upper]].ravel()])
+    cols = np.concatenate([tri[:, b].ravel(), tri[:, a[upper]].ravel()])
+    data = np.concatenate([m.ravel(), m[:, upper].ravel()])
+    mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(nv, nv)).tocsr()
+    rhs = np.bincount(tri.ravel(), weights=r.ravel(), minlength=nv)
+    return mat, rhs, tri
+
+
+def _with_prior(mesh, mat, tri, tris, live_mask, eps):
+    """The equations with the hinge prior (weight eps) over the sides of ``tris``, and a tiny pull to 0
+    that keeps a mesh without any data definite; and which vertices they hold."""
+    nt, nv = mesh.nt, mesh.nv
+    hinge = hinge_rows(
+        mesh.tv[:nt].astype(np.int64), mesh.tn[:nt].astype(np.int64), tris, live_mask, mesh.vx[:nv], mesh.vy[:nv]
+    )
+    if hinge is not None:
+        mat = mat + eps * (hinge.T @ hinge)
+    in_mesh = np.zeros(nv, bool)
+    in_mesh[tri.ravel()] = True
+    if hinge is not None:
+        in_mesh[np.unique(hinge.indices)] = True
+    return (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr(), in_mesh
+
+
+@njit(**NUMBA_OPTS)
+def _extend(M, z, known):
+    """Fill the unknown heights of z from the mean of the known vertices of their triangles, twice."""
+    tv, tflag, nt = M.tv, M.tflag, M.ctr[C_NT]
+    acc = np.zeros(z.shape[0])
+    cnt = np.zeros(z.shape[0])
+    for _ in range(2):
+        acc[:] = 0.0
+        cnt[:] = 0.0
+        for t in range(nt):
+            if tflag[t] & FILTERED:
+                continue
+            s = 0.0
+            k = 0
+            unknown = False
+            for j in range(3):
+                v = tv[t, j]
+                if known[v]:
+                    s += z[v]
+                    k += 1
+                else:
+                    unknown = True
+            if unknown and k > 0:
+                for j in range(3):
+                    v = tv[t, j]
+                    if not known[v]:
+                        acc[v] += s / k
+                        cnt[v] += 1.0
+        for v in range(z.shape[0]):
+            if not known[v] and cnt[v] > 0.0:
+                z[v] = acc[v] / cnt[v]
+                known[v] = True
+
+
+def extend_heights(mesh, vz):
+    """A guess of every vertex height from ``vz`` of the vertices that existed then.
+
+    New vertices take their pin, or the mean of their known neighbours' heights
+    (twice over, for vertices two steps from a known one): the start of the
+    next least-squares solve.
+    """
+    nv = mesh.nv
+    z = np.zeros(nv)
+    known = np.zeros(nv, np.bool_)
+    k = min(len(vz), nv)
+    z[:k] = vz[:k]
+    known[:k] = True
+    pinned = ~np.isnan(mesh.vpin[:nv])
+    z[pinned] = mesh.vpin[:nv][pinned]
+    known |= pinned
+    if not known.all():
+        _extend(mesh.arrays(), z, known)
+    return z

@@ -1,0 +1,404 @@
+"""Error-bounded edge collapse: an interior vertex merges into a neighbour when every point of its
+star stays within the precision (heights held), no triangle turns over or becomes a sliver, and
+no point loses its triangle. The points are checked before anything changes, so a pass never
+breaks the bound. Vertices go cheapest first (``collapse_bounds``), and each batch's collapses
+are worked out on the cores first (``think_ahead``), used only while no earlier collapse of the
+batch touched that star: the serial pass's result, byte for byte."""
+
+from collections import namedtuple
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+
+from ...core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
+from ...core.mesh import settle
+from ...core.predicates import facet_plane, fine, orient
+from ...core.tolerances import (
+    COARSEN_BATCH,
+    COARSEN_BATCH_POINTS,
+    COARSEN_MAX_POINTS,
+    COARSEN_MAX_STAR,
+    COARSEN_PASSES,
+    CORE_POINTS,
+    EAR_HEIGHT_REL,
+    EAR_MAX_OUTLINE,
+    NUMBA_OPTS,
+)
+from .outline import Outline, hole_loops, merged_hole, outline_edges, outline_merge, outline_move
+from .stars import closed_star, mark_corners, seam_vertices, star_neighbours, star_points, worst_first
+
+# The "triangle after v -> u" and the point-in-triangle tests are written out in each loop on purpose:
+# numba does not inline them as helpers, and the pass ran 2.7x slower (docs/decisions.md).
+
+
+@njit(**NUMBA_OPTS)
+def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=False, own=None):
+    """Max |z - mesh| over the star's points after v -> u; inf when the collapse is not allowed or the
+    error passes ``precision`` (the caller passes the best error so far when that is lower).
+    ``cores_only``: over each triangle's worst points only (worst_first), the scan's first half, so
+    a lower bound of the whole scan's result. ``own``: where to write each point's new triangle (its
+    place in star), in the order of the star's point ranges, for _commit."""
+    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
+    # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
+    # Their corners and planes are worked out once here, not once per point.
+    nx = np.empty((ns, 3))
+    ny = np.empty((ns, 3))
+    pl = np.empty((ns, 3))
+    place = np.empty(ns, np.int64)  # new triangle -> its place in star
+    base = np.empty(ns, np.int64)  # where each star triangle's points start in own
+    m = 0
+    n_own = 0
+    for j in range(ns):
+        t = star[j]
+        base[j] = n_own
+        n_own += tc[t]
+        a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+        if a == u or b == u or c == u:
+            continue
+        a = u if a == v else a
+        b = u if b == v else b
+        c = u if c == v else c
+        if not fine(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], area_floor):
+            return np.inf
+        nx[m, 0], nx[m, 1], nx[m, 2] = vx[a], vx[b], vx[c]
+        ny[m, 0], ny[m, 1], ny[m, 2] = vy[a], vy[b], vy[c]
+        pl[m, 0], pl[m, 1], pl[m, 2] = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+        place[m] = j
+        m += 1
+    worst = 0.0
+    last = 0  # neighbouring points mostly fall in the same new triangle: try it first
+    # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
+    for j in range(ns if cores_only else 2 * ns):
+        t = star[j % ns]
+        cut = ts[t] + min(tc[t], CORE_POINTS)
+        lo, hi = (ts[t], cut) if j < ns else (cut, ts[t] + tc[t])
+        for i in range(lo, hi):
+            x, y = px[i], py[i]
+            found = -1
+            for r in range(m):
+                q = (last + r) % m
+                if (
+                    orient(nx[q, 0], ny[q, 0], nx[q, 1], ny[q, 1], x, y) >= 0.0
+                    and orient(nx[q, 1], ny[q, 1], nx[q, 2], ny[q, 2], x, y) >= 0.0
+                    and orient(nx[q, 2], ny[q, 2], nx[q, 0], ny[q, 0], x, y) >= 0.0
+                ):
+                    found = q
+                    break
+            if found < 0:
+                return np.inf
+            last = found
+            if own is not None:
+                own[base[j % ns] + i - ts[t]] = place[found]
+            e = abs(pz[i] - (pl[found, 0] * x + pl[found, 1] * y + pl[found, 2]))
+            if e > worst:
+                worst = e
+                if worst > precision:
+                    return np.inf
+    return worst
+
+
+@njit(**NUMBA_OPTS)
+def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
+    """The candidate u of least error within the precision for v -> u, the first in cand's order
+    on a tie (-1 when none), and the array of own/spare that holds its points' new triangles. The
+    same choice as trying them in order, but each is first bounded below on the star's worst
+    points, and the whole scans go in the order of those bounds: the best comes early, and a
+    candidate whose bound passes it is never scanned."""
+    for q in range(nc):
+        bound[q] = _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True)
+    best, best_q = np.inf, -1
+    for _ in range(nc):
+        q = -1
+        for r in range(nc):  # the unscanned candidate of least bound (first on a tie)
+            if bound[r] <= prm.precision and (q < 0 or bound[r] < bound[q]):
+                q = r
+        if q < 0 or bound[q] > best or (bound[q] == best and q > best_q):
+            break  # it and every later one can at most tie the best, from a later place
+        e = _collapse_error(M, vz, star, ns, v, cand[q], min(prm.precision, best), prm.area_floor, False, spare)
+        bound[q] = np.inf  # scanned
+        if e < best or (e == best and q < best_q):
+            best, best_q = e, q
+            own, spare = spare, own
+    return (cand[best_q] if best_q >= 0 else -1), own
+
+
+@njit(**NUMBA_OPTS)
+def _commit(M, star, ns, v, u, vt, owner, sx, sy, sz):
+    """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
+    each one's new triangle, as _collapse_error wrote it) by new triangle into sx, sy, sz, and from
+    there into place (mesh.settle)."""
+    px, py, pz, tv, tn, ts, tc, tflag, ctr = M.px, M.py, M.pz, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
+    # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
+    for j in range(ns):
+        t = star[j]
+        if not (tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u):
+            continue
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        # sides of t: v -> tv[k+1], tv[k+1] -> tv[k+2], tv[k+2] -> v; the two not on v-u face outward
+        outer = np.empty(2, np.int64)
+        m = 0
+        for s in range(3):
+            a, b = tv[t, s], tv[t, (s + 1) % 3]
+            if (a == v and b == u) or (a == u and b == v):
+                continue
+            outer[m] = tn[t, s]
+            m += 1
+        n0, n1 = outer[0], outer[1]
+        for kk in range(3):
+            if n0 >= 0 and tn[n0, kk] == t:
+                tn[n0, kk] = n1
+            if n1 >= 0 and tn[n1, kk] == t:
+                tn[n1, kk] = n0
+    # the points of the star, by new triangle (old ranges saved first)
+    s0 = np.empty(ns, np.int64)
+    c0 = np.empty(ns, np.int64)
+    total = 0
+    for j in range(ns):
+        s0[j] = ts[star[j]]
+        c0[j] = tc[star[j]]
+        total += c0[j]
+    count = np.zeros(ns, np.int64)
+    run, prev = 0, owner[0] if total > 0 else 0
+    for n in range(total):  # by runs: neighbouring points mostly share their new triangle
+        if owner[n] != prev:
+            count[prev] += run
+            run, prev = 0, owner[n]
+        run += 1
+    count[prev] += run
+    fill = np.empty(ns, np.int64)
+    k = 0
+    for q in range(ns):
+        fill[q] = k
+        k += count[q]
+    # into the scratch arrays by new triangle: a few cache-warm streams, where the free room at
+    # the end of the point arrays is cold memory
+    n = 0
+    for j in range(ns):
+        for i in range(s0[j], s0[j] + c0[j]):
+            q = owner[n]
+            n += 1
+            f = fill[q]
+            sx[f], sy[f], sz[f] = px[i], py[i], pz[i]
+            fill[q] = f + 1
+    # back into the old ranges where they fit (the two triangles on v-u hold no point now)
+    k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
+    for q in range(ns):
+        t = star[q]
+        if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
+            tflag[t] = FILTERED  # dropped: nothing points at it any more
+            tc[t] = 0
+            continue
+        for kk in range(3):
+            if tv[t, kk] == v:
+                tv[t, kk] = u
+        tflag[t] |= DIRTY
+        vt[u] = t
+        for kk in range(3):
+            vt[tv[t, kk]] = t
+    ctr[C_PEND] = k_out
+    vt[v] = -1
+
+
+@njit(**NUMBA_OPTS)
+def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, scratch, ahead=None):
+    """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
+    vertex, deg: how many; ol: the Outline, kept up to date); returns (collapses made, where it
+    stopped): short of the end when the point arrays need room, to resume there. ``scratch``: (3,
+    COARSEN_MAX_POINTS) room for a star's points in _commit. ``ahead``: the answers of
+    ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
+    px, vx, vy, vpin, tv, tc, ctr = M.px, M.vx, M.vy, M.vpin, M.tv, M.tc, M.ctr
+    hole_of, hole_area, hole_perim, overhang = ol.hole_of, ol.hole_area, ol.hole_perim, ol.overhang
+    star = np.empty(COARSEN_MAX_STAR, np.int64)
+    cand = np.empty(COARSEN_MAX_STAR, np.int64)
+    bound = np.empty(COARSEN_MAX_STAR)
+    own = np.empty(COARSEN_MAX_POINTS, np.int8)  # a place in the star: < COARSEN_MAX_STAR
+    spare = np.empty(COARSEN_MAX_POINTS, np.int8)
+    made = 0
+    for j in range(order.shape[0]):
+        v = order[j]
+        t0 = vt[v]
+        if t0 < 0 or not (marks[v] & MARK_COARSEN):
+            continue
+        ns = closed_star(M, t0, v, star)
+        nc = 0
+        outline = ns < 0
+        if ns >= 3:  # an interior vertex: into any neighbour
+            nc = star_neighbours(tv, star, ns, v, cand)
+        elif outline:  # along the outline, into either outline neighbour
+            ns, cand[0], cand[1] = outline_move(M, prm, v, t0, deg, star, ol)
+            nc = 2 if ns > 0 else 0
+        if nc == 0:
+            continue
+        total = 0
+        for q in range(ns):
+            total += tc[star[q]]
+        if total > COARSEN_MAX_POINTS:
+            continue
+        if ctr[C_PEND] + total > px.shape[0]:
+            return made, j
+        marks[v] &= ALL_FLAGS ^ MARK_COARSEN
+        if ahead is not None and not outline and ahead.u[j] != NOT_AHEAD and ahead.stamp[v] != ahead.batch:
+            # worked out on the cores against this same star: no collapse since has touched it
+            best_u, owner = ahead.u[j], ahead.owner[ahead.off[j] : ahead.off[j] + total]
+        else:
+            best_u, owner = _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
+        if best_u < 0:
+            continue
+        if ahead is not None:  # every vertex whose star this collapse changes
+            for q in range(ns):
+                for k in range(3):
+                    ahead.stamp[tv[star[q], k]] = ahead.batch
+        for q in range(ns):  # live triangles per vertex, after the collapse
+            t = star[q]
+            if tv[t, 0] == best_u or tv[t, 1] == best_u or tv[t, 2] == best_u:
+                for k in range(3):
+                    deg[tv[t, k]] -= 1
+            else:
+                deg[best_u] += 1
+        deg[v] = 0
+        if outline:  # b -> v -> a becomes b -> a
+            b, a = cand[1], cand[0]
+            h = hole_of[v]
+            if h >= 0:
+                hole_area[h], hole_perim[h] = merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
+            # b -> a lies within the ear's height of b -> v -> a (not outside it at a convex corner)
+            turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
+            ear = -turn / np.hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
+            overhang[b] = max(overhang[b], overhang[v]) + ear
+            outline_merge(ol.oe, ol.olive, ol.ctr_e, b, v, a)
+        _commit(M, star, ns, v, best_u, vt, owner, scratch[0], scratch[1], scratch[2])
+        for q in range(ns):
+            if not (M.tflag[star[q]] & FILTERED):
+                worst_first(M, vz, star[q])
+        vpin[v] = np.nan
+        mark_corners(M, star, ns, marks, MARK_ALL)
+        made += 1
+    return made, order.shape[0]
+
+
+Ahead = namedtuple("Ahead", "u off owner stamp batch")
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
+    """_best_candidate for each marked interior vertex of ``order``, on the cores, against the mesh as
+    it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
+    owner[off[j]:]. Only reads the mesh (the scratch is per vertex), so the answers do not depend
+    on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass."""
+    tv, tc = M.tv, M.tc
+    n = order.shape[0]
+    total = np.zeros(n, np.int64)
+    for j in prange(n):
+        u[j] = NOT_AHEAD
+        v = order[j]
+        if vt[v] < 0 or not (marks[v] & MARK_COARSEN):
+            continue
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
+        ns = closed_star(M, vt[v], v, star)
+        if ns < 3:
+            continue
+        for q in range(ns):
+            total[j] += tc[star[q]]
+        if total[j] > COARSEN_MAX_POINTS:
+            total[j] = 0
+    s = 0
+    for j in range(n):  # room for the answer's owners and the candidate scans' spare
+        off[j] = s
+        if total[j] > 0 and s + 2 * total[j] <= owner.shape[0]:
+            s += 2 * total[j]
+        else:
+            total[j] = 0
+    for j in prange(n):
+        if total[j] == 0:
+            continue
+        v = order[j]
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
+        cand = np.empty(COARSEN_MAX_STAR, np.int64)
+        bound = np.empty(COARSEN_MAX_STAR)
+        ns = closed_star(M, vt[v], v, star)
+        nc = star_neighbours(tv, star, ns, v, cand)
+        mine = owner[off[j] : off[j] + total[j]]
+        best, held = _best_candidate(
+            M, vz, star, ns, v, cand, nc, prm, bound, mine, owner[off[j] + total[j] : off[j] + 2 * total[j]]
+        )
+        mine[:] = held  # the answer in the first half, wherever the scans left it
+        u[j] = best
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def collapse_bounds(M, vz, prm, vt, order):
+    """For each vertex of ``order``: the least lower bound, over its neighbours, of the error a
+    collapse into it leaves (_collapse_error on the star's worst points), inf where none is
+    allowed; 0 for outline vertices (their merges are tested along the outline)."""
+    tv = M.tv
+    out = np.full(order.shape[0], np.inf)
+    for j in prange(order.shape[0]):  # read only: on the cores
+        v = order[j]
+        if vt[v] < 0:
+            continue
+        star = np.empty(COARSEN_MAX_STAR, np.int64)
+        ns = closed_star(M, vt[v], v, star)
+        if ns < 0:
+            out[j] = 0.0
+            continue
+        cand = np.empty(COARSEN_MAX_STAR, np.int64)
+        for q in range(star_neighbours(tv, star, ns, v, cand)):
+            out[j] = min(out[j], _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True))
+    return out
+
+
+def _use_cores():
+    """Whether coarsening works its collapses out ahead on the cores: not on one thread, where each
+    answer a later collapse makes stale would only be worked out twice (the tiled runs' workers get
+    one thread each)."""
+    return get_num_threads() > 1
+
+
+def coarsen(mesh, vz, prm, marks=None, tune=None):
+    """Collapse edges while every point stays within the precision (heights held); returns the count.
+    With ``marks``, only marked vertices are looked at (and the marks kept up to date); ``tune`` is unused."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    scratch = np.empty((3, COARSEN_MAX_POINTS))  # a star's points, for _commit
+    total = 0
+    for _ in range(COARSEN_PASSES):
+        nt, nv = mesh.nt, mesh.nv
+        vt = np.full(nv, -1, np.int64)
+        live = np.flatnonzero((mesh.tflag[:nt] & FILTERED) == 0)
+        vt[mesh.tv[live].ravel()] = np.repeat(live, 3)
+        deg = np.bincount(mesh.tv[live].ravel(), minlength=nv).astype(np.int64)
+        oe, olive, ctr_e = outline_edges(mesh, live)
+        hole_of, hole_area, hole_perim = hole_loops(oe, int(ctr_e[0]), mesh.vx, mesh.vy, nv)
+        # reflex merges test the ear against the whole outline: off when that is too long to scan
+        ear = EAR_HEIGHT_REL * prm.min_close if ctr_e[0] <= EAR_MAX_OUTLINE else 0.0
+        ol = Outline(oe, olive, ctr_e, hole_of, hole_area, hole_perim, mesh.overhang, ear)
+        # the collapses that look cheapest go first: by the least bound of the error each vertex's
+        # collapse leaves (outline vertices first), then by the points of its star (fewest first):
+        # fewer triangles and a smaller spread over Nseg than any order tried (docs/decisions.md)
+        order = np.argsort(star_points(mesh, live), kind="stable")
+        order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm)[order]]
+        order = order[np.argsort(collapse_bounds(mesh.arrays(), vz, prm, vt, order), kind="stable")]
+        made, j = 0, 0
+        u = np.empty(COARSEN_BATCH, np.int64)
+        off = np.empty(COARSEN_BATCH, np.int64)
+        owner = np.empty(COARSEN_BATCH_POINTS, np.int8)  # places in a star, as coarsen_pass's own
+        stamp = np.full(nv, -1, np.int64)
+        batch = 0
+        cores = _use_cores()
+        while j < len(order):
+            ahead = None
+            part = order[j:]
+            if cores:  # the next batch's collapses worked out on the cores, then made in order
+                part = order[j : j + COARSEN_BATCH]
+                batch += 1
+                think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
+                ahead = Ahead(u, off, owner, stamp, batch)
+            m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, part, marks, ol, scratch, ahead)
+            made, j = made + m, j + stop
+            if stop < len(part):
+                mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
+        total += made
+        if made == 0:
+            break
+    return total

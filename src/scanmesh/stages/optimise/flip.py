@@ -1,0 +1,125 @@
+"""Data-dependent edge flips: the diagonal of two live triangles is swapped when the other one
+gives their points a lower max error (long triangles grow along ridges and valleys)."""
+
+import numpy as np
+from numba import njit, prange
+
+from ...core.layout import C_NT, C_PEND, FILTERED, MARK_ALL, MARK_COARSEN, MARK_FLIP, MARK_FLIP_NEXT, MARK_HEIGHT
+from ...core.predicates import facet_plane, fine, orient
+from ...core.tolerances import COARSEN_MAX_POINTS, CORE_POINTS, FLIP_SWEEPS, NUMBA_OPTS
+from ..fit import triangle_error
+from ..moves.flip import flip_side
+from .stars import TUNING, worst_first
+
+
+@njit(**NUMBA_OPTS)
+def _pair_error(M, vz, a, b, c, d, i0, n0, i1, n1, limit):
+    """Max |z - mesh| over the points [i0, i0+n0) and [i1, i1+n1) on (c, a, d) and (d, b, c): the
+    quad split along c-d, a point on c-d counted to the first. inf as soon as it passes ``limit``."""
+    px, py, pz, vx, vy = M.px, M.py, M.pz, M.vx, M.vy
+    p0 = facet_plane(vx[c], vy[c], vz[c], vx[a], vy[a], vz[a], vx[d], vy[d], vz[d])
+    p1 = facet_plane(vx[d], vy[d], vz[d], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    worst = 0.0
+    for r in range(4):  # the worst points of each (at the front of its range) first
+        s, n = (i0, n0) if r % 2 == 0 else (i1, n1)
+        lo, hi = (s, s + min(n, CORE_POINTS)) if r < 2 else (s + min(n, CORE_POINTS), s + n)
+        for i in range(lo, hi):
+            if orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0:
+                e = abs(pz[i] - (p0[0] * px[i] + p0[1] * py[i] + p0[2]))
+            else:
+                e = abs(pz[i] - (p1[0] * px[i] + p1[1] * py[i] + p1[2]))
+            if e > worst:
+                worst = e
+                if worst > limit:
+                    return np.inf
+    return worst
+
+
+@njit(**NUMBA_OPTS)
+def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each triangle's error, < 0 when unknown
+    """One sweep of data-dependent flips over the sides with a marked corner (each side once), from
+    triangle ``start`` on: the diagonal of two live triangles is swapped when the other one gives
+    their points a max error lower by ``tune.flip_gain`` (heights held) and both new triangles are
+    fine. A flip lowers the larger of the two errors, so sweeps cannot cycle. Returns (flips, where
+    it stopped): short of the end when the point arrays need room (the caller makes room and goes
+    on from there, so the sweep is the same whenever the room runs out)."""
+    px, vx, vy, tv, tn, ts, tc, tflag, ctr = M.px, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
+    nt = ctr[C_NT]
+    made = 0
+    for t in range(start, nt):
+        if tflag[t] & FILTERED:
+            continue
+        for k in range(3):
+            s = tn[t, k]
+            if s < t or (tflag[s] & FILTERED):  # s < t: seen from s (and -1: the outline)
+                continue
+            a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+            m = 0
+            while tv[s, m] != b:
+                m += 1
+            d = tv[s, (m + 2) % 3]
+            if not ((marks[a] | marks[b] | marks[c] | marks[d]) & MARK_FLIP):
+                continue
+            if tc[t] + tc[s] > COARSEN_MAX_POINTS:
+                continue  # the same bound on the work of one move as coarsening has
+            if err_t[t] < 0.0:  # measured when first needed (most sides are not looked at)
+                err_t[t] = triangle_error(M, vz, t)
+            if err_t[s] < 0.0:
+                err_t[s] = triangle_error(M, vz, s)
+            old = max(err_t[t], err_t[s])
+            if old <= 0.0:
+                continue
+            # the new pair must be counter-clockwise and fine (so the quad is convex)
+            if not (
+                fine(vx[c], vy[c], vx[a], vy[a], vx[d], vy[d], area_floor)
+                and fine(vx[d], vy[d], vx[b], vy[b], vx[c], vy[c], area_floor)
+            ):
+                continue
+            limit = old * (1.0 - tune.flip_gain)
+            if _pair_error(M, vz, a, b, c, d, ts[t], tc[t], ts[s], tc[s], limit) > limit:
+                continue
+            if ctr[C_PEND] + tc[t] + tc[s] > px.shape[0]:
+                return made, t
+            flip_side(M, t, k, s, d)
+            worst_first(M, vz, t)
+            worst_first(M, vz, s)
+            err_t[t] = triangle_error(M, vz, t)
+            err_t[s] = triangle_error(M, vz, s)
+            for w in (a, b, c, d):
+                marks[w] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            made += 1
+            break  # t is another triangle now: its sides are looked at next sweep
+    return made, nt
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def measure_marked(M, vz, err_t, marks):
+    """err_t of each live triangle with a corner marked for flips, where still unknown, on the cores:
+    the numbers the sweep would measure one by one as it reaches them."""
+    tv, tflag, ctr = M.tv, M.tflag, M.ctr
+    for t in prange(ctr[C_NT]):
+        if err_t[t] < 0.0 and not (tflag[t] & FILTERED):
+            if (marks[tv[t, 0]] | marks[tv[t, 1]] | marks[tv[t, 2]]) & MARK_FLIP:
+                err_t[t] = triangle_error(M, vz, t)
+
+
+def flip(mesh, vz, prm, marks=None, tune=TUNING):
+    """Sweeps of ``flip_pass`` until one flips nothing (at most FLIP_SWEEPS); returns the flips."""
+    marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
+    err_t = np.full(mesh.nt, -1.0)  # unknown yet
+    total = 0
+    for _ in range(FLIP_SWEEPS):
+        measure_marked(mesh.arrays(), vz, err_t, marks)
+        made, stop = 0, 0
+        while True:
+            m, stop = flip_pass(mesh.arrays(), vz, err_t, prm.area_floor, tune, marks, stop)
+            made += m
+            if stop >= mesh.nt:
+                break
+            mesh.ensure_points(COARSEN_MAX_POINTS)  # compacts in place while the room allows
+        # what this sweep flipped is looked at by the next one
+        marks[:] = (marks & (MARK_ALL ^ MARK_FLIP)) | ((marks & MARK_FLIP_NEXT) >> 2)
+        total += made
+        if made == 0:
+            break
+    return total

@@ -1,0 +1,164 @@
+"""The walks and marks the optimise passes share: a vertex's star, each triangle's worst points
+first, the incidence of vertices and triangles, the passes' tunables."""
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from ...core.layout import C_NT, FILTERED
+from ...core.predicates import facet_plane
+from ...core.tolerances import CORE_POINTS, FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_STEPS, MINIMAX_TOL_REL, NUMBA_OPTS
+from ..fit import c0_errors
+from ..moves.base import on_seam_lines
+
+# The passes' tunables, passed to the kernels as an argument so a caller (a benchmark, a test) can
+# vary them; numba freezes module globals into its disk cache, and an edit of tolerances.py alone
+# does not invalidate that cache (touch the kernel's module too)
+Tuning = namedtuple("Tuning", "flip_gain height_gain minimax_tol minimax_steps")
+
+TUNING = Tuning(FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_TOL_REL, MINIMAX_STEPS)
+
+
+@njit(**NUMBA_OPTS)
+def walk_ccw(M, t0, v, out_t):
+    """The triangles around v counter-clockwise from t0 into out_t, until the walk closes at t0 or
+    reaches the outline; (count, 0 closed / 1 at the outline / -1 at a filtered triangle or past
+    the size of out_t)."""
+    tv, tn, tflag = M.tv, M.tn, M.tflag
+    n = 0
+    t = t0
+    while True:
+        if n >= out_t.shape[0] or (tflag[t] & FILTERED):
+            return n, -1
+        out_t[n] = t
+        n += 1
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        t = tn[t, (k + 2) % 3]  # across the side w -> v: the next triangle counter-clockwise
+        if t < 0:
+            return n, 1
+        if t == t0:
+            return n, 0
+
+
+@njit(**NUMBA_OPTS)
+def closed_star(M, t0, v, out_t):
+    """Triangles around v counter-clockwise from t0 into out_t; their count, or -1 when v is
+    on the outline (or next to a filtered triangle) or its star is larger than out_t."""
+    n, end = walk_ccw(M, t0, v, out_t)
+    return n if end == 0 else -1
+
+
+@njit(**NUMBA_OPTS)
+def open_star(M, t0, v, out_t):
+    """The triangles around an outline vertex v, counter-clockwise from the one whose side v -> w is
+    on the outline to the one whose side w' -> v is; their count, or -1 when v is not on the outline,
+    touches a filtered triangle, or its star is larger than out_t."""
+    tv, tn, tflag = M.tv, M.tn, M.tflag
+    t = t0
+    steps = 0
+    while True:  # clockwise, across the side v -> next, to the outline
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        s = tn[t, k]
+        if s < 0:
+            break
+        if tflag[s] & FILTERED or s == t0 or steps >= out_t.shape[0]:
+            return -1
+        t = s
+        steps += 1
+    n, end = walk_ccw(M, t, v, out_t)
+    return n if end == 1 else -1
+
+
+@njit(**NUMBA_OPTS)
+def star_neighbours(tv, star, ns, v, out):
+    """The vertex after v in each triangle of v's (closed) star: v's neighbours, once each."""
+    for q in range(ns):
+        t = star[q]
+        k = 0
+        while tv[t, k] != v:
+            k += 1
+        out[q] = tv[t, (k + 1) % 3]
+    return ns
+
+
+@njit(**NUMBA_OPTS)
+def mark_corners(M, tris, n, marks, bits):
+    tv, tflag = M.tv, M.tflag
+    for j in range(n):
+        t = tris[j]
+        if not (tflag[t] & FILTERED):
+            for k in range(3):
+                marks[tv[t, k]] |= bits
+
+
+@njit(**NUMBA_OPTS)
+def worst_first(M, vz, t):
+    """Put t's CORE_POINTS largest |z - mesh| points at the front of its range (ties may add more), in
+    place: the passes test those first, and the heights are solved on them."""
+    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
+    s, n = ts[t], tc[t]
+    if n <= CORE_POINTS:
+        return
+    a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+    p = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    top = np.full(CORE_POINTS, -1.0)  # the CORE_POINTS largest so far, smallest at top[0]
+    for i in range(s, s + n):
+        e = abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2]))
+        if e > top[0]:
+            k = 0
+            while k + 1 < CORE_POINTS and top[k + 1] < e:
+                top[k] = top[k + 1]
+                k += 1
+            top[k] = e
+    lo = s
+    for i in range(s, s + n):  # the few with |r| >= top[0] swap forward; the rest stay put
+        if abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2])) >= top[0]:
+            px[lo], px[i] = px[i], px[lo]
+            py[lo], py[i] = py[i], py[lo]
+            pz[lo], pz[i] = pz[i], pz[lo]
+            lo += 1
+
+
+@njit(parallel=True, **NUMBA_OPTS)
+def worst_first_all(M, vz):
+    """worst_first on every live triangle, on the cores (each reorders only its own range)."""
+    tflag, ctr = M.tflag, M.ctr
+    for t in prange(ctr[C_NT]):
+        if not (tflag[t] & FILTERED):
+            worst_first(M, vz, t)
+
+
+def star_points(mesh, live):
+    """How many points the live triangles around each vertex hold."""
+    return np.bincount(mesh.tv[live].ravel(), weights=np.repeat(mesh.tc[live], 3), minlength=mesh.nv)
+
+
+def incidence(mesh):
+    """The live triangles around each vertex as CSR (ptr, triangles), in triangle order."""
+    live = mesh.live()
+    corners = mesh.tv[live].ravel().astype(np.int64)
+    order = np.argsort(corners, kind="stable")
+    ptr = np.zeros(mesh.nv + 1, np.int64)
+    np.cumsum(np.bincount(corners, minlength=mesh.nv), out=ptr[1:])
+    return ptr, np.repeat(live, 3)[order]
+
+
+def seam_vertices(mesh, prm):
+    """The vertices on a tile's seams (prm.seam_*, tiles/): held where they are, at their height,
+    so the tiles on both sides of a seam keep the same vertices there."""
+    if not prm.seam_lock > 0.0:
+        return np.zeros(mesh.nv, bool)
+    return on_seam_lines(mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], prm)
+
+
+def errors(mesh, vz):
+    """The mesh (C0) error of every triangle (0 for filtered ones)."""
+    m = mesh
+    err_t = np.zeros(m.nt)
+    c0_errors(m.arrays(), vz, np.arange(m.nt), err_t)
+    return err_t

@@ -1,0 +1,80 @@
+"""Stage: quality. Filter poor boundary triangles by T_height / P_height (paper 3.9).
+
+T_height is the z range of a triangle's three vertices, P_height the z range
+of its points.  A boundary triangle (a side with no unfiltered triangle across
+it) whose ratio exceeds ratio_height is filtered; its neighbours then become
+boundary triangles and are examined in turn, until nothing changes.
+
+Only ``--method paper`` filters here: our default never drops a triangle that
+holds data (an exactly flat patch has P_height 0 and would go), so it calls
+``filter_poor`` with no limit and only reports the largest ratio.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..core.layout import C_NT, FILTERED, ST_ZMAX, ST_ZMIN
+from ..core.tolerances import FLAT_Z_REL, NUMBA_OPTS
+
+
+@njit(**NUMBA_OPTS)
+def height_ratio(M, vz, t, flat):
+    tv, tstat = M.tv, M.tstat
+    z0 = vz[tv[t, 0]]
+    z1 = vz[tv[t, 1]]
+    z2 = vz[tv[t, 2]]
+    th = max(z0, z1, z2) - min(z0, z1, z2)
+    ph = tstat[t, ST_ZMAX] - tstat[t, ST_ZMIN]
+    if th <= flat:
+        return 0.0
+    return th / max(ph, flat)
+
+
+@njit(**NUMBA_OPTS)
+def is_boundary(M, t):
+    tn, tflag = M.tn, M.tflag
+    for k in range(3):
+        n = tn[t, k]
+        if n < 0 or (tflag[n] & FILTERED):
+            return True
+    return False
+
+
+@njit(**NUMBA_OPTS)
+def filter_poor(M, vz, ratio_limit, flat):
+    """Filter poor boundary triangles until stable; return (filtered count, largest ratio left)."""
+    tn, tflag, tstat, nt = M.tn, M.tflag, M.tstat, M.ctr[C_NT]
+    stack = np.empty(nt + 3 * nt, np.int32)
+    top = 0
+    for t in range(nt):
+        if not (tflag[t] & FILTERED) and is_boundary(M, t):
+            stack[top] = t
+            top += 1
+    removed = 0
+    while top > 0:
+        top -= 1
+        t = stack[top]
+        if tflag[t] & FILTERED:
+            continue
+        if height_ratio(M, vz, t, flat) > ratio_limit:
+            tflag[t] |= FILTERED
+            removed += 1
+            for k in range(3):
+                n = tn[t, k]
+                if n >= 0 and not (tflag[n] & FILTERED) and top < stack.shape[0]:
+                    stack[top] = n
+                    top += 1
+    # the ratio reported: over boundary triangles whose points span some height
+    worst = 0.0
+    for t in range(nt):
+        if not (tflag[t] & FILTERED) and is_boundary(M, t) and tstat[t, ST_ZMAX] - tstat[t, ST_ZMIN] > flat:
+            worst = max(worst, height_ratio(M, vz, t, flat))
+    return removed, worst
+
+
+def filter_boundary(mesh, h, fr, ratio_height):
+    """The paper's T_height / P_height filter of boundary triangles (3.9): (removed, largest ratio)."""
+    flat = FLAT_Z_REL * max(float(fr.extent[2]), float(max(fr.extent[0], fr.extent[1])))
+    return filter_poor(mesh.arrays(), h.vz, ratio_height, flat)

@@ -1,0 +1,159 @@
+"""Stage: refine. Adaptive subdivision (paper 3.6-3.10, stages 2 and 3) and pinned points.
+
+Stage 2 (``run_queue``) pops triangles and gives each the paper's split
+(``choose_split``: categories 1-4 by which vertices and side midpoints have
+points near them, category 5 at the longest side when its plane misses the
+precision).  Stage 3 (``refine``) unifies the vertex heights, and sends the
+triangles whose mesh error is still above the precision back:
+
+- to a category-5 split while splitting pays (the triangle holds enough
+  points and its last split lowered its error: ``wants_split``);
+- otherwise, our guarantee: its worst point is pinned as a vertex at the
+  point's own z (``pin_worst``), unless ``condition.name_points`` finds it is
+  a point no height field can hold (a wall, a gross outlier), which is then
+  taken out of the mesh's points and named.
+
+Each pin satisfies one point for good and a triangle may hold 0, 1 or 2
+points, so refinement ends on any height field with every covered point
+within the precision.  ``--method paper`` turns pins off and keeps the
+paper's termination (children must hold 3 points off a line).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
+from ..core.predicates import orient
+from ..core.tolerances import (
+    LOCAL_MAX_FRACTION,
+    LOCAL_RINGS,
+    NUMBA_OPTS,
+    SPLIT_GAIN,
+    SPLIT_MIN_POINTS,
+    WORST_FIRST,
+    WORST_FIRST_ROUNDS,
+)
+from .fit import Heights, unify
+from .lsq import extend_heights
+from .moves.base import scratch
+from .pins import Named, pin_or_name
+from .subdivide import push_all, run_stage2
+
+
+class Refinement(NamedTuple):
+    heights: Heights  # the final unification
+    capped: bool  # the triangle cap stopped refinement
+    rounds: list  # one dict per stage-3 round: triangles, error, rule
+    named: Named
+
+
+def wants_split(mesh, tris, err_t, prm):
+    """Which of the triangles ``tris`` above the precision get a category-5 split (the rest a pin).
+
+    A split pays while the triangle holds enough points to shape its
+    children and its last forced split lowered its error by SPLIT_GAIN.
+    """
+    v = mesh.tv[tris]
+    area = 0.5 * orient(
+        mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]], mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
+    )
+    return (
+        (mesh.tc[tris] >= SPLIT_MIN_POINTS)
+        & (err_t[tris] <= SPLIT_GAIN * mesh.tlast[tris])
+        & (area >= 8.0 * prm.area_floor)
+    )
+
+
+@njit(**NUMBA_OPTS)
+def grow_free(M, rings):
+    """Vertices within ``rings`` rings of the DIRTY triangles (clearing the bit), and the live triangles
+    touching one; returns (free mask, touching triangles, number of DIRTY triangles)."""
+    tv, tflag, nt, nv = M.tv, M.tflag, M.ctr[C_NT], M.ctr[C_NV]
+    free = np.zeros(nv, np.bool_)
+    ndirty = 0
+    for t in range(nt):
+        if tflag[t] & DIRTY:
+            tflag[t] &= ALL_FLAGS ^ DIRTY
+            if not (tflag[t] & FILTERED):
+                ndirty += 1
+                for k in range(3):
+                    free[tv[t, k]] = True
+    mark = np.zeros(nt, np.bool_)
+    for r in range(rings + 1):
+        for t in range(nt):
+            if mark[t] or (tflag[t] & FILTERED):
+                continue
+            if free[tv[t, 0]] or free[tv[t, 1]] or free[tv[t, 2]]:
+                mark[t] = True
+        if r < rings:
+            for t in range(nt):
+                if mark[t]:
+                    for k in range(3):
+                        free[tv[t, k]] = True
+    return free, np.flatnonzero(mark), ndirty
+
+
+def reunify(mesh, zshift, method, h):
+    """The heights after a round: all over again, or (ours, few changes) only around what changed.
+
+    The vertices within LOCAL_RINGS rings of the triangles the round made
+    (DIRTY) are solved again, the others keep their heights, and only the
+    triangles touching a solved vertex are measured again: the error is
+    still exact, the heights are the least-squares ones of that region.
+    """
+    nt = mesh.nt
+    free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS)
+    guess = None if h is None else extend_heights(mesh, h.vz)
+    if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
+        return unify(mesh, zshift, method.rules, method.max_leverage, guess)
+    # the touching triangles' vertices outside the rings stay as they are
+    return unify(mesh, zshift, guess=guess, local=(h, free, touch))
+
+
+def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
+    """Stages 2 and 3: subdivide, unify, and act on the triangles still above precision.
+
+    Stops when the mesh error meets the precision, when nothing more can be
+    done (every triangle above it is STUCK), when the triangle cap is
+    reached, or after ``method.max_rounds`` rounds.
+    """
+    S = scratch()
+    push_all(mesh, mesh.live())
+    rounds, named = [], []
+    round_no = 0
+    h = None
+    while True:
+        capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
+        h = reunify(mesh, zshift, method, h)
+        live = mesh.live()
+        rounds.append(
+            dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
+        )
+        if progress:
+            progress("unify", triangles=len(live), round=round_no, error=h.error)
+        if h.error <= prm.precision or capped or round_no >= method.max_rounds:
+            break
+        # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
+        # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
+        bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+        if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
+            keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
+            bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
+        if len(bad) == 0:
+            break
+        split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
+        forced = bad[split]
+        mesh.tlast[forced] = h.err_t[forced]
+        mesh.tflag[forced] |= FORCED
+        push_all(mesh, forced)
+        if method.pins and not split.all():
+            pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
+        round_no += 1
+    if named:
+        xyz = np.concatenate([n[0] for n in named])
+        kind = np.concatenate([n[1] for n in named])
+    else:
+        xyz, kind = np.empty((0, 3)), np.empty(0, np.int8)
+    return Refinement(h, capped, rounds, Named(xyz, kind))

@@ -1,0 +1,169 @@
+"""Stage: trim. Which empty triangles go, so a hole in the mesh is a hole in the part.
+
+Refinement never filters data; it leaves triangles with no point where the
+data has gaps.  Here the empty triangles are grouped into connected regions
+(across shared sides):
+
+- a region that reaches the outline of the grid is outside the part: it goes,
+  so the outline follows the data (notches of the outline are not holes);
+- a region enclosed by data is a hole when it is at least ``min_hole`` wide
+  (4 area / perimeter: the diameter of a round hole): it opens;
+- a narrower enclosed region is a sampling gap (random sampling leaves gaps
+  a few spacings wide): it stays meshed, its heights from its neighbours.
+
+Points taken out of the mesh as non-height-field or outliers still belong to
+the triangle they fall in, which is therefore never empty.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..core.layout import FILTERED
+from ..core.tolerances import NUMBA_OPTS
+
+
+@njit(**NUMBA_OPTS)
+def _cell(v, lo, w, n):
+    return min(max(int((v - lo) / w), 0), n - 1)
+
+
+@njit(**NUMBA_OPTS)
+def _bucket(vx, vy, tv, tris, x0, y0, w, nx, ny):
+    """Triangles of ``tris`` per bucket (CSR), by their bounding boxes."""
+    count = np.zeros(nx * ny + 1, np.int64)
+    for pas in range(2):
+        if pas == 1:
+            for c in range(nx * ny):
+                count[c + 1] += count[c]
+            items = np.empty(count[-1], np.int64)
+            fill = count[:-1].copy()
+        for t in tris:
+            a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+            i0 = _cell(min(vx[a], vx[b], vx[c]), x0, w, nx)
+            i1 = _cell(max(vx[a], vx[b], vx[c]), x0, w, nx)
+            j0 = _cell(min(vy[a], vy[b], vy[c]), y0, w, ny)
+            j1 = _cell(max(vy[a], vy[b], vy[c]), y0, w, ny)
+            for j in range(j0, j1 + 1):
+                for i in range(i0, i1 + 1):
+                    if pas == 0:
+                        count[j * nx + i + 1] += 1
+                    else:
+                        items[fill[j * nx + i]] = t
+                        fill[j * nx + i] += 1
+    return count, items
+
+
+@njit(**NUMBA_OPTS)
+def _locate(vx, vy, tv, start, items, x0, y0, w, nx, ny, qx, qy, out):
+    for p in range(qx.shape[0]):
+        out[p] = -1
+        c = _cell(qy[p], y0, w, ny) * nx + _cell(qx[p], x0, w, nx)
+        for q in range(start[c], start[c + 1]):
+            t = items[q]
+            a, b, d = tv[t, 0], tv[t, 1], tv[t, 2]
+            if (
+                (vx[b] - vx[a]) * (qy[p] - vy[a]) - (vy[b] - vy[a]) * (qx[p] - vx[a]) >= 0.0
+                and (vx[d] - vx[b]) * (qy[p] - vy[b]) - (vy[d] - vy[b]) * (qx[p] - vx[b]) >= 0.0
+                and (vx[a] - vx[d]) * (qy[p] - vy[d]) - (vy[a] - vy[d]) * (qx[p] - vx[d]) >= 0.0
+            ):
+                out[p] = t
+                break
+
+
+def locate(mesh, tris, qx, qy):
+    """The triangle of ``tris`` holding each point (qx, qy) (-1 where none does)."""
+    out = np.full(len(qx), -1, np.int64)
+    if len(qx) == 0 or len(tris) == 0:
+        return out
+    v = mesh.tv[tris].ravel()
+    x0, y0 = float(mesh.vx[v].min()), float(mesh.vy[v].min())
+    ex, ey = float(mesh.vx[v].max()) - x0, float(mesh.vy[v].max()) - y0
+    n = int(np.clip(np.sqrt(len(tris) / 2.0), 1, 2048))
+    w = max(ex, ey, 1e-300) / n * (1 + 1e-9)
+    start, items = _bucket(mesh.vx, mesh.vy, mesh.tv, np.asarray(tris, np.int64), x0, y0, w, n, n)
+    _locate(
+        mesh.vx,
+        mesh.vy,
+        mesh.tv,
+        start,
+        items,
+        x0,
+        y0,
+        w,
+        n,
+        n,
+        np.ascontiguousarray(qx, np.float64),
+        np.ascontiguousarray(qy, np.float64),
+        out,
+    )
+    return out
+
+
+@njit(**NUMBA_OPTS)
+def empty_regions(nt, tn, empty):
+    """Label the connected regions of empty triangles (-1 for the others); returns (labels, count)."""
+    label = np.full(nt, -1, np.int64)
+    stack = np.empty(nt, np.int64)
+    count = 0
+    for s in range(nt):
+        if not empty[s] or label[s] >= 0:
+            continue
+        label[s] = count
+        top = 1
+        stack[0] = s
+        while top > 0:
+            top -= 1
+            t = stack[top]
+            for k in range(3):
+                n = tn[t, k]
+                if n >= 0 and empty[n] and label[n] < 0:
+                    label[n] = count
+                    stack[top] = n
+                    top += 1
+        count += 1
+    return label, count
+
+
+class Trim(NamedTuple):
+    trimmed: int  # empty triangles filtered (outside the outline, or in holes)
+    holes_opened: int  # enclosed empty regions at least min_hole wide
+    gaps_meshed: int  # enclosed empty regions narrower than min_hole, kept
+    gap_widest: float  # the widest of those
+
+
+def trim(mesh, keep, min_hole):
+    """Filter the empty triangles outside the outline and in holes (see module doc).
+
+    ``keep`` marks triangles that must stay (they hold a named point).  An
+    enclosed region's width is 4 area / perimeter of its polygon (the
+    diameter of a round hole), the measure ``scanmesh check`` reports.
+    """
+    nt = mesh.nt
+    tv, tn, tflag = mesh.tv[:nt], mesh.tn[:nt], mesh.tflag[:nt]
+    live = (tflag & FILTERED) == 0
+    empty = live & (mesh.tc[:nt] == 0) & ~keep[:nt]
+    label, count = empty_regions(nt, tn, empty)
+    if count == 0:
+        return Trim(0, 0, 0, 0.0)
+    lab = np.maximum(label, 0)
+    # a region reaches the outline through a side on it or a side facing a filtered triangle
+    nb = np.where(tn >= 0, tn, 0)
+    outward = ((tn < 0) | ((tflag[nb] & FILTERED) != 0)).any(axis=1)
+    outside = np.zeros(count, bool)
+    outside[label[empty & outward]] = True
+    # area and perimeter of each region: its sides facing a triangle of another region or none
+    x, y = mesh.vx[tv], mesh.vy[tv]
+    area = 0.5 * ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]))
+    side = np.hypot(np.roll(x, -1, axis=1) - x, np.roll(y, -1, axis=1) - y)
+    across = np.where(tn >= 0, label[nb], -1)
+    rim = empty[:, None] & (across != label[:, None])
+    region_area = np.bincount(lab[empty], weights=area[empty], minlength=count)
+    region_perim = np.bincount(np.repeat(lab, 3)[rim.ravel()], weights=side.ravel()[rim.ravel()], minlength=count)
+    width = 4.0 * region_area / np.maximum(region_perim, 1e-300)
+    opened = ~outside & (width >= min_hole)
+    gaps = ~outside & ~opened
+    drop = empty & (outside | opened)[lab]
+    mesh.tflag[:nt][drop] |= FILTERED
+    return Trim(int(drop.sum()), int(opened.sum()), int(gaps.sum()), float(width[gaps].max()) if gaps.any() else 0.0)

@@ -1,0 +1,200 @@
+"""What meshing must know of the whole cloud before any part of it: where it is (the frame and the
+STL origin), its point spacing and occupied area, the start grid's lines, and whether it fits in
+memory."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import NamedTuple
+
+import numpy as np
+
+from .core.tolerances import (
+    COLLINEAR_REL,
+    DEFAULT_SEG_LENGTH,
+    FAR_SPREAD,
+    FLOAT32_HALF_ULP,
+    GRID_PAD_SPACINGS,
+    MAX_RECTANGLES_PER_POINT,
+    MIN_POINTS_PER_RECTANGLE,
+    ORIGIN_FRACTION_OF_PRECISION,
+    SAME_XY_SPACINGS,
+)
+from .errors import InputError, ParameterError
+from .options import parse_pair
+from .stages.cells import Cells, bounds
+from .stages.grid import grid_lines
+
+
+def choose_origin(lo, hi, precision):
+    """Local origin for the STL: zero unless float32 cannot hold the precision there."""
+    big = max(abs(float(v)) for v in (*lo, *hi))
+    if big * FLOAT32_HALF_ULP <= ORIGIN_FRACTION_OF_PRECISION * precision:
+        return (0.0, 0.0, 0.0)
+    return tuple(float(math.floor(v)) for v in lo)
+
+
+def default_cells(extent):
+    """200 cells along the longer XY side, proportional along the other (Table 1)."""
+    ex, ey = extent
+    if ex >= ey:
+        return 200, max(1, int(round(200 * ey / ex)))
+    return max(1, int(round(200 * ex / ey))), 200
+
+
+def refuse_absurd_spread(cloud, pmin, pmax):
+    """A few points a million times farther out than the rest of the cloud are an error in the file, not a part."""
+    sample = cloud[:: max(1, len(cloud) // 100000)]
+    lo, hi = np.percentile(sample, [1, 99], axis=0)
+    core = float(np.max(hi - lo))
+    spread = float(np.max(pmax - pmin))
+    if len(sample) >= 100 and core > 0 and spread > FAR_SPREAD * core:
+        far = np.abs(cloud - 0.5 * (lo + hi)).max(axis=1) > 0.5 * FAR_SPREAD * core
+        first = cloud[np.argmax(far)]
+        raise InputError(
+            f"{int(far.sum())} point(s) lie more than {FAR_SPREAD:.0e} times the cloud's size away "
+            f"(e.g. {first[0]:.6g},{first[1]:.6g},{first[2]:.6g}): --remove-outliers drops them"
+        )
+
+
+class Frame(NamedTuple):
+    """Where the cloud is: everything inside runs in coordinates centred on ``centre``."""
+
+    pmin: np.ndarray
+    pmax: np.ndarray
+    centre: np.ndarray
+    lo: np.ndarray  # pmin - centre
+    hi: np.ndarray  # pmax - centre
+    extent: np.ndarray
+    origin: tuple  # subtracted from the written coordinates
+    shift: np.ndarray  # centre - origin: centred -> written coordinates
+
+
+class Survey(NamedTuple):
+    """What meshing needs to know of the whole cloud before any part of it: where it is, its point
+    spacing and occupied area, and the start grid's lines (centred). ``_run`` surveys the cloud it
+    is given; a tiled run (tiles/) surveys the whole cloud once and gives each part that survey,
+    so every tile has the same frame, grid lines and parameters."""
+
+    frame: Frame
+    spacing: float
+    occupied_area: float
+    n_points: int  # of the whole cloud
+    gx: np.ndarray
+    gy: np.ndarray
+
+
+def frame(cloud, precision, origin):
+    pmin, pmax = bounds(cloud)
+    refuse_absurd_spread(cloud, pmin, pmax)
+    centre = 0.5 * (pmin + pmax)
+    extent = pmax - pmin
+    sample = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]
+    cov = np.cov(sample.T)
+    tr = float(np.trace(cov))
+    if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
+        raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
+    return frame_of(pmin, pmax, precision, origin)
+
+
+def frame_of(pmin, pmax, precision, origin):
+    """The Frame of a cloud with these bounds (the origin chosen when None)."""
+    centre = 0.5 * (pmin + pmax)
+    if origin is None:
+        origin = choose_origin(pmin, pmax, precision)
+    origin = tuple(float(v) for v in origin)
+    return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, pmax - pmin, origin, centre - np.array(origin))
+
+
+def bucket_cells(cloud, fr, cells):
+    """Cells (3.1) and the mean point spacing over the occupied ones (holes and cutouts left out)."""
+    n = len(cloud)
+    ncx, ncy = parse_pair(cells, "cells", int) or default_cells(fr.extent[:2])
+    if ncx < 1 or ncy < 1:
+        raise ParameterError(f"cells must be >= 1 in each direction, got {ncx}x{ncy}")
+    if ncx * ncy > 10 * n + 10**6:
+        raise ParameterError(f"cells {ncx}x{ncy} is far more than the {n} points need")
+    cel = Cells(cloud[:, 0], cloud[:, 1], fr.centre, fr.lo, fr.hi, ncx, ncy)
+    occupied_area = np.count_nonzero(np.diff(cel.start)) * cel.width[0] * cel.width[1]
+    return cel, float(np.sqrt(occupied_area / n)), occupied_area
+
+
+def grid_size(fr, nseg, seg_length, occupied_area, n, check_memory=True):
+    """Nseg_x, Nseg_y (3.3): given, or from the segment length (lengthened for sparse clouds)."""
+    if nseg is not None:
+        nsx, nsy = parse_pair(nseg, "nseg", int)
+    else:
+        lx, ly = parse_pair(DEFAULT_SEG_LENGTH if seg_length is None else seg_length, "seg-length", float)
+        if not (lx > 0 and ly > 0):
+            raise ParameterError(f"seg-length must be > 0, got {seg_length}")
+        if seg_length is None:
+            grow = max(1.0, math.sqrt(MIN_POINTS_PER_RECTANGLE * occupied_area / n / (lx * ly)))
+            lx, ly = lx * grow, ly * grow
+        fx, fy = fr.extent[0] / lx, fr.extent[1] / ly
+        if not (fx * fy < 1e12):
+            raise ParameterError(f"seg-length {seg_length} makes a grid of about {fx * fy:.3g} rectangles")
+        nsx = max(1, int(round(fx)))
+        nsy = max(1, int(round(fy)))
+        # a few stray points stretch the box: the default grid is sized for the points, not for the empty box
+        cap = max(16, MAX_RECTANGLES_PER_POINT * n)
+        if seg_length is None and nsx * nsy > cap:
+            shrink = math.sqrt(cap / (nsx * nsy))
+            nsx, nsy = max(1, int(nsx * shrink)), max(1, int(nsy * shrink))
+            if nsx * nsy > cap:  # one side was floored at 1 segment: the other takes the rest
+                nsx, nsy = (max(1, int(cap // nsy)), nsy) if nsx >= nsy else (nsx, max(1, int(cap // nsx)))
+    if nsx < 1 or nsy < 1:
+        raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
+    need = peak_bytes(n, nsx * nsy)
+    have = physical_memory()
+    if check_memory and need > have:
+        raise ParameterError(
+            f"nseg {nsx}x{nsy} on {n:,} points needs about {need / 2**30:.1f} GiB, this machine has "
+            f"{have / 2**30:.1f}; use fewer segments"
+        )
+    return nsx, nsy
+
+
+def peak_bytes(n_points, n_rectangles):
+    """Peak memory of a run, estimated: the mesher's arrays grow to twice the grid's triangles (about
+    200 bytes each), the points take about 64 bytes each with the cloud and its cells, plus the
+    interpreter and the compiled kernels (docs/decisions.md)."""
+    return 2 * 2 * n_rectangles * 200 + 64 * n_points + 200 * 2**20
+
+
+def physical_memory():
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
+
+
+def start_lines(fr, nsx, nsy, pad):
+    """The start grid's lines (3.3) over the bounding box grown by ``pad``."""
+    return (
+        grid_lines(fr.lo[0] - pad, fr.hi[0] + pad, nsx, fr.shift[0]),
+        grid_lines(fr.lo[1] - pad, fr.hi[1] + pad, nsy, fr.shift[1]),
+    )
+
+
+def survey(cloud, o, meth):
+    """The Survey of a cloud held in memory: its frame, spacing (from the cells) and start grid;
+    and the cells."""
+    fr = frame(cloud, o.precision, o.origin)
+    cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
+    nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, len(cloud))
+    # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
+    gx, gy = start_lines(fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+    return Survey(fr, spacing, occupied_area, len(cloud), gx, gy), cel
+
+
+def robust_relief(cloud):
+    """The z range between the 1st and 99th percentiles (of at most 100,000 points)."""
+    zs = np.sort(cloud[:: max(1, len(cloud) // 100000), 2])
+    return float(zs[int(0.99 * (len(zs) - 1))] - zs[int(0.01 * (len(zs) - 1))])
+
+
+def same_xy_radius(fr, spacing):
+    """Points closer than this in XY are one place to the mesh: a tenth of a spacing (pins.pin_or_name
+    widens it to float32's resolution at each candidate's own coordinates)."""
+    return SAME_XY_SPACINGS * spacing

@@ -1,0 +1,67 @@
+"""The Python API: the names a user imports, conditioning in the library, the stage line's stops."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import scanmesh
+from conftest import plane_cloud
+from scanmesh import pipeline
+from scanmesh.options import DEFAULTS, Options
+
+
+def test_the_old_flat_module_names_still_import():
+    """README's scanmesh.check.check_mesh and scanmesh.read_mesh.read_mesh, without importing them first
+    and as `import` / `from ... import` statements, give the modules at their new places."""
+    code = (
+        "import scanmesh; f = scanmesh.check.check_mesh; "
+        "from scanmesh.read_mesh import read_mesh; import scanmesh.samples as s; from scanmesh.write import write_stl; "
+        "import scanmesh.referee.check, scanmesh.io.meshes, scanmesh.tools.samples; "
+        "assert f is scanmesh.referee.check.check_mesh and read_mesh is scanmesh.io.meshes.read_mesh; "
+        "assert s is scanmesh.tools.samples; print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "ok", out.stderr
+    with pytest.raises(AttributeError):
+        scanmesh.no_such_module  # noqa: B018
+
+
+def test_triangulate_takes_its_defaults_from_options():
+    import inspect
+
+    sig = inspect.signature(scanmesh.triangulate)
+    for name, p in sig.parameters.items():
+        if name in ("points", "progress"):
+            continue
+        assert p.default == getattr(DEFAULTS, name), name
+    assert set(sig.parameters) - {"points", "progress"} == {f.name for f in Options.__dataclass_fields__.values()}
+
+
+def test_conditioning_is_in_the_library():
+    """up="-z" meshes the cloud seen from below; dedupe, the outlier filter and top_surface report what
+    they removed, as the CLI does."""
+    cloud = plane_cloud(8000)
+    flipped = cloud * np.array([1.0, -1.0, -1.0])  # what --up=-z undoes
+    a = scanmesh.triangulate(cloud, precision=0.01, nseg=(4, 2))
+    b = scanmesh.triangulate(flipped, precision=0.01, nseg=(4, 2), up="-z")
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.triangles, b.triangles)
+    twice = np.vstack([cloud, cloud[:100]])
+    s = scanmesh.triangulate(twice, precision=0.01, nseg=(4, 2), dedupe=True, top_surface=True).stats
+    assert s.points_removed["duplicates"] == 100 and "hidden" in s.points_removed and "same_xy" in s.points_removed
+    assert s.points == len(cloud) and s.precision_met and "condition" in s.stage_seconds
+    with pytest.raises(scanmesh.ParameterError, match="--up"):
+        scanmesh.triangulate(cloud, up="w")
+
+
+def test_the_stage_line_stops_after_any_stage():
+    """run(until=STAGE) returns the state after that stage; the full line gives the Triangulation."""
+    cloud = plane_cloud(5000)
+    o = Options(precision=0.01, nseg=(4, 2))
+    s = pipeline.run(cloud, 0, o, until="grid")
+    assert s.mesh is not None and s.heights is None and s.mesh.nt == 16
+    s = pipeline.run(cloud, 0, o, until="subdivide")
+    assert s.refinement is not None and s.heights.error <= 0.01 and s.trim is None
+    r = pipeline.run(cloud, 0, o)
+    assert r.stats.triangles == len(r.triangles) and r.stats.precision_met
