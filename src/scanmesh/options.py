@@ -8,8 +8,8 @@ import numpy as np
 
 from .core.tolerances import BUDGET_START
 from .errors import ParameterError
+from .io.axes import up_axis
 from .methods import METHODS
-from .stages.condition import up_axis
 
 Pair = str | tuple | list | int | float  # "NXxNY", (NX, NY) or one number for both
 

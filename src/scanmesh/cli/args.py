@@ -239,8 +239,8 @@ def write_json(path, data):
 
 def check_before_reading(args):
     """Every parameter that can be wrong whatever the cloud, refused before a 50 M-line file is read."""
+    from ..io.axes import up_axis
     from ..io.load import check_load_options
-    from ..stages.condition import up_axis
 
     up_axis(args.up)
     opts = load_options(args)  # --classes

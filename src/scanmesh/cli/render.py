@@ -10,9 +10,9 @@ from .args import check_before_reading, load_options, parse_origin
 
 
 def cmd_render(args):
+    from ..io.axes import to_up
     from ..io.load import read_cloud
     from ..io.meshes import open_mesh
-    from ..stages.condition import to_up
     from ..tools.render import render
 
     check_outputs({"-o": args.output}, [args.mesh, args.cloud])

@@ -189,7 +189,7 @@ def check_files(
         raise ScanmeshError(f"precision must be > 0, got {precision}")
     facets, normals, origin = mesh_with_origin(mesh_path, origin, with_normals=True)
     if isinstance(cloud, (str, os.PathLike)):
-        from ..stages.condition import to_up
+        from ..io.axes import to_up
 
         cloud_name = os.path.abspath(cloud)
         cloud = to_up(read_cloud(cloud, **(load_options or {})), up)
