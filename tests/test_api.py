@@ -65,3 +65,22 @@ def test_the_stage_line_stops_after_any_stage():
     assert s.refinement is not None and s.heights.error <= 0.01 and s.trim is None
     r = pipeline.run(cloud, 0, o)
     assert r.stats.triangles == len(r.triangles) and r.stats.precision_met
+
+
+def test_the_numba_cache_guard_drops_the_kernels_when_any_source_changes(tmp_path):
+    """An edit in a subfolder (a constant in core/tolerances.py) drops the cached kernels of every folder."""
+    from scanmesh import _numba_cache_guard
+
+    (tmp_path / "core" / "__pycache__").mkdir(parents=True)
+    (tmp_path / "__init__.py").write_text("")
+    (tmp_path / "core" / "tolerances.py").write_text("X = 1\n")
+    kernel = tmp_path / "core" / "__pycache__" / "mesh.settle-1.py311.nbi"
+    kernel.write_text("compiled")
+    _numba_cache_guard(str(tmp_path))  # a first run: no stamp yet, so nothing cached can be trusted
+    assert not kernel.exists()
+    kernel.write_text("compiled")
+    _numba_cache_guard(str(tmp_path))  # nothing changed: the kernels stay
+    assert kernel.exists()
+    (tmp_path / "core" / "tolerances.py").write_text("X = 2\n")
+    _numba_cache_guard(str(tmp_path))
+    assert not kernel.exists()

@@ -16,7 +16,7 @@ import os as _os
 import sys as _sys
 
 
-def _numba_cache_guard():
+def _numba_cache_guard(here=None):
     """Drop numba's cached kernels when any source file of the package changed.
 
     numba checks only the source file of a kernel itself, so a kernel keeps a
@@ -25,7 +25,7 @@ def _numba_cache_guard():
     kept beside the cache, catches every such change; a read-only install is
     left alone.
     """
-    here = _os.path.dirname(_os.path.abspath(__file__))
+    here = here or _os.path.dirname(_os.path.abspath(__file__))
     digest = _hashlib.sha256()
     caches = []
     for folder, dirs, files in sorted(_os.walk(here)):

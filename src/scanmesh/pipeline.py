@@ -31,7 +31,7 @@ from .core.tolerances import (
 )
 from .methods import METHODS, Method, refine_params
 from .options import Options, parse_pair
-from .result import Triangulation
+from .result import Triangulation, output_arrays
 from .seams import Seams, pin_seams, seam_line_vertices, seam_params
 from .stages import optimise, refine, trim
 from .stages.cells import noise_estimate
@@ -214,18 +214,6 @@ def output(s, dropped, clock):
     if s.seams is not None and not s.seams.lock:
         result.seam = seam_line_vertices(s.mesh, s.heights.vz, s.prm)
     return result
-
-
-def output_arrays(mesh, vz, fr):
-    """Used vertices only, in output coordinates (float32-exact), and the live triangles."""
-    live = mesh.live()
-    tri = mesh.tv[live].astype(np.int64)
-    used, inverse = np.unique(tri.ravel(), return_inverse=True)
-    vertices = np.empty((len(used), 3))
-    vertices[:, 0] = mesh.vx[used] + fr.shift[0]
-    vertices[:, 1] = mesh.vy[used] + fr.shift[1]
-    vertices[:, 2] = vz[used] + fr.shift[2]
-    return vertices.astype(np.float32).astype(np.float64), inverse.reshape(-1, 3).astype(np.int64)
 
 
 class Clock:

@@ -42,3 +42,15 @@ class Triangulation:
         # the origin goes first: the header holds 80 characters and check reads it back
         note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s.origin), s.precision, s.error)
         write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note, units=units)
+
+
+def output_arrays(mesh, vz, fr):
+    """Used vertices only, in output coordinates (float32-exact), and the live triangles."""
+    live = mesh.live()
+    tri = mesh.tv[live].astype(np.int64)
+    used, inverse = np.unique(tri.ravel(), return_inverse=True)
+    vertices = np.empty((len(used), 3))
+    vertices[:, 0] = mesh.vx[used] + fr.shift[0]
+    vertices[:, 1] = mesh.vy[used] + fr.shift[1]
+    vertices[:, 2] = vz[used] + fr.shift[2]
+    return vertices.astype(np.float32).astype(np.float64), inverse.reshape(-1, 3).astype(np.int64)

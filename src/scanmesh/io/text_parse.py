@@ -4,9 +4,9 @@ The file is mapped and cut at line ends into TEXT_CHUNKS pieces, parsed in
 parallel by one numba kernel; each piece's rows land at their place in the
 output, so the rows keep the file's order whatever the number of threads.
 A plain line (numbers of at most 15 digits on Clinger's path, blanks, the
-delimiter, CR LF) is read in one pass (``_fast_line``: 400 MB of `first`
-in 0.75 s on 2 cores, against 1.38 s by the careful path alone); any other
-line goes to the careful path below, which reads it as before.
+delimiter, CR LF) is read in one pass (``_fast_line``: about half the time
+of the careful path, docs/decisions.md); any other line goes to the careful
+path below, which a test holds to the same rows.
 
 Every number is the double that Python's ``float`` (and numpy's
 ``loadtxt``) makes of it, correctly rounded. A decimal m x 10^e with at
