@@ -17,17 +17,16 @@ points to the end of the used part, ``[0, ctr[C_PEND])``, and partitions them
 there; the ranges it leaves are dead until ``ensure_points`` compacts.
 """
 
-from collections import namedtuple
-
+import cython
 import numpy as np
-from numba import njit
 
 from .layout import C_NT, C_NV, C_PEND, C_QHEAD, C_QLEN, FILTERED, N_CTR, N_STAT
-from .tolerances import NUMBA_OPTS
+from .views import MESH_FIELDS, MeshArrays
 
-# The mesh kernels take these arrays as one named tuple M (numba unpacks it as a plain tuple): M.tv,
-# not M[6]. Only the arrays that grow with the mesh are in it; a kernel takes the heights vz apart.
-MeshArrays = namedtuple("MeshArrays", "px py pz vx vy vpin tv tn ts tc tplane terr tstat tflag tlast queue ctr")
+if cython.compiled:
+    from cython.cimports.scanmesh.core.tolerances import COARSEN_MAX_STAR
+else:
+    from .tolerances import COARSEN_MAX_STAR
 
 
 class Mesh:
@@ -107,7 +106,7 @@ class Mesh:
 
     def arrays(self):
         """The arrays as one MeshArrays, the M every mesh kernel takes (made again after ``ensure``)."""
-        return MeshArrays(*(getattr(self, name) for name in MeshArrays._fields))
+        return MeshArrays(*(getattr(self, name) for name in MESH_FIELDS))
 
     def live(self):
         """Indices of the triangles that are not filtered."""
@@ -115,15 +114,30 @@ class Mesh:
         return np.flatnonzero((self.tflag[:nt] & FILTERED) == 0)
 
 
-@njit(**NUMBA_OPTS)
-def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _compact(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    ts: cython.longlong[::1],
+    tc: cython.longlong[::1],
+    order: cython.longlong[::1],
+    qx: cython.double[::1],
+    qy: cython.double[::1],
+    qz: cython.double[::1],
+) -> cython.void:
     """Copy the triangles' ranges, in ``order`` of their starts, to the front of q* and point ts there.
 
     q* may be p* itself: each range moves to a start no later than its own, so
     a forward copy never overwrites a point before it is read.
     """
-    k = 0
-    for t in order:
+    k: cython.Py_ssize_t = 0
+    j: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    for j in range(order.shape[0]):
+        t = order[j]
         s = ts[t]
         ts[t] = k
         for i in range(s, s + tc[t]):
@@ -133,22 +147,115 @@ def _compact(px, py, pz, ts, tc, order, qx, qy, qz):
             k += 1
 
 
-@njit(**NUMBA_OPTS)
-def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
-    """Triangles tris[:n] whose new points (count each) are one after another in sx, sy, sz, their
-    old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free block of
-    its own old range when it fits there, else into the first block with room left, else after
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def argsort_small(key: cython.p_longlong, n: cython.Py_ssize_t, out: cython.p_longlong) -> cython.void:
+    """numba's np.argsort (quicksort; insertion sort under 16 items) of key[:n] into out, so equal
+    keys come out in the order numba's gives them."""
+    i: cython.Py_ssize_t
+    for i in range(n):
+        out[i] = i
+    if n < 2:
+        return
+    stack_lo = cython.declare(cython.Py_ssize_t[100])
+    stack_hi = cython.declare(cython.Py_ssize_t[100])
+    stack_lo[0], stack_hi[0] = 0, n - 1
+    depth: cython.Py_ssize_t = 1
+    while depth > 0:
+        depth -= 1
+        low = stack_lo[depth]
+        high = stack_hi[depth]
+        while high - low >= 15:
+            p = _partition(key, out, low, high)
+            if high - p > p - low:
+                if high > p:
+                    stack_lo[depth], stack_hi[depth] = p + 1, high
+                    depth += 1
+                high = p - 1
+            else:
+                if p > low:
+                    stack_lo[depth], stack_hi[depth] = low, p - 1
+                    depth += 1
+                low = p + 1
+        for i in range(low + 1, high + 1):  # insertion sort of [low, high]
+            k = out[i]
+            v = key[k]
+            j = i
+            while j > low and v < key[out[j - 1]]:
+                out[j] = out[j - 1]
+                j -= 1
+            out[j] = k
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _partition(key: cython.p_longlong, r: cython.p_longlong, low: cython.Py_ssize_t, high: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    """numba's quicksort partition of r[low:high + 1] by key (median of three)."""
+    mid = (low + high) >> 1
+    if key[r[mid]] < key[r[low]]:
+        r[low], r[mid] = r[mid], r[low]
+    if key[r[high]] < key[r[mid]]:
+        r[high], r[mid] = r[mid], r[high]
+    if key[r[mid]] < key[r[low]]:
+        r[low], r[mid] = r[mid], r[low]
+    pivot = key[r[mid]]
+    r[high], r[mid] = r[mid], r[high]
+    i = low
+    j = high - 1
+    while True:
+        while i < high and key[r[i]] < pivot:
+            i += 1
+        while j >= low and pivot < key[r[j]]:
+            j -= 1
+        if i >= j:
+            break
+        r[i], r[j] = r[j], r[i]
+        i += 1
+        j -= 1
+    r[i], r[high] = r[high], r[i]
+    return i
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def settle_ptr(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    ts: cython.longlong[::1],
+    tc: cython.longlong[::1],
+    tris: cython.p_longlong,
+    n: cython.Py_ssize_t,
+    s0: cython.p_longlong,
+    c0: cython.p_longlong,
+    count: cython.p_longlong,
+    end: cython.Py_ssize_t,
+    sx: cython.double[::1],
+    sy: cython.double[::1],
+    sz: cython.double[::1],
+) -> cython.Py_ssize_t:
+    """Triangles tris[:n] (n <= COARSEN_MAX_STAR) whose new points (count each) are one after another in
+    sx, sy, sz, their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
+    block of its own old range when it fits there, else into the first block with room left, else after
     ``end``, closed up. Sets their ranges; returns the new end. Fewer points move to the end, so
     the point arrays are compacted less often (each compaction moves every point).
 
     s* may be the point arrays' own room from ``end`` on (px[end:], ...): the old ranges lie
     before it, and each range closed up moves to a place no later than its own."""
+    order = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    pos = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # each block's first free place, and its room
+    room = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    block = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # the block each old range is in
+    home = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    k: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    i: cython.Py_ssize_t
     # the old ranges merged where one ends at the next one's start: free blocks, in memory order
-    order = np.argsort(s0[:n])
-    pos = np.empty(n, np.int64)  # each block's first free place, and its room
-    room = np.empty(n, np.int64)
-    block = np.empty(n, np.int64)  # the block each old range is in
-    nb = -1
+    argsort_small(s0, n, order)
+    nb: cython.Py_ssize_t = -1
     for k in range(n):
         q = order[k]
         if nb >= 0 and pos[nb] + room[nb] == s0[q]:
@@ -158,12 +265,12 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
             pos[nb], room[nb] = s0[q], c0[q]
         block[q] = nb
     nb += 1
-    home = np.full(n, -1, np.int64)
     for q in range(n):
+        home[q] = -1
         if count[q] == 0:
             continue
         j = block[q]  # its own block first, else the first with room
-        r = 0
+        r: cython.Py_ssize_t = 0
         while room[j] < count[q] and r < nb:
             j = r
             r += 1
@@ -171,14 +278,14 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
             home[q] = pos[j]
             pos[j] += count[q]
             room[j] -= count[q]
-    src = 0
+    src: cython.Py_ssize_t = 0
     for q in range(n):  # into the old ranges first: nothing after end is overwritten yet
         if home[q] >= 0:
             for i in range(count[q]):
                 px[home[q] + i], py[home[q] + i], pz[home[q] + i] = sx[src + i], sy[src + i], sz[src + i]
         src += count[q]
     src = 0
-    dst = end
+    dst: cython.Py_ssize_t = end
     for q in range(n):
         t = tris[q]
         if count[q] == 0:
@@ -193,6 +300,22 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
         tc[t] = count[q]
         src += count[q]
     return dst
+
+
+def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
+    """``settle_ptr`` on numpy arrays (the kernels call settle_ptr on their own small arrays)."""
+    tris, s0, c0, count = (np.ascontiguousarray(a, np.int64) for a in (tris, s0, c0, count))
+    if not cython.compiled:
+        return settle_ptr(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz)
+    t_: cython.longlong[::1] = tris
+    s_: cython.longlong[::1] = s0
+    c_: cython.longlong[::1] = c0
+    k_: cython.longlong[::1] = count
+    if n == 0:
+        return end
+    return settle_ptr(
+        px, py, pz, ts, tc, cython.address(t_[0]), n, cython.address(s_[0]), cython.address(c_[0]), cython.address(k_[0]), end, sx, sy, sz
+    )
 
 
 def _grow(a, cap, fill):

@@ -35,6 +35,7 @@ WORST_FIRST_ROUNDS = 200  # ... for this many rounds, then on all of them
 LOCAL_MAX_FRACTION = 0.25  # a round that changed at most this fraction re-solves the heights locally
 LOCAL_RINGS = 2  # ... within this many rings of the changes
 MAX_CAVITY = 32  # a pin remakes at most this many triangles (its Delaunay cavity)
+CAVITY_ROOM = MAX_CAVITY + 3  # the room of a cavity's outline arrays (two more sides than triangles)
 PIN_SNAP_FLOORS = 1.0  # a pin this many sqrt(area floor) from a free vertex pins the vertex instead
 SAME_XY_SPACINGS = 0.1  # points closer than this many spacings are one place to a height field
 NAME_NEIGHBOURS = 12  # neighbours the outlier test fits its local plane to
@@ -58,6 +59,7 @@ LU_OPTIONS = dict(SymmetricMode=True, DiagPivotThresh=0.0)  # ... and the diagon
 OPTIMISE_ROUNDS = 8  # rounds of coarsen + flip + heights until one changes nothing
 COARSEN_PASSES = 3  # collapse passes a round
 COARSEN_MAX_STAR = 24  # the largest vertex star a collapse looks at
+COARSEN_STAR3 = 3 * COARSEN_MAX_STAR  # the room of a star's corners, three a triangle
 COARSEN_MAX_POINTS = 100000  # the most points one collapse or flip may move
 COARSEN_BATCH = 64  # vertices whose best collapses are worked out together on the cores
 COARSEN_BATCH_POINTS = 2_000_000  # ... and the point-owner room their answers keep

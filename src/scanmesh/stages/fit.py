@@ -18,34 +18,78 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.layout import (
-    C_NT,
-    C_NV,
-    FILTERED,
-    FIT_DEGENERATE,
-    FIT_EMPTY,
-    FIT_OK,
-    N_STAT,
-    ST_LEVERAGE,
-    ST_ZMAX,
-    ST_ZMIN,
-    Z_LSQ,
-    Z_MAX,
-    Z_MIN,
-)
-from ..core.predicates import facet_plane, snap
-from ..core.tolerances import COLLINEAR_REL, MAX_LEVERAGE, MIN_POINTS_FIT, NUMBA_OPTS
+from ..core.tolerances import COLLINEAR_REL, MAX_LEVERAGE
 from ..errors import NothingToMesh
 from .lsq import lsq_heights
 
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, fabs, sqrt
+    from cython.cimports.scanmesh.core.layout import (
+        C_NT,
+        C_NV,
+        FILTERED,
+        FIT_DEGENERATE,
+        FIT_EMPTY,
+        FIT_OK,
+        N_STAT,
+        ST_LEVERAGE,
+        ST_ZMAX,
+        ST_ZMIN,
+        Z_LSQ,
+        Z_MAX,
+        Z_MIN,
+    )
+    from cython.cimports.scanmesh.core.predicates import facet_plane, snap
+    from cython.cimports.scanmesh.core.tolerances import MIN_POINTS_FIT
+    from cython.cimports.scanmesh.core.views import MeshArrays
+else:
+    from math import fabs, inf as INFINITY, sqrt
 
-@njit(**NUMBA_OPTS)
-def _plane_from_sums(count, sx, sy, sz, sxx, sxy, syy, sxz, syz, cx, cy, zr):
+    from ..core.layout import (
+        C_NT,
+        C_NV,
+        FILTERED,
+        FIT_DEGENERATE,
+        FIT_EMPTY,
+        FIT_OK,
+        N_STAT,
+        ST_LEVERAGE,
+        ST_ZMAX,
+        ST_ZMIN,
+        Z_LSQ,
+        Z_MAX,
+        Z_MIN,
+    )
+    from ..core.predicates import facet_plane, snap
+    from ..core.tolerances import MIN_POINTS_FIT
+    from ..core.views import MeshArrays
+
+_COLLINEAR_REL = cython.declare(cython.double, COLLINEAR_REL)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _plane_from_sums(
+    count: cython.Py_ssize_t,
+    sx: float,
+    sy: float,
+    sz: float,
+    sxx: float,
+    sxy: float,
+    syy: float,
+    sxz: float,
+    syz: float,
+    cx: float,
+    cy: float,
+    zr: float,
+) -> tuple[cython.bint, float, float, float, float, float, float, float, float, float]:
     """The least-squares plane from sums about (cx, cy, zr): (ok, A, B, C, mean x, mean y, cxx, cxy, cyy, det)."""
-    n = float(count)
+    n: float = cython.cast(cython.double, count)
     mx = sx / n
     my = sy / n
     mz = sz / n
@@ -56,7 +100,7 @@ def _plane_from_sums(count, sx, sy, sz, sxx, sxy, syy, sxz, syz, cx, cy, zr):
     cyz = syz - n * my * mz
     det = cxx * cyy - cxy * cxy
     tr = cxx + cyy
-    if not (tr > 0.0) or det <= COLLINEAR_REL * tr * tr:
+    if not (tr > 0.0) or det <= _COLLINEAR_REL * tr * tr:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     a = (cxz * cyy - cyz * cxy) / det
     b = (cyz * cxx - cxz * cxy) / det
@@ -64,14 +108,38 @@ def _plane_from_sums(count, sx, sy, sz, sxx, sxy, syy, sxz, syz, cx, cy, zr):
     return True, a, b, c, mx + cx, my + cy, cxx, cxy, cyy, det
 
 
-@njit(**NUMBA_OPTS)
-def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def fit_range(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    start: cython.Py_ssize_t,
+    count: cython.Py_ssize_t,
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    x2: float,
+    y2: float,
+    plane: cython.double[::1],
+    stat: cython.double[::1],
+) -> tuple[cython.int, float]:
     """Fit z = A x + B y + C to points [start, start+count) of a triangle.
 
     Writes (A, B, C) into ``plane`` and the statistics into ``stat``; returns
     (status, independent error).  The sums are taken about the triangle's
     centroid so they stay well conditioned whatever the coordinates.
     """
+    k: cython.int
+    i: cython.Py_ssize_t
+    x: float
+    y: float
+    z: float
+    d: float
+    dx: float
+    dy: float
     for k in range(N_STAT):
         stat[k] = 0.0
     plane[0] = 0.0
@@ -79,36 +147,50 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
     plane[2] = 0.0
     if count == 0:
         return FIT_EMPTY, 0.0
-    cx = (x0 + x1 + x2) / 3.0
-    cy = (y0 + y1 + y2) / 3.0
-    zr = pz[start]
-    m0x = 0.5 * (x0 + x1)
-    m0y = 0.5 * (y0 + y1)
-    m1x = 0.5 * (x1 + x2)
-    m1y = 0.5 * (y1 + y2)
-    m2x = 0.5 * (x2 + x0)
-    m2y = 0.5 * (y2 + y0)
-    ns0 = ns1 = ns2 = nm0 = nm1 = nm2 = np.inf
-    fs0 = fs1 = fs2 = 0.0
-    zmin = np.inf
-    zmax = -np.inf
-    sx = sy = sz = sxx = sxy = syy = sxz = syz = 0.0
+    cx: float = (x0 + x1 + x2) / 3.0
+    cy: float = (y0 + y1 + y2) / 3.0
+    zr: float = pz[start]
+    m0x: float = 0.5 * (x0 + x1)
+    m0y: float = 0.5 * (y0 + y1)
+    m1x: float = 0.5 * (x1 + x2)
+    m1y: float = 0.5 * (y1 + y2)
+    m2x: float = 0.5 * (x2 + x0)
+    m2y: float = 0.5 * (y2 + y0)
+    ns0: float = INFINITY
+    ns1: float = INFINITY
+    ns2: float = INFINITY
+    nm0: float = INFINITY
+    nm1: float = INFINITY
+    nm2: float = INFINITY
+    fs0: float = 0.0
+    fs1: float = 0.0
+    fs2: float = 0.0
+    zmin: float = INFINITY
+    zmax: float = -INFINITY
+    sx: float = 0.0
+    sy: float = 0.0
+    sz: float = 0.0
+    sxx: float = 0.0
+    sxy: float = 0.0
+    syy: float = 0.0
+    sxz: float = 0.0
+    syz: float = 0.0
     for i in range(start, start + count):
         x = px[i]
         y = py[i]
         z = pz[i]
-        d = (x - x0) ** 2 + (y - y0) ** 2
+        d = (x - x0) * (x - x0) + (y - y0) * (y - y0)
         ns0 = min(ns0, d)
         fs0 = max(fs0, d)
-        d = (x - x1) ** 2 + (y - y1) ** 2
+        d = (x - x1) * (x - x1) + (y - y1) * (y - y1)
         ns1 = min(ns1, d)
         fs1 = max(fs1, d)
-        d = (x - x2) ** 2 + (y - y2) ** 2
+        d = (x - x2) * (x - x2) + (y - y2) * (y - y2)
         ns2 = min(ns2, d)
         fs2 = max(fs2, d)
-        nm0 = min(nm0, (x - m0x) ** 2 + (y - m0y) ** 2)
-        nm1 = min(nm1, (x - m1x) ** 2 + (y - m1y) ** 2)
-        nm2 = min(nm2, (x - m2x) ** 2 + (y - m2y) ** 2)
+        nm0 = min(nm0, (x - m0x) * (x - m0x) + (y - m0y) * (y - m0y))
+        nm1 = min(nm1, (x - m1x) * (x - m1x) + (y - m1y) * (y - m1y))
+        nm2 = min(nm2, (x - m2x) * (x - m2x) + (y - m2y) * (y - m2y))
         zmin = min(zmin, z)
         zmax = max(zmax, z)
         dx = x - cx
@@ -122,15 +204,15 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
         syy += dy * dy
         sxz += dx * dz
         syz += dy * dz
-    stat[0] = np.sqrt(ns0)
-    stat[1] = np.sqrt(ns1)
-    stat[2] = np.sqrt(ns2)
-    stat[3] = np.sqrt(nm0)
-    stat[4] = np.sqrt(nm1)
-    stat[5] = np.sqrt(nm2)
-    stat[6] = np.sqrt(fs0)
-    stat[7] = np.sqrt(fs1)
-    stat[8] = np.sqrt(fs2)
+    stat[0] = sqrt(ns0)
+    stat[1] = sqrt(ns1)
+    stat[2] = sqrt(ns2)
+    stat[3] = sqrt(nm0)
+    stat[4] = sqrt(nm1)
+    stat[5] = sqrt(nm2)
+    stat[6] = sqrt(fs0)
+    stat[7] = sqrt(fs1)
+    stat[8] = sqrt(fs2)
     stat[ST_ZMIN] = zmin
     stat[ST_ZMAX] = zmax
     if count < MIN_POINTS_FIT:
@@ -143,7 +225,7 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
     plane[2] = c
     # leverage h = 1/n + d^T C^-1 d of each vertex (d from the points' mean):
     # how much a plane fitted to these points amplifies their noise there
-    n = float(count)
+    n: float = cython.cast(cython.double, count)
     for k in range(3):
         if k == 0:
             dx, dy = x0 - gx, y0 - gy
@@ -152,16 +234,16 @@ def fit_range(px, py, pz, start, count, x0, y0, x1, y1, x2, y2, plane, stat):
         else:
             dx, dy = x2 - gx, y2 - gy
         stat[ST_LEVERAGE + k] = 1.0 / n + (dx * dx * cyy - 2.0 * dx * dy * cxy + dy * dy * cxx) / det
-    err = 0.0
+    err: float = 0.0
     for i in range(start, start + count):
-        e = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        e = fabs(pz[i] - (a * px[i] + b * py[i] + c))
         if e > err:
             err = e
     return FIT_OK, err
 
 
-@njit(**NUMBA_OPTS)
-def vertex_heights(M, rule, zshift, max_leverage, out_z):
+@cython.ccall
+def vertex_heights(M: MeshArrays, rule: cython.int, zshift: float, max_leverage: float, out_z: cython.double[::1]) -> cython.void:
     """Give every vertex one z from the planes of its unfiltered triangles.
 
     ``rule`` is Z_MAX, Z_MIN or Z_AVG (paper 3.5).  A plane whose leverage at
@@ -172,12 +254,16 @@ def vertex_heights(M, rule, zshift, max_leverage, out_z):
     the mesh measured here is the mesh written to the STL.
     """
     tv, tplane, tstat, tflag, vx, vy = M.tv, M.tplane, M.tstat, M.tflag, M.vx, M.vy
-    nt, nv = M.ctr[C_NT], M.ctr[C_NV]
-    zmax = np.full(nv, -np.inf)
-    zmin = np.full(nv, np.inf)
-    zsum = np.zeros(nv)
-    cnt = np.zeros(nv, np.int32)
-    best_h = np.full(nv, np.inf)
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    nv: cython.Py_ssize_t = M.ctr[C_NV]
+    zmax: cython.double[::1] = np.full(nv, -np.inf)
+    zmin: cython.double[::1] = np.full(nv, np.inf)
+    zsum: cython.double[::1] = np.zeros(nv)
+    cnt: cython.int[::1] = np.zeros(nv, np.int32)
+    best_h: cython.double[::1] = np.full(nv, np.inf)
+    t: cython.Py_ssize_t
+    k: cython.int
+    v: cython.Py_ssize_t
     for t in range(nt):
         if tflag[t] & FILTERED:
             continue
@@ -211,38 +297,62 @@ def vertex_heights(M, rule, zshift, max_leverage, out_z):
             out_z[v] = snap(zsum[v] / cnt[v], zshift)
 
 
-@njit(**NUMBA_OPTS)
-def triangle_error(M, vz, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def triangle_error(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> float:
     """Mesh (C0) error of triangle t: max |z - mesh(x, y)| over its points."""
     px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
-    e = 0.0
+    e: float = 0.0
+    i: cython.Py_ssize_t
     for i in range(ts[t], ts[t] + tc[t]):
-        d = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        d = fabs(pz[i] - (a * px[i] + b * py[i] + c))
         if d > e:
             e = d
     return e
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def c0_errors(M, vz, tris, out_err):
+@cython.ccall
+def c0_errors(M: MeshArrays, vz: cython.double[::1], tris: cython.longlong[::1], out_err: cython.double[::1]) -> cython.void:
     """Mesh (C0) error of each triangle of ``tris``: max |z - mesh(x, y)| over its points."""
     tflag = M.tflag
-    for j in prange(tris.shape[0]):
+    j: cython.Py_ssize_t
+    t: cython.Py_ssize_t
+    for j in prange(tris.shape[0], nogil=True, schedule="static"):
         t = tris[j]
         if tflag[t] & FILTERED:
             out_err[t] = 0.0
-            continue
-        out_err[t] = triangle_error(M, vz, t)
+        else:
+            out_err[t] = triangle_error(M, vz, t)
 
 
-# A parallel kernel that writes mesh arrays takes them as arguments, not through M: numba 0.68 loses
-# writes made inside prange to an array reached through a named tuple (docs/decisions.md).
-@njit(parallel=True, **NUMBA_OPTS)
-def fit_all(nt, tv, ts, tc, vx, vy, px, py, pz, tplane, terr, tstat, tflag, strict):
+@cython.ccall
+def fit_all(
+    nt: cython.Py_ssize_t,
+    tv: cython.int[:, ::1],
+    ts: cython.longlong[::1],
+    tc: cython.longlong[::1],
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    tplane: cython.double[:, ::1],
+    terr: cython.double[::1],
+    tstat: cython.double[:, ::1],
+    tflag: cython.uchar[::1],
+    strict: cython.bint,
+) -> cython.void:
     """Fit every triangle; with ``strict`` (the paper, 3.4) filter those with too few or collinear points."""
-    for t in prange(nt):
+    t: cython.Py_ssize_t
+    a: cython.Py_ssize_t
+    b: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    st: cython.int
+    err: float
+    for t in prange(nt, nogil=True, schedule="static"):
         a = tv[t, 0]
         b = tv[t, 1]
         c = tv[t, 2]

@@ -6,70 +6,103 @@ with its neighbours). A weak hinge prior (zero on any plane) keeps them
 definite where a vertex sees few points or none. ``fit.unify`` calls
 ``lsq_heights``; refine's later rounds solve only around what changed."""
 
+import cython
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.layout import C_NT, FILTERED
-from ..core.predicates import snap
-from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_OPTIONS, LU_ORDER, NUMBA_OPTS
+from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_OPTIONS, LU_ORDER
+
+if cython.compiled:
+    from cython.cimports.scanmesh.core.layout import C_NT, FILTERED
+    from cython.cimports.scanmesh.core.predicates import snap
+    from cython.cimports.scanmesh.core.views import MeshArrays
+else:
+    from ..core.layout import C_NT, FILTERED
+    from ..core.predicates import snap
+    from ..core.views import MeshArrays
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def local_normal_equations(M, tris, out_m, out_r):
+@cython.ccall
+def local_normal_equations(
+    M: MeshArrays, tris: cython.longlong[::1], out_m: cython.double[:, ::1], out_r: cython.double[:, ::1]
+) -> cython.void:
     """Blocks of the least-squares system for vertex heights, one per triangle of ``tris``.
 
     With barycentric coordinates l_a of each point, out_m[j] holds the upper
     triangle of sum(l_a l_b) (order 00, 01, 02, 11, 12, 22) and out_r[j]
     sum(l_a z), for t = tris[j].
     """
+    j: cython.Py_ssize_t
+    for j in prange(tris.shape[0], nogil=True, schedule="static"):
+        _normal_block(M, tris[j], out_m[j], out_r[j])
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _normal_block(M: MeshArrays, t: cython.Py_ssize_t, m: cython.double[::1], r: cython.double[::1]) -> cython.void:
     px, py, pz, vx, vy, tv, ts, tc, tflag = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc, M.tflag
-    for j in prange(tris.shape[0]):
-        t = tris[j]
-        for k in range(6):
-            out_m[j, k] = 0.0
-        for k in range(3):
-            out_r[j, k] = 0.0
-        if tflag[t] & FILTERED:
-            continue
-        i0 = tv[t, 0]
-        i1 = tv[t, 1]
-        i2 = tv[t, 2]
-        x0, y0 = vx[i0], vy[i0]
-        ax, ay = vx[i1] - x0, vy[i1] - y0
-        bx, by = vx[i2] - x0, vy[i2] - y0
-        d = ax * by - ay * bx
-        m00 = m01 = m02 = m11 = m12 = m22 = r0 = r1 = r2 = 0.0
-        for i in range(ts[t], ts[t] + tc[t]):
-            qx = px[i] - x0
-            qy = py[i] - y0
-            l1 = (qx * by - qy * bx) / d
-            l2 = (ax * qy - ay * qx) / d
-            l0 = 1.0 - l1 - l2
-            z = pz[i]
-            m00 += l0 * l0
-            m01 += l0 * l1
-            m02 += l0 * l2
-            m11 += l1 * l1
-            m12 += l1 * l2
-            m22 += l2 * l2
-            r0 += l0 * z
-            r1 += l1 * z
-            r2 += l2 * z
-        out_m[j, 0] = m00
-        out_m[j, 1] = m01
-        out_m[j, 2] = m02
-        out_m[j, 3] = m11
-        out_m[j, 4] = m12
-        out_m[j, 5] = m22
-        out_r[j, 0] = r0
-        out_r[j, 1] = r1
-        out_r[j, 2] = r2
+    k: cython.int
+    i: cython.Py_ssize_t
+    for k in range(6):
+        m[k] = 0.0
+    for k in range(3):
+        r[k] = 0.0
+    if tflag[t] & FILTERED:
+        return
+    i0 = tv[t, 0]
+    i1 = tv[t, 1]
+    i2 = tv[t, 2]
+    x0: float = vx[i0]
+    y0: float = vy[i0]
+    ax: float = vx[i1] - x0
+    ay: float = vy[i1] - y0
+    bx: float = vx[i2] - x0
+    by: float = vy[i2] - y0
+    d: float = ax * by - ay * bx
+    m00: float = 0.0
+    m01: float = 0.0
+    m02: float = 0.0
+    m11: float = 0.0
+    m12: float = 0.0
+    m22: float = 0.0
+    r0: float = 0.0
+    r1: float = 0.0
+    r2: float = 0.0
+    for i in range(ts[t], ts[t] + tc[t]):
+        qx = px[i] - x0
+        qy = py[i] - y0
+        l1 = (qx * by - qy * bx) / d
+        l2 = (ax * qy - ay * qx) / d
+        l0 = 1.0 - l1 - l2
+        z = pz[i]
+        m00 += l0 * l0
+        m01 += l0 * l1
+        m02 += l0 * l2
+        m11 += l1 * l1
+        m12 += l1 * l2
+        m22 += l2 * l2
+        r0 += l0 * z
+        r1 += l1 * z
+        r2 += l2 * z
+    m[0] = m00
+    m[1] = m01
+    m[2] = m02
+    m[3] = m11
+    m[4] = m12
+    m[5] = m22
+    r[0] = r0
+    r[1] = r1
+    r[2] = r2
 
 
-@njit(**NUMBA_OPTS)
-def snap_all(z, zshift):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def snap_all(z: cython.double[::1], zshift: float) -> cython.void:
+    i: cython.Py_ssize_t
     for i in range(z.shape[0]):
         z[i] = snap(z[i], zshift)
 
@@ -213,21 +246,25 @@ def _with_prior(mesh, mat, tri, tris, live_mask, eps):
     return (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr(), in_mesh
 
 
-@njit(**NUMBA_OPTS)
-def _extend(M, z, known):
+@cython.ccall
+def _extend(M: MeshArrays, z: cython.double[::1], known: cython.uchar[::1]) -> cython.void:
     """Fill the unknown heights of z from the mean of the known vertices of their triangles, twice."""
-    tv, tflag, nt = M.tv, M.tflag, M.ctr[C_NT]
-    acc = np.zeros(z.shape[0])
-    cnt = np.zeros(z.shape[0])
+    tv, tflag = M.tv, M.tflag
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    acc: cython.double[::1] = np.zeros(z.shape[0])
+    cnt: cython.double[::1] = np.zeros(z.shape[0])
+    t: cython.Py_ssize_t
+    j: cython.int
+    v: cython.Py_ssize_t
     for _ in range(2):
         acc[:] = 0.0
         cnt[:] = 0.0
         for t in range(nt):
             if tflag[t] & FILTERED:
                 continue
-            s = 0.0
-            k = 0
-            unknown = False
+            s: float = 0.0
+            k: cython.int = 0
+            unknown: cython.bint = False
             for j in range(3):
                 v = tv[t, j]
                 if known[v]:
@@ -256,7 +293,7 @@ def extend_heights(mesh, vz):
     """
     nv = mesh.nv
     z = np.zeros(nv)
-    known = np.zeros(nv, np.bool_)
+    known = np.zeros(nv, np.uint8)  # bool, as bytes the kernel can take
     k = min(len(vz), nv)
     z[:k] = vz[:k]
     known[:k] = True

@@ -6,62 +6,96 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.layout import (
-    C_CAT,
-    C_NT,
-    C_NV,
-    C_PINS,
-    DIRTY,
-    FILTERED,
-    MADE,
-    NEED_POINTS,
-    REFUSED,
-    ROOM_TRIANGLES,
-    ROOM_VERTICES,
-    STUCK,
-)
-from ..core.predicates import facet_plane
-from ..core.tolerances import FLOAT32_HALF_ULP, NAME_NEIGHBOURS, NUMBA_OPTS, PIN_SNAP_FLOORS, POINT_ROOM_MIN
+from ..core.tolerances import FLOAT32_HALF_ULP, NAME_NEIGHBOURS, PIN_SNAP_FLOORS, POINT_ROOM_MIN
 from . import condition, trim
-from .moves.base import swap_points
-from .moves.flip import unsliver
-from .moves.insert import insert_cavity, insert_point
-from .moves.split import split_longest
+
+if cython.compiled:
+    from cython.cimports.libc.math import fabs, isnan
+    from cython.cimports.scanmesh.core.layout import (
+        C_CAT,
+        C_NT,
+        C_NV,
+        C_PINS,
+        DIRTY,
+        FILTERED,
+        MADE,
+        NEED_POINTS,
+        REFUSED,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
+        STUCK,
+    )
+    from cython.cimports.scanmesh.core.predicates import facet_plane
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.moves.base import Scratch, swap_points
+    from cython.cimports.scanmesh.stages.moves.flip import unsliver
+    from cython.cimports.scanmesh.stages.moves.insert import insert_cavity, insert_point
+    from cython.cimports.scanmesh.stages.moves.split import split_longest
+else:
+    from math import fabs, isnan
+
+    from ..core.layout import (
+        C_CAT,
+        C_NT,
+        C_NV,
+        C_PINS,
+        DIRTY,
+        FILTERED,
+        MADE,
+        NEED_POINTS,
+        REFUSED,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
+        STUCK,
+    )
+    from ..core.predicates import facet_plane
+    from ..core.views import MeshArrays, Params
+    from .moves.base import Scratch, swap_points
+    from .moves.flip import unsliver
+    from .moves.insert import insert_cavity, insert_point
+    from .moves.split import split_longest
 
 
-@njit(**NUMBA_OPTS)
-def worst_point(M, vz, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def worst_point(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> tuple[cython.Py_ssize_t, float]:
     """(index, |error|) of the point of t farthest from the mesh; (-1, 0) when t is empty."""
     px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
-    best = -1
-    worst = 0.0
+    best: cython.Py_ssize_t = -1
+    worst: float = 0.0
+    i: cython.Py_ssize_t
     for i in range(ts[t], ts[t] + tc[t]):
-        e = abs(pz[i] - (a * px[i] + b * py[i] + c))
+        e = fabs(pz[i] - (a * px[i] + b * py[i] + c))
         if e > worst:
             worst = e
             best = i
     return best, worst
 
 
-@njit(**NUMBA_OPTS)
-def worst_points(M, vz, tris):
+@cython.ccall
+def worst_points(M: MeshArrays, vz: cython.double[::1], tris: cython.longlong[::1]):
     """worst_point of each triangle of ``tris``."""
     idx = np.empty(tris.shape[0], np.int64)
     err = np.empty(tris.shape[0])
+    idx_: cython.longlong[::1] = idx
+    err_: cython.double[::1] = err
+    j: cython.Py_ssize_t
     for j in range(tris.shape[0]):
-        idx[j], err[j] = worst_point(M, vz, tris[j])
+        idx_[j], err_[j] = worst_point(M, vz, tris[j])
     return idx, err
 
 
-@njit(**NUMBA_OPTS)
-def take_out(M, tris, idx):
+@cython.ccall
+def take_out(M: MeshArrays, tris: cython.longlong[::1], idx: cython.longlong[::1]) -> cython.void:
     """Take point idx[j] out of triangle tris[j]'s range (it moves to a slot no triangle owns)."""
     px, py, pz, ts, tc = M.px, M.py, M.pz, M.ts, M.tc
+    j: cython.Py_ssize_t
     for j in range(tris.shape[0]):
         t = tris[j]
         last = ts[t] + tc[t] - 1
@@ -70,8 +104,19 @@ def take_out(M, tris, idx):
         M.tflag[t] |= DIRTY
 
 
-@njit(**NUMBA_OPTS)
-def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
+@cython.ccall
+def pin_worst(
+    M: MeshArrays,
+    S: Scratch,
+    prm: Params,
+    tris: cython.longlong[::1],
+    vz: cython.double[::1],
+    cand: cython.longlong[::1],
+    cand_xyz: cython.double[:, ::1],
+    cand_z: cython.double[::1],
+    first: cython.Py_ssize_t,
+    in_cav: cython.uchar[::1],
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t]:
     """Pin the worst point of each triangle of ``tris`` still above the precision.
 
     ``vz`` holds the current heights and room for the new vertices; a pinned
@@ -86,7 +131,9 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
     the point arrays need room for a cavity.
     """
     vx, vpin, tv, tc, tflag, ctr = M.vx, M.vpin, M.tv, M.tc, M.tflag, M.ctr
-    made = 0
+    made: cython.Py_ssize_t = 0
+    j: cython.Py_ssize_t
+    k: cython.int
     for j in range(first, tris.shape[0]):
         if ctr[C_NT] + ROOM_TRIANGLES > tv.shape[0] or ctr[C_NV] + ROOM_VERTICES > vx.shape[0]:
             return made, j  # the caller grows the arrays and resumes at j
@@ -98,11 +145,11 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
             continue
         # an earlier move of this pass may have reordered t's points: the same slot, the same point?
         c = cand[j]
-        same = i == c and M.px[i] == cand_xyz[j, 0] and M.py[i] == cand_xyz[j, 1] and M.pz[i] == cand_xyz[j, 2]
+        same: cython.bint = i == c and M.px[i] == cand_xyz[j, 0] and M.py[i] == cand_xyz[j, 1] and M.pz[i] == cand_xyz[j, 2]
         if not same:
             continue  # t changed under this pass: the next round names or pins its worst point afresh
         z = cand_z[j]
-        made_cavity = REFUSED
+        made_cavity: cython.int = REFUSED
         if prm.lepp > 0.0:  # ours: Delaunay insertion first
             made_cavity = insert_cavity(M, prm, t, M.px[i], M.py[i], z, in_cav)
             if made_cavity == NEED_POINTS:
@@ -110,7 +157,7 @@ def pin_worst(M, S, prm, tris, vz, cand, cand_xyz, cand_z, first, in_cav):
         if made_cavity == MADE or insert_point(M, S, prm, t, M.px[i], M.py[i], z):
             for k in range(3):
                 v = tv[t, k]
-                if not np.isnan(vpin[v]):
+                if not isnan(vpin[v]):
                     vz[v] = vpin[v]
             made += 1
             ctr[C_PINS] += 1
@@ -136,23 +183,30 @@ class Named(NamedTuple):
     kind: np.ndarray  # (K,) condition.NON_HEIGHT_FIELD or condition.OUTLIER
 
 
-@njit(**NUMBA_OPTS)
-def sharing(M, tris):
-    tv, tflag, nt, nv = M.tv, M.tflag, M.ctr[C_NT], M.ctr[C_NV]
-    near = np.zeros(nv, np.bool_)
-    for t in tris:
+@cython.ccall
+def sharing(M: MeshArrays, tris: cython.longlong[::1]):
+    tv, tflag = M.tv, M.tflag
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    nv: cython.Py_ssize_t = M.ctr[C_NV]
+    near_ = np.zeros(nv, np.uint8)
+    mark_ = np.zeros(nt, np.uint8)
+    near: cython.uchar[::1] = near_
+    mark: cython.uchar[::1] = mark_
+    j: cython.Py_ssize_t
+    t: cython.Py_ssize_t
+    k: cython.int
+    for j in range(tris.shape[0]):
         for k in range(3):
-            near[tv[t, k]] = True
-    mark = np.zeros(nt, np.bool_)
+            near[tv[tris[j], k]] = True
     for t in range(nt):
         if not (tflag[t] & FILTERED) and (near[tv[t, 0]] or near[tv[t, 1]] or near[tv[t, 2]]):
             mark[t] = True
-    return np.flatnonzero(mark)
+    return np.flatnonzero(mark_)
 
 
 def local_triangles(mesh, tris):
     """The live triangles sharing a vertex with ``tris``."""
-    return sharing(mesh.arrays(), np.asarray(tris, np.int64))
+    return sharing(mesh.arrays(), np.ascontiguousarray(tris, np.int64))
 
 
 def points_of(mesh, near):
@@ -165,7 +219,7 @@ def points_of(mesh, near):
 def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     """Pin the worst point of each triangle of ``tris``, or name it when no height field holds it."""
     M = mesh.arrays()
-    idx, _ = worst_points(M, vz, tris)
+    idx, _ = worst_points(M, vz, np.ascontiguousarray(tris, np.int64))
     has = idx >= 0
     tris, idx = tris[has], idx[has]
     around = local_triangles(mesh, tris)
@@ -193,7 +247,7 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
         mesh.ensure(mesh.nv + 2 * len(tris) + ROOM_VERTICES + 1024, mesh.nt + 3 * len(tris) + ROOM_TRIANGLES + 1024)
         room = np.zeros(len(mesh.vx))
         room[: len(vz)] = vz
-        in_cav = np.zeros(len(mesh.tv), np.bool_)
+        in_cav = np.zeros(len(mesh.tv), np.uint8)  # bool, as bytes the kernel can take
         done, j = pin_worst(mesh.arrays(), S, prm, tris, room, idx, cand, pin_z, j, in_cav)
         made, vz = made + done, room
         if j < 0:

@@ -12,15 +12,23 @@ holds data (an exactly flat patch has P_height 0 and would go), so it calls
 
 from __future__ import annotations
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.layout import C_NT, FILTERED, ST_ZMAX, ST_ZMIN
-from ..core.tolerances import FLAT_Z_REL, NUMBA_OPTS
+from ..core.tolerances import FLAT_Z_REL
+
+if cython.compiled:
+    from cython.cimports.scanmesh.core.layout import C_NT, FILTERED, ST_ZMAX, ST_ZMIN
+    from cython.cimports.scanmesh.core.views import MeshArrays
+else:
+    from ..core.layout import C_NT, FILTERED, ST_ZMAX, ST_ZMIN
+    from ..core.views import MeshArrays
 
 
-@njit(**NUMBA_OPTS)
-def height_ratio(M, vz, t, flat):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def height_ratio(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t, flat: float) -> float:
     tv, tstat = M.tv, M.tstat
     z0 = vz[tv[t, 0]]
     z1 = vz[tv[t, 1]]
@@ -32,9 +40,12 @@ def height_ratio(M, vz, t, flat):
     return th / max(ph, flat)
 
 
-@njit(**NUMBA_OPTS)
-def is_boundary(M, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def is_boundary(M: MeshArrays, t: cython.Py_ssize_t) -> cython.bint:
     tn, tflag = M.tn, M.tflag
+    k: cython.int
     for k in range(3):
         n = tn[t, k]
         if n < 0 or (tflag[n] & FILTERED):
@@ -42,17 +53,21 @@ def is_boundary(M, t):
     return False
 
 
-@njit(**NUMBA_OPTS)
-def filter_poor(M, vz, ratio_limit, flat):
+@cython.ccall
+def filter_poor(M: MeshArrays, vz: cython.double[::1], ratio_limit: float, flat: float):
     """Filter poor boundary triangles until stable; return (filtered count, largest ratio left)."""
-    tn, tflag, tstat, nt = M.tn, M.tflag, M.tstat, M.ctr[C_NT]
-    stack = np.empty(nt + 3 * nt, np.int32)
-    top = 0
+    tn, tflag, tstat = M.tn, M.tflag, M.tstat
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    stack_ = np.empty(nt + 3 * nt, np.int32)
+    stack: cython.int[::1] = stack_
+    top: cython.Py_ssize_t = 0
+    t: cython.Py_ssize_t
+    k: cython.int
     for t in range(nt):
         if not (tflag[t] & FILTERED) and is_boundary(M, t):
             stack[top] = t
             top += 1
-    removed = 0
+    removed: cython.Py_ssize_t = 0
     while top > 0:
         top -= 1
         t = stack[top]
@@ -67,7 +82,7 @@ def filter_poor(M, vz, ratio_limit, flat):
                     stack[top] = n
                     top += 1
     # the ratio reported: over boundary triangles whose points span some height
-    worst = 0.0
+    worst: float = 0.0
     for t in range(nt):
         if not (tflag[t] & FILTERED) and is_boundary(M, t) and tstat[t, ST_ZMAX] - tstat[t, ST_ZMIN] > flat:
             worst = max(worst, height_ratio(M, vz, t, flat))

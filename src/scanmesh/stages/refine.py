@@ -21,15 +21,12 @@ paper's termination (children must hold 3 points off a line).
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
-from ..core.predicates import orient
 from ..core.tolerances import (
     LOCAL_MAX_FRACTION,
     LOCAL_RINGS,
-    NUMBA_OPTS,
     SPLIT_GAIN,
     SPLIT_MIN_POINTS,
     WORST_FIRST,
@@ -40,6 +37,13 @@ from .lsq import extend_heights
 from .moves.base import scratch
 from .pins import Named, pin_or_name
 from .subdivide import push_all, run_stage2
+
+if cython.compiled:
+    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
+    from cython.cimports.scanmesh.core.views import MeshArrays
+else:
+    from ..core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
+    from ..core.views import MeshArrays
 
 
 class Refinement(NamedTuple):
@@ -56,9 +60,9 @@ def wants_split(mesh, tris, err_t, prm):
     children and its last forced split lowered its error by SPLIT_GAIN.
     """
     v = mesh.tv[tris]
-    area = 0.5 * orient(
-        mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]], mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
-    )
+    ax, ay, bx, by = mesh.vx[v[:, 0]], mesh.vy[v[:, 0]], mesh.vx[v[:, 1]], mesh.vy[v[:, 1]]
+    cx, cy = mesh.vx[v[:, 2]], mesh.vy[v[:, 2]]
+    area = 0.5 * ((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))  # predicates.orient, on arrays
     return (
         (mesh.tc[tris] >= SPLIT_MIN_POINTS)
         & (err_t[tris] <= SPLIT_GAIN * mesh.tlast[tris])
@@ -66,13 +70,21 @@ def wants_split(mesh, tris, err_t, prm):
     )
 
 
-@njit(**NUMBA_OPTS)
-def grow_free(M, rings):
+@cython.ccall
+def grow_free(M: MeshArrays, rings: cython.int):
     """Vertices within ``rings`` rings of the DIRTY triangles (clearing the bit), and the live triangles
     touching one; returns (free mask, touching triangles, number of DIRTY triangles)."""
-    tv, tflag, nt, nv = M.tv, M.tflag, M.ctr[C_NT], M.ctr[C_NV]
-    free = np.zeros(nv, np.bool_)
-    ndirty = 0
+    tv, tflag = M.tv, M.tflag
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    nv: cython.Py_ssize_t = M.ctr[C_NV]
+    free_ = np.zeros(nv, np.uint8)
+    mark_ = np.zeros(nt, np.uint8)
+    free: cython.uchar[::1] = free_
+    mark: cython.uchar[::1] = mark_
+    ndirty: cython.Py_ssize_t = 0
+    t: cython.Py_ssize_t
+    k: cython.int
+    r: cython.int
     for t in range(nt):
         if tflag[t] & DIRTY:
             tflag[t] &= ALL_FLAGS ^ DIRTY
@@ -80,7 +92,6 @@ def grow_free(M, rings):
                 ndirty += 1
                 for k in range(3):
                     free[tv[t, k]] = True
-    mark = np.zeros(nt, np.bool_)
     for r in range(rings + 1):
         for t in range(nt):
             if mark[t] or (tflag[t] & FILTERED):
@@ -92,7 +103,7 @@ def grow_free(M, rings):
                 if mark[t]:
                     for k in range(3):
                         free[tv[t, k]] = True
-    return free, np.flatnonzero(mark), ndirty
+    return free_.view(np.bool_), np.flatnonzero(mark_), ndirty
 
 
 def reunify(mesh, zshift, method, h):

@@ -4,39 +4,72 @@
 midpoints have points near them; category 5 splits the longest side
 when the triangle's plane misses the precision."""
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.layout import (
-    ALL_FLAGS,
-    C_CAT,
-    C_NT,
-    C_NV,
-    C_QLEN,
-    C_REFUSED,
-    CAPPED,
-    DONE,
-    FILTERED,
-    FORCED,
-    MADE,
-    NEED_SPACE,
-    PAUSED,
-    ROOM_TRIANGLES,
-    ROOM_VERTICES,
-    ST_FAR_S,
-    ST_NEAR_M,
-    ST_NEAR_S,
-    STUCK,
-)
-from ..core.predicates import orient
-from ..core.tolerances import NUMBA_OPTS
-from .moves.base import pop, push
-from .moves.flip import unsliver
-from .moves.split import cut_corner, split_longest, split_midpoint
+if cython.compiled:
+    from cython.cimports.libc.math import hypot
+    from cython.cimports.scanmesh.core.layout import (
+        ALL_FLAGS,
+        C_CAT,
+        C_NT,
+        C_NV,
+        C_QLEN,
+        C_REFUSED,
+        CAPPED,
+        DONE,
+        FILTERED,
+        FORCED,
+        MADE,
+        NEED_SPACE,
+        PAUSED,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
+        ST_FAR_S,
+        ST_NEAR_M,
+        ST_NEAR_S,
+        STUCK,
+    )
+    from cython.cimports.scanmesh.core.predicates import orient
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.moves.base import Scratch, pop, push
+    from cython.cimports.scanmesh.stages.moves.flip import unsliver
+    from cython.cimports.scanmesh.stages.moves.split import cut_corner, split_longest, split_midpoint
+else:
+    from math import hypot
+
+    from ..core.layout import (
+        ALL_FLAGS,
+        C_CAT,
+        C_NT,
+        C_NV,
+        C_QLEN,
+        C_REFUSED,
+        CAPPED,
+        DONE,
+        FILTERED,
+        FORCED,
+        MADE,
+        NEED_SPACE,
+        PAUSED,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
+        ST_FAR_S,
+        ST_NEAR_M,
+        ST_NEAR_S,
+        STUCK,
+    )
+    from ..core.predicates import orient
+    from ..core.views import MeshArrays, Params
+    from .moves.base import Scratch, pop, push
+    from .moves.flip import unsliver
+    from .moves.split import cut_corner, split_longest, split_midpoint
 
 
-@njit(**NUMBA_OPTS)
-def choose_split(M, prm, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def choose_split(M: MeshArrays, prm: Params, t: cython.Py_ssize_t) -> tuple[cython.int, cython.int, float]:
     """Which of categories 1-4 applies to t (paper 3.7-3.8), as (category, vertex or side, distance).
 
     Returns category 0 when none applies.  Side k runs v[k] -> v[k+1]; the
@@ -45,20 +78,23 @@ def choose_split(M, prm, t):
     smaller than that is sampling, not an empty region.
     """
     vx, vy, tv, tstat = M.vx, M.vy, M.tv, M.tstat
-    area_min, percent, min_close = prm.area_min, prm.percent, prm.min_close
+    area_min: float = prm.area_min
+    percent: float = prm.percent
+    min_close: float = prm.min_close
     x0, y0 = vx[tv[t, 0]], vy[tv[t, 0]]
     x1, y1 = vx[tv[t, 1]], vy[tv[t, 1]]
     x2, y2 = vx[tv[t, 2]], vy[tv[t, 2]]
     area = 0.5 * orient(x0, y0, x1, y1, x2, y2)
     if area < area_min:
         return 0, -1, 0.0
-    side = np.empty(3)
-    side[0] = np.hypot(x1 - x0, y1 - y0)
-    side[1] = np.hypot(x2 - x1, y2 - y1)
-    side[2] = np.hypot(x0 - x2, y0 - y2)
-    nclose = 0
-    last_close = -1
-    last_far = -1
+    side = cython.declare(cython.double[3])
+    side[0] = hypot(x1 - x0, y1 - y0)
+    side[1] = hypot(x2 - x1, y2 - y1)
+    side[2] = hypot(x0 - x2, y0 - y2)
+    nclose: cython.int = 0
+    last_close: cython.int = -1
+    last_far: cython.int = -1
+    k: cython.int
     for k in range(3):
         # eq. 3 and 5: vertex k touches sides k and k-1
         thr = max(percent * max(side[k], side[(k + 2) % 3]), min_close)
@@ -73,11 +109,11 @@ def choose_split(M, prm, t):
         xs, ys = vx[tv[t, k]], vy[tv[t, k]]
         xb, yb = vx[tv[t, (k + 1) % 3]], vy[tv[t, (k + 1) % 3]]
         xc, yc = vx[tv[t, (k + 2) % 3]], vy[tv[t, (k + 2) % 3]]
-        lb = np.hypot(xb - xs, yb - ys)
-        lc = np.hypot(xc - xs, yc - ys)
+        lb = hypot(xb - xs, yb - ys)
+        lc = hypot(xc - xs, yc - ys)
         ux = (xb - xs) / lb + (xc - xs) / lc
         uy = (yb - ys) / lb + (yc - ys) / lc
-        cos_half = ((xb - xs) / lb * ux + (yb - ys) / lb * uy) / np.hypot(ux, uy)
+        cos_half = ((xb - xs) / lb * ux + (yb - ys) / lb * uy) / hypot(ux, uy)
         return 1, k, tstat[t, ST_FAR_S + k] / cos_half
     if nclose == 2:
         # category 2: points are far from vertex k only
@@ -90,8 +126,8 @@ def choose_split(M, prm, t):
                 k = j
         return 4, k, tstat[t, ST_NEAR_S + k]
     # category 3: all vertices close; the midpoint farthest beyond its threshold (eq. 4 and 6)
-    best = -1
-    worst = 1.0
+    best: cython.int = -1
+    worst: float = 1.0
     for k in range(3):
         thr = max(percent * side[k], min_close)
         r = tstat[t, ST_NEAR_M + k] / thr if thr > 0.0 else 0.0
@@ -103,8 +139,10 @@ def choose_split(M, prm, t):
     return 0, -1, 0.0
 
 
-@njit(**NUMBA_OPTS)
-def run_queue(M, S, prm, max_splits):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def run_queue(M: MeshArrays, S: Scratch, prm: Params, max_splits: cython.Py_ssize_t) -> cython.int:
     """Stage 2: pop triangles and split them until the queue is empty.
 
     Returns DONE, NEED_SPACE (the caller grows the arrays and calls again),
@@ -112,7 +150,9 @@ def run_queue(M, S, prm, max_splits):
     triangle cap was reached; the caller reports it).
     """
     vx, tv, tc, terr, tflag, ctr = M.vx, M.tv, M.tc, M.terr, M.tflag, M.ctr
-    done = 0
+    done: cython.Py_ssize_t = 0
+    ok: cython.bint
+    cat: cython.int
     while ctr[C_QLEN] > 0:
         # one pop may split a whole propagation path, then t itself
         if ctr[C_NT] + ROOM_TRIANGLES > tv.shape[0] or ctr[C_NV] + ROOM_VERTICES > vx.shape[0]:
@@ -122,7 +162,7 @@ def run_queue(M, S, prm, max_splits):
         if done >= max_splits:
             return PAUSED
         t = pop(M)
-        forced = (tflag[t] & FORCED) != 0
+        forced: cython.bint = (tflag[t] & FORCED) != 0
         tflag[t] &= ALL_FLAGS ^ FORCED
         if (tflag[t] & FILTERED) or tc[t] == 0:
             continue
@@ -146,10 +186,13 @@ def run_queue(M, S, prm, max_splits):
     return DONE
 
 
-@njit(**NUMBA_OPTS)
-def push_many(M, idx):
-    for t in idx:
-        push(M, t)
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def push_many(M: MeshArrays, idx: cython.longlong[::1]) -> cython.void:
+    j: cython.Py_ssize_t
+    for j in range(idx.shape[0]):
+        push(M, idx[j])
 
 
 def run_stage2(mesh, S, prm, progress, round_no):
@@ -166,4 +209,4 @@ def run_stage2(mesh, S, prm, progress, round_no):
 
 
 def push_all(mesh, idx):
-    push_many(mesh.arrays(), np.asarray(idx, np.int64))
+    push_many(mesh.arrays(), np.ascontiguousarray(idx, np.int64))

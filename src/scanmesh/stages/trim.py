@@ -17,34 +17,57 @@ the triangle they fall in, which is therefore never empty.
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.layout import FILTERED
-from ..core.tolerances import NUMBA_OPTS
-
-
-@njit(**NUMBA_OPTS)
-def _cell(v, lo, w, n):
-    return min(max(int((v - lo) / w), 0), n - 1)
+if cython.compiled:
+    from cython.cimports.scanmesh.core.layout import FILTERED
+else:
+    from ..core.layout import FILTERED
 
 
-@njit(**NUMBA_OPTS)
-def _bucket(vx, vy, tv, tris, x0, y0, w, nx, ny):
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _cell(v: float, lo: float, w: float, n: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    return min(max(cython.cast(cython.Py_ssize_t, (v - lo) / w), 0), n - 1)
+
+
+@cython.ccall
+def _bucket(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    tv: cython.int[:, ::1],
+    tris: cython.longlong[::1],
+    x0: float,
+    y0: float,
+    w: float,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+):
     """Triangles of ``tris`` per bucket (CSR), by their bounding boxes."""
-    count = np.zeros(nx * ny + 1, np.int64)
+    count_ = np.zeros(nx * ny + 1, np.int64)
+    count: cython.longlong[::1] = count_
+    items_ = np.empty(0, np.int64)
+    items: cython.longlong[::1] = items_
+    fill: cython.longlong[::1] = count_
+    c: cython.Py_ssize_t
+    q: cython.Py_ssize_t
     for pas in range(2):
         if pas == 1:
             for c in range(nx * ny):
                 count[c + 1] += count[c]
-            items = np.empty(count[-1], np.int64)
-            fill = count[:-1].copy()
-        for t in tris:
-            a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-            i0 = _cell(min(vx[a], vx[b], vx[c]), x0, w, nx)
-            i1 = _cell(max(vx[a], vx[b], vx[c]), x0, w, nx)
-            j0 = _cell(min(vy[a], vy[b], vy[c]), y0, w, ny)
-            j1 = _cell(max(vy[a], vy[b], vy[c]), y0, w, ny)
+            items_ = np.empty(count[nx * ny], np.int64)
+            items = items_
+            fill = count_[: nx * ny].copy()
+        for q in range(tris.shape[0]):
+            t = tris[q]
+            a, b, d = tv[t, 0], tv[t, 1], tv[t, 2]
+            i0 = _cell(min(vx[a], vx[b], vx[d]), x0, w, nx)
+            i1 = _cell(max(vx[a], vx[b], vx[d]), x0, w, nx)
+            j0 = _cell(min(vy[a], vy[b], vy[d]), y0, w, ny)
+            j1 = _cell(max(vy[a], vy[b], vy[d]), y0, w, ny)
             for j in range(j0, j1 + 1):
                 for i in range(i0, i1 + 1):
                     if pas == 0:
@@ -52,11 +75,29 @@ def _bucket(vx, vy, tv, tris, x0, y0, w, nx, ny):
                     else:
                         items[fill[j * nx + i]] = t
                         fill[j * nx + i] += 1
-    return count, items
+    return count_, items_
 
 
-@njit(**NUMBA_OPTS)
-def _locate(vx, vy, tv, start, items, x0, y0, w, nx, ny, qx, qy, out):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _locate(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    tv: cython.int[:, ::1],
+    start: cython.longlong[::1],
+    items: cython.longlong[::1],
+    x0: float,
+    y0: float,
+    w: float,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    qx: cython.double[::1],
+    qy: cython.double[::1],
+    out: cython.longlong[::1],
+) -> cython.void:
+    p: cython.Py_ssize_t
+    q: cython.Py_ssize_t
     for p in range(qx.shape[0]):
         out[p] = -1
         c = _cell(qy[p], y0, w, ny) * nx + _cell(qx[p], x0, w, nx)
@@ -82,7 +123,7 @@ def locate(mesh, tris, qx, qy):
     ex, ey = float(mesh.vx[v].max()) - x0, float(mesh.vy[v].max()) - y0
     n = int(np.clip(np.sqrt(len(tris) / 2.0), 1, 2048))
     w = max(ex, ey, 1e-300) / n * (1 + 1e-9)
-    start, items = _bucket(mesh.vx, mesh.vy, mesh.tv, np.asarray(tris, np.int64), x0, y0, w, n, n)
+    start, items = _bucket(mesh.vx, mesh.vy, mesh.tv, np.ascontiguousarray(tris, np.int64), x0, y0, w, n, n)
     _locate(
         mesh.vx,
         mesh.vy,
@@ -101,17 +142,27 @@ def locate(mesh, tris, qx, qy):
     return out
 
 
-@njit(**NUMBA_OPTS)
 def empty_regions(nt, tn, empty):
     """Label the connected regions of empty triangles (-1 for the others); returns (labels, count)."""
     label = np.full(nt, -1, np.int64)
-    stack = np.empty(nt, np.int64)
-    count = 0
+    count = _label_regions(nt, np.ascontiguousarray(tn), np.ascontiguousarray(empty).view(np.uint8), label)
+    return label, count
+
+
+@cython.ccall
+def _label_regions(
+    nt: cython.Py_ssize_t, tn: cython.int[:, ::1], empty: cython.uchar[::1], label: cython.longlong[::1]
+) -> cython.Py_ssize_t:
+    stack_ = np.empty(nt, np.int64)
+    stack: cython.longlong[::1] = stack_
+    count: cython.Py_ssize_t = 0
+    s: cython.Py_ssize_t
+    k: cython.int
     for s in range(nt):
         if not empty[s] or label[s] >= 0:
             continue
         label[s] = count
-        top = 1
+        top: cython.Py_ssize_t = 1
         stack[0] = s
         while top > 0:
             top -= 1
@@ -123,7 +174,7 @@ def empty_regions(nt, tn, empty):
                     stack[top] = n
                     top += 1
         count += 1
-    return label, count
+    return count
 
 
 class Trim(NamedTuple):

@@ -2,32 +2,63 @@
 the in-place partition of a triangle's points, and slot bookkeeping (new triangles and vertices,
 neighbour links)."""
 
-from collections import namedtuple
-
+import cython
 import numpy as np
-from numba import njit
 
-from ...core.layout import (
-    ALL_FLAGS,
-    C_NT,
-    C_NV,
-    C_QHEAD,
-    C_QLEN,
-    DIRTY,
-    FILTERED,
-    FIT_DEGENERATE,
-    FIT_OK,
-    N_STAT,
-    N_TMP,
-    QUEUED,
-)
-from ...core.predicates import orient
-from ...core.tolerances import LONGEST_TIE_REL, NUMBA_OPTS
-from ..fit import fit_range
+from ...core.tolerances import LONGEST_TIE_REL
 
-# The scratch S of a move: its fitted children (rows 0-2 the children of t, 3-4 of its first
-# neighbour, 5-6 of the second) waiting to be committed, and two cut lines (x0, y0, x1, y1).
-Scratch = namedtuple("Scratch", "plane stat err status start count line line2")
+if cython.compiled:
+    from cython.cimports.libc.math import hypot
+    from cython.cimports.scanmesh.core.layout import (
+        ALL_FLAGS,
+        C_NT,
+        C_NV,
+        C_QHEAD,
+        C_QLEN,
+        DIRTY,
+        FILTERED,
+        FIT_DEGENERATE,
+        FIT_OK,
+        N_STAT,
+        N_TMP,
+        QUEUED,
+    )
+    from cython.cimports.scanmesh.core.predicates import orient
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.fit import fit_range
+else:
+    from math import hypot
+
+    from ...core.layout import (
+        ALL_FLAGS,
+        C_NT,
+        C_NV,
+        C_QHEAD,
+        C_QLEN,
+        DIRTY,
+        FILTERED,
+        FIT_DEGENERATE,
+        FIT_OK,
+        N_STAT,
+        N_TMP,
+        QUEUED,
+    )
+    from ...core.predicates import orient
+    from ...core.views import MeshArrays, Params
+    from ..fit import fit_range
+
+_LONGEST_TIE_REL = cython.declare(cython.double, LONGEST_TIE_REL)
+
+
+@cython.cclass
+class Scratch:
+    """The scratch S of a move: its fitted children (rows 0-2 the children of t, 3-4 of its first
+    neighbour, 5-6 of the second) waiting to be committed, and two cut lines (x0, y0, x1, y1)."""
+
+    def __init__(self, plane, stat, err, status, start, count, line, line2):
+        self.plane, self.stat, self.err = plane, stat, err
+        self.status, self.start, self.count = status, start, count
+        self.line, self.line2 = line, line2
 
 
 def scratch():
@@ -44,8 +75,10 @@ def scratch():
     )
 
 
-@njit(**NUMBA_OPTS)
-def on_seam(prm, ax, ay, bx, by):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def on_seam(prm: Params, ax: float, ay: float, bx: float, by: float) -> cython.bint:
     """Whether the side a-b lies on one of a tiled run's seam lines (``prm.seam_*``, tiles/)."""
     return (ax == bx and (ax == prm.seam_x0 or ax == prm.seam_x1)) or (
         ay == by and (ay == prm.seam_y0 or ay == prm.seam_y1)
@@ -57,8 +90,10 @@ def on_seam_lines(vx, vy, prm):
     return (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)
 
 
-@njit(**NUMBA_OPTS)
-def push(M, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def push(M: MeshArrays, t: cython.Py_ssize_t) -> cython.void:
     tflag, queue, ctr = M.tflag, M.queue, M.ctr
     if tflag[t] & QUEUED:
         return
@@ -67,34 +102,52 @@ def push(M, t):
     ctr[C_QLEN] += 1
 
 
-@njit(**NUMBA_OPTS)
-def pop(M):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def pop(M: MeshArrays) -> cython.Py_ssize_t:
     tflag, queue, ctr = M.tflag, M.queue, M.ctr
-    t = queue[ctr[C_QHEAD]]
+    t: cython.Py_ssize_t = queue[ctr[C_QHEAD]]
     ctr[C_QHEAD] = (ctr[C_QHEAD] + 1) % queue.shape[0]
     ctr[C_QLEN] -= 1
     tflag[t] &= ALL_FLAGS ^ QUEUED
     return t
 
 
-@njit(**NUMBA_OPTS)
-def swap_points(px, py, pz, i, j):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def swap_points(
+    px: cython.double[::1], py: cython.double[::1], pz: cython.double[::1], i: cython.Py_ssize_t, j: cython.Py_ssize_t
+) -> cython.void:
     px[i], px[j] = px[j], px[i]
     py[i], py[j] = py[j], py[i]
     pz[i], pz[j] = pz[j], pz[i]
 
 
-@njit(**NUMBA_OPTS)
-def partition(px, py, pz, s, c, l1, l2, has_l2):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def partition(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    s: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    l1: cython.double[::1],
+    l2: cython.double[::1],
+    has_l2: cython.bint,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t]:
     """Three-way in-place partition of points [s, s+c).
 
     Region 0: left of or on line l1 (ax, ay, bx, by); region 1: otherwise left
     of or on l2 (or everything else when has_l2 is False); region 2: the rest.
     Returns the sizes of regions 0 and 1.
     """
-    lo = s
-    mid = s
-    hi = s + c - 1
+    lo: cython.Py_ssize_t = s
+    mid: cython.Py_ssize_t = s
+    hi: cython.Py_ssize_t = s + c - 1
+    r: cython.int
     while mid <= hi:
         x = px[mid]
         y = py[mid]
@@ -116,22 +169,38 @@ def partition(px, py, pz, s, c, l1, l2, has_l2):
     return lo - s, hi + 1 - lo
 
 
-@njit(**NUMBA_OPTS)
-def all_left(px, py, s, c, ax, ay, bx, by):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def all_left(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    s: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+) -> cython.bint:
     """Whether every point of [s, s+c) is left of or on the line a -> b.
 
     A vertex put on a side is snapped to its float32 position, which can move
     the new side across a point lying within rounding of the old one; the
     move is then refused, so a point is always inside the triangle owning it.
     """
+    i: cython.Py_ssize_t
     for i in range(s, s + c):
         if orient(ax, ay, bx, by, px[i], py[i]) < 0.0:
             return False
     return True
 
 
-@njit(**NUMBA_OPTS)
-def star_region(mx, my, ax, ay, bx, by, cx, cy, x, y):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def star_region(
+    mx: float, my: float, ax: float, ay: float, bx: float, by: float, cx: float, cy: float, x: float, y: float
+) -> cython.int:
     """Which child of the star (a, b, m), (b, c, m), (c, a, m) holds (x, y): 0, 1 or 2.
 
     The rays m->a, m->b, m->c cut t into three wedges; a point on a ray goes
@@ -144,12 +213,28 @@ def star_region(mx, my, ax, ay, bx, by, cx, cy, x, y):
     return 2
 
 
-@njit(**NUMBA_OPTS)
-def partition_star(px, py, pz, s, c, mx, my, ax, ay, bx, by, cx, cy):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def partition_star(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    s: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    mx: float,
+    my: float,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    cx: float,
+    cy: float,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t]:
     """Three-way in-place partition of points [s, s+c) into the wedges of star_region."""
-    lo = s
-    mid = s
-    hi = s + c - 1
+    lo: cython.Py_ssize_t = s
+    mid: cython.Py_ssize_t = s
+    hi: cython.Py_ssize_t = s + c - 1
     while mid <= hi:
         r = star_region(mx, my, ax, ay, bx, by, cx, cy, px[mid], py[mid])
         if r == 0:
@@ -164,20 +249,43 @@ def partition_star(px, py, pz, s, c, mx, my, ax, ay, bx, by, cx, cy):
     return lo - s, hi + 1 - lo
 
 
-@njit(**NUMBA_OPTS)
-def fit_child(M, S, row, s, c, ax, ay, bx, by, cx, cy):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def fit_child(
+    M: MeshArrays,
+    S: Scratch,
+    row: cython.Py_ssize_t,
+    s: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    cx: float,
+    cy: float,
+) -> cython.void:
     """Fit the points [s, s+c) of a future child (a, b, c) into scratch row ``row``."""
-    px, py, pz = M.px, M.py, M.pz
-    tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c = S.plane, S.stat, S.err, S.status, S.start, S.count
-    st, err = fit_range(px, py, pz, s, c, ax, ay, bx, by, cx, cy, tmp_plane[row], tmp_stat[row])
-    tmp_err[row] = err
-    tmp_st[row] = st
-    tmp_s[row] = s
-    tmp_c[row] = c
+    st, err = fit_range(M.px, M.py, M.pz, s, c, ax, ay, bx, by, cx, cy, S.plane[row], S.stat[row])
+    S.err[row] = err
+    S.status[row] = st
+    S.start[row] = s
+    S.count[row] = c
 
 
-@njit(**NUMBA_OPTS)
-def set_triangle(M, t, a, b, c, n0, n1, n2):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def set_triangle(
+    M: MeshArrays,
+    t: cython.Py_ssize_t,
+    a: cython.Py_ssize_t,
+    b: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    n0: cython.Py_ssize_t,
+    n1: cython.Py_ssize_t,
+    n2: cython.Py_ssize_t,
+) -> cython.void:
     tv, tn = M.tv, M.tn
     tv[t, 0] = a
     tv[t, 1] = b
@@ -187,9 +295,12 @@ def set_triangle(M, t, a, b, c, n0, n1, n2):
     tn[t, 2] = n2
 
 
-@njit(**NUMBA_OPTS)
-def relink(tn, n, old, new):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def relink(tn: cython.int[:, ::1], n: cython.Py_ssize_t, old: cython.Py_ssize_t, new: cython.Py_ssize_t) -> cython.void:
     """Make triangle n point at ``new`` where it pointed at ``old``."""
+    k: cython.int
     if n < 0:
         return
     for k in range(3):
@@ -198,8 +309,18 @@ def relink(tn, n, old, new):
             return
 
 
-@njit(**NUMBA_OPTS)
-def store(M, S, t, row, parent_filtered, strict, last):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def store(
+    M: MeshArrays,
+    S: Scratch,
+    t: cython.Py_ssize_t,
+    row: cython.Py_ssize_t,
+    parent_filtered: cython.bint,
+    strict: cython.bint,
+    last: float,
+) -> cython.void:
     """Copy a fitted child into slot t and queue it.
 
     A child of a filtered triangle stays filtered; with ``strict`` (the
@@ -207,68 +328,78 @@ def store(M, S, t, row, parent_filtered, strict, last):
     error before its forced split (refine's "did the split help" test).
     """
     ts, tc, tplane, terr, tstat, tflag, tlast = M.ts, M.tc, M.tplane, M.terr, M.tstat, M.tflag, M.tlast
-    tmp_plane, tmp_stat, tmp_err, tmp_st, tmp_s, tmp_c = S.plane, S.stat, S.err, S.status, S.start, S.count
-    ts[t] = tmp_s[row]
-    tc[t] = tmp_c[row]
+    k: cython.int
+    ts[t] = S.start[row]
+    tc[t] = S.count[row]
     for k in range(3):
-        tplane[t, k] = tmp_plane[row, k]
+        tplane[t, k] = S.plane[row, k]
     for k in range(N_STAT):
-        tstat[t, k] = tmp_stat[row, k]
-    terr[t] = tmp_err[row]
+        tstat[t, k] = S.stat[row, k]
+    terr[t] = S.err[row]
     tlast[t] = last
     tflag[t] = (tflag[t] & QUEUED) | DIRTY
-    if parent_filtered or (strict and tmp_st[row] != FIT_OK):
+    if parent_filtered or (strict and S.status[row] != FIT_OK):
         tflag[t] |= FILTERED
     push(M, t)
 
 
-@njit(**NUMBA_OPTS)
-def new_triangle(M):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def new_triangle(M: MeshArrays) -> cython.Py_ssize_t:
     """Index of a fresh triangle slot (its flags cleared)."""
-    tflag, ctr = M.tflag, M.ctr
-    t = ctr[C_NT]
-    ctr[C_NT] += 1
-    tflag[t] = 0
+    t: cython.Py_ssize_t = M.ctr[C_NT]
+    M.ctr[C_NT] += 1
+    M.tflag[t] = 0
     return t
 
 
-@njit(**NUMBA_OPTS)
-def new_vertex(M, x, y, pin_z):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def new_vertex(M: MeshArrays, x: float, y: float, pin_z: float) -> cython.Py_ssize_t:
     """Index of a new vertex at (x, y); ``pin_z`` is its fixed height (NaN: free)."""
-    vx, vy, vpin, ctr = M.vx, M.vy, M.vpin, M.ctr
-    m = ctr[C_NV]
-    ctr[C_NV] += 1
-    vx[m] = x
-    vy[m] = y
-    vpin[m] = pin_z
+    m: cython.Py_ssize_t = M.ctr[C_NV]
+    M.ctr[C_NV] += 1
+    M.vx[m] = x
+    M.vy[m] = y
+    M.vpin[m] = pin_z
     return m
 
 
-@njit(**NUMBA_OPTS)
-def child_ok(S, row, parent_filtered, strict):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def child_ok(S: Scratch, row: cython.Py_ssize_t, parent_filtered: cython.bint, strict: cython.bint) -> cython.bint:
     return parent_filtered or not strict or S.status[row] != FIT_DEGENERATE
 
 
-@njit(**NUMBA_OPTS)
-def side_index(tv, n, p, q):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def side_index(tv: cython.int[:, ::1], n: cython.Py_ssize_t, p: cython.Py_ssize_t, q: cython.Py_ssize_t) -> cython.int:
     """Index k of side p -> q in triangle n."""
+    k: cython.int
     for k in range(3):
         if tv[n, k] == p and tv[n, (k + 1) % 3] == q:
             return k
     return -1
 
 
-@njit(**NUMBA_OPTS)
-def longest_side(M, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def longest_side(M: MeshArrays, t: cython.Py_ssize_t) -> tuple[cython.int, float]:
     """(index, length) of the longest side of t; ties go to the lowest index."""
     vx, vy, tv = M.vx, M.vy, M.tv
-    best = -1.0
-    k = 0
+    best: float = -1.0
+    k: cython.int = 0
+    j: cython.int
     for j in range(3):
         a = tv[t, j]
         b = tv[t, (j + 1) % 3]
-        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
-        if length > best * (1.0 + LONGEST_TIE_REL):
+        length = hypot(vx[b] - vx[a], vy[b] - vy[a])
+        if length > best * (1.0 + _LONGEST_TIE_REL):
             best = length
             k = j
     return k, best

@@ -1,57 +1,63 @@
 """Edge flips: the diagonal of two triangles swapped, their points partitioned anew."""
 
-import numpy as np
-from numba import njit
+import cython
 
-from ...core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
-from ...core.mesh import settle
-from ...core.predicates import fine, orient
-from ...core.tolerances import NUMBA_OPTS
-from ..fit import fit_range
-from .base import longest_side, on_seam, push, side_index
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY
+    from cython.cimports.scanmesh.core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
+    from cython.cimports.scanmesh.core.mesh import settle_ptr
+    from cython.cimports.scanmesh.core.predicates import fine, orient
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.fit import fit_range
+    from cython.cimports.scanmesh.stages.moves.base import longest_side, on_seam, push, side_index
+else:
+    from math import inf as INFINITY
+
+    from ...core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
+    from ...core.mesh import settle_ptr
+    from ...core.predicates import fine, orient
+    from ...core.views import MeshArrays, Params
+    from ..fit import fit_range
+    from .base import longest_side, on_seam, push, side_index
 
 
-@njit(**NUMBA_OPTS)
-def flip_side(M, t, k, s, d):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def flip_side(M: MeshArrays, t: cython.Py_ssize_t, k: cython.int, s: cython.Py_ssize_t, d: cython.Py_ssize_t) -> cython.void:
     """Replace t = (a, b, c) (side k is a -> b) and s = (b, a, d) by (c, a, d) in t's slot and
     (d, b, c) in s's; their points partitioned by c-d (mesh.settle: back into an old range that
     holds them, else to the end of the point arrays)."""
-    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = (
-        M.px,
-        M.py,
-        M.pz,
-        M.vx,
-        M.vy,
-        M.tv,
-        M.tn,
-        M.ts,
-        M.tc,
-        M.tflag,
-        M.ctr,
-    )
+    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
     a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
     n_bc, n_ca = tn[t, (k + 1) % 3], tn[t, (k + 2) % 3]
-    m = 0
+    m: cython.int = 0
     while tv[s, m] != b:
         m += 1
     n_ad, n_db = tn[s, (m + 1) % 3], tn[s, (m + 2) % 3]  # s: b -> a is side m, a -> d m+1, d -> b m+2
-    start = ctr[C_PEND]
-    k_out = start
-    mid = start
+    start: cython.Py_ssize_t = ctr[C_PEND]
+    k_out: cython.Py_ssize_t = start
+    mid: cython.Py_ssize_t = start
+    i: cython.Py_ssize_t
     for r in range(2):  # (c, a, d)'s points (left of d -> c, or on it) first, then (d, b, c)'s
         for rr in range(2):
-            src = t if rr == 0 else s
+            src: cython.Py_ssize_t = t if rr == 0 else s
             for i in range(ts[src], ts[src] + tc[src]):
                 if (orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0) == (r == 0):
                     px[k_out], py[k_out], pz[k_out] = px[i], py[i], pz[i]
                     k_out += 1
         if r == 0:
             mid = k_out
-    pair = np.array([t, s])
-    count = np.array([mid - start, k_out - mid])
+    pair = cython.declare(cython.longlong[2])
+    s0 = cython.declare(cython.longlong[2])
+    c0 = cython.declare(cython.longlong[2])
+    count = cython.declare(cython.longlong[2])
+    pair[0], pair[1] = t, s
+    s0[0], s0[1] = ts[t], ts[s]
+    c0[0], c0[1] = tc[t], tc[s]
+    count[0], count[1] = mid - start, k_out - mid
     # the pair's points were partitioned into the room from start on: settle reads them there
-    new = px[start:], py[start:], pz[start:]
-    ctr[C_PEND] = settle(px, py, pz, ts, tc, pair, 2, ts[pair], tc[pair], count, start, *new)
+    ctr[C_PEND] = settle_ptr(px, py, pz, ts, tc, pair, 2, s0, c0, count, start, px[start:], py[start:], pz[start:])
     tv[t, 0], tv[t, 1], tv[t, 2] = c, a, d
     tn[t, 0], tn[t, 1], tn[t, 2] = n_ca, n_ad, s
     tv[s, 0], tv[s, 1], tv[s, 2] = d, b, c
@@ -65,22 +71,30 @@ def flip_side(M, t, k, s, d):
     tflag[s] |= DIRTY
 
 
-@njit(**NUMBA_OPTS)
-def _thinness(ax, ay, bx, by, cx, cy):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _thinness(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
     """Height over longest side of (a, b, c) (signed: < 0 when clockwise)."""
-    longest2 = max((bx - ax) ** 2 + (by - ay) ** 2, (cx - bx) ** 2 + (cy - by) ** 2, (ax - cx) ** 2 + (ay - cy) ** 2)
+    longest2: float = max(
+        (bx - ax) * (bx - ax) + (by - ay) * (by - ay),
+        (cx - bx) * (cx - bx) + (cy - by) * (cy - by),
+        (ax - cx) * (ax - cx) + (ay - cy) * (ay - cy),
+    )
     return orient(ax, ay, bx, by, cx, cy) / longest2 if longest2 > 0.0 else 0.0
 
 
-@njit(**NUMBA_OPTS)
-def unsliver(M, prm, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def unsliver(M: MeshArrays, prm: Params, t: cython.Py_ssize_t) -> cython.int:
     """Flip the longest side of t, a triangle no split or pin could enter (a sliver a cavity left
     along a side at a high point density), when that makes two fatter, fine triangles: the pair is
     then refined again. Returns MADE, REFUSED or NEED_POINTS (the point arrays need room first)."""
     px, py, pz, vx, vy, tv, tn, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc
     tplane, terr, tstat, tflag, tlast, ctr = M.tplane, M.terr, M.tstat, M.tflag, M.tlast, M.ctr
     k, _ = longest_side(M, t)
-    s = tn[t, k]
+    s: cython.Py_ssize_t = tn[t, k]
     if s < 0 or (tflag[s] & FILTERED):
         return REFUSED
     a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
@@ -103,12 +117,12 @@ def unsliver(M, prm, t):
         return NEED_POINTS
     flip_side(M, t, k, s, d)
     for r in range(2):
-        u = t if r == 0 else np.int64(s)
+        u: cython.Py_ssize_t = t if r == 0 else s
         i0, i1, i2 = tv[u, 0], tv[u, 1], tv[u, 2]
         x0, y0, x1, y1, x2, y2 = vx[i0], vy[i0], vx[i1], vy[i1], vx[i2], vy[i2]
         _, err = fit_range(px, py, pz, ts[u], tc[u], x0, y0, x1, y1, x2, y2, tplane[u], tstat[u])
         terr[u] = err
-        tlast[u] = np.inf
+        tlast[u] = INFINITY
         tflag[u] = (tflag[u] & (QUEUED | FILTERED)) | DIRTY
         push(M, u)
     return MADE

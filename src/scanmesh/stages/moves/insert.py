@@ -1,30 +1,64 @@
 """Point insertions (ours: pins): a Delaunay cavity remade as a fan, or a 1-to-3 split, or a side
 split at the point's foot."""
 
-import numpy as np
-from numba import njit
+import cython
 
-from ...core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
-from ...core.predicates import fine, incircle, orient, snap
-from ...core.tolerances import MAX_CAVITY, NUMBA_OPTS, PIN_SNAP_FLOORS, SIDE_MARGIN_REL
-from ..fit import fit_range
-from .base import (
-    fit_child,
-    new_triangle,
-    new_vertex,
-    on_seam,
-    partition_star,
-    push,
-    relink,
-    set_triangle,
-    side_index,
-    store,
-)
-from .split import split_side
+from ...core.tolerances import PIN_SNAP_FLOORS, SIDE_MARGIN_REL
+
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, fabs, hypot, isnan, sqrt
+    from cython.cimports.scanmesh.core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
+    from cython.cimports.scanmesh.core.predicates import fine, incircle, orient, snap
+    from cython.cimports.scanmesh.core.tolerances import CAVITY_ROOM, MAX_CAVITY
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.fit import fit_range
+    from cython.cimports.scanmesh.stages.moves.base import (
+        Scratch,
+        fit_child,
+        new_triangle,
+        new_vertex,
+        on_seam,
+        partition_star,
+        push,
+        relink,
+        set_triangle,
+        side_index,
+        store,
+    )
+    from cython.cimports.scanmesh.stages.moves.split import split_side
+else:
+    from math import fabs, hypot, inf as INFINITY, isnan, sqrt
+
+    from ...core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
+    from ...core.predicates import fine, incircle, orient, snap
+    from ...core.tolerances import CAVITY_ROOM, MAX_CAVITY
+    from ...core.views import MeshArrays, Params
+    from ..fit import fit_range
+    from .base import (
+        Scratch,
+        fit_child,
+        new_triangle,
+        new_vertex,
+        on_seam,
+        partition_star,
+        push,
+        relink,
+        set_triangle,
+        side_index,
+        store,
+    )
+    from .split import split_side
+
+_PIN_SNAP_FLOORS = cython.declare(cython.double, PIN_SNAP_FLOORS)
+_SIDE_MARGIN_REL = cython.declare(cython.double, SIDE_MARGIN_REL)
 
 
-@njit(**NUMBA_OPTS)
-def insert_star(M, S, prm, t, mx, my, pin_z):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def insert_star(
+    M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t, mx: float, my: float, pin_z: float
+) -> cython.bint:
     """Insert a vertex at (mx, my) strictly inside t: children (a, b, m), (b, c, m), (c, a, m)."""
     vx, vy, tv, tn, ts, tc, tflag, tlast = M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.tlast
     a = tv[t, 0]
@@ -43,8 +77,8 @@ def insert_star(M, S, prm, t, mx, my, pin_z):
     fit_child(M, S, 1, s + c0, c1, xb, yb, xc, yc, mx, my)
     fit_child(M, S, 2, s + c0 + c1, tc[t] - c0 - c1, xc, yc, xa, ya, mx, my)
     n0, n1, n2 = tn[t, 0], tn[t, 1], tn[t, 2]
-    filt = (tflag[t] & FILTERED) != 0
-    last = tlast[t]
+    filt: cython.bint = (tflag[t] & FILTERED) != 0
+    last: float = tlast[t]
     m = new_vertex(M, mx, my, pin_z)
     t1 = new_triangle(M)
     t2 = new_triangle(M)
@@ -59,8 +93,12 @@ def insert_star(M, S, prm, t, mx, my, pin_z):
     return True
 
 
-@njit(**NUMBA_OPTS)
-def insert_point(M, S, prm, t, x, y, z):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def insert_point(
+    M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t, x: float, y: float, z: float
+) -> cython.bint:
     """Pin the point (x, y, z) of t as a vertex at its own height, conformingly.
 
     Inside t: a 1-to-3 split; on (or too close to) a side: a side split there
@@ -75,21 +113,23 @@ def insert_point(M, S, prm, t, x, y, z):
     if insert_star(M, S, prm, t, mx, my, mz):
         return True
     # too close to a side: put the vertex on the side nearest to the point, at its foot
-    best = -1
-    dmin = np.inf
+    best: cython.int = -1
+    dmin: float = INFINITY
+    k: cython.int
     for k in range(3):
         a = tv[t, k]
         b = tv[t, (k + 1) % 3]
-        length = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
-        d = abs(orient(vx[a], vy[a], vx[b], vy[b], mx, my)) / length
+        length = hypot(vx[b] - vx[a], vy[b] - vy[a])
+        d = fabs(orient(vx[a], vy[a], vx[b], vy[b], mx, my)) / length
         if d < dmin:
             dmin = d
             best = k
     a = tv[t, best]
     b = tv[t, (best + 1) % 3]
-    ex, ey = vx[b] - vx[a], vy[b] - vy[a]
-    u = ((mx - vx[a]) * ex + (my - vy[a]) * ey) / (ex * ex + ey * ey)
-    if SIDE_MARGIN_REL < u < 1.0 - SIDE_MARGIN_REL:
+    ex: float = vx[b] - vx[a]
+    ey: float = vy[b] - vy[a]
+    u: float = ((mx - vx[a]) * ex + (my - vy[a]) * ey) / (ex * ex + ey * ey)
+    if _SIDE_MARGIN_REL < u < 1.0 - _SIDE_MARGIN_REL:
         fx = snap(vx[a] + u * ex, prm.xshift)
         fy = snap(vy[a] + u * ey, prm.yshift)
         if split_side(M, S, prm, t, best, fx, fy, mz):
@@ -98,20 +138,33 @@ def insert_point(M, S, prm, t, x, y, z):
     v = tv[t, 0]
     for k in range(1, 3):
         w = tv[t, k]
-        if np.hypot(vx[w] - mx, vy[w] - my) < np.hypot(vx[v] - mx, vy[v] - my):
+        if hypot(vx[w] - mx, vy[w] - my) < hypot(vx[v] - mx, vy[v] - my):
             v = w
-    if np.isnan(vpin[v]) and np.hypot(vx[v] - mx, vy[v] - my) <= PIN_SNAP_FLOORS * np.sqrt(prm.area_floor):
+    if isnan(vpin[v]) and hypot(vx[v] - mx, vy[v] - my) <= _PIN_SNAP_FLOORS * sqrt(prm.area_floor):
         vpin[v] = mz
         M.tflag[t] |= DIRTY
         return True
     return False
 
 
-@njit(**NUMBA_OPTS)
-def cavity_boundary(M, cav, ncav, in_cav, ea, eb, en, eo):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def cavity_boundary(
+    M: MeshArrays,
+    cav: cython.p_longlong,
+    ncav: cython.Py_ssize_t,
+    in_cav: cython.uchar[::1],
+    ea: cython.p_longlong,
+    eb: cython.p_longlong,
+    en: cython.p_longlong,
+    eo: cython.p_longlong,
+) -> cython.Py_ssize_t:
     """The sides of the cavity's triangles that face outside it: a -> b, the triangle across, the owner."""
     tv, tn = M.tv, M.tn
-    ne = 0
+    ne: cython.Py_ssize_t = 0
+    j: cython.Py_ssize_t
+    k: cython.int
     for j in range(ncav):
         t = cav[j]
         for k in range(3):
@@ -125,8 +178,12 @@ def cavity_boundary(M, cav, ncav, in_cav, ea, eb, en, eo):
     return ne
 
 
-@njit(**NUMBA_OPTS)
-def insert_cavity(M, prm, t, x, y, z, in_cav):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def insert_cavity(
+    M: MeshArrays, prm: Params, t: cython.Py_ssize_t, x: float, y: float, z: float, in_cav: cython.uchar[::1]
+) -> cython.int:
     """Pin (x, y, z) of t as a vertex by Bowyer-Watson: remake its Delaunay cavity as a fan.
 
     The cavity is t and the live triangles around it, across sides, whose
@@ -143,11 +200,21 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
     mx = snap(x, prm.xshift)
     my = snap(y, prm.yshift)
     mz = snap(z, prm.zshift)
-    cav = np.empty(MAX_CAVITY, np.int64)
+    cav = cython.declare(cython.longlong[MAX_CAVITY])
+    ea = cython.declare(cython.longlong[CAVITY_ROOM])
+    eb = cython.declare(cython.longlong[CAVITY_ROOM])
+    en = cython.declare(cython.longlong[CAVITY_ROOM])
+    eo = cython.declare(cython.longlong[CAVITY_ROOM])
+    count = cython.declare(cython.longlong[CAVITY_ROOM])
+    fill = cython.declare(cython.longlong[CAVITY_ROOM])
+    slot = cython.declare(cython.longlong[CAVITY_ROOM])
+    j: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    k: cython.int
     cav[0] = t
-    ncav = 1
+    ncav: cython.Py_ssize_t = 1
     in_cav[t] = True
-    head = 0
+    head: cython.Py_ssize_t = 0
     while head < ncav and ncav < MAX_CAVITY:
         u = cav[head]
         head += 1
@@ -155,7 +222,8 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
             n = tn[u, k]
             if n < 0 or in_cav[n] or (tflag[n] & FILTERED) or ncav >= MAX_CAVITY:
                 continue
-            p, q = tv[u, k], tv[u, (k + 1) % 3]
+            p = tv[u, k]
+            q = tv[u, (k + 1) % 3]
             if on_seam(prm, vx[p], vy[p], vx[q], vy[q]):
                 continue  # a seam stays a line of sides: the tiles on both sides are meshed against it
             a, b, c = tv[n, 0], tv[n, 1], tv[n, 2]
@@ -163,12 +231,8 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
                 cav[ncav] = n
                 ncav += 1
                 in_cav[n] = True
-    ea = np.empty(MAX_CAVITY + 2, np.int64)
-    eb = np.empty(MAX_CAVITY + 2, np.int64)
-    en = np.empty(MAX_CAVITY + 2, np.int64)
-    eo = np.empty(MAX_CAVITY + 2, np.int64)
-    ok = False
-    ne = 0
+    ok: cython.bint = False
+    ne: cython.Py_ssize_t = 0
     while True:
         ne = cavity_boundary(M, cav, ncav, in_cav, ea, eb, en, eo)
         ok = ne == ncav + 2 and ne <= MAX_CAVITY + 2  # a disc with no vertex inside it
@@ -182,11 +246,10 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
         ncav -= 1
         in_cav[cav[ncav]] = False
     if ok:
-        total = 0
+        total: cython.Py_ssize_t = 0
         for j in range(ncav):
             total += tc[cav[j]]
         if ctr[C_PEND] + total > px.shape[0]:
-            ok = False
             for j in range(ncav):
                 in_cav[cav[j]] = False
             return NEED_POINTS
@@ -204,17 +267,20 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
                 eo[j + 1], eo[i] = eo[i], eo[j + 1]
                 break
     # copy the cavity's points to the end, by fan triangle (counting sort)
-    count = np.zeros(ne + 1, np.int64)
+    for j in range(ne + 1):
+        count[j] = 0
+    base: cython.Py_ssize_t = ctr[C_PEND]
     for pas in range(2):
         if pas == 1:
             for j in range(ne):
                 count[j + 1] += count[j]
-            fill = count[:ne].copy()
+            for j in range(ne):
+                fill[j] = count[j]
             base = ctr[C_PEND]
-        for c in range(ncav):
-            u = cav[c]
+        for c_ in range(ncav):
+            u = cav[c_]
             for i in range(ts[u], ts[u] + tc[u]):
-                w = 0
+                w: cython.Py_ssize_t = 0
                 for j in range(ne):
                     # fan triangle j = (a_j, b_j, m): between the rays m -> a_j (on) and m -> b_j (not on)
                     if (
@@ -226,12 +292,11 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
                 if pas == 0:
                     count[w + 1] += 1
                 else:
-                    k = base + fill[w]
-                    px[k], py[k], pz[k] = px[i], py[i], pz[i]
+                    kk = base + fill[w]
+                    px[kk], py[kk], pz[kk] = px[i], py[i], pz[i]
                     fill[w] += 1
     ctr[C_PEND] += count[ne]
     # slots: the cavity's triangles, then two new ones
-    slot = np.empty(ne, np.int64)
     for j in range(ncav):
         slot[j] = cav[j]
     m = new_vertex(M, mx, my, mz)
@@ -239,15 +304,16 @@ def insert_cavity(M, prm, t, x, y, z, in_cav):
     slot[ncav + 1] = new_triangle(M)
     for j in range(ne):
         s = slot[j]
-        a, b = ea[j], eb[j]
-        set_triangle(M, s, a, b, m, en[j], slot[(j + 1) % ne], slot[(j - 1) % ne])
+        a = ea[j]
+        b = eb[j]
+        set_triangle(M, s, a, b, m, en[j], slot[(j + 1) % ne], slot[(j - 1 + ne) % ne])
         if en[j] >= 0:  # by the side itself: a slot may be reused by another part of the outline
             tn[en[j], side_index(tv, en[j], b, a)] = s
         ts[s] = base + count[j]
         tc[s] = count[j + 1] - count[j]
         st, err = fit_range(px, py, pz, ts[s], tc[s], vx[a], vy[a], vx[b], vy[b], mx, my, tplane[s], tstat[s])
         terr[s] = err
-        tlast[s] = np.inf
+        tlast[s] = INFINITY
         tflag[s] = (tflag[s] & QUEUED) | DIRTY
         push(M, s)
     return MADE

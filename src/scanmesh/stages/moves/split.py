@@ -1,38 +1,80 @@
 """Side splits and corner cuts (categories 1-5): every new vertex on a side splits the triangle
 across it too, so the mesh stays conforming."""
 
-import numpy as np
-from numba import njit
+import cython
 
-from ...core.layout import C_CAT, C_NT, FILTERED
-from ...core.predicates import fine, snap
-from ...core.tolerances import (
-    CUT_SLIVER_REL,
-    LEPP_MAX_PATH,
-    LONGEST_TIE_REL,
-    NUMBA_OPTS,
-    SEAM_SEAT_SPLITS,
-    SIDE_MARGIN_REL,
-    SLIVER_REL,
-)
-from .base import (
-    all_left,
-    child_ok,
-    fit_child,
-    longest_side,
-    new_triangle,
-    new_vertex,
-    on_seam,
-    partition,
-    relink,
-    set_triangle,
-    side_index,
-    store,
-)
+from ...core.tolerances import CUT_SLIVER_REL, LONGEST_TIE_REL, SIDE_MARGIN_REL, SLIVER_REL
+
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, NAN, hypot, nextafterf
+    from cython.cimports.scanmesh.core.layout import C_CAT, C_NT, FILTERED
+    from cython.cimports.scanmesh.core.predicates import fine, snap
+    from cython.cimports.scanmesh.core.tolerances import LEPP_MAX_PATH, SEAM_SEAT_SPLITS
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.moves.base import (
+        Scratch,
+        all_left,
+        child_ok,
+        fit_child,
+        longest_side,
+        new_triangle,
+        new_vertex,
+        on_seam,
+        partition,
+        relink,
+        set_triangle,
+        side_index,
+        store,
+    )
+else:
+    from math import hypot, inf as INFINITY, nan as NAN
+
+    import numpy as np
+
+    from ...core.layout import C_CAT, C_NT, FILTERED
+    from ...core.predicates import fine, snap
+    from ...core.tolerances import LEPP_MAX_PATH, SEAM_SEAT_SPLITS
+    from ...core.views import MeshArrays, Params
+    from .base import (
+        Scratch,
+        all_left,
+        child_ok,
+        fit_child,
+        longest_side,
+        new_triangle,
+        new_vertex,
+        on_seam,
+        partition,
+        relink,
+        set_triangle,
+        side_index,
+        store,
+    )
+
+    def nextafterf(x, y):
+        return np.nextafter(np.float32(x), np.float32(y))
 
 
-@njit(**NUMBA_OPTS)
-def split_in_two(M, S, prm, t, k, mx, my, row, shape=True):
+_CUT_SLIVER_REL = cython.declare(cython.double, CUT_SLIVER_REL)
+_LONGEST_TIE_REL = cython.declare(cython.double, LONGEST_TIE_REL)
+_SIDE_MARGIN_REL = cython.declare(cython.double, SIDE_MARGIN_REL)
+_SLIVER_REL = cython.declare(cython.double, SLIVER_REL)
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def split_in_two(
+    M: MeshArrays,
+    S: Scratch,
+    prm: Params,
+    t: cython.Py_ssize_t,
+    k: cython.int,
+    mx: float,
+    my: float,
+    row: cython.Py_ssize_t,
+    shape: cython.bint = True,
+) -> cython.bint:
     """Partition and fit the two children of t split at m on its side k.
 
     Children: (a, m, c) in ``row``, (m, b, c) in ``row + 1``, with side k =
@@ -53,13 +95,26 @@ def split_in_two(M, S, prm, t, k, mx, my, row, shape=True):
         return False
     fit_child(M, S, row, ts[t], c0, xa, ya, mx, my, xc, yc)
     fit_child(M, S, row + 1, ts[t] + c0, c1, mx, my, xb, yb, xc, yc)
-    filt = (tflag[t] & FILTERED) != 0
-    strict = prm.strict > 0.0
+    filt: cython.bint = (tflag[t] & FILTERED) != 0
+    strict: cython.bint = prm.strict > 0.0
     return child_ok(S, row, filt, strict) and child_ok(S, row + 1, filt, strict)
 
 
-@njit(**NUMBA_OPTS)
-def commit_in_two(M, S, prm, t, k, m, partner_first, partner_second, second, row):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def commit_in_two(
+    M: MeshArrays,
+    S: Scratch,
+    prm: Params,
+    t: cython.Py_ssize_t,
+    k: cython.int,
+    m: cython.Py_ssize_t,
+    partner_first: cython.Py_ssize_t,
+    partner_second: cython.Py_ssize_t,
+    second: cython.Py_ssize_t,
+    row: cython.Py_ssize_t,
+) -> cython.void:
     """Rewrite t as (a, m, c) and create ``second`` = (m, b, c) from rows ``row``, ``row + 1``.
 
     ``partner_first`` / ``partner_second`` are the triangles across a -> m
@@ -71,26 +126,33 @@ def commit_in_two(M, S, prm, t, k, m, partner_first, partner_second, second, row
     c = tv[t, (k + 2) % 3]
     o_bc = tn[t, (k + 1) % 3]
     o_ca = tn[t, (k + 2) % 3]
-    filt = (tflag[t] & FILTERED) != 0
-    last = tlast[t]
+    filt: cython.bint = (tflag[t] & FILTERED) != 0
+    last: float = tlast[t]
     set_triangle(M, t, a, m, c, partner_first, second, o_ca)
     set_triangle(M, second, m, b, c, partner_second, o_bc, t)
     relink(tn, o_bc, t, second)
-    strict = prm.strict > 0.0
+    strict: cython.bint = prm.strict > 0.0
     store(M, S, t, row, filt, strict, last)
     store(M, S, second, row + 1, filt, strict, last)
 
 
-@njit(**NUMBA_OPTS)
-def float32_step(v, shift, step):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def float32_step(v: float, shift: float, step: cython.int) -> float:
     """The float32 output position ``step`` (-1, 0, +1) ulps from the float32-exact ``v``."""
     if step == 0:
         return v
-    return np.float64(np.nextafter(np.float32(v + shift), np.float32(step * np.inf))) - shift
+    toward: cython.float = INFINITY if step > 0 else -INFINITY
+    return cython.cast(cython.double, nextafterf(cython.cast(cython.float, v + shift), toward)) - shift
 
 
-@njit(**NUMBA_OPTS)
-def split_side(M, S, prm, t, k, mx, my, pin_z):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def split_side(
+    M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t, k: cython.int, mx: float, my: float, pin_z: float
+) -> cython.bint:
     """Insert a vertex at (mx, my) on side k of t and on the same side of its neighbour.
 
     (mx, my) is float32-exact, so it lies on the side only to within rounding;
@@ -103,14 +165,20 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
     b = tv[t, (k + 1) % 3]
     if prm.seam_lock > 0.0 and on_seam(prm, vx[a], vy[a], vx[b], vy[b]):
         return False  # a tile's seam was decided with its neighbour's points: it gets no vertex here
-    n = tn[t, k]
-    kn = side_index(tv, n, b, a) if n >= 0 else -1
+    n: cython.Py_ssize_t = tn[t, k]
+    kn: cython.int = side_index(tv, n, b, a) if n >= 0 else -1
     if n >= 0 and kn < 0:
         return False
-    seam = on_seam(prm, vx[a], vy[a], vx[b], vy[b])
-    found = False
+    seam: cython.bint = on_seam(prm, vx[a], vy[a], vx[b], vy[b])
+    found: cython.bint = False
+    trial: cython.int
+    sx: cython.int
+    sy: cython.int
     for trial in range(9):
-        sx, sy = (trial % 3 - 1, trial // 3 - 1) if trial > 0 else (0, 0)
+        if trial > 0:
+            sx, sy = trial % 3 - 1, trial // 3 - 1
+        else:
+            sx, sy = 0, 0
         if trial == 4 or (seam and ((vx[a] == vx[b] and sx != 0) or (vy[a] == vy[b] and sy != 0))):
             continue  # (0, 0): the first trial; a vertex on a seam stays on its line
         x = float32_step(mx, prm.xshift, sx)
@@ -123,7 +191,7 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
         return False
     m = new_vertex(M, mx, my, pin_z)
     t2 = new_triangle(M)
-    n2 = new_triangle(M) if n >= 0 else -1
+    n2: cython.Py_ssize_t = new_triangle(M) if n >= 0 else -1
     # t = (a, m, c) faces n's second half (m, a, d); t2 = (m, b, c) faces n's first (b, m, d)
     commit_in_two(M, S, prm, t, k, m, n2, n, t2, 0)
     if n >= 0:
@@ -131,20 +199,28 @@ def split_side(M, S, prm, t, k, mx, my, pin_z):
     return True
 
 
-@njit(**NUMBA_OPTS)
-def _outline_side(M, x, y, border, nb):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _outline_side(
+    M: MeshArrays, x: float, y: float, border: cython.longlong[::1], nb: cython.longlong[::1]
+) -> tuple[cython.Py_ssize_t, cython.int, cython.Py_ssize_t]:
     """(t, k, v): the axis-parallel outline side k of t that (x, y) lies inside of, among the triangles
     border[:nb[0]]; or v, a vertex already at (x, y); (-1, -1, -1) when neither."""
     vx, vy, tv, tn = M.vx, M.vy, M.tv, M.tn
+    j: cython.Py_ssize_t
+    k: cython.int
     for j in range(nb[0]):
         t = border[j]
         for k in range(3):
             if tn[t, k] >= 0:
                 continue
-            a, b = tv[t, k], tv[t, (k + 1) % 3]
-            for v in (a, b):
-                if vx[v] == x and vy[v] == y:
-                    return -1, -1, v
+            a = tv[t, k]
+            b = tv[t, (k + 1) % 3]
+            if vx[a] == x and vy[a] == y:
+                return -1, -1, a
+            if vx[b] == x and vy[b] == y:
+                return -1, -1, b
             if (vx[a] == x and vx[b] == x and min(vy[a], vy[b]) < y < max(vy[a], vy[b])) or (
                 vy[a] == y and vy[b] == y and min(vx[a], vx[b]) < x < max(vx[a], vx[b])
             ):
@@ -152,8 +228,19 @@ def _outline_side(M, x, y, border, nb):
     return -1, -1, -1
 
 
-@njit(**NUMBA_OPTS)
-def pin_on_outline(M, S, prm, x, y, z, border, nb):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def pin_on_outline(
+    M: MeshArrays,
+    S: Scratch,
+    prm: Params,
+    x: float,
+    y: float,
+    z: float,
+    border: cython.longlong[::1],
+    nb: cython.longlong[::1],
+) -> cython.Py_ssize_t:
     """Put a vertex pinned at height z at (x, y), which lies on an axis-parallel outline side: a
     tile's seam vertex, decided before the tile (tiles/) by a mesh of its own. The triangle on that
     side is first split at its longest side while that is another side (as longest-edge bisection
@@ -166,7 +253,9 @@ def pin_on_outline(M, S, prm, x, y, z, border, nb):
     if v >= 0:
         vpin[v] = z
         return v
-    for _ in range(SEAM_SEAT_SPLITS):
+    i: cython.int
+    u: cython.Py_ssize_t
+    for i in range(SEAM_SEAT_SPLITS):
         if t < 0:
             return -1
         kl, _ = longest_side(M, t)
@@ -189,56 +278,60 @@ def pin_on_outline(M, S, prm, x, y, z, border, nb):
     return m
 
 
-@njit(**NUMBA_OPTS)
-def split_midpoint(M, S, prm, t, k):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def split_midpoint(M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t, k: cython.int) -> cython.bint:
     """split_side at the midpoint of side k (snapped to its float32 output position)."""
     vx, vy, tv = M.vx, M.vy, M.tv
     a = tv[t, k]
     b = tv[t, (k + 1) % 3]
     mx = snap(0.5 * (vx[a] + vx[b]), prm.xshift)
     my = snap(0.5 * (vy[a] + vy[b]), prm.yshift)
-    return split_side(M, S, prm, t, k, mx, my, np.nan)
+    return split_side(M, S, prm, t, k, mx, my, NAN)
 
 
-@njit(**NUMBA_OPTS)
-def cut_corner(M, S, prm, t, k, dist):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def cut_corner(M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t, k: cython.int, dist: float) -> cython.bint:
     """Cut the corner at vertex k of t with C2, C1 at ``dist`` from it on both sides."""
     vx, vy, tv, tn, ts, tc, tflag, tlast = M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.tlast
     s1 = tv[t, k]
     s2 = tv[t, (k + 1) % 3]
     s3 = tv[t, (k + 2) % 3]
-    n0 = tn[t, k]  # across S1 -> S2
-    n1 = tn[t, (k + 1) % 3]  # across S2 -> S3
-    n2 = tn[t, (k + 2) % 3]  # across S3 -> S1
+    n0: cython.Py_ssize_t = tn[t, k]  # across S1 -> S2
+    n1: cython.Py_ssize_t = tn[t, (k + 1) % 3]  # across S2 -> S3
+    n2: cython.Py_ssize_t = tn[t, (k + 2) % 3]  # across S3 -> S1
     x1, y1, x2, y2, x3, y3 = vx[s1], vy[s1], vx[s2], vy[s2], vx[s3], vy[s3]
     if prm.seam_lock > 0.0 and (on_seam(prm, x1, y1, x2, y2) or on_seam(prm, x3, y3, x1, y1)):
         return False
-    l12 = np.hypot(x2 - x1, y2 - y1)
-    l13 = np.hypot(x3 - x1, y3 - y1)
-    if not (dist > SIDE_MARGIN_REL * max(l12, l13)) or dist > (1.0 - SIDE_MARGIN_REL) * min(l12, l13):
+    l12 = hypot(x2 - x1, y2 - y1)
+    l13 = hypot(x3 - x1, y3 - y1)
+    if not (dist > _SIDE_MARGIN_REL * max(l12, l13)) or dist > (1.0 - _SIDE_MARGIN_REL) * min(l12, l13):
         return False
     c2x = snap(x1 + dist * (x2 - x1) / l12, prm.xshift)
     c2y = snap(y1 + dist * (y2 - y1) / l12, prm.yshift)
     c1x = snap(x1 + dist * (x3 - x1) / l13, prm.xshift)
     c1y = snap(y1 + dist * (y3 - y1) / l13, prm.yshift)
-    diag_a = np.hypot(x3 - c2x, y3 - c2y) <= np.hypot(x2 - c1x, y2 - c1y)  # C2-S3 shorter than C1-S2
+    diag_a: cython.bint = hypot(x3 - c2x, y3 - c2y) <= hypot(x2 - c1x, y2 - c1y)  # C2-S3 shorter than C1-S2
     line, line2 = S.line, S.line2
     # children of t: K = (S1, C2, C1) in row 0, Q1 row 1, Q2 row 2
     if diag_a:
-        q1 = (c2x, c2y, x2, y2, x3, y3)
-        q2 = (c2x, c2y, x3, y3, c1x, c1y)
+        q1ax, q1ay, q1bx, q1by, q1cx, q1cy = c2x, c2y, x2, y2, x3, y3
+        q2ax, q2ay, q2bx, q2by, q2cx, q2cy = c2x, c2y, x3, y3, c1x, c1y
         line2[0], line2[1], line2[2], line2[3] = x3, y3, c2x, c2y
     else:
-        q1 = (c2x, c2y, x2, y2, c1x, c1y)
-        q2 = (x2, y2, x3, y3, c1x, c1y)
+        q1ax, q1ay, q1bx, q1by, q1cx, q1cy = c2x, c2y, x2, y2, c1x, c1y
+        q2ax, q2ay, q2bx, q2by, q2cx, q2cy = x2, y2, x3, y3, c1x, c1y
         line2[0], line2[1], line2[2], line2[3] = x2, y2, c1x, c1y
     # a cut is optional (the category falls through to a split): it may not leave a needle behind,
     # which no later split or pin could enter without a sliver
-    rel = CUT_SLIVER_REL if prm.strict == 0.0 else SLIVER_REL
+    rel: float = _CUT_SLIVER_REL if prm.strict == 0.0 else _SLIVER_REL
     if not (
         fine(x1, y1, c2x, c2y, c1x, c1y, prm.area_floor, rel)
-        and fine(q1[0], q1[1], q1[2], q1[3], q1[4], q1[5], prm.area_floor, rel)
-        and fine(q2[0], q2[1], q2[2], q2[3], q2[4], q2[5], prm.area_floor, rel)
+        and fine(q1ax, q1ay, q1bx, q1by, q1cx, q1cy, prm.area_floor, rel)
+        and fine(q2ax, q2ay, q2bx, q2by, q2cx, q2cy, prm.area_floor, rel)
     ):
         return False
     line[0], line[1], line[2], line[3] = c2x, c2y, c1x, c1y
@@ -254,25 +347,25 @@ def cut_corner(M, S, prm, t, k, dist):
     ):
         return False
     fit_child(M, S, 0, s, ck, x1, y1, c2x, c2y, c1x, c1y)
-    fit_child(M, S, 1, s + ck, cq1, q1[0], q1[1], q1[2], q1[3], q1[4], q1[5])
-    fit_child(M, S, 2, s + ck + cq1, cq2, q2[0], q2[1], q2[2], q2[3], q2[4], q2[5])
-    filt = (tflag[t] & FILTERED) != 0
-    strict = prm.strict > 0.0
+    fit_child(M, S, 1, s + ck, cq1, q1ax, q1ay, q1bx, q1by, q1cx, q1cy)
+    fit_child(M, S, 2, s + ck + cq1, cq2, q2ax, q2ay, q2bx, q2by, q2cx, q2cy)
+    filt: cython.bint = (tflag[t] & FILTERED) != 0
+    strict: cython.bint = prm.strict > 0.0
     if not (child_ok(S, 0, filt, strict) and child_ok(S, 1, filt, strict) and child_ok(S, 2, filt, strict)):
         return False
-    k0 = side_index(tv, n0, s2, s1) if n0 >= 0 else -1
-    k2 = side_index(tv, n2, s1, s3) if n2 >= 0 else -1
+    k0: cython.int = side_index(tv, n0, s2, s1) if n0 >= 0 else -1
+    k2: cython.int = side_index(tv, n2, s1, s3) if n2 >= 0 else -1
     if n0 >= 0 and (k0 < 0 or not split_in_two(M, S, prm, n0, k0, c2x, c2y, 3)):
         return False
     if n2 >= 0 and (k2 < 0 or not split_in_two(M, S, prm, n2, k2, c1x, c1y, 5)):
         return False
     # commit: vertices C2, C1; triangles K (= t), Q1, Q2, and the neighbours' second halves
-    c2 = new_vertex(M, c2x, c2y, np.nan)
-    c1 = new_vertex(M, c1x, c1y, np.nan)
+    c2 = new_vertex(M, c2x, c2y, NAN)
+    c1 = new_vertex(M, c1x, c1y, NAN)
     tq1 = new_triangle(M)
     tq2 = new_triangle(M)
-    n0b = new_triangle(M) if n0 >= 0 else -1
-    n2b = new_triangle(M) if n2 >= 0 else -1
+    n0b: cython.Py_ssize_t = new_triangle(M) if n0 >= 0 else -1
+    n2b: cython.Py_ssize_t = new_triangle(M) if n2 >= 0 else -1
     if diag_a:
         set_triangle(M, t, s1, c2, c1, n0b, tq2, n2)
         set_triangle(M, tq1, c2, s2, s3, n0, n1, tq2)
@@ -283,7 +376,7 @@ def cut_corner(M, S, prm, t, k, dist):
         set_triangle(M, tq1, c2, s2, c1, n0, tq2, t)
         set_triangle(M, tq2, s2, s3, c1, n1, n2b, tq1)
         relink(tn, n1, t, tq2)
-    last = tlast[t]
+    last: float = tlast[t]
     store(M, S, t, 0, filt, strict, last)
     store(M, S, tq1, 1, filt, strict, last)
     store(M, S, tq2, 2, filt, strict, last)
@@ -294,8 +387,10 @@ def cut_corner(M, S, prm, t, k, dist):
     return True
 
 
-@njit(**NUMBA_OPTS)
-def split_longest(M, S, prm, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def split_longest(M: MeshArrays, S: Scratch, prm: Params, t: cython.Py_ssize_t) -> cython.bint:
     """Category 5: split t at the midpoint of its longest side.
 
     With ``prm.lepp`` the neighbour across that side is split there too only
@@ -308,9 +403,9 @@ def split_longest(M, S, prm, t):
     when every one of these is refused.
     """
     vx, vy, tv, tn, ctr = M.vx, M.vy, M.tv, M.tn, M.ctr
+    path = cython.declare(cython.longlong[LEPP_MAX_PATH])
     if prm.lepp > 0.0:
-        path = np.empty(LEPP_MAX_PATH, np.int64)
-        top = 0
+        top: cython.Py_ssize_t = 0
         path[0] = t
         while top >= 0:
             u = path[top]
@@ -318,7 +413,7 @@ def split_longest(M, S, prm, t):
             n = tn[u, k]
             if n >= 0 and top + 1 < LEPP_MAX_PATH:
                 kn, ln = longest_side(M, n)
-                if tn[n, kn] != u and ln > length * (1.0 + LONGEST_TIE_REL):
+                if tn[n, kn] != u and ln > length * (1.0 + _LONGEST_TIE_REL):
                     path[top + 1] = n
                     top += 1
                     continue
@@ -329,13 +424,23 @@ def split_longest(M, S, prm, t):
             top -= 1
         if top < 0:
             return True
-    # plain splits of t itself, longest side first
-    length = np.empty(3)
+    # plain splits of t itself, longest side first (ties in side order, as a stable sort gives)
+    side = cython.declare(cython.double[3])
+    order = cython.declare(cython.int[3])
+    j: cython.int
     for j in range(3):
         a = tv[t, j]
         b = tv[t, (j + 1) % 3]
-        length[j] = np.hypot(vx[b] - vx[a], vy[b] - vy[a])
-    for k in np.argsort(-length, kind="mergesort"):
-        if split_midpoint(M, S, prm, t, k):
+        side[j] = hypot(vx[b] - vx[a], vy[b] - vy[a])
+        order[j] = j
+    for j in range(1, 3):
+        key = order[j]
+        i = j
+        while i > 0 and side[order[i - 1]] < side[key]:
+            order[i] = order[i - 1]
+            i -= 1
+        order[i] = key
+    for j in range(3):
+        if split_midpoint(M, S, prm, t, order[j]):
             return True
     return False

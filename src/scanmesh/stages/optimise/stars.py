@@ -1,33 +1,55 @@
 """The walks and marks the optimise passes share: a vertex's star, each triangle's worst points
 first, the incidence of vertices and triangles, the passes' tunables."""
 
-from collections import namedtuple
-
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ...core.layout import C_NT, FILTERED
-from ...core.predicates import facet_plane
-from ...core.tolerances import CORE_POINTS, FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_STEPS, MINIMAX_TOL_REL, NUMBA_OPTS
+from ...core.tolerances import FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_STEPS, MINIMAX_TOL_REL
 from ..fit import c0_errors
 from ..moves.base import on_seam_lines
 
-# The passes' tunables, passed to the kernels as an argument so a caller (a benchmark, a test) can
-# vary them; numba freezes module globals into its disk cache, and an edit of tolerances.py alone
-# does not invalidate that cache (touch the kernel's module too)
-Tuning = namedtuple("Tuning", "flip_gain height_gain minimax_tol minimax_steps")
+if cython.compiled:
+    from cython.cimports.libc.math import fabs
+    from cython.cimports.scanmesh.core.layout import C_NT, FILTERED
+    from cython.cimports.scanmesh.core.predicates import facet_plane
+    from cython.cimports.scanmesh.core.tolerances import CORE_POINTS
+    from cython.cimports.scanmesh.core.views import MeshArrays
+else:
+    from math import fabs
+
+    from ...core.layout import C_NT, FILTERED
+    from ...core.predicates import facet_plane
+    from ...core.tolerances import CORE_POINTS
+    from ...core.views import MeshArrays
+
+
+@cython.cclass
+class Tuning:
+    """The passes' tunables, passed to the kernels as an argument so a caller (a benchmark, a test)
+    can vary them: flip_gain, height_gain, minimax_tol, minimax_steps."""
+
+    def __init__(self, flip_gain, height_gain, minimax_tol, minimax_steps):
+        self.flip_gain, self.height_gain = flip_gain, height_gain
+        self.minimax_tol, self.minimax_steps = minimax_tol, minimax_steps
+
 
 TUNING = Tuning(FLIP_GAIN_REL, HEIGHT_GAIN_REL, MINIMAX_TOL_REL, MINIMAX_STEPS)
 
 
-@njit(**NUMBA_OPTS)
-def walk_ccw(M, t0, v, out_t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def walk_ccw(
+    M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]
+) -> tuple[cython.Py_ssize_t, cython.int]:
     """The triangles around v counter-clockwise from t0 into out_t, until the walk closes at t0 or
     reaches the outline; (count, 0 closed / 1 at the outline / -1 at a filtered triangle or past
     the size of out_t)."""
     tv, tn, tflag = M.tv, M.tn, M.tflag
-    n = 0
-    t = t0
+    n: cython.Py_ssize_t = 0
+    t: cython.Py_ssize_t = t0
+    k: cython.int
     while True:
         if n >= out_t.shape[0] or (tflag[t] & FILTERED):
             return n, -1
@@ -43,22 +65,27 @@ def walk_ccw(M, t0, v, out_t):
             return n, 0
 
 
-@njit(**NUMBA_OPTS)
-def closed_star(M, t0, v, out_t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def closed_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]) -> cython.Py_ssize_t:
     """Triangles around v counter-clockwise from t0 into out_t; their count, or -1 when v is
     on the outline (or next to a filtered triangle) or its star is larger than out_t."""
     n, end = walk_ccw(M, t0, v, out_t)
     return n if end == 0 else -1
 
 
-@njit(**NUMBA_OPTS)
-def open_star(M, t0, v, out_t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def open_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]) -> cython.Py_ssize_t:
     """The triangles around an outline vertex v, counter-clockwise from the one whose side v -> w is
     on the outline to the one whose side w' -> v is; their count, or -1 when v is not on the outline,
     touches a filtered triangle, or its star is larger than out_t."""
     tv, tn, tflag = M.tv, M.tn, M.tflag
-    t = t0
-    steps = 0
+    t: cython.Py_ssize_t = t0
+    steps: cython.Py_ssize_t = 0
+    k: cython.int
     while True:  # clockwise, across the side v -> next, to the outline
         k = 0
         while tv[t, k] != v:
@@ -74,9 +101,15 @@ def open_star(M, t0, v, out_t):
     return n if end == 1 else -1
 
 
-@njit(**NUMBA_OPTS)
-def star_neighbours(tv, star, ns, v, out):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def star_neighbours(
+    tv: cython.int[:, ::1], star: cython.longlong[::1], ns: cython.Py_ssize_t, v: cython.Py_ssize_t, out: cython.longlong[::1]
+) -> cython.Py_ssize_t:
     """The vertex after v in each triangle of v's (closed) star: v's neighbours, once each."""
+    q: cython.Py_ssize_t
+    k: cython.int
     for q in range(ns):
         t = star[q]
         k = 0
@@ -86,9 +119,15 @@ def star_neighbours(tv, star, ns, v, out):
     return ns
 
 
-@njit(**NUMBA_OPTS)
-def mark_corners(M, tris, n, marks, bits):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def mark_corners(
+    M: MeshArrays, tris: cython.longlong[::1], n: cython.Py_ssize_t, marks: cython.uchar[::1], bits: cython.uchar
+) -> cython.void:
     tv, tflag = M.tv, M.tflag
+    j: cython.Py_ssize_t
+    k: cython.int
     for j in range(n):
         t = tris[j]
         if not (tflag[t] & FILTERED):
@@ -96,39 +135,48 @@ def mark_corners(M, tris, n, marks, bits):
                 marks[tv[t, k]] |= bits
 
 
-@njit(**NUMBA_OPTS)
-def worst_first(M, vz, t):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> cython.void:
     """Put t's CORE_POINTS largest |z - mesh| points at the front of its range (ties may add more), in
     place: the passes test those first, and the heights are solved on them."""
     px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
-    s, n = ts[t], tc[t]
+    s: cython.Py_ssize_t = ts[t]
+    n: cython.Py_ssize_t = tc[t]
     if n <= CORE_POINTS:
         return
     a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-    p = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
-    top = np.full(CORE_POINTS, -1.0)  # the CORE_POINTS largest so far, smallest at top[0]
+    p0, p1, p2 = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    top = cython.declare(cython.double[CORE_POINTS])  # the CORE_POINTS largest so far, smallest at top[0]
+    i: cython.Py_ssize_t
+    k: cython.int
+    for k in range(CORE_POINTS):
+        top[k] = -1.0
     for i in range(s, s + n):
-        e = abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2]))
+        e = fabs(pz[i] - (p0 * px[i] + p1 * py[i] + p2))
         if e > top[0]:
             k = 0
             while k + 1 < CORE_POINTS and top[k + 1] < e:
                 top[k] = top[k + 1]
                 k += 1
             top[k] = e
-    lo = s
+    lo: cython.Py_ssize_t = s
     for i in range(s, s + n):  # the few with |r| >= top[0] swap forward; the rest stay put
-        if abs(pz[i] - (p[0] * px[i] + p[1] * py[i] + p[2])) >= top[0]:
+        if fabs(pz[i] - (p0 * px[i] + p1 * py[i] + p2)) >= top[0]:
             px[lo], px[i] = px[i], px[lo]
             py[lo], py[i] = py[i], py[lo]
             pz[lo], pz[i] = pz[i], pz[lo]
             lo += 1
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def worst_first_all(M, vz):
+@cython.ccall
+def worst_first_all(M: MeshArrays, vz: cython.double[::1]) -> cython.void:
     """worst_first on every live triangle, on the cores (each reorders only its own range)."""
-    tflag, ctr = M.tflag, M.ctr
-    for t in prange(ctr[C_NT]):
+    tflag = M.tflag
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    t: cython.Py_ssize_t
+    for t in prange(nt, nogil=True, schedule="static"):
         if not (tflag[t] & FILTERED):
             worst_first(M, vz, t)
 
