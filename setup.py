@@ -22,6 +22,12 @@ KERNELS = [
     "stages/refine",
     "stages/trim",
     "stages/quality",
+    "stages/optimise/stars",
+    "stages/optimise/outline",
+    "stages/optimise/coarsen",
+    "stages/optimise/flip",
+    "stages/optimise/heights",
+    "core/threads",
 ]
 
 # no fast-math and no fused multiply-add: the error bound and the output bytes are the product

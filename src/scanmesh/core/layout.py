@@ -4,10 +4,6 @@ One module so that fit, refine and quality name the same bits the same way
 and none of them has to import another to learn them.
 """
 
-from collections import namedtuple
-
-import numpy as np
-
 from .tolerances import LEPP_MAX_PATH
 
 # vertex height rules (paper 3.5: one rule for all vertices); Z_LSQ is ours
@@ -62,16 +58,3 @@ ROOM_TRIANGLES = 2 * LEPP_MAX_PATH + 8
 ROOM_VERTICES = LEPP_MAX_PATH + 4
 N_TMP = 7  # scratch child rows: 0-2 children of t, 3-4 its first neighbour's, 5-6 the second's
 
-# Parameters of the refinement kernels (numba takes a namedtuple of floats).
-# strict: 1.0 for the paper's termination (a child must hold 3 points off a
-# line), 0.0 for ours (any child is legitimate); lepp: 1.0 for longest-edge
-# propagation in category 5, 0.0 for the paper's plain split; min_hole: holes narrower than this
-# (4 area / perimeter) stay meshed (optimise keeps the opened ones at least this wide); seam_x0, seam_x1,
-# seam_y0, seam_y1: the lines of a tiled run's seams (tiles/; NaN: none) that no triangle may cross, and
-# with seam_lock 1.0 (a tile, whose seams were decided before it) that no move may put a vertex on.
-Params = namedtuple(
-    "Params",
-    "precision area_min percent area_floor xshift yshift zshift tcap_limit min_close strict lepp min_hole "
-    "seam_x0 seam_x1 seam_y0 seam_y1 seam_lock",
-    defaults=(np.nan, np.nan, np.nan, np.nan, 0.0),
-)

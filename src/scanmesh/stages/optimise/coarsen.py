@@ -5,34 +5,63 @@ breaks the bound. Vertices go cheapest first (``collapse_bounds``), and each bat
 are worked out on the cores first (``think_ahead``), used only while no earlier collapse of the
 batch touched that star: the serial pass's result, byte for byte."""
 
-from collections import namedtuple
-
+import cython
 import numpy as np
-from numba import get_num_threads, njit, prange
+from cython.parallel import prange, threadid
 
-from ...core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
-from ...core.mesh import settle
-from ...core.predicates import facet_plane, fine, orient
+from ...core.threads import cores
 from ...core.tolerances import (
     COARSEN_BATCH,
     COARSEN_BATCH_POINTS,
     COARSEN_MAX_POINTS,
-    COARSEN_MAX_STAR,
     COARSEN_PASSES,
-    CORE_POINTS,
     EAR_HEIGHT_REL,
     EAR_MAX_OUTLINE,
-    NUMBA_OPTS,
 )
-from .outline import Outline, hole_loops, merged_hole, outline_edges, outline_merge, outline_move
-from .stars import closed_star, mark_corners, seam_vertices, star_neighbours, star_points, worst_first
+from .outline import Outline, hole_loops, outline_edges
+from .stars import seam_vertices, star_points
+
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, NAN, fabs, hypot
+    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
+    from cython.cimports.scanmesh.core.mesh import settle_ptr
+    from cython.cimports.scanmesh.core.predicates import facet_plane, fine, orient
+    from cython.cimports.scanmesh.core.tolerances import COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.optimise.outline import merged_hole, outline_merge, outline_move
+    from cython.cimports.scanmesh.stages.optimise.stars import closed_star, mark_corners, star_neighbours, worst_first
+else:
+    from math import fabs, hypot, inf as INFINITY, nan as NAN
+
+    from ...core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
+    from ...core.mesh import settle_ptr
+    from ...core.predicates import facet_plane, fine, orient
+    from ...core.tolerances import COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
+    from ...core.views import MeshArrays, Params
+    from .outline import merged_hole, outline_merge, outline_move
+    from .stars import closed_star, mark_corners, star_neighbours, worst_first
+
+_MAX_POINTS = cython.declare(cython.Py_ssize_t, COARSEN_MAX_POINTS)
 
 # The "triangle after v -> u" and the point-in-triangle tests are written out in each loop on purpose:
-# numba does not inline them as helpers, and the pass ran 2.7x slower (docs/decisions.md).
+# inlined by hand, the pass ran 2.7x faster than with helpers (docs/decisions.md).
 
 
-@njit(**NUMBA_OPTS)
-def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=False, own=None):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _collapse_error(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    star: cython.longlong[::1],
+    ns: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    u: cython.Py_ssize_t,
+    precision: cython.double,
+    area_floor: cython.double,
+    cores_only: cython.bint = False,
+    own: cython.schar[::1] = None,
+) -> cython.double:
     """Max |z - mesh| over the star's points after v -> u; inf when the collapse is not allowed or the
     error passes ``precision`` (the caller passes the best error so far when that is lower).
     ``cores_only``: over each triangle's worst points only (worst_first), the scan's first half, so
@@ -41,13 +70,20 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=Fal
     px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
     # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
     # Their corners and planes are worked out once here, not once per point.
-    nx = np.empty((ns, 3))
-    ny = np.empty((ns, 3))
-    pl = np.empty((ns, 3))
-    place = np.empty(ns, np.int64)  # new triangle -> its place in star
-    base = np.empty(ns, np.int64)  # where each star triangle's points start in own
-    m = 0
-    n_own = 0
+    nx = cython.declare(cython.double[COARSEN_STAR3])
+    ny = cython.declare(cython.double[COARSEN_STAR3])
+    pl = cython.declare(cython.double[COARSEN_STAR3])
+    place = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # new triangle -> its place in star
+    base = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # where each star triangle's points start in own
+    has_own: cython.bint = own is not None
+    a: cython.Py_ssize_t
+    b: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    r: cython.Py_ssize_t
+    m: cython.Py_ssize_t = 0
+    n_own: cython.Py_ssize_t = 0
     for j in range(ns):
         t = star[j]
         base[j] = n_own
@@ -59,14 +95,16 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=Fal
         b = u if b == v else b
         c = u if c == v else c
         if not fine(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], area_floor):
-            return np.inf
-        nx[m, 0], nx[m, 1], nx[m, 2] = vx[a], vx[b], vx[c]
-        ny[m, 0], ny[m, 1], ny[m, 2] = vy[a], vy[b], vy[c]
-        pl[m, 0], pl[m, 1], pl[m, 2] = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+            return INFINITY
+        nx[3 * m], nx[3 * m + 1], nx[3 * m + 2] = vx[a], vx[b], vx[c]
+        ny[3 * m], ny[3 * m + 1], ny[3 * m + 2] = vy[a], vy[b], vy[c]
+        pl[3 * m], pl[3 * m + 1], pl[3 * m + 2] = facet_plane(
+            vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c]
+        )
         place[m] = j
         m += 1
-    worst = 0.0
-    last = 0  # neighbouring points mostly fall in the same new triangle: try it first
+    worst: cython.double = 0.0
+    last: cython.Py_ssize_t = 0  # neighbouring points mostly fall in the same new triangle: try it first
     # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
     for j in range(ns if cores_only else 2 * ns):
         t = star[j % ns]
@@ -74,39 +112,57 @@ def _collapse_error(M, vz, star, ns, v, u, precision, area_floor, cores_only=Fal
         lo, hi = (ts[t], cut) if j < ns else (cut, ts[t] + tc[t])
         for i in range(lo, hi):
             x, y = px[i], py[i]
-            found = -1
+            found: cython.Py_ssize_t = -1
             for r in range(m):
                 q = (last + r) % m
                 if (
-                    orient(nx[q, 0], ny[q, 0], nx[q, 1], ny[q, 1], x, y) >= 0.0
-                    and orient(nx[q, 1], ny[q, 1], nx[q, 2], ny[q, 2], x, y) >= 0.0
-                    and orient(nx[q, 2], ny[q, 2], nx[q, 0], ny[q, 0], x, y) >= 0.0
+                    orient(nx[3 * q], ny[3 * q], nx[3 * q + 1], ny[3 * q + 1], x, y) >= 0.0
+                    and orient(nx[3 * q + 1], ny[3 * q + 1], nx[3 * q + 2], ny[3 * q + 2], x, y) >= 0.0
+                    and orient(nx[3 * q + 2], ny[3 * q + 2], nx[3 * q], ny[3 * q], x, y) >= 0.0
                 ):
                     found = q
                     break
             if found < 0:
-                return np.inf
+                return INFINITY
             last = found
-            if own is not None:
+            if has_own:
                 own[base[j % ns] + i - ts[t]] = place[found]
-            e = abs(pz[i] - (pl[found, 0] * x + pl[found, 1] * y + pl[found, 2]))
+            e = fabs(pz[i] - (pl[3 * found] * x + pl[3 * found + 1] * y + pl[3 * found + 2]))
             if e > worst:
                 worst = e
                 if worst > precision:
-                    return np.inf
+                    return INFINITY
     return worst
 
 
-@njit(**NUMBA_OPTS)
-def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _best(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    star: cython.longlong[::1],
+    ns: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    cand: cython.longlong[::1],
+    nc: cython.Py_ssize_t,
+    prm: Params,
+    bound: cython.double[::1],
+    own: cython.schar[::1],
+    spare: cython.schar[::1],
+) -> cython.Py_ssize_t:
     """The candidate u of least error within the precision for v -> u, the first in cand's order
-    on a tie (-1 when none), and the array of own/spare that holds its points' new triangles. The
+    on a tie (-1 when none); its points' new triangles in ``own`` (``spare``: the scans' room). The
     same choice as trying them in order, but each is first bounded below on the star's worst
     points, and the whole scans go in the order of those bounds: the best comes early, and a
     candidate whose bound passes it is never scanned."""
+    q: cython.Py_ssize_t
+    r: cython.Py_ssize_t
     for q in range(nc):
         bound[q] = _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True)
-    best, best_q = np.inf, -1
+    best: cython.double = INFINITY
+    best_q: cython.Py_ssize_t = -1
+    in_own: cython.bint = False  # which array holds the best's owners: the scans alternate them
     for _ in range(nc):
         q = -1
         for r in range(nc):  # the unscanned candidate of least bound (first on a tie)
@@ -114,64 +170,99 @@ def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
                 q = r
         if q < 0 or bound[q] > best or (bound[q] == best and q > best_q):
             break  # it and every later one can at most tie the best, from a later place
-        e = _collapse_error(M, vz, star, ns, v, cand[q], min(prm.precision, best), prm.area_floor, False, spare)
-        bound[q] = np.inf  # scanned
+        e = _collapse_error(
+            M, vz, star, ns, v, cand[q], min(prm.precision, best), prm.area_floor, False, spare if in_own else own
+        )
+        bound[q] = INFINITY  # scanned
         if e < best or (e == best and q < best_q):
             best, best_q = e, q
-            own, spare = spare, own
-    return (cand[best_q] if best_q >= 0 else -1), own
+            in_own = not in_own
+    if best_q >= 0 and not in_own:
+        total: cython.Py_ssize_t = 0
+        for r in range(ns):
+            total += M.tc[star[r]]
+        for r in range(total):
+            own[r] = spare[r]
+    return cand[best_q] if best_q >= 0 else -1
 
 
-@njit(**NUMBA_OPTS)
-def _commit(M, star, ns, v, u, vt, owner, sx, sy, sz):
+def _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare):
+    """``_best`` for Python (the tests): (u, the array of its points' new triangles)."""
+    return _best(M, vz, star, ns, v, cand, nc, prm, bound, own, spare), own
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _commit(
+    M: MeshArrays,
+    star: cython.longlong[::1],
+    ns: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    u: cython.Py_ssize_t,
+    vt: cython.longlong[::1],
+    owner: cython.schar[::1],
+    sx: cython.double[::1],
+    sy: cython.double[::1],
+    sz: cython.double[::1],
+) -> cython.void:
     """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
     each one's new triangle, as _collapse_error wrote it) by new triangle into sx, sy, sz, and from
     there into place (mesh.settle)."""
     px, py, pz, tv, tn, ts, tc, tflag, ctr = M.px, M.py, M.pz, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
+    j: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    k: cython.int
+    kk: cython.int
+    s: cython.int
     # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
     for j in range(ns):
         t = star[j]
         if not (tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u):
             continue
-        k = 0
-        while tv[t, k] != v:
-            k += 1
         # sides of t: v -> tv[k+1], tv[k+1] -> tv[k+2], tv[k+2] -> v; the two not on v-u face outward
-        outer = np.empty(2, np.int64)
-        m = 0
+        n0: cython.Py_ssize_t = -1
+        n1: cython.Py_ssize_t = -1
+        m: cython.int = 0
         for s in range(3):
             a, b = tv[t, s], tv[t, (s + 1) % 3]
             if (a == v and b == u) or (a == u and b == v):
                 continue
-            outer[m] = tn[t, s]
+            if m == 0:
+                n0 = tn[t, s]
+            else:
+                n1 = tn[t, s]
             m += 1
-        n0, n1 = outer[0], outer[1]
         for kk in range(3):
             if n0 >= 0 and tn[n0, kk] == t:
                 tn[n0, kk] = n1
             if n1 >= 0 and tn[n1, kk] == t:
                 tn[n1, kk] = n0
     # the points of the star, by new triangle (old ranges saved first)
-    s0 = np.empty(ns, np.int64)
-    c0 = np.empty(ns, np.int64)
-    total = 0
+    s0 = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    c0 = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    count = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    fill = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    total: cython.Py_ssize_t = 0
     for j in range(ns):
         s0[j] = ts[star[j]]
         c0[j] = tc[star[j]]
+        count[j] = 0
         total += c0[j]
-    count = np.zeros(ns, np.int64)
-    run, prev = 0, owner[0] if total > 0 else 0
+    n: cython.Py_ssize_t
+    run: cython.Py_ssize_t = 0
+    prev: cython.Py_ssize_t = owner[0] if total > 0 else 0
     for n in range(total):  # by runs: neighbouring points mostly share their new triangle
         if owner[n] != prev:
             count[prev] += run
             run, prev = 0, owner[n]
         run += 1
     count[prev] += run
-    fill = np.empty(ns, np.int64)
-    k = 0
+    f: cython.Py_ssize_t = 0
     for q in range(ns):
-        fill[q] = k
-        k += count[q]
+        fill[q] = f
+        f += count[q]
     # into the scratch arrays by new triangle: a few cache-warm streams, where the free room at
     # the end of the point arrays is cold memory
     n = 0
@@ -183,7 +274,10 @@ def _commit(M, star, ns, v, u, vt, owner, sx, sy, sz):
             sx[f], sy[f], sz[f] = px[i], py[i], pz[i]
             fill[q] = f + 1
     # back into the old ranges where they fit (the two triangles on v-u hold no point now)
-    k_out = settle(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
+    if cython.compiled:
+        k_out = settle_ptr(px, py, pz, ts, tc, cython.address(star[0]), ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
+    else:
+        k_out = settle_ptr(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
     for q in range(ns):
         t = star[q]
         if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
@@ -201,29 +295,66 @@ def _commit(M, star, ns, v, u, vt, owner, sx, sy, sz):
     vt[v] = -1
 
 
-@njit(**NUMBA_OPTS)
-def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, scratch, ahead=None):
+@cython.cclass
+class Ahead:
+    """think_ahead's answers for a batch: u[j] for order[j], its owners at owner[off[j]:], and
+    the stamp of the last batch whose collapses touched each vertex's star."""
+
+    u: cython.longlong[::1]
+    off: cython.longlong[::1]
+    owner: cython.schar[::1]
+    stamp: cython.longlong[::1]
+    batch: cython.longlong
+
+    def __init__(self, u, off, owner, stamp, batch):
+        self.u, self.off, self.owner, self.stamp, self.batch = u, off, owner, stamp, batch
+
+
+@cython.ccall
+def coarsen_pass(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    prm: Params,
+    vt: cython.longlong[::1],
+    deg: cython.longlong[::1],
+    order: cython.longlong[::1],
+    marks: cython.uchar[::1],
+    ol: Outline,
+    scratch: cython.double[:, ::1],
+    ahead: Ahead = None,
+):
     """One pass of edge collapses over the marked vertices of ``order`` (vt: a live triangle at each
     vertex, deg: how many; ol: the Outline, kept up to date); returns (collapses made, where it
     stopped): short of the end when the point arrays need room, to resume there. ``scratch``: (3,
     COARSEN_MAX_POINTS) room for a star's points in _commit. ``ahead``: the answers of
     ``think_ahead`` for ``order`` and the vertex stamps it checks them by."""
-    px, vx, vy, vpin, tv, tc, ctr = M.px, M.vx, M.vy, M.vpin, M.tv, M.tc, M.ctr
+    px, vx, vy, vpin, tv, tc, tflag, ctr = M.px, M.vx, M.vy, M.vpin, M.tv, M.tc, M.tflag, M.ctr
     hole_of, hole_area, hole_perim, overhang = ol.hole_of, ol.hole_area, ol.hole_perim, ol.overhang
-    star = np.empty(COARSEN_MAX_STAR, np.int64)
-    cand = np.empty(COARSEN_MAX_STAR, np.int64)
-    bound = np.empty(COARSEN_MAX_STAR)
-    own = np.empty(COARSEN_MAX_POINTS, np.int8)  # a place in the star: < COARSEN_MAX_STAR
-    spare = np.empty(COARSEN_MAX_POINTS, np.int8)
-    made = 0
-    for j in range(order.shape[0]):
+    star_ = np.empty(COARSEN_MAX_STAR, np.int64)
+    cand_ = np.empty(COARSEN_MAX_STAR, np.int64)
+    bound_ = np.empty(COARSEN_MAX_STAR)
+    own_ = np.empty(COARSEN_MAX_POINTS, np.int8)  # a place in the star: < COARSEN_MAX_STAR
+    spare_ = np.empty(COARSEN_MAX_POINTS, np.int8)
+    star: cython.longlong[::1] = star_
+    cand: cython.longlong[::1] = cand_
+    bound: cython.double[::1] = bound_
+    own: cython.schar[::1] = own_
+    spare: cython.schar[::1] = spare_
+    owner: cython.schar[::1]
+    has_ahead: cython.bint = ahead is not None
+    made: cython.Py_ssize_t = 0
+    j: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    k: cython.int
+    n_order: cython.Py_ssize_t = order.shape[0]
+    for j in range(n_order):
         v = order[j]
         t0 = vt[v]
         if t0 < 0 or not (marks[v] & MARK_COARSEN):
             continue
-        ns = closed_star(M, t0, v, star)
-        nc = 0
-        outline = ns < 0
+        ns: cython.Py_ssize_t = closed_star(M, t0, v, star)
+        nc: cython.Py_ssize_t = 0
+        outline: cython.bint = ns < 0
         if ns >= 3:  # an interior vertex: into any neighbour
             nc = star_neighbours(tv, star, ns, v, cand)
         elif outline:  # along the outline, into either outline neighbour
@@ -231,22 +362,24 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, scratch, ahead=None):
             nc = 2 if ns > 0 else 0
         if nc == 0:
             continue
-        total = 0
+        total: cython.Py_ssize_t = 0
         for q in range(ns):
             total += tc[star[q]]
-        if total > COARSEN_MAX_POINTS:
+        if total > _MAX_POINTS:
             continue
         if ctr[C_PEND] + total > px.shape[0]:
             return made, j
         marks[v] &= ALL_FLAGS ^ MARK_COARSEN
-        if ahead is not None and not outline and ahead.u[j] != NOT_AHEAD and ahead.stamp[v] != ahead.batch:
+        if has_ahead and not outline and ahead.u[j] != NOT_AHEAD and ahead.stamp[v] != ahead.batch:
             # worked out on the cores against this same star: no collapse since has touched it
-            best_u, owner = ahead.u[j], ahead.owner[ahead.off[j] : ahead.off[j] + total]
+            best_u = ahead.u[j]
+            owner = ahead.owner[ahead.off[j] : ahead.off[j] + total]
         else:
-            best_u, owner = _best_candidate(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
+            best_u = _best(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
+            owner = own
         if best_u < 0:
             continue
-        if ahead is not None:  # every vertex whose star this collapse changes
+        if has_ahead:  # every vertex whose star this collapse changes
             for q in range(ns):
                 for k in range(3):
                     ahead.stamp[tv[star[q], k]] = ahead.batch
@@ -265,95 +398,164 @@ def coarsen_pass(M, vz, prm, vt, deg, order, marks, ol, scratch, ahead=None):
                 hole_area[h], hole_perim[h] = merged_hole(vx, vy, hole_area[h], hole_perim[h], b, v, a)
             # b -> a lies within the ear's height of b -> v -> a (not outside it at a convex corner)
             turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
-            ear = -turn / np.hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
+            ear = -turn / hypot(vx[a] - vx[b], vy[a] - vy[b]) if turn < 0.0 else 0.0
             overhang[b] = max(overhang[b], overhang[v]) + ear
-            outline_merge(ol.oe, ol.olive, ol.ctr_e, b, v, a)
+            outline_merge(ol, b, v, a)
         _commit(M, star, ns, v, best_u, vt, owner, scratch[0], scratch[1], scratch[2])
         for q in range(ns):
-            if not (M.tflag[star[q]] & FILTERED):
+            if not (tflag[star[q]] & FILTERED):
                 worst_first(M, vz, star[q])
-        vpin[v] = np.nan
+        vpin[v] = NAN
         mark_corners(M, star, ns, marks, MARK_ALL)
         made += 1
-    return made, order.shape[0]
+    return made, n_order
 
 
-Ahead = namedtuple("Ahead", "u off owner stamp batch")
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _star_total(
+    M: MeshArrays, vt: cython.longlong[::1], v: cython.Py_ssize_t, marks: cython.uchar[::1], star: cython.longlong[::1]
+) -> cython.Py_ssize_t:
+    """The points of v's closed star when think_ahead should work v out (marked, interior, not
+    past COARSEN_MAX_POINTS), else 0."""
+    if vt[v] < 0 or not (marks[v] & MARK_COARSEN):
+        return 0
+    ns = closed_star(M, vt[v], v, star)
+    if ns < 3:
+        return 0
+    total: cython.Py_ssize_t = 0
+    q: cython.Py_ssize_t
+    for q in range(ns):
+        total += M.tc[star[q]]
+    return total if total <= _MAX_POINTS else 0
 
 
-@njit(parallel=True, **NUMBA_OPTS)
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _ahead_one(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    prm: Params,
+    v: cython.Py_ssize_t,
+    vt: cython.longlong[::1],
+    owner: cython.schar[::1],
+    off: cython.Py_ssize_t,
+    total: cython.Py_ssize_t,
+    star: cython.longlong[::1],
+    cand: cython.longlong[::1],
+    bound: cython.double[::1],
+) -> cython.longlong:
+    ns = closed_star(M, vt[v], v, star)
+    nc = star_neighbours(M.tv, star, ns, v, cand)
+    return _best(M, vz, star, ns, v, cand, nc, prm, bound, owner[off : off + total], owner[off + total : off + 2 * total])
+
+
+def _per_thread(*shape_dtype):
+    """Scratch rows, one per thread of a parallel loop (the loop's threadid() picks its row)."""
+    return [np.empty((cores(), n), dt) for n, dt in shape_dtype]
+
+
 def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
     """_best_candidate for each marked interior vertex of ``order``, on the cores, against the mesh as
     it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
-    owner[off[j]:]. Only reads the mesh (the scratch is per vertex), so the answers do not depend
+    owner[off[j]:]. Only reads the mesh (the scratch is per thread), so the answers do not depend
     on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass."""
-    tv, tc = M.tv, M.tc
-    n = order.shape[0]
-    total = np.zeros(n, np.int64)
-    for j in prange(n):
+    _think_ahead(M, vz, prm, vt, order, marks, u, off, owner, *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.float64)))
+
+
+@cython.ccall
+def _think_ahead(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    prm: Params,
+    vt: cython.longlong[::1],
+    order: cython.longlong[::1],
+    marks: cython.uchar[::1],
+    u: cython.longlong[::1],
+    off: cython.longlong[::1],
+    owner: cython.schar[::1],
+    star: cython.longlong[:, ::1],
+    cand: cython.longlong[:, ::1],
+    bound: cython.double[:, ::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = order.shape[0]
+    total_ = np.zeros(n, np.int64)
+    total: cython.longlong[::1] = total_
+    j: cython.Py_ssize_t
+    for j in prange(n, nogil=True, schedule="dynamic"):
         u[j] = NOT_AHEAD
-        v = order[j]
-        if vt[v] < 0 or not (marks[v] & MARK_COARSEN):
-            continue
-        star = np.empty(COARSEN_MAX_STAR, np.int64)
-        ns = closed_star(M, vt[v], v, star)
-        if ns < 3:
-            continue
-        for q in range(ns):
-            total[j] += tc[star[q]]
-        if total[j] > COARSEN_MAX_POINTS:
-            total[j] = 0
-    s = 0
+        total[j] = _star_total(M, vt, order[j], marks, star[threadid()])
+    s: cython.Py_ssize_t = 0
+    room: cython.Py_ssize_t = owner.shape[0]
     for j in range(n):  # room for the answer's owners and the candidate scans' spare
         off[j] = s
-        if total[j] > 0 and s + 2 * total[j] <= owner.shape[0]:
+        if total[j] > 0 and s + 2 * total[j] <= room:
             s += 2 * total[j]
         else:
             total[j] = 0
-    for j in prange(n):
-        if total[j] == 0:
-            continue
-        v = order[j]
-        star = np.empty(COARSEN_MAX_STAR, np.int64)
-        cand = np.empty(COARSEN_MAX_STAR, np.int64)
-        bound = np.empty(COARSEN_MAX_STAR)
-        ns = closed_star(M, vt[v], v, star)
-        nc = star_neighbours(tv, star, ns, v, cand)
-        mine = owner[off[j] : off[j] + total[j]]
-        best, held = _best_candidate(
-            M, vz, star, ns, v, cand, nc, prm, bound, mine, owner[off[j] + total[j] : off[j] + 2 * total[j]]
-        )
-        mine[:] = held  # the answer in the first half, wherever the scans left it
-        u[j] = best
+    for j in prange(n, nogil=True, schedule="dynamic"):
+        if total[j] > 0:
+            u[j] = _ahead_one(
+                M, vz, prm, order[j], vt, owner, off[j], total[j], star[threadid()], cand[threadid()], bound[threadid()]
+            )
 
 
-@njit(parallel=True, **NUMBA_OPTS)
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _bound_one(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    prm: Params,
+    vt: cython.longlong[::1],
+    v: cython.Py_ssize_t,
+    star: cython.longlong[::1],
+    cand: cython.longlong[::1],
+) -> cython.double:
+    if vt[v] < 0:
+        return INFINITY
+    ns = closed_star(M, vt[v], v, star)
+    if ns < 0:
+        return 0.0
+    out: cython.double = INFINITY
+    q: cython.Py_ssize_t
+    for q in range(star_neighbours(M.tv, star, ns, v, cand)):
+        out = min(out, _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True))
+    return out
+
+
 def collapse_bounds(M, vz, prm, vt, order):
     """For each vertex of ``order``: the least lower bound, over its neighbours, of the error a
     collapse into it leaves (_collapse_error on the star's worst points), inf where none is
     allowed; 0 for outline vertices (their merges are tested along the outline)."""
-    tv = M.tv
-    out = np.full(order.shape[0], np.inf)
-    for j in prange(order.shape[0]):  # read only: on the cores
-        v = order[j]
-        if vt[v] < 0:
-            continue
-        star = np.empty(COARSEN_MAX_STAR, np.int64)
-        ns = closed_star(M, vt[v], v, star)
-        if ns < 0:
-            out[j] = 0.0
-            continue
-        cand = np.empty(COARSEN_MAX_STAR, np.int64)
-        for q in range(star_neighbours(tv, star, ns, v, cand)):
-            out[j] = min(out[j], _collapse_error(M, vz, star, ns, v, cand[q], prm.precision, prm.area_floor, True))
+    out = np.full(len(order), np.inf)
+    _collapse_bounds(M, vz, prm, vt, order, out, *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64)))
     return out
+
+
+@cython.ccall
+def _collapse_bounds(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    prm: Params,
+    vt: cython.longlong[::1],
+    order: cython.longlong[::1],
+    out: cython.double[::1],
+    star: cython.longlong[:, ::1],
+    cand: cython.longlong[:, ::1],
+) -> cython.void:
+    j: cython.Py_ssize_t
+    for j in prange(order.shape[0], nogil=True, schedule="dynamic"):  # read only: on the cores
+        out[j] = _bound_one(M, vz, prm, vt, order[j], star[threadid()], cand[threadid()])
 
 
 def _use_cores():
     """Whether coarsening works its collapses out ahead on the cores: not on one thread, where each
     answer a later collapse makes stale would only be worked out twice (the tiled runs' workers get
     one thread each)."""
-    return get_num_threads() > 1
+    return cores() > 1
 
 
 def coarsen(mesh, vz, prm, marks=None, tune=None):
@@ -385,11 +587,11 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         owner = np.empty(COARSEN_BATCH_POINTS, np.int8)  # places in a star, as coarsen_pass's own
         stamp = np.full(nv, -1, np.int64)
         batch = 0
-        cores = _use_cores()
+        on_cores = _use_cores()
         while j < len(order):
             ahead = None
             part = order[j:]
-            if cores:  # the next batch's collapses worked out on the cores, then made in order
+            if on_cores:  # the next batch's collapses worked out on the cores, then made in order
                 part = order[j : j + COARSEN_BATCH]
                 batch += 1
                 think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)

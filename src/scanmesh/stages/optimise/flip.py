@@ -1,42 +1,96 @@
 """Data-dependent edge flips: the diagonal of two live triangles is swapped when the other one
 gives their points a lower max error (long triangles grow along ridges and valleys)."""
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ...core.layout import C_NT, C_PEND, FILTERED, MARK_ALL, MARK_COARSEN, MARK_FLIP, MARK_FLIP_NEXT, MARK_HEIGHT
-from ...core.predicates import facet_plane, fine, orient
-from ...core.tolerances import COARSEN_MAX_POINTS, CORE_POINTS, FLIP_SWEEPS, NUMBA_OPTS
-from ..fit import triangle_error
-from ..moves.flip import flip_side
-from .stars import TUNING, worst_first
+from ...core.tolerances import COARSEN_MAX_POINTS, FLIP_SWEEPS
+from .stars import TUNING
+
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, fabs
+    from cython.cimports.scanmesh.core.layout import (
+        C_NT,
+        C_PEND,
+        FILTERED,
+        MARK_ALL,
+        MARK_COARSEN,
+        MARK_FLIP,
+        MARK_FLIP_NEXT,
+        MARK_HEIGHT,
+    )
+    from cython.cimports.scanmesh.core.predicates import facet_plane, fine, orient
+    from cython.cimports.scanmesh.core.tolerances import CORE_POINTS
+    from cython.cimports.scanmesh.core.views import MeshArrays
+    from cython.cimports.scanmesh.stages.fit import triangle_error
+    from cython.cimports.scanmesh.stages.moves.flip import flip_side
+    from cython.cimports.scanmesh.stages.optimise.stars import Tuning, worst_first
+else:
+    from math import fabs, inf as INFINITY
+
+    from ...core.layout import C_NT, C_PEND, FILTERED, MARK_ALL, MARK_COARSEN, MARK_FLIP, MARK_FLIP_NEXT, MARK_HEIGHT
+    from ...core.predicates import facet_plane, fine, orient
+    from ...core.tolerances import CORE_POINTS
+    from ...core.views import MeshArrays
+    from ..fit import triangle_error
+    from ..moves.flip import flip_side
+    from .stars import Tuning, worst_first
+
+_MAX_POINTS = cython.declare(cython.Py_ssize_t, COARSEN_MAX_POINTS)
 
 
-@njit(**NUMBA_OPTS)
-def _pair_error(M, vz, a, b, c, d, i0, n0, i1, n1, limit):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _pair_error(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    a: cython.Py_ssize_t,
+    b: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    d: cython.Py_ssize_t,
+    i0: cython.Py_ssize_t,
+    n0: cython.Py_ssize_t,
+    i1: cython.Py_ssize_t,
+    n1: cython.Py_ssize_t,
+    limit: cython.double,
+) -> cython.double:
     """Max |z - mesh| over the points [i0, i0+n0) and [i1, i1+n1) on (c, a, d) and (d, b, c): the
     quad split along c-d, a point on c-d counted to the first. inf as soon as it passes ``limit``."""
     px, py, pz, vx, vy = M.px, M.py, M.pz, M.vx, M.vy
-    p0 = facet_plane(vx[c], vy[c], vz[c], vx[a], vy[a], vz[a], vx[d], vy[d], vz[d])
-    p1 = facet_plane(vx[d], vy[d], vz[d], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
-    worst = 0.0
+    p00, p01, p02 = facet_plane(vx[c], vy[c], vz[c], vx[a], vy[a], vz[a], vx[d], vy[d], vz[d])
+    p10, p11, p12 = facet_plane(vx[d], vy[d], vz[d], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    worst: cython.double = 0.0
+    i: cython.Py_ssize_t
+    r: cython.int
     for r in range(4):  # the worst points of each (at the front of its range) first
         s, n = (i0, n0) if r % 2 == 0 else (i1, n1)
         lo, hi = (s, s + min(n, CORE_POINTS)) if r < 2 else (s + min(n, CORE_POINTS), s + n)
         for i in range(lo, hi):
             if orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0:
-                e = abs(pz[i] - (p0[0] * px[i] + p0[1] * py[i] + p0[2]))
+                e = fabs(pz[i] - (p00 * px[i] + p01 * py[i] + p02))
             else:
-                e = abs(pz[i] - (p1[0] * px[i] + p1[1] * py[i] + p1[2]))
+                e = fabs(pz[i] - (p10 * px[i] + p11 * py[i] + p12))
             if e > worst:
                 worst = e
                 if worst > limit:
-                    return np.inf
+                    return INFINITY
     return worst
 
 
-@njit(**NUMBA_OPTS)
-def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each triangle's error, < 0 when unknown
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def flip_pass(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    err_t: cython.double[::1],  # each triangle's error, < 0 when unknown
+    area_floor: cython.double,
+    tune: Tuning,
+    marks: cython.uchar[::1],
+    start: cython.Py_ssize_t,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t]:
     """One sweep of data-dependent flips over the sides with a marked corner (each side once), from
     triangle ``start`` on: the diagonal of two live triangles is swapped when the other one gives
     their points a max error lower by ``tune.flip_gain`` (heights held) and both new triangles are
@@ -44,8 +98,11 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each tria
     it stopped): short of the end when the point arrays need room (the caller makes room and goes
     on from there, so the sweep is the same whenever the room runs out)."""
     px, vx, vy, tv, tn, ts, tc, tflag, ctr = M.px, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
-    nt = ctr[C_NT]
-    made = 0
+    nt: cython.Py_ssize_t = ctr[C_NT]
+    made: cython.Py_ssize_t = 0
+    t: cython.Py_ssize_t
+    k: cython.int
+    m: cython.int
     for t in range(start, nt):
         if tflag[t] & FILTERED:
             continue
@@ -60,7 +117,7 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each tria
             d = tv[s, (m + 2) % 3]
             if not ((marks[a] | marks[b] | marks[c] | marks[d]) & MARK_FLIP):
                 continue
-            if tc[t] + tc[s] > COARSEN_MAX_POINTS:
+            if tc[t] + tc[s] > _MAX_POINTS:
                 continue  # the same bound on the work of one move as coarsening has
             if err_t[t] < 0.0:  # measured when first needed (most sides are not looked at)
                 err_t[t] = triangle_error(M, vz, t)
@@ -85,19 +142,23 @@ def flip_pass(M, vz, err_t, area_floor, tune, marks, start):  # err_t: each tria
             worst_first(M, vz, s)
             err_t[t] = triangle_error(M, vz, t)
             err_t[s] = triangle_error(M, vz, s)
-            for w in (a, b, c, d):
-                marks[w] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            marks[a] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            marks[b] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            marks[c] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
+            marks[d] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
             made += 1
             break  # t is another triangle now: its sides are looked at next sweep
     return made, nt
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def measure_marked(M, vz, err_t, marks):
+@cython.ccall
+def measure_marked(M: MeshArrays, vz: cython.double[::1], err_t: cython.double[::1], marks: cython.uchar[::1]) -> cython.void:
     """err_t of each live triangle with a corner marked for flips, where still unknown, on the cores:
     the numbers the sweep would measure one by one as it reaches them."""
-    tv, tflag, ctr = M.tv, M.tflag, M.ctr
-    for t in prange(ctr[C_NT]):
+    tv, tflag = M.tv, M.tflag
+    nt: cython.Py_ssize_t = M.ctr[C_NT]
+    t: cython.Py_ssize_t
+    for t in prange(nt, nogil=True, schedule="static"):
         if err_t[t] < 0.0 and not (tflag[t] & FILTERED):
             if (marks[tv[t, 0]] | marks[tv[t, 1]] | marks[tv[t, 2]]) & MARK_FLIP:
                 err_t[t] = triangle_error(M, vz, t)

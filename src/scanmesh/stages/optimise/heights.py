@@ -1,24 +1,54 @@
 """Heights for the max error: each vertex moves to the height that minimises the max error over
 its star's points (a 1-D minimax), kept only when the error measured again is lower."""
 
+import cython
 import numpy as np
-from numba import njit
 
-from ...core.layout import ALL_FLAGS, MARK_ALL, MARK_HEIGHT
-from ...core.predicates import orient
-from ...core.tolerances import CORE_POINTS, HEIGHT_SWEEPS, NUMBA_OPTS
-from ..fit import triangle_error
+from ...core.tolerances import HEIGHT_SWEEPS
 from .stars import TUNING, incidence, seam_vertices, star_points
 
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, fabs
+    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, MARK_ALL, MARK_HEIGHT
+    from cython.cimports.scanmesh.core.predicates import orient, snap
+    from cython.cimports.scanmesh.core.tolerances import CORE_POINTS
+    from cython.cimports.scanmesh.core.views import MeshArrays
+    from cython.cimports.scanmesh.stages.fit import triangle_error
+    from cython.cimports.scanmesh.stages.optimise.stars import Tuning
+else:
+    from math import fabs, inf as INFINITY
 
-@njit(**NUMBA_OPTS)
-def _weights(M, vz, inc_ptr, inc_t, v, per_triangle, aa, ww, zr):
+    from ...core.layout import ALL_FLAGS, MARK_ALL, MARK_HEIGHT
+    from ...core.predicates import orient, snap
+    from ...core.tolerances import CORE_POINTS
+    from ...core.views import MeshArrays
+    from ..fit import triangle_error
+    from .stars import Tuning
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _weights(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    inc_ptr: cython.longlong[::1],
+    inc_t: cython.longlong[::1],
+    v: cython.Py_ssize_t,
+    per_triangle: cython.Py_ssize_t,
+    aa: cython.double[::1],
+    ww: cython.double[::1],
+) -> tuple[cython.Py_ssize_t, cython.double, cython.double]:
     """The star of v as lines: point i's residual is aa[i] - ww[i] * vz[v] (ww the barycentric
     weight of v at the point, aa its z less the other two corners' part), for the first
-    ``per_triangle`` points of each triangle; zr gets their z range. Returns the count."""
+    ``per_triangle`` points of each triangle. Returns (the count, the points' lowest z, highest z)."""
     px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
-    n = 0
-    zr[0], zr[1] = np.inf, -np.inf
+    n: cython.Py_ssize_t = 0
+    zlo: cython.double = INFINITY
+    zhi: cython.double = -INFINITY
+    j: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    k: cython.int
     for j in range(inc_ptr[v], inc_ptr[v + 1]):
         t = inc_t[j]
         k = 0
@@ -31,24 +61,44 @@ def _weights(M, vz, inc_ptr, inc_t, v, per_triangle, aa, ww, zr):
             wb = orient(vx[c], vy[c], vx[v], vy[v], px[i], py[i]) / den
             aa[n] = pz[i] - wb * vz[b] - (1.0 - wv - wb) * vz[c]
             ww[n] = wv
-            zr[0], zr[1] = min(zr[0], pz[i]), max(zr[1], pz[i])
+            zlo, zhi = min(zlo, pz[i]), max(zhi, pz[i])
             n += 1
-    return n
+    return n, zlo, zhi
 
 
-@njit(**NUMBA_OPTS)
-def minimax_height(aa, ww, n, h, tol, steps):
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _finite(x: cython.double) -> cython.bint:
+    return -INFINITY < x < INFINITY
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def minimax_height(
+    aa: cython.double[::1], ww: cython.double[::1], n: cython.Py_ssize_t, h: cython.double, tol: cython.double, steps: cython.Py_ssize_t
+) -> tuple[cython.double, cython.double]:
     """An h within ``tol`` of minimising max_i |aa_i - ww_i h| (ww_i >= 0), from the start h; returns
     (h, the max there). U(h) = max(aa - ww h) falls and D(h) = max(ww h - aa) rises: the optimum is
     where they cross. Newton steps on their active lines, inside a bracket [lo, hi] that each step
     shrinks (bisection when a step leaves it). In the bracket the optimum is at least
     lb = max(D(lo), U(hi)): it stops when the best is within ``tol`` of lb, and drops the points
     that cannot reach lb anywhere in the bracket (aa, ww are reordered)."""
-    lo, hi = -np.inf, np.inf
-    d_lo, u_hi = -np.inf, -np.inf
-    best_h, best_f = h, np.inf
+    lo: cython.double = -INFINITY
+    hi: cython.double = INFINITY
+    d_lo: cython.double = -INFINITY
+    u_hi: cython.double = -INFINITY
+    best_h: cython.double = h
+    best_f: cython.double = INFINITY
+    i: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    q: cython.Py_ssize_t
     for _ in range(steps):
-        up, dn, p, q = -np.inf, -np.inf, -1, -1
+        up: cython.double = -INFINITY
+        dn: cython.double = -INFINITY
+        p, q = -1, -1
         for i in range(n):
             r = aa[i] - ww[i] * h
             if r > up:
@@ -67,10 +117,10 @@ def minimax_height(aa, ww, n, h, tol, steps):
         lb = max(d_lo, u_hi)
         if best_f - lb <= tol:
             break
-        if np.isfinite(lo) and np.isfinite(hi):
-            m = 0
+        if _finite(lo) and _finite(hi):
+            m: cython.Py_ssize_t = 0
             for i in range(n):
-                if max(abs(aa[i] - ww[i] * lo), abs(aa[i] - ww[i] * hi)) >= lb:
+                if max(fabs(aa[i] - ww[i] * lo), fabs(aa[i] - ww[i] * hi)) >= lb:
                     aa[m], ww[m] = aa[i], ww[i]
                     if i == p:
                         p = m
@@ -83,7 +133,7 @@ def minimax_height(aa, ww, n, h, tol, steps):
             break  # both active points sit where v has no weight: h cannot change them
         nh = (aa[p] + aa[q]) / w
         if not (lo < nh < hi):
-            if np.isfinite(lo) and np.isfinite(hi):
+            if _finite(lo) and _finite(hi):
                 nh = 0.5 * (lo + hi)
             else:
                 break
@@ -93,53 +143,81 @@ def minimax_height(aa, ww, n, h, tol, steps):
     return best_h, best_f
 
 
-@njit(**NUMBA_OPTS)
-def _star_error(M, vz, inc_ptr, inc_t, v, limit):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _star_error(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    inc_ptr: cython.longlong[::1],
+    inc_t: cython.longlong[::1],
+    v: cython.Py_ssize_t,
+    limit: cython.double,
+) -> cython.double:
     """Max error over the triangles around v (plane form); inf as soon as it passes ``limit``."""
-    worst = 0.0
+    worst: cython.double = 0.0
+    j: cython.Py_ssize_t
     for j in range(inc_ptr[v], inc_ptr[v + 1]):
         worst = max(worst, triangle_error(M, vz, inc_t[j]))
         if worst > limit:
-            return np.inf
+            return INFINITY
     return worst
 
 
-@njit(**NUMBA_OPTS)
-def height_pass(M, vz, inc_ptr, inc_t, order, precision, zshift, tune, marks, aa, ww):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def height_pass(
+    M: MeshArrays,
+    vz: cython.double[::1],
+    inc_ptr: cython.longlong[::1],
+    inc_t: cython.longlong[::1],
+    order: cython.longlong[::1],
+    precision: cython.double,
+    zshift: cython.double,
+    tune: Tuning,
+    marks: cython.uchar[::1],
+    aa: cython.double[::1],
+    ww: cython.double[::1],
+) -> cython.Py_ssize_t:
     """Move each marked vertex of ``order`` to the float32-exact height that minimises the max error
     over its star's worst points (each triangle's CORE_POINTS first ones). A move is kept only when the
     error over all the star's points, measured again, is lower than before by ``tune.height_gain``
     and within the precision. Returns the moves."""
     tv = M.tv
-    zr = np.empty(2)
-    made = 0
-    for v in order:
+    made: cython.Py_ssize_t = 0
+    o: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    k: cython.int
+    for o in range(order.shape[0]):
+        v = order[o]
         if not (marks[v] & MARK_HEIGHT):
             continue
         marks[v] &= ALL_FLAGS ^ MARK_HEIGHT
-        n = _weights(M, vz, inc_ptr, inc_t, v, CORE_POINTS, aa, ww, zr)
+        n, zmin, zmax = _weights(M, vz, inc_ptr, inc_t, v, CORE_POINTS, aa, ww)
         if n == 0:
             continue
         h0 = vz[v]
-        f0 = 0.0  # the star's error (its worst points lead each range)
+        f0: cython.double = 0.0  # the star's error (its worst points lead each range)
         for i in range(n):
-            f0 = max(f0, abs(aa[i] - ww[i] * h0))
+            f0 = max(f0, fabs(aa[i] - ww[i] * h0))
         if f0 > precision or f0 <= 0.0:
             continue  # a star holding a point no height meets is left to the named points
         h, f = minimax_height(aa, ww, n, h0, tune.minimax_tol * f0, tune.minimax_steps)
         # never outside the z range of the points it is fitted to (by the precision): a vertex that
         # only far points see (a padded grid corner) would otherwise fly off to where tiny weights
         # balance them
-        zlo, zhi = zr[0] - precision, zr[1] + precision
+        zlo, zhi = zmin - precision, zmax + precision
         if not zlo <= h <= zhi:
             h = min(max(h, zlo), zhi)
             f = 0.0
             for i in range(n):
-                f = max(f, abs(aa[i] - ww[i] * h))
+                f = max(f, fabs(aa[i] - ww[i] * h))
         goal = f0 * (1.0 - tune.height_gain)
         if not f < goal:
             continue
-        vz[v] = np.float64(np.float32(h + zshift)) - zshift  # the height the STL will hold
+        vz[v] = snap(h, zshift)  # the height the STL will hold
         if _star_error(M, vz, inc_ptr, inc_t, v, goal) > goal:  # every point, not only the worst
             vz[v] = h0
             continue
@@ -156,7 +234,7 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
     nothing (at most HEIGHT_SWEEPS); vz changes in place. Returns the moves."""
     marks = np.full(mesh.nv, MARK_ALL, np.uint8) if marks is None else marks
     ptr, tris = incidence(mesh)
-    order = np.flatnonzero(ptr[1:] > ptr[:-1])
+    order = np.flatnonzero(np.diff(ptr) > 0)
     order = order[np.argsort(star_points(mesh, mesh.live())[order], kind="stable")]
     order = order[~seam_vertices(mesh, prm)[order]]
     size = CORE_POINTS * int(np.diff(ptr).max()) if len(order) else 0

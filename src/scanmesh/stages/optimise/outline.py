@@ -2,29 +2,60 @@
 straight or convex, and at a reflex corner over a low empty ear (their heights add up along the
 outline) that no other part of the outline enters, a hole it shrinks kept at least --min-hole wide."""
 
-from collections import namedtuple
-
+import cython
 import numpy as np
-from numba import njit
 
-from ...core.layout import FILTERED
-from ...core.predicates import orient
-from ...core.tolerances import HOLE_MARGIN_REL, NUMBA_OPTS, SLIVER_REL
-from .stars import open_star
+from ...core.tolerances import HOLE_MARGIN_REL, SLIVER_REL
 
-# What a coarsening pass keeps of the outline: its edges (oe), whether each is still there (olive)
-# and how many (ctr_e), for the ear test; each vertex's hole and each hole's area and perimeter;
-# how far the outline edge leaving each vertex may lie outside trimming's (overhang); the ear
-# height reflex merges may add up to (0: no reflex merges)
-Outline = namedtuple("Outline", "oe olive ctr_e hole_of hole_area hole_perim overhang ear_height")
+if cython.compiled:
+    from cython.cimports.libc.math import hypot
+    from cython.cimports.scanmesh.core.layout import FILTERED
+    from cython.cimports.scanmesh.core.predicates import orient
+    from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.optimise.stars import open_star
+else:
+    from math import hypot
+
+    from ...core.layout import FILTERED
+    from ...core.predicates import orient
+    from ...core.views import MeshArrays, Params
+    from .stars import open_star
+
+_HOLE_MARGIN_REL = cython.declare(cython.double, HOLE_MARGIN_REL)
+_SLIVER_REL = cython.declare(cython.double, SLIVER_REL)
 
 
-@njit(**NUMBA_OPTS)
-def _ear_clear(vx, vy, oe, olive, ne, b, v, a):
+@cython.cclass
+class Outline:
+    """What a coarsening pass keeps of the outline: its edges (oe), whether each is still there
+    (olive) and how many (ctr_e), for the ear test; each vertex's hole and each hole's area and
+    perimeter; how far the outline edge leaving each vertex may lie outside trimming's (overhang);
+    the ear height reflex merges may add up to (0: no reflex merges)."""
+
+    def __init__(self, oe, olive, ctr_e, hole_of, hole_area, hole_perim, overhang, ear_height):
+        self.oe, self.olive, self.ctr_e = oe, olive.view(np.uint8), ctr_e
+        self.hole_of, self.hole_area, self.hole_perim = hole_of, hole_area, hole_perim
+        self.overhang, self.ear_height = overhang, ear_height
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _ear_clear(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    oe: cython.longlong[:, ::1],
+    olive: cython.uchar[::1],
+    ne: cython.Py_ssize_t,
+    b: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    a: cython.Py_ssize_t,
+) -> cython.bint:
     """Whether no other part of the outline enters the ear (b, v, a) (clockwise: v is a reflex
     corner): no outline vertex in it or on its new side b-a, no outline edge across b-a."""
     # a vertex a hair outside b-a would sit on the new side: the referee reads that as a T-junction
-    near = -SLIVER_REL * ((vx[a] - vx[b]) ** 2 + (vy[a] - vy[b]) ** 2)
+    near: cython.double = -_SLIVER_REL * ((vx[a] - vx[b]) ** 2 + (vy[a] - vy[b]) ** 2)
+    e: cython.Py_ssize_t
     for e in range(ne):
         if not olive[e]:
             continue
@@ -47,9 +78,13 @@ def _ear_clear(vx, vy, oe, olive, ne, b, v, a):
     return True
 
 
-@njit(**NUMBA_OPTS)
-def outline_merge(oe, olive, ctr_e, b, v, a):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def outline_merge(ol: Outline, b: cython.Py_ssize_t, v: cython.Py_ssize_t, a: cython.Py_ssize_t) -> cython.void:
     """The outline edges b -> v and v -> a go; b -> a comes (the list has room: one edge per merge)."""
+    oe, olive, ctr_e = ol.oe, ol.olive, ol.ctr_e
+    e: cython.Py_ssize_t
     for e in range(ctr_e[0]):
         if olive[e] and ((oe[e, 0] == b and oe[e, 1] == v) or (oe[e, 0] == v and oe[e, 1] == a)):
             olive[e] = False
@@ -59,16 +94,36 @@ def outline_merge(oe, olive, ctr_e, b, v, a):
     ctr_e[0] = n + 1
 
 
-@njit(**NUMBA_OPTS)
-def merged_hole(vx, vy, area, perim, b, v, a):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def merged_hole(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    area: cython.double,
+    perim: cython.double,
+    b: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    a: cython.Py_ssize_t,
+) -> tuple[cython.double, cython.double]:
     """A hole's area and perimeter once its outline b -> v -> a becomes b -> a."""
     turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
-    grow = np.hypot(vx[a] - vx[b], vy[a] - vy[b]) - np.hypot(vx[v] - vx[b], vy[v] - vy[b])
-    return area + 0.5 * turn, perim + grow - np.hypot(vx[a] - vx[v], vy[a] - vy[v])
+    grow = hypot(vx[a] - vx[b], vy[a] - vy[b]) - hypot(vx[v] - vx[b], vy[v] - vy[b])
+    return area + 0.5 * turn, perim + grow - hypot(vx[a] - vx[v], vy[a] - vy[v])
 
 
-@njit(**NUMBA_OPTS)
-def outline_move(M, prm, v, t0, deg, star, ol):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def outline_move(
+    M: MeshArrays,
+    prm: Params,
+    v: cython.Py_ssize_t,
+    t0: cython.Py_ssize_t,
+    deg: cython.longlong[::1],
+    star: cython.longlong[::1],
+    ol: Outline,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t, cython.Py_ssize_t]:
     """For an outline vertex v: its fan into star, and the outline neighbours (a, b) it may merge
     into along the outline b -> v -> a (mesh on the left); (count, a, b), count -1 when it may not.
 
@@ -84,21 +139,22 @@ def outline_move(M, prm, v, t0, deg, star, ol):
     if ns < 2 or ns != deg[v]:
         return -1, -1, -1  # the outline touches itself at v (two fans): merging one would leave the other
     t, t1 = star[0], star[ns - 1]
-    k = 0
+    k: cython.int = 0
     while tv[t, k] != v:
         k += 1
-    k1 = 0
+    k1: cython.int = 0
     while tv[t1, k1] != v:
         k1 += 1
-    a, b = tv[t, (k + 1) % 3], tv[t1, (k1 + 2) % 3]
+    a: cython.Py_ssize_t = tv[t, (k + 1) % 3]
+    b: cython.Py_ssize_t = tv[t1, (k1 + 2) % 3]
     turn = orient(vx[b], vy[b], vx[v], vy[v], vx[a], vy[a])
     if turn < 0.0:
-        if -turn > (ear_height - max(overhang[b], overhang[v])) * np.hypot(vx[a] - vx[b], vy[a] - vy[b]):
+        if -turn > (ear_height - max(overhang[b], overhang[v])) * hypot(vx[a] - vx[b], vy[a] - vy[b]):
             return -1, -1, -1
         h = ol.hole_of[v]
         if h >= 0:
             area, perim = merged_hole(vx, vy, ol.hole_area[h], ol.hole_perim[h], b, v, a)
-            if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + HOLE_MARGIN_REL) * perim:
+            if perim <= 0.0 or 4.0 * area < prm.min_hole * (1.0 + _HOLE_MARGIN_REL) * perim:
                 return -1, -1, -1
         if not _ear_clear(vx, vy, ol.oe, ol.olive, ol.ctr_e[0], b, v, a):
             return -1, -1, -1
@@ -118,53 +174,66 @@ def outline_edges(mesh, live):
     return oe, olive, np.array([len(edges)], np.int64)
 
 
-@njit(**NUMBA_OPTS)
-def hole_loops(oe, ne, vx, vy, nv):
+@cython.ccall
+def hole_loops(oe: cython.longlong[:, ::1], ne: cython.Py_ssize_t, vx: cython.double[::1], vy: cython.double[::1], nv: cython.Py_ssize_t):
     """The outline edges traced into loops (mesh on the left; where loops touch at a vertex the
     first unused edge out of it is taken). A loop of negative area is a hole. Returns the hole of
     each vertex (-1: none), and each loop's area (positive for holes) and perimeter."""
-    out_n = np.zeros(nv + 1, np.int64)
-    for e in range(ne):
-        out_n[oe[e, 0] + 1] += 1
-    for i in range(nv):
-        out_n[i + 1] += out_n[i]
-    fill = out_n[:nv].copy()
-    out_e = np.empty(ne, np.int64)
-    for e in range(ne):
-        out_e[fill[oe[e, 0]]] = e
-        fill[oe[e, 0]] += 1
-    used = np.zeros(ne, np.bool_)
-    hole_of = np.full(nv, -1, np.int64)
-    area = np.zeros(ne + 1)
-    perim = np.zeros(ne + 1)
-    loop = np.empty(ne, np.int64)
-    nl = 0
-    for e0 in range(ne):
-        if used[e0]:
-            continue
-        n = 0
-        a2 = 0.0
-        e = e0
-        while e >= 0 and not used[e]:
-            used[e] = True
-            loop[n] = e
-            n += 1
-            p, q = oe[e, 0], oe[e, 1]
-            a2 += vx[p] * vy[q] - vx[q] * vy[p]
-            perim[nl] += np.hypot(vx[q] - vx[p], vy[q] - vy[p])
-            nxt = -1
-            for j in range(out_n[q], out_n[q + 1]):
-                if not used[out_e[j]]:
-                    nxt = out_e[j]
-                    break
-            e = nxt
-        area[nl] = -0.5 * a2
-        if a2 < 0.0:
-            for j in range(n):
-                hole_of[oe[loop[j], 0]] = nl
-                hole_of[oe[loop[j], 1]] = nl
-        nl += 1
-    return hole_of, area, perim
+    out_n_ = np.zeros(nv + 1, np.int64)
+    out_e_ = np.empty(ne, np.int64)
+    used_ = np.zeros(ne, np.uint8)
+    hole_of_ = np.full(nv, -1, np.int64)
+    area_ = np.zeros(ne + 1)
+    perim_ = np.zeros(ne + 1)
+    loop_ = np.empty(ne, np.int64)
+    out_n: cython.longlong[::1] = out_n_
+    out_e: cython.longlong[::1] = out_e_
+    used: cython.uchar[::1] = used_
+    hole_of: cython.longlong[::1] = hole_of_
+    area: cython.double[::1] = area_
+    perim: cython.double[::1] = perim_
+    loop: cython.longlong[::1] = loop_
+    e: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    with cython.nogil:
+        for e in range(ne):
+            out_n[oe[e, 0] + 1] += 1
+        for i in range(nv):
+            out_n[i + 1] += out_n[i]
+    fill_ = out_n_[:nv].copy()
+    fill: cython.longlong[::1] = fill_
+    nl: cython.Py_ssize_t = 0
+    with cython.nogil:
+        for e in range(ne):
+            out_e[fill[oe[e, 0]]] = e
+            fill[oe[e, 0]] += 1
+        for e0 in range(ne):
+            if used[e0]:
+                continue
+            n: cython.Py_ssize_t = 0
+            a2: cython.double = 0.0
+            e = e0
+            while e >= 0 and not used[e]:
+                used[e] = True
+                loop[n] = e
+                n += 1
+                p, q = oe[e, 0], oe[e, 1]
+                a2 += vx[p] * vy[q] - vx[q] * vy[p]
+                perim[nl] += hypot(vx[q] - vx[p], vy[q] - vy[p])
+                nxt: cython.Py_ssize_t = -1
+                for j in range(out_n[q], out_n[q + 1]):
+                    if not used[out_e[j]]:
+                        nxt = out_e[j]
+                        break
+                e = nxt
+            area[nl] = -0.5 * a2
+            if a2 < 0.0:
+                for j in range(n):
+                    hole_of[oe[loop[j], 0]] = nl
+                    hole_of[oe[loop[j], 1]] = nl
+            nl += 1
+    return hole_of_, area_, perim_
 
 
 def detach_filtered(mesh):
