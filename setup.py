@@ -2,36 +2,28 @@
 Python source (pure Python mode: the same file runs uncompiled, slowly, for coverage and debugging).
 ``pip install .`` builds them; the list is KERNELS."""
 
+import ast
 import os
 
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
-KERNELS = [
-    "core/views",
-    "core/predicates",
-    "core/mesh",
-    "stages/fit",
-    "stages/lsq",
-    "stages/moves/base",
-    "stages/moves/split",
-    "stages/moves/insert",
-    "stages/moves/flip",
-    "stages/subdivide",
-    "stages/pins",
-    "stages/refine",
-    "stages/trim",
-    "stages/quality",
-    "stages/optimise/stars",
-    "stages/optimise/outline",
-    "stages/optimise/coarsen",
-    "stages/optimise/flip",
-    "stages/optimise/heights",
-    "core/threads",
-]
+
+def _kernel_list():
+    """KERNELS of src/scanmesh/_kernels.py, read without importing the package."""
+    tree = ast.parse(open(os.path.join("src", "scanmesh", "_kernels.py")).read())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and node.targets[0].id == "KERNELS":
+            return list(ast.literal_eval(node.value))
+    raise RuntimeError("no KERNELS in src/scanmesh/_kernels.py")
+
+
+KERNELS = _kernel_list()
 
 # no fast-math and no fused multiply-add: the error bound and the output bytes are the product
-FLAGS = dict(extra_compile_args=["-O2", "-fopenmp", "-ffp-contract=off", "-fno-fast-math"], extra_link_args=["-fopenmp"])
+FLAGS = dict(
+    extra_compile_args=["-O2", "-fopenmp", "-ffp-contract=off", "-fno-fast-math"], extra_link_args=["-fopenmp"]
+)
 DIRECTIVES = dict(
     language_level=3,
     boundscheck=False,
@@ -45,7 +37,10 @@ SHARED = "scanmesh._cyutility"  # the memoryview code every module needs, compil
 
 
 def extensions():
-    exts = [Extension("scanmesh." + k.replace("/", "."), [os.path.join("src", "scanmesh", k + ".py")], **FLAGS) for k in KERNELS]
+    exts = [
+        Extension("scanmesh." + k.replace("/", "."), [os.path.join("src", "scanmesh", k + ".py")], **FLAGS)
+        for k in KERNELS
+    ]
     exts.append(Extension(SHARED, [os.path.join("src", "scanmesh", "_cyutility.c")], **FLAGS))
     return cythonize(
         exts, compiler_directives=DIRECTIVES, shared_utility_qualified_name=SHARED, nthreads=os.cpu_count() or 1

@@ -67,20 +67,43 @@ def test_the_stage_line_stops_after_any_stage():
     assert r.stats.triangles == len(r.triangles) and r.stats.precision_met
 
 
-def test_the_numba_cache_guard_drops_the_kernels_when_any_source_changes(tmp_path):
-    """An edit in a subfolder (a constant in core/tolerances.py) drops the cached kernels of every folder."""
-    from scanmesh import _numba_cache_guard
+def test_the_kernels_run_compiled_and_a_stale_build_is_named(tmp_path):
+    """Every kernel module is the extension Cython built (a test of plain Python would hide a
+    build that does not compile), and a source edited after its build is named at import."""
+    import importlib
+    import os
+    import time
 
-    (tmp_path / "core" / "__pycache__").mkdir(parents=True)
-    (tmp_path / "__init__.py").write_text("")
-    (tmp_path / "core" / "tolerances.py").write_text("X = 1\n")
-    kernel = tmp_path / "core" / "__pycache__" / "mesh.settle-1.py311.nbi"
-    kernel.write_text("compiled")
-    _numba_cache_guard(str(tmp_path))  # a first run: no stamp yet, so nothing cached can be trusted
-    assert not kernel.exists()
-    kernel.write_text("compiled")
-    _numba_cache_guard(str(tmp_path))  # nothing changed: the kernels stay
-    assert kernel.exists()
-    (tmp_path / "core" / "tolerances.py").write_text("X = 2\n")
-    _numba_cache_guard(str(tmp_path))
-    assert not kernel.exists()
+    from scanmesh import _kernels
+
+    for name in _kernels.KERNELS:
+        mod = importlib.import_module("scanmesh." + name.replace("/", "."))
+        assert not mod.__file__.endswith(".py"), name
+    assert _kernels.unbuilt() == []
+    (tmp_path / "core").mkdir()
+    src, so = tmp_path / "core" / "mesh.py", tmp_path / "core" / "mesh.cpython-311-x86_64-linux-gnu.so"
+    src.write_text("")
+    assert "core/mesh" in _kernels.unbuilt(str(tmp_path))  # not built
+    so.write_text("")
+    os.utime(src, (time.time() - 60, time.time() - 60))
+    assert "core/mesh" not in _kernels.unbuilt(str(tmp_path))
+    os.utime(src, None)
+    os.utime(so, (time.time() - 60, time.time() - 60))
+    assert "core/mesh" in _kernels.unbuilt(str(tmp_path))  # edited since
+
+
+def test_the_compiled_constants_are_the_python_ones():
+    """The integer constants the kernels size their C arrays by (core/*.pxd enums) equal layout.py's
+    and tolerances.py's."""
+    import re
+    from pathlib import Path
+
+    from scanmesh.core import layout, tolerances
+
+    core = Path(scanmesh.__file__).parent / "core"
+    for mod in (layout, tolerances):
+        text = (core / (mod.__name__.rsplit(".", 1)[1] + ".pxd")).read_text()
+        pairs = re.findall(r"^\s+([A-Z_0-9]+) = (\w+)$", text, re.M)
+        assert len(pairs) > 5
+        for name, value in pairs:
+            assert getattr(mod, name) == int(value, 0), name

@@ -61,7 +61,7 @@ def test_output_does_not_depend_on_the_number_of_threads(first_200k, tmp_path):
     digests = []
     for threads in ("1", "2"):
         out = tmp_path / f"t{threads}.stl"
-        env = dict(os.environ, NUMBA_NUM_THREADS=threads)
+        env = dict(os.environ, OMP_NUM_THREADS=threads)
         cmd = [sys.executable, "-m", "scanmesh.cli", "triangulate", str(cloud), "-o", str(out), "--precision", "0.02"]
         subprocess.run(cmd + ["--quiet"], check=True, env=env)
         digests.append(hashlib.sha256(out.read_bytes()).digest())

@@ -351,7 +351,7 @@ def test_unsliver_flips_a_sliver_into_two_fatter_triangles():
     mesh.tn[:2] = [[1, -1, -1], [0, -1, -1]]
     mesh.ts[:2], mesh.tc[:2] = [0, len(up)], [len(up), len(down)]
     mesh.ctr[0], mesh.ctr[1] = 4, 2
-    prm = Params(**dict(zip(PARAMS, (1e-3, 0.05, 0.3, 1e-9, 0.0, 0.0, 0.0, 1e9, 0.0, 0.0, 1.0, 0.0))))
+    prm = Params(**dict(zip(PARAMS, (1e-3, 0.05, 0.3, 1e-9, 0.0, 0.0, 0.0, 1e9, 0.0, 0.0, 1.0, 0.0), strict=False)))
     assert flip.unsliver(mesh.arrays(), prm, 0) == MADE
     assert {tuple(mesh.tv[0]), tuple(mesh.tv[1])} == {(2, 0, 3), (3, 1, 2)}  # the diagonal is now c-d
     got = 0

@@ -125,7 +125,7 @@ def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points
             p = prm._replace(precision=precision)
             errs = [coarsening._collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
             ok = [q for q, e in enumerate(errs) if e <= precision]
-            own, spare = np.full(4096, -1, np.int64), np.full(4096, -1, np.int64)
+            own, spare = np.full(4096, -1, np.int8), np.full(4096, -1, np.int8)
             u, owner = coarsening._best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
             if not ok:
                 assert u == -1
@@ -355,12 +355,19 @@ def test_the_optimise_stage_does_not_depend_on_when_the_points_are_compacted(mon
     """Collapses and flips move points to the end of the point arrays, compacted when the room
     runs out; a pass that ran out goes on where it stopped, so a tight room (many compactions)
     gives the same mesh as a roomy one."""
-    from scanmesh.core import mesh as mesh_mod
     from scanmesh.core.layout import C_PEND
+    from scanmesh.core.mesh import Mesh
 
     compactions = []
-    compact = mesh_mod._compact
-    monkeypatch.setattr(mesh_mod, "_compact", lambda *a: compactions.append(1) or compact(*a))
+    ensure = Mesh.ensure_points
+
+    def counting(mesh, extra):  # a compaction packs the points: the end of the used room comes down
+        before = int(mesh.ctr[C_PEND])
+        ensure(mesh, extra)
+        if mesh.ctr[C_PEND] < before:
+            compactions.append(1)
+
+    monkeypatch.setattr(Mesh, "ensure_points", counting)
     monkeypatch.setattr(coarsening, "COARSEN_MAX_POINTS", 1000)  # the room a pass asks for
     out = []
     for room in (None, 1005):  # a room just above what a pass asks for: many compactions

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from numba import njit
 
 from scanmesh.io import text_parse as read_text
 from scanmesh.io.load import read_cloud
@@ -91,7 +90,6 @@ def test_the_fast_path_is_taken_and_exact(tmp_path):
     assert parse(p, 0, None, (0, 1, 2)) is None and np.array_equal(read_cloud(p), _loadtxt(p, None))
 
 
-@njit
 def _kernel_number(b, p10):
     return read_text._number(b, 0, b.shape[0], p10)
 

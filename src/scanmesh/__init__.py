@@ -10,55 +10,13 @@
 True
 """
 
-import hashlib as _hashlib
 import importlib as _importlib
-import os as _os
 import sys as _sys
 
-
-def _numba_cache_guard(here=None):
-    """Drop numba's cached kernels when any source file of the package changed.
-
-    numba checks only the source file of a kernel itself, so a kernel keeps a
-    stale compiled copy of a constant (tolerances.py) or of a kernel it calls
-    from another module.  One hash over the package's sources (every folder),
-    kept beside the cache, catches every such change; a read-only install is
-    left alone.
-    """
-    here = here or _os.path.dirname(_os.path.abspath(__file__))
-    digest = _hashlib.sha256()
-    caches = []
-    for folder, dirs, files in sorted(_os.walk(here)):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        caches.append(_os.path.join(folder, "__pycache__"))
-        for name in sorted(f for f in files if f.endswith(".py")):
-            with open(_os.path.join(folder, name), "rb") as fh:
-                digest.update(_os.path.relpath(_os.path.join(folder, name), here).encode() + fh.read())
-    stamp = _os.path.join(here, "__pycache__", "numba-sources.sha256")
-    try:
-        with open(stamp) as fh:
-            if fh.read() == digest.hexdigest():
-                return
-    except OSError:
-        pass
-    try:
-        for cache in caches:
-            if _os.path.isdir(cache):
-                for name in _os.listdir(cache):
-                    if name.endswith((".nbi", ".nbc")):
-                        _os.remove(_os.path.join(cache, name))
-        _os.makedirs(_os.path.dirname(stamp), exist_ok=True)
-        with open(stamp, "w") as fh:
-            fh.write(digest.hexdigest())
-    except OSError:
-        pass
-
-
-_numba_cache_guard()
-
-from .api import Triangulation, triangulate  # noqa: E402
-from .errors import InputError, ParameterError, ScanmeshError  # noqa: E402
-from .options import Options  # noqa: E402
+from ._kernels import warn_if_unbuilt as _warn_if_unbuilt
+from .api import Triangulation, triangulate
+from .errors import InputError, ParameterError, ScanmeshError
+from .options import Options
 
 # the modules users import by their old flat names: scanmesh.check, scanmesh.read_mesh, ...
 _MOVED = {
@@ -106,3 +64,5 @@ def __getattr__(name):
 
 __all__ = ["triangulate", "Triangulation", "Options", "ScanmeshError", "InputError", "ParameterError"]
 __version__ = "0.1.0"
+
+_warn_if_unbuilt()

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.layout import PAPER_RULES, Z_LSQ
-from .core.views import Params
 from .core.tolerances import AREA_FLOOR_REL, MAX_LEVERAGE, MAX_ROUNDS, MAX_ROUNDS_PINNED, PRECISION_MARGIN_REL
+from .core.views import Params
 
 
 @dataclass(frozen=True)

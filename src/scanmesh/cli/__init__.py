@@ -67,7 +67,7 @@ def main(argv=None):
         print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
         return 130
     except SystemError as exc:
-        # a signal that lands while numba compiles or dispatches comes back wrapped: still an interrupt
+        # a signal that lands inside a compiled kernel's call can come back wrapped: still an interrupt
         if isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt):
             print(f"scanmesh {args.command}: interrupted", file=sys.stderr)
             return 130
@@ -77,9 +77,9 @@ def main(argv=None):
 
 
 def entry():
-    """The ``scanmesh`` command: main(), then out without the interpreter's teardown, which spends
-    a quarter of a second unloading numba's kernels (docs/decisions.md). By then every output is
-    written and closed, and a Dask cluster shut."""
+    """The ``scanmesh`` command: main(), then out without the interpreter's teardown (unloading
+    numpy, scipy and the kernels costs a noticeable part of a short run: docs/decisions.md). By then
+    every output is written and closed, and a Dask cluster shut."""
     code = main()
     try:
         sys.stdout.flush()

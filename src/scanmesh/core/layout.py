@@ -17,8 +17,8 @@ STUCK = 2  # no move could be made on it (a split and a pin were refused)
 FORCED = 4  # stage 3 asks for a category-5 split (its C0 error > precision)
 QUEUED = 8  # waiting in the subdivision queue
 DIRTY = 16  # changed since the last unification (refine re-solves the heights around it)
-ALL_FLAGS = 0xFF  # clear a bit with ``tflag[t] &= ALL_FLAGS ^ BIT``: ~BIT is negative, which plain Python
-# (NUMBA_DISABLE_JIT=1) cannot store in uint8
+ALL_FLAGS = 0xFF  # clear a bit with ``tflag[t] &= ALL_FLAGS ^ BIT``: ~BIT is negative, which the kernels run
+# uncompiled (plain Python on numpy arrays) cannot store in uint8
 
 # ctr slots (int64 counters shared with the kernels)
 C_NV, C_NT, C_QHEAD, C_QLEN = 0, 1, 2, 3
@@ -57,4 +57,3 @@ NOT_AHEAD = -2  # think_ahead's answer for a vertex it left to the pass
 ROOM_TRIANGLES = 2 * LEPP_MAX_PATH + 8
 ROOM_VERTICES = LEPP_MAX_PATH + 4
 N_TMP = 7  # scratch child rows: 0-2 children of t, 3-4 its first neighbour's, 5-6 the second's
-

@@ -151,8 +151,8 @@ def _compact(
 @cython.nogil
 @cython.exceptval(check=False)
 def argsort_small(key: cython.p_longlong, n: cython.Py_ssize_t, out: cython.p_longlong) -> cython.void:
-    """numba's np.argsort (quicksort; insertion sort under 16 items) of key[:n] into out, so equal
-    keys come out in the order numba's gives them."""
+    """An argsort (quicksort, median of three; insertion sort under 16 items) of key[:n] into out:
+    numba's np.argsort, which the reference meshes were made with, so equal keys keep its order."""
     i: cython.Py_ssize_t
     for i in range(n):
         out[i] = i
@@ -191,8 +191,10 @@ def argsort_small(key: cython.p_longlong, n: cython.Py_ssize_t, out: cython.p_lo
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _partition(key: cython.p_longlong, r: cython.p_longlong, low: cython.Py_ssize_t, high: cython.Py_ssize_t) -> cython.Py_ssize_t:
-    """numba's quicksort partition of r[low:high + 1] by key (median of three)."""
+def _partition(
+    key: cython.p_longlong, r: cython.p_longlong, low: cython.Py_ssize_t, high: cython.Py_ssize_t
+) -> cython.Py_ssize_t:
+    """argsort_small's quicksort partition of r[low:high + 1] by key (median of three)."""
     mid = (low + high) >> 1
     if key[r[mid]] < key[r[low]]:
         r[low], r[mid] = r[mid], r[low]
@@ -314,7 +316,20 @@ def settle(px, py, pz, ts, tc, tris, n, s0, c0, count, end, sx, sy, sz):
     if n == 0:
         return end
     return settle_ptr(
-        px, py, pz, ts, tc, cython.address(t_[0]), n, cython.address(s_[0]), cython.address(c_[0]), cython.address(k_[0]), end, sx, sy, sz
+        px,
+        py,
+        pz,
+        ts,
+        tc,
+        cython.address(t_[0]),
+        n,
+        cython.address(s_[0]),
+        cython.address(c_[0]),
+        cython.address(k_[0]),
+        end,
+        sx,
+        sy,
+        sz,
     )
 
 

@@ -52,12 +52,18 @@ def incircle(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, d
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
-def fine(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, floor: float, rel: float = _SLIVER_REL) -> cython.bint:
+def fine(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, floor: float, rel: float = _SLIVER_REL
+) -> cython.bint:
     """Whether (a, b, c) may be a child: counter-clockwise, at least ``floor`` in area, and
     not a sliver (its height at least ``rel`` of its longest side, which a referee
     would otherwise read as a vertex on an edge, a T-junction)."""
     o: float = orient(ax, ay, bx, by, cx, cy)
-    longest2: float = max((bx - ax) * (bx - ax) + (by - ay) * (by - ay), (cx - bx) * (cx - bx) + (cy - by) * (cy - by), (ax - cx) * (ax - cx) + (ay - cy) * (ay - cy))
+    longest2: float = max(
+        (bx - ax) * (bx - ax) + (by - ay) * (by - ay),
+        (cx - bx) * (cx - bx) + (cy - by) * (cy - by),
+        (ax - cx) * (ax - cx) + (ay - cy) * (ay - cy),
+    )
     return o >= 2.0 * floor and o >= rel * longest2
 
 

@@ -1,4 +1,4 @@
-"""Every numeric tolerance, tunable and numba flag of scanmesh, in one place.
+"""Every numeric tolerance and tunable of scanmesh, in one place (the build's compiler flags: setup.py).
 
 Lengths are in the cloud's units (millimetres by convention). Why each value
 is what it is, with its measurements: docs/decisions.md.
@@ -6,9 +6,6 @@ is what it is, with its measurements: docs/decisions.md.
 
 from __future__ import annotations
 
-# numba: compiled kernels cached on disk; no fastmath anywhere (it would make the error bound and the
-# output bytes unreproducible)
-NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False)
 # parallel counting sorts and scans work in this many fixed slices: the same output on any thread count
 FILL_CHUNKS = 8
 

@@ -1,7 +1,7 @@
 """LAS and LAZ point clouds, chunk by chunk.
 
 laspy reads the file's records a chunk at a time (a LAZ file's chunks are
-decompressed on every core by lazrs); one numba kernel turns each chunk's
+decompressed on every core by lazrs); one compiled kernel turns each chunk's
 integer X, Y, Z into coordinates (``X * scale + offset``, the double laspy's
 own scaling makes) written straight to their place in the output, so the
 records never sit in memory whole and no scaled copy is made per field.
@@ -9,10 +9,11 @@ records never sit in memory whole and no scaled copy is made per field.
 
 import re
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import LAS_CHUNK_POINTS, NUMBA_OPTS
+from ..core.tolerances import LAS_CHUNK_POINTS
 from ..errors import InputError
 
 LINEAR_UNITS = {9001: "metre", 9002: "foot", 9003: "US survey foot", 9030: "nautical mile", 9036: "kilometre"}
@@ -33,18 +34,25 @@ def las_units(header):
         if wkt:
             units = re.findall(r'UNIT\["([^"]+)"', wkt)
             if units:
-                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(
-                    units[-1].lower(), units[-1]
-                )
+                unit = units[len(units) - 1]
+                return {"meter": "metre", "feet": "foot", "us_survey_foot": "US survey foot"}.get(unit.lower(), unit)
     return None
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def scale_into(ix, iy, iz, scales, offsets, out):
+@cython.ccall
+def scale_into(
+    ix: cython.const[cython.int][:],
+    iy: cython.const[cython.int][:],
+    iz: cython.const[cython.int][:],
+    scales: cython.double[::1],
+    offsets: cython.double[::1],
+    out: cython.double[:, ::1],
+) -> cython.void:
     """out[i] = (ix[i], iy[i], iz[i]) * scales + offsets: the records' integer coordinates as doubles."""
     sx, sy, sz = scales[0], scales[1], scales[2]
     ox, oy, oz = offsets[0], offsets[1], offsets[2]
-    for i in prange(ix.shape[0]):
+    i: cython.Py_ssize_t
+    for i in prange(ix.shape[0], nogil=True, schedule="static"):
         out[i, 0] = ix[i] * sx + ox
         out[i, 1] = iy[i] * sy + oy
         out[i, 2] = iz[i] * sz + oz
@@ -81,7 +89,10 @@ def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all", into=No
             for p in f.chunk_iterator(size):
                 n += len(p)
                 keep = _keep(p, classes, returns)
-                ix, iy, iz = (p.array[d] if keep is None else p.array[d][keep] for d in ("X", "Y", "Z"))
+                arr = p.array
+                ix, iy, iz = arr["X"], arr["Y"], arr["Z"]
+                if keep is not None:
+                    ix, iy, iz = ix[keep], iy[keep], iz[keep]
                 if into is None:
                     xyz = np.empty((len(ix), 3))
                 elif k + len(ix) > len(into):

@@ -150,7 +150,7 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
         raise InputError(f"{path}: --classes and --returns apply to LAS/LAZ files only, this is {kind.upper()}")
     meta = {"format": kind, "units": None}
     if kind == "las":
-        from .las import read_las  # numba: loaded only for LAS/LAZ
+        from .las import read_las  # laspy: loaded only for LAS/LAZ
 
         pts = read_las(path, classes, returns, meta)
     elif kind in ("png", "tiff"):

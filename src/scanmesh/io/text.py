@@ -1,5 +1,5 @@
 """Text clouds (XYZ/TXT/CSV/ASC): the layout of the file (header, delimiter, columns), then the
-numba parser of text_parse.py, or numpy's loadtxt for whatever it cannot read the same way."""
+compiled parser of text_parse.py, or numpy's loadtxt for whatever it cannot read the same way."""
 
 from __future__ import annotations
 

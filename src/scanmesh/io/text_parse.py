@@ -1,7 +1,7 @@
 """The text parser: numbers of XYZ, TXT, CSV and ASC files at disk speed.
 
 The file is mapped and cut at line ends into TEXT_CHUNKS pieces, parsed in
-parallel by one numba kernel; each piece's rows land at their place in the
+parallel by one compiled kernel; each piece's rows land at their place in the
 output, so the rows keep the file's order whatever the number of threads.
 A plain line (numbers of at most 15 digits on Clinger's path, blanks, the
 delimiter, CR LF) is read in one pass (``_fast_line``: about half the time
@@ -25,17 +25,27 @@ control characters) sends the file to ``np.loadtxt``, so the refusals stay
 loadtxt's, word for word.
 """
 
-import math
 import mmap
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import DD_ERROR_REL, NUMBA_OPTS, TEXT_CHUNK_BYTES, TEXT_CHUNKS, TEXT_SLOW_TOKENS
+from ..core.tolerances import DD_ERROR_REL, TEXT_CHUNK_BYTES, TEXT_CHUNKS, TEXT_SLOW_TOKENS
+
+if cython.compiled:
+    from cython.cimports.libc.math import NAN, fabs, frexp, ldexp
+else:
+    from math import fabs, frexp, ldexp
+    from math import nan as NAN
+
+    import numpy as _np
 
 _SLOW_CHARS = frozenset("0123456789+-.eEnNaAiIfFtTyY")
 
 OK, FAIL = 0, 1
+_OK = cython.declare(cython.int, OK)
+_FAIL = cython.declare(cython.int, FAIL)
 
 # delimiters whose lines the one-pass _fast_line leaves to the careful path: blanks (it skips them
 # around fields), bytes of a number (it would read them as one) and comment starts (they end the
@@ -45,6 +55,13 @@ FAST_DELIM_REFUSED = " \t+-.0123456789eE#/"
 # 10^e for e in [P10_MIN, P10_MAX] as double-doubles (hi, lo), hi + lo within 2^-106 of 10^e; both
 # parts stay normal doubles over this range, and the exact powers 10^0..10^22 have lo = 0
 P10_MIN, P10_MAX = -290, 290
+_P10_MIN = cython.declare(cython.int, P10_MIN)
+_P10_MAX = cython.declare(cython.int, P10_MAX)
+_DD_ERROR_REL = cython.declare(cython.double, DD_ERROR_REL)
+_TWO53 = cython.declare(cython.ulonglong, 2**53)
+
+Bytes = cython.typedef(cython.const[cython.uchar][::1])  # the file's bytes (a read-only map)
+Table = cython.typedef(cython.const[cython.double][:, ::1])
 
 
 def _pow10_table():
@@ -61,54 +78,81 @@ def _pow10_table():
 P10 = _pow10_table()
 
 
-@njit(**NUMBA_OPTS)
-def _split(a):
-    """Veltkamp's split of a into two halves of 26 bits (no fma in numba)."""
-    c = 134217729.0 * a  # 2^27 + 1
-    hi = c - (c - a)
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _split(a: cython.double) -> tuple[cython.double, cython.double]:
+    """Veltkamp's split of a into two halves of 26 bits (no fused multiply-add: built without)."""
+    c: cython.double = 134217729.0 * a  # 2^27 + 1
+    hi: cython.double = c - (c - a)
     return hi, a - hi
 
 
-@njit(**NUMBA_OPTS)
-def _dd_decimal(m, e10, p10):
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _u64_to_double(m: cython.ulonglong) -> cython.double:
+    if not cython.compiled:
+        return float(_np.float64(_np.uint64(m)))  # uncompiled, as the C conversion rounds
+    return cython.cast(cython.double, m)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _dd_decimal(m: cython.ulonglong, e10: cython.int, p10: Table) -> tuple[cython.double, cython.bint]:
     """m x 10^e10 (m < 10^19, e10 in the table) correctly rounded, and whether the rounding is certain."""
-    hi = np.float64(m)
-    lo = np.float64(np.int64(m - np.uint64(hi)))  # exact: |m - hi| < 2^11
-    ph, pl = p10[e10 - P10_MIN, 0], p10[e10 - P10_MIN, 1]
-    p = hi * ph
+    hi: cython.double = _u64_to_double(m)
+    # exact: |m - hi| < 2^11 (hi <= 10^19 < 2^64 converts back exactly; the difference may wrap below 0)
+    lo: cython.double = cython.cast(cython.double, cython.cast(cython.longlong, m - cython.cast(cython.ulonglong, hi)))
+    ph: cython.double = p10[e10 - _P10_MIN, 0]
+    pl: cython.double = p10[e10 - _P10_MIN, 1]
+    p: cython.double = hi * ph
     ah, al = _split(hi)
     bh, bl = _split(ph)
-    perr = ((ah * bh - p) + ah * bl + al * bh) + al * bl  # hi * ph = p + perr exactly (Dekker)
-    q = perr + (hi * pl + lo * ph)
-    r = p + q
-    t = q - (r - p)  # r + t = p + q exactly (|p| >= |q|)
-    if not (2.0**-1000 < r < 2.0**1000):
+    perr: cython.double = ((ah * bh - p) + ah * bl + al * bh) + al * bl  # hi * ph = p + perr exactly (Dekker)
+    q: cython.double = perr + (hi * pl + lo * ph)
+    r: cython.double = p + q
+    t: cython.double = q - (r - p)  # r + t = p + q exactly (|p| >= |q|)
+    if not (ldexp(1.0, -1000) < r < ldexp(1.0, 1000)):
         return r, False  # subnormal, huge or not finite: float decides
-    f, ex = math.frexp(r)
-    half = 2.0 ** (ex - 54)  # half a unit in the last place of r
+    ex: cython.int = 0
+    if cython.compiled:
+        f: cython.double = frexp(r, cython.address(ex))
+    else:
+        f, ex = frexp(r)
+    half: cython.double = ldexp(1.0, ex - 54)  # half a unit in the last place of r
     if t < 0.0 and f == 0.5:
         half *= 0.5  # below a power of two the doubles are twice as dense
-    return r, abs(t) + DD_ERROR_REL * r < half
+    return r, fabs(t) + _DD_ERROR_REL * r < half
 
 
-@njit(**NUMBA_OPTS)
-def _sign(buf, i, e):
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _sign(buf: Bytes, i: cython.Py_ssize_t, e: cython.Py_ssize_t) -> tuple[cython.bint, cython.Py_ssize_t]:
     """Whether buf[i] is a minus sign, and where the digits start (past a + or a -)."""
     if i < e and (buf[i] == 43 or buf[i] == 45):
         return buf[i] == 45, i + 1
     return False, i
 
 
-@njit(**NUMBA_OPTS)
-def _number(buf, s, e, p10):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _number(buf: Bytes, s: cython.Py_ssize_t, e: cython.Py_ssize_t, p10: Table) -> tuple[cython.double, cython.int]:
     """(value, 0) for the token buf[s:e] on the fast path; (nan, 1) when it is for ``float``, (nan, 2)
     when it cannot be a number."""
     neg, i = _sign(buf, s, e)
-    m = np.uint64(0)
-    nd = 0
-    e10 = 0
-    digits = False
-    dot = False
+    m: cython.ulonglong = 0
+    nd: cython.int = 0
+    e10: cython.int = 0
+    digits: cython.bint = False
+    dot: cython.bint = False
+    d: cython.int
     while i < e:
         if buf[i] == 46 and not dot:  # the one decimal point
             dot = True
@@ -120,41 +164,57 @@ def _number(buf, s, e, p10):
         digits = True
         if m > 0 or d > 0:  # leading zeros are not significant digits
             if nd >= 19:
-                return np.nan, 1
-            m = m * np.uint64(10) + np.uint64(d)
+                return NAN, 1
+            m = m * 10 + d
             nd += 1
         if dot:
             e10 -= 1
         i += 1
     if not digits:
-        return np.nan, 1  # nan, inf, or not a number: float decides
+        return NAN, 1  # nan, inf, or not a number: float decides
     if i < e and (buf[i] == 101 or buf[i] == 69):  # e E
         eneg, i = _sign(buf, i + 1, e)
         if not (i < e and 48 <= buf[i] <= 57):
-            return np.nan, 2
-        x = 0
+            return NAN, 2
+        x: cython.int = 0
         while i < e and 48 <= buf[i] <= 57:
             if x < 100000:
                 x = x * 10 + (buf[i] - 48)
             i += 1
         e10 += -x if eneg else x
     if i != e:
-        return np.nan, 2
+        return NAN, 2
     if m == 0:
-        return -0.0 if neg else 0.0, 0
-    if m <= np.uint64(2**53) and -22 <= e10 <= 22:  # Clinger: one correctly rounded operation
-        v = np.float64(m) * p10[e10 - P10_MIN, 0] if e10 >= 0 else np.float64(m) / p10[-e10 - P10_MIN, 0]
-        return -v if neg else v, 0
-    if not P10_MIN <= e10 <= P10_MAX:
-        return np.nan, 1
+        return (-1.0 if neg else 1.0) * 0.0, 0  # -0.0 for a minus sign
+    v: cython.double
+    if m <= _TWO53 and -22 <= e10 <= 22:  # Clinger: one correctly rounded operation
+        if e10 >= 0:
+            v = _u64_to_double(m) * p10[e10 - _P10_MIN, 0]
+        else:
+            v = _u64_to_double(m) / p10[-e10 - _P10_MIN, 0]
+        return (-v if neg else v), 0
+    if not _P10_MIN <= e10 <= _P10_MAX:
+        return NAN, 1
     v, certain = _dd_decimal(m, e10, p10)
     if not certain:
-        return np.nan, 1
-    return -v if neg else v, 0
+        return NAN, 1
+    return (-v if neg else v), 0
 
 
-@njit(**NUMBA_OPTS)
-def _take(buf, s, e, k, flat, slow, c, ns, p10):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _take(
+    buf: Bytes,
+    s: cython.Py_ssize_t,
+    e: cython.Py_ssize_t,
+    k: cython.Py_ssize_t,
+    flat: cython.double[::1],
+    slow: cython.longlong[:, :, ::1],
+    c: cython.Py_ssize_t,
+    ns: cython.Py_ssize_t,
+    p10: Table,
+) -> cython.Py_ssize_t:
     """The token buf[s:e] into flat[k], or (for ``float``) into piece c's slow list; returns the slow
     count, -1 when the token cannot be a number or the list is full."""
     v, code = _number(buf, s, e, p10)
@@ -169,63 +229,86 @@ def _take(buf, s, e, k, flat, slow, c, ns, p10):
     return ns
 
 
-@njit(**NUMBA_OPTS)
-def _is_space(c):
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _is_space(c: cython.uchar) -> cython.bint:
     return c == 32 or c == 9
 
 
-@njit(**NUMBA_OPTS)
-def _fast_number(buf, p, end, p10):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _fast_number(
+    buf: Bytes, p: cython.Py_ssize_t, end: cython.Py_ssize_t, p10: Table
+) -> tuple[cython.double, cython.Py_ssize_t]:
     """The plain decimal at buf[p:] (sign, at most 15 digits, one point, an exponent that keeps it on
     Clinger's path) in one pass, as _number computes it: (value, end of the token), or (nan, -1)
     for anything else (the line is then left to _parse_piece's careful path)."""
     neg, p = _sign(buf, p, end)
-    m = 0
-    s = p
-    while p < end and 48 <= buf[p] <= 57:  # the integer part
-        m = m * 10 + (np.int64(buf[p]) - 48)
+    m: cython.longlong = 0
+    s: cython.Py_ssize_t = p
+    while p < end and 48 <= buf[p] <= 57:  # the integer part (m may wrap past 15 digits: refused below)
+        m = cython.cast(cython.longlong, cython.cast(cython.ulonglong, m) * 10 + (buf[p] - 48))
         p += 1
-    nd = p - s
-    e10 = 0
+    nd: cython.Py_ssize_t = p - s
+    e10: cython.Py_ssize_t = 0
     if p < end and buf[p] == 46:  # the decimal point
         p += 1
         s = p
         while p < end and 48 <= buf[p] <= 57:
-            m = m * 10 + (np.int64(buf[p]) - 48)
+            m = cython.cast(cython.longlong, cython.cast(cython.ulonglong, m) * 10 + (buf[p] - 48))
             p += 1
         e10 = s - p
         nd -= e10
     if nd == 0 or nd > 15:  # no digit, or perhaps more than 15 significant ones (m may have wrapped)
-        return np.nan, -1
+        return NAN, -1
     if p < end and (buf[p] == 101 or buf[p] == 69):  # e E
         eneg, p = _sign(buf, p + 1, end)
-        x = 0
-        nx = 0
+        x: cython.Py_ssize_t = 0
+        nx: cython.int = 0
         while p < end and 48 <= buf[p] <= 57 and nx < 4:
-            x = x * 10 + (np.int64(buf[p]) - 48)
+            x = x * 10 + (buf[p] - 48)
             nx += 1
             p += 1
         if nx == 0 or nx == 4:
-            return np.nan, -1
+            return NAN, -1
         e10 += -x if eneg else x
     if m == 0:
-        return -0.0 if neg else 0.0, p
+        return (-1.0 if neg else 1.0) * 0.0, p  # -0.0 for a minus sign
     if not -22 <= e10 <= 22:
-        return np.nan, -1
-    v = np.float64(m) * p10[e10 - P10_MIN, 0] if e10 >= 0 else np.float64(m) / p10[-e10 - P10_MIN, 0]
-    return -v if neg else v, p
+        return NAN, -1
+    v: cython.double
+    if e10 >= 0:
+        v = cython.cast(cython.double, m) * p10[e10 - _P10_MIN, 0]
+    else:
+        v = cython.cast(cython.double, m) / p10[-e10 - _P10_MIN, 0]
+    return (-v if neg else v), p
 
 
-@njit(**NUMBA_OPTS)
-def _fast_line(buf, pos, end, delim, which, flat, row, p10):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _fast_line(
+    buf: Bytes,
+    pos: cython.Py_ssize_t,
+    end: cython.Py_ssize_t,
+    delim: cython.int,
+    which: cython.longlong[::1],
+    flat: cython.double[::1],
+    row: cython.Py_ssize_t,
+    p10: Table,
+) -> cython.Py_ssize_t:
     """The line at buf[pos:] in one pass when it is plain (numbers, blanks, ``delim``, CR LF): its
     needed fields into flat[3 * row:], and where the next line starts; -1 (flat untouched where it
     matters: the careful path writes the row again) for any other line: a comment, a blank line,
     a short row, a byte or a number the fast pass does not take."""
-    need = which.shape[0]
-    field = 0
-    got = 0
-    p = pos
+    need: cython.Py_ssize_t = which.shape[0]
+    field: cython.Py_ssize_t = 0
+    got: cython.int = 0
+    p: cython.Py_ssize_t = pos
+    b: cython.int
     while True:
         while p < end and (buf[p] == 32 or buf[p] == 9):
             p += 1
@@ -267,15 +350,31 @@ def _fast_line(buf, pos, end, delim, which, flat, row, p10):
     return -1
 
 
-@njit(**NUMBA_OPTS)
-def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _parse_piece(
+    buf: Bytes,
+    start: cython.Py_ssize_t,
+    end: cython.Py_ssize_t,
+    delim: cython.int,
+    which: cython.longlong[::1],
+    flat: cython.double[::1],
+    row0: cython.Py_ssize_t,
+    slow: cython.longlong[:, :, ::1],
+    c: cython.Py_ssize_t,
+    p10: Table,
+    fast: cython.bint,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t, cython.int]:
     """Parse the lines of buf[start:end] into flat (rows of 3) from row row0; the tokens for ``float`` go to
     slow[c] as (start, end, flat index). Returns (rows, slow tokens, status). With ``fast``, each line is
     first offered to _fast_line, the careful path reading only the lines it declines."""
-    need = which.shape[0]
-    row = row0
-    ns = 0
-    pos = start
+    need: cython.Py_ssize_t = which.shape[0]
+    row: cython.Py_ssize_t = row0
+    ns: cython.Py_ssize_t = 0
+    pos: cython.Py_ssize_t = start
+    i: cython.Py_ssize_t
+    b: cython.int
     while pos < end:
         if fast:
             nxt = _fast_line(buf, pos, end, delim, which, flat, row, p10)
@@ -283,26 +382,26 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
                 row += 1
                 pos = nxt
                 continue
-        le = pos
+        le: cython.Py_ssize_t = pos
         while le < end and buf[le] != 10:
             le += 1
         nxt = le + 1
         if le > pos and buf[le - 1] == 13:  # CRLF
             le -= 1
-        ce = pos  # the comment starts at # or //
+        ce: cython.Py_ssize_t = pos  # the comment starts at # or //
         while ce < le:
             b = buf[ce]
             if b == 35 or (b == 47 and ce + 1 < le and buf[ce + 1] == 47):
                 break
             if b >= 128 or (b < 32 and b != 9):
-                return row - row0, ns, FAIL
+                return row - row0, ns, _FAIL
             ce += 1
         for i in range(ce, le):  # a comment is text too: loadtxt decodes it
             if buf[i] >= 128:
-                return row - row0, ns, FAIL
-        field = 0
-        got = 0
-        p = pos
+                return row - row0, ns, _FAIL
+        field: cython.Py_ssize_t = 0
+        got: cython.int = 0
+        p: cython.Py_ssize_t = pos
         if delim == 0:
             while True:
                 while p < ce and _is_space(buf[p]):
@@ -315,7 +414,7 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
                 if field < need and which[field] >= 0:
                     ns = _take(buf, s, p, row * 3 + which[field], flat, slow, c, ns, p10)
                     if ns < 0:
-                        return row - row0, 0, FAIL
+                        return row - row0, 0, _FAIL
                     got += 1
                 field += 1
             if field == 0:
@@ -329,7 +428,8 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
                 s = p
                 while p < ce and buf[p] != delim:
                     p += 1
-                f0, f1 = s, p
+                f0: cython.Py_ssize_t = s
+                f1: cython.Py_ssize_t = p
                 while f0 < f1 and _is_space(buf[f0]):
                     f0 += 1
                 while f1 > f0 and _is_space(buf[f1 - 1]):
@@ -337,41 +437,59 @@ def _parse_piece(buf, start, end, delim, which, flat, row0, slow, c, p10, fast):
                 if field < need and which[field] >= 0:
                     ns = _take(buf, f0, f1, row * 3 + which[field], flat, slow, c, ns, p10) if f1 > f0 else -1
                     if ns < 0:
-                        return row - row0, 0, FAIL
+                        return row - row0, 0, _FAIL
                     got += 1
                 field += 1
                 if p >= ce:
                     break
                 p += 1  # past the delimiter
         if got < 3:
-            return row - row0, ns, FAIL
+            return row - row0, ns, _FAIL
         row += 1
         pos = nxt
-    return row - row0, ns, OK
+    return row - row0, ns, _OK
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _count_lines(buf, cuts, counts):
-    for c in prange(cuts.shape[0] - 1):
-        n = 0
+@cython.ccall
+def _count_lines(buf: Bytes, cuts: cython.longlong[::1], counts: cython.longlong[::1]) -> cython.void:
+    c: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    for c in prange(cuts.shape[0] - 1, nogil=True, schedule="static"):
+        n: cython.Py_ssize_t = 0
         for i in range(cuts[c], cuts[c + 1]):
             if buf[i] == 10:
-                n += 1
+                n = n + 1
         counts[c] = n + 1
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _parse_all(buf, cuts, first, delim, which, flat, rows, nslow, status, slow, p10, fast):
-    for c in prange(cuts.shape[0] - 1):
+@cython.ccall
+def _parse_all(
+    buf: Bytes,
+    cuts: cython.longlong[::1],
+    first: cython.longlong[::1],
+    delim: cython.int,
+    which: cython.longlong[::1],
+    flat: cython.double[::1],
+    rows: cython.longlong[::1],
+    nslow: cython.longlong[::1],
+    status: cython.longlong[::1],
+    slow: cython.longlong[:, :, ::1],
+    p10: Table,
+    fast: cython.bint,
+) -> cython.void:
+    c: cython.Py_ssize_t
+    for c in prange(cuts.shape[0] - 1, nogil=True, schedule="dynamic"):
         rows[c], nslow[c], status[c] = _parse_piece(
             buf, cuts[c], cuts[c + 1], delim, which, flat, first[c], slow, c, p10, fast
         )
 
 
-@njit(**NUMBA_OPTS)
-def _pack(out, first, rows):
+@cython.ccall
+def _pack(out: cython.double[:, ::1], first: cython.longlong[::1], rows: cython.longlong[::1]) -> cython.Py_ssize_t:
     """Move each piece's rows down to follow the previous piece's (in place, in order)."""
-    k = 0
+    k: cython.Py_ssize_t = 0
+    c: cython.Py_ssize_t
+    r: cython.Py_ssize_t
     for c in range(first.shape[0]):
         for r in range(first[c], first[c] + rows[c]):
             if k != r:
@@ -433,15 +551,16 @@ def _parse_range(mm, start, n, delim, cols, fast=True):
     ``fast=False`` reads every line the careful way (the tests compare the two)."""
     buf = np.frombuffer(mm, np.uint8)
     k = int(max(1, min(TEXT_CHUNKS, (n - start) // TEXT_CHUNK_BYTES)))
-    cuts = [start]
+    cuts, last = [start], start
     for c in range(1, k):
-        i = mm.find(b"\n", max(cuts[-1], start + (n - start) * c // k), n)
-        cuts.append(n if i < 0 else i + 1)
+        i = mm.find(b"\n", max(last, start + (n - start) * c // k), n)
+        last = n if i < 0 else i + 1
+        cuts.append(last)
     cuts.append(n)
     cuts = np.array(cuts, np.int64)
     counts = np.empty(k, np.int64)
     _count_lines(buf, cuts, counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    first = np.concatenate([[0], np.cumsum(counts)[: k - 1]]).astype(np.int64)
     which = np.full(max(cols) + 1, -1, np.int64)
     for j, col in enumerate(cols):
         which[col] = j

@@ -9,7 +9,7 @@ measured:
 
 - counts: facets, unique vertices, boundary and non-manifold edges;
 - accuracy: every point whose XY falls in a facet is located over a bucket
-  grid (numba, parallel) and its vertical distance to the facet's plane
+  grid (compiled, parallel) and its vertical distance to the facet's plane
   taken: max, RMS, the worst point, covered fraction, points over precision;
 - validity: XY overlaps between facets, T-junctions, degenerate facets,
   facets facing down, stored normals that disagree with the vertex order;

@@ -2,37 +2,74 @@
 
 from __future__ import annotations
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import ERROR_CHUNKS, INSIDE_REL, NUMBA_OPTS, OVERREACH_CELL
-from .locate import _cell, facet_table
+from ..core.tolerances import ERROR_CHUNKS, INSIDE_REL, OVERREACH_CELL
+from .locate import facet_table
+
+if cython.compiled:
+    from cython.cimports.libc.math import fabs, floor
+    from cython.cimports.scanmesh.referee.locate import _cell
+else:
+    from math import fabs, floor
+
+    from .locate import _cell
+
+_INSIDE_REL = cython.declare(cython.double, INSIDE_REL)
 
 
-@njit(**NUMBA_OPTS)
 def bucket_points(x, y, x0, y0, w, nx, ny):
+    """The points by cell (CSR: ``items[count[c]:count[c + 1]]``) over an nx x ny grid."""
+    cell = np.empty(len(x), np.int64)
+    _cells(x, y, x0, y0, w, nx, ny, cell)
     count = np.zeros(nx * ny + 1, np.int64)
-    for p in range(x.shape[0]):
-        count[_cell(y[p], y0, w, ny) * nx + _cell(x[p], x0, w, nx) + 1] += 1
-    for c in range(nx * ny):
-        count[c + 1] += count[c]
-    items = np.empty(x.shape[0], np.int64)
-    fill = count[:-1].copy()
-    for p in range(x.shape[0]):
-        c = _cell(y[p], y0, w, ny) * nx + _cell(x[p], x0, w, nx)
-        items[fill[c]] = p
-        fill[c] += 1
-    return count, items
+    count[1:] = np.cumsum(np.bincount(cell, minlength=nx * ny))
+    return count, np.argsort(cell, kind="stable").astype(np.int64)
 
 
-@njit(parallel=True, **NUMBA_OPTS)
+@cython.ccall
+def _cells(
+    x: cython.double[::1],
+    y: cython.double[::1],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out: cython.longlong[::1],
+) -> cython.void:
+    p: cython.Py_ssize_t
+    with cython.nogil:
+        for p in range(x.shape[0]):
+            out[p] = _cell(y[p], y0, w, ny) * nx + _cell(x[p], x0, w, nx)
+
+
 def occupancy(pts, centre, x0, y0, w, nx, ny, out):
-    """Mark the cells of an nx x ny grid that hold at least one point."""
-    for p in prange(pts.shape[0]):
-        x = pts[p, 0] - centre[0]
-        y = pts[p, 1] - centre[1]
-        i = int(np.floor((x - x0) / w))
-        j = int(np.floor((y - y0) / w))
+    """Mark the cells of an nx x ny grid that hold at least one point (out: bool)."""
+    _occupancy(pts, np.asarray(centre, np.float64), x0, y0, w, nx, ny, out.view(np.uint8))
+
+
+@cython.ccall
+def _occupancy(
+    pts: cython.const[cython.double][:, :],
+    centre: cython.const[cython.double][:],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out: cython.uchar[::1],
+) -> cython.void:
+    p: cython.Py_ssize_t
+    cx: cython.double = centre[0]
+    cy: cython.double = centre[1]
+    for p in prange(pts.shape[0], nogil=True, schedule="static"):
+        x = pts[p, 0] - cx
+        y = pts[p, 1] - cy
+        i = cython.cast(cython.Py_ssize_t, floor((x - x0) / w))
+        j = cython.cast(cython.Py_ssize_t, floor((y - y0) / w))
         if 0 <= i < nx and 0 <= j < ny:
             out[j * nx + i] = True
 
@@ -74,21 +111,44 @@ def boundary_loops(verts, tri):
     return [(float(-a), float(-4 * a / p), float(p)) for a, p in zip(area[holes], perim[holes], strict=False)]
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def error_summary(owner, err, precision):
     """How many points are covered (owner >= 0), the first index of the largest |err| (err is 0 where
     uncovered), that |err|, the sum of err^2, and how many |err| exceed ``precision``: one pass in
     ERROR_CHUNKS slices on the cores, combined in order (no |err| array of the cloud's size)."""
-    n = err.shape[0]
-    step = (n + ERROR_CHUNKS - 1) // ERROR_CHUNKS
     cov = np.zeros(ERROR_CHUNKS, np.int64)
     arg = np.zeros(ERROR_CHUNKS, np.int64)
     top = np.full(ERROR_CHUNKS, -1.0)
     sq = np.zeros(ERROR_CHUNKS)
     over = np.zeros(ERROR_CHUNKS, np.int64)
-    for c in prange(ERROR_CHUNKS):
+    _error_chunks(
+        np.ascontiguousarray(owner, np.int64), np.ascontiguousarray(err, np.float64), precision, cov, arg, top, sq, over
+    )
+    worst, best = 0, -1.0
+    for c in range(ERROR_CHUNKS):
+        if top[c] > best:
+            best, worst = top[c], arg[c]
+    return int(cov.sum()), int(worst), max(float(best), 0.0), float(sq.sum()), int(over.sum())
+
+
+@cython.ccall
+def _error_chunks(
+    owner: cython.longlong[::1],
+    err: cython.double[::1],
+    precision: cython.double,
+    cov: cython.longlong[::1],
+    arg: cython.longlong[::1],
+    top: cython.double[::1],
+    sq: cython.double[::1],
+    over: cython.longlong[::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = err.shape[0]
+    chunks: cython.Py_ssize_t = cov.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    for c in prange(chunks, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
-            e = abs(err[p])  # 0 where uncovered
+            e = fabs(err[p])  # 0 where uncovered
             if owner[p] >= 0:
                 cov[c] += 1
                 sq[c] += err[p] * err[p]
@@ -96,26 +156,31 @@ def error_summary(owner, err, precision):
                 over[c] += 1
             if e > top[c]:
                 top[c], arg[c] = e, p
-    worst, best = 0, -1.0
-    for c in range(ERROR_CHUNKS):
-        if top[c] > best:
-            best, worst = top[c], arg[c]
-    return cov.sum(), worst, max(best, 0.0), sq.sum(), over.sum()
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def xy_extent(cloud):
     """(x range, y range) of the cloud, in slices on the cores (min and max are exact)."""
-    n = cloud.shape[0]
-    step = (n + ERROR_CHUNKS - 1) // ERROR_CHUNKS
     lo = np.full((ERROR_CHUNKS, 2), np.inf)
     hi = np.full((ERROR_CHUNKS, 2), -np.inf)
-    for c in prange(ERROR_CHUNKS):
+    _xy_extent(cloud, lo, hi)
+    return hi[:, 0].max() - lo[:, 0].min(), hi[:, 1].max() - lo[:, 1].min()
+
+
+@cython.ccall
+def _xy_extent(
+    cloud: cython.const[cython.double][:, :], lo: cython.double[:, ::1], hi: cython.double[:, ::1]
+) -> cython.void:
+    n: cython.Py_ssize_t = cloud.shape[0]
+    chunks: cython.Py_ssize_t = lo.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    k: cython.int
+    for c in prange(chunks, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
             for k in range(2):
                 lo[c, k] = min(lo[c, k], cloud[p, k])
                 hi[c, k] = max(hi[c, k], cloud[p, k])
-    return hi[:, 0].max() - lo[:, 0].min(), hi[:, 1].max() - lo[:, 1].min()
 
 
 def overreach(v, tri, cloud, centre):
@@ -137,28 +202,59 @@ def overreach(v, tri, cloud, centre):
     return float((in_mesh & ~occ).sum() / max(in_mesh.sum(), 1))
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def centres_in_mesh(ftab, x0, y0, w, nx, ny, out):
     """Mark the cells of an nx x ny grid whose centre lies in a facet: each facet tests the centres
     in its box (a cell wider, for the slack) by _locate_points' own test, so the same cells as
     locating every centre, without a point array of the grid (3 M centres for 25 M points)."""
-    for t in prange(ftab.shape[0]):
-        ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
-        wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
-        if den == 0.0:
-            continue
-        i0 = max(int(np.floor((ax + min(0.0, ux, wx) - x0) / w)) - 1, 0)
-        i1 = min(int(np.floor((ax + max(0.0, ux, wx) - x0) / w)) + 1, nx - 1)
-        j0 = max(int(np.floor((ay + min(0.0, uy, wy) - y0) / w)) - 1, 0)
-        j1 = min(int(np.floor((ay + max(0.0, uy, wy) - y0) / w)) + 1, ny - 1)
-        for j in range(j0, j1 + 1):
-            y = y0 + (j + 0.5) * w
-            for i in range(i0, i1 + 1):
-                if out[j * nx + i]:
-                    continue
-                qx, qy = (x0 + (i + 0.5) * w) - ax, y - ay
-                l1 = (qx * wy - qy * wx) / den
-                l2 = (ux * qy - uy * qx) / den
-                l0 = 1.0 - l1 - l2
-                if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
-                    out[j * nx + i] = True
+    _centres_in_mesh(ftab, x0, y0, w, nx, ny, out.view(np.uint8))
+
+
+@cython.ccall
+def _centres_in_mesh(
+    ftab: cython.double[:, ::1],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out: cython.uchar[::1],
+) -> cython.void:
+    t: cython.Py_ssize_t
+    for t in prange(ftab.shape[0], nogil=True, schedule="dynamic", chunksize=256):
+        _centres_of(t, ftab, x0, y0, w, nx, ny, out)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _centres_of(
+    t: cython.Py_ssize_t,
+    ftab: cython.double[:, ::1],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out: cython.uchar[::1],
+) -> cython.void:
+    ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
+    wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
+    if den == 0.0:
+        return
+    i0 = max(cython.cast(cython.Py_ssize_t, floor((ax + min(0.0, ux, wx) - x0) / w)) - 1, 0)
+    i1 = min(cython.cast(cython.Py_ssize_t, floor((ax + max(0.0, ux, wx) - x0) / w)) + 1, nx - 1)
+    j0 = max(cython.cast(cython.Py_ssize_t, floor((ay + min(0.0, uy, wy) - y0) / w)) - 1, 0)
+    j1 = min(cython.cast(cython.Py_ssize_t, floor((ay + max(0.0, uy, wy) - y0) / w)) + 1, ny - 1)
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    for j in range(j0, j1 + 1):
+        y = y0 + (j + 0.5) * w
+        for i in range(i0, i1 + 1):
+            if out[j * nx + i]:
+                continue
+            qx, qy = (x0 + (i + 0.5) * w) - ax, y - ay
+            l1 = (qx * wy - qy * wx) / den
+            l2 = (ux * qy - uy * qx) / den
+            l0 = 1.0 - l1 - l2
+            if l0 >= -_INSIDE_REL and l1 >= -_INSIDE_REL and l2 >= -_INSIDE_REL:
+                out[j * nx + i] = True

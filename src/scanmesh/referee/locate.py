@@ -5,43 +5,100 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import INSIDE_REL, NUMBA_OPTS
+from ..core.tolerances import INSIDE_REL
+
+if cython.compiled:
+    from cython.cimports.libc.math import fabs
+else:
+    from math import fabs
+
+_INSIDE_REL = cython.declare(cython.double, INSIDE_REL)
 
 
-@njit(**NUMBA_OPTS)
 def _bucket_facets(vx, vy, tri, x0, y0, w, nx, ny):
     """Facet indices per bucket (CSR) over an nx x ny grid, by facet bounding box."""
-    nt = tri.shape[0]
     count = np.zeros(nx * ny + 1, np.int64)
-    for t in range(nt):
-        i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                count[j * nx + i + 1] += 1
-    for c in range(nx * ny):
-        count[c + 1] += count[c]
-    items = np.empty(count[-1], np.int64)
-    fill = count[:-1].copy()
-    for t in range(nt):
-        i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                items[fill[j * nx + i]] = t
-                fill[j * nx + i] += 1
+    _count_facets(vx, vy, tri, x0, y0, w, nx, ny, count)
+    np.cumsum(count, out=count)
+    items = np.empty(count[nx * ny], np.int64)
+    _fill_facets(vx, vy, tri, x0, y0, w, nx, ny, count[: nx * ny].copy(), items)
     return count, items
 
 
-@njit(**NUMBA_OPTS)
-def _cell(v, lo, w, n):
-    i = int((v - lo) / w)
+@cython.ccall
+def _count_facets(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    tri: cython.longlong[:, :],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    count: cython.longlong[::1],
+) -> cython.void:
+    t: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    with cython.nogil:
+        for t in range(tri.shape[0]):
+            i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
+            for j in range(j0, j1 + 1):
+                for i in range(i0, i1 + 1):
+                    count[j * nx + i + 1] += 1
+
+
+@cython.ccall
+def _fill_facets(
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    tri: cython.longlong[:, :],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    fill: cython.longlong[::1],
+    items: cython.longlong[::1],
+) -> cython.void:
+    t: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    with cython.nogil:
+        for t in range(tri.shape[0]):
+            i0, i1, j0, j1 = _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny)
+            for j in range(j0, j1 + 1):
+                for i in range(i0, i1 + 1):
+                    items[fill[j * nx + i]] = t
+                    fill[j * nx + i] += 1
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _cell(v: cython.double, lo: cython.double, w: cython.double, n: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    i = cython.cast(cython.Py_ssize_t, (v - lo) / w)
     return min(max(i, 0), n - 1)
 
 
-@njit(**NUMBA_OPTS)
-def _bbox_cells(t, vx, vy, tri, x0, y0, w, nx, ny):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _bbox_cells(
+    t: cython.Py_ssize_t,
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    tri: cython.longlong[:, :],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+) -> tuple[cython.Py_ssize_t, cython.Py_ssize_t, cython.Py_ssize_t, cython.Py_ssize_t]:
     a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
     i0 = _cell(min(vx[a], vx[b], vx[c]), x0, w, nx)
     i1 = _cell(max(vx[a], vx[b], vx[c]), x0, w, nx)
@@ -61,44 +118,84 @@ def facet_table(vx, vy, tri):
     return f
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def locate_points(pts, centre, ftab, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri):
+@cython.ccall
+def locate_points(
+    pts: cython.const[cython.double][:, ::1],
+    centre: cython.const[cython.double][::1],
+    ftab: cython.double[:, ::1],
+    vz: cython.double[::1],
+    tri: cython.longlong[:, :],
+    start: cython.longlong[::1],
+    items: cython.longlong[::1],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out_err: cython.double[::1],
+    out_tri: cython.longlong[::1],
+) -> cython.void:
     """Signed vertical error z - mesh(x, y) of each point (rows of pts less centre),
     and the facet it lies in (-1: uncovered)."""
-    n = pts.shape[0]
-    for p in prange(n):
-        x = pts[p, 0] - centre[0]
-        y = pts[p, 1] - centre[1]
-        out_tri[p] = -1
-        out_err[p] = 0.0
-        if x < x0 or y < y0 or x > x0 + w * nx or y > y0 + w * ny:
+    n: cython.Py_ssize_t = pts.shape[0]
+    p: cython.Py_ssize_t
+    for p in prange(n, nogil=True, schedule="static"):
+        _locate_one(p, pts, centre, ftab, vz, tri, start, items, x0, y0, w, nx, ny, out_err, out_tri)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _locate_one(
+    p: cython.Py_ssize_t,
+    pts: cython.const[cython.double][:, ::1],
+    centre: cython.const[cython.double][::1],
+    ftab: cython.double[:, ::1],
+    vz: cython.double[::1],
+    tri: cython.longlong[:, :],
+    start: cython.longlong[::1],
+    items: cython.longlong[::1],
+    x0: cython.double,
+    y0: cython.double,
+    w: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    out_err: cython.double[::1],
+    out_tri: cython.longlong[::1],
+) -> cython.void:
+    x = pts[p, 0] - centre[0]
+    y = pts[p, 1] - centre[1]
+    out_tri[p] = -1
+    out_err[p] = 0.0
+    if x < x0 or y < y0 or x > x0 + w * nx or y > y0 + w * ny:
+        return
+    c = _cell(y, y0, w, ny) * nx + _cell(x, x0, w, nx)
+    q: cython.Py_ssize_t
+    for q in range(start[c], start[c + 1]):
+        t = items[q]
+        ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
+        wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
+        if den == 0.0:
             continue
-        c = _cell(y, y0, w, ny) * nx + _cell(x, x0, w, nx)
-        for q in range(start[c], start[c + 1]):
-            t = items[q]
-            ax, ay, ux, uy = ftab[t, 0], ftab[t, 1], ftab[t, 2], ftab[t, 3]
-            wx, wy, den = ftab[t, 4], ftab[t, 5], ftab[t, 6]
-            if den == 0.0:
+        qx, qy = x - ax, y - ay
+        s1 = qx * wy - qy * wx
+        s2 = ux * qy - uy * qx
+        # most facets of a bucket are far: refuse them on the products alone, a hair more
+        # loosely than the test below (so the divisions decide every close call as before)
+        slack = 1.000001 * _INSIDE_REL * fabs(den)
+        if den > 0.0:
+            if s1 < -slack or s2 < -slack or den - s1 - s2 < -slack:
                 continue
-            qx, qy = x - ax, y - ay
-            s1 = qx * wy - qy * wx
-            s2 = ux * qy - uy * qx
-            # most facets of a bucket are far: refuse them on the products alone, a hair more
-            # loosely than the test below (so the divisions decide every close call as before)
-            slack = 1.000001 * INSIDE_REL * abs(den)
-            if den > 0.0:
-                if s1 < -slack or s2 < -slack or den - s1 - s2 < -slack:
-                    continue
-            elif s1 > slack or s2 > slack or den - s1 - s2 > slack:
-                continue
-            l1 = s1 / den
-            l2 = s2 / den
-            l0 = 1.0 - l1 - l2
-            if l0 >= -INSIDE_REL and l1 >= -INSIDE_REL and l2 >= -INSIDE_REL:
-                a, b, d = tri[t, 0], tri[t, 1], tri[t, 2]
-                out_err[p] = (pts[p, 2] - centre[2]) - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
-                out_tri[p] = t
-                break
+        elif s1 > slack or s2 > slack or den - s1 - s2 > slack:
+            continue
+        l1 = s1 / den
+        l2 = s2 / den
+        l0 = 1.0 - l1 - l2
+        if l0 >= -_INSIDE_REL and l1 >= -_INSIDE_REL and l2 >= -_INSIDE_REL:
+            a, b, d = tri[t, 0], tri[t, 1], tri[t, 2]
+            out_err[p] = (pts[p, 2] - centre[2]) - (l0 * vz[a] + l1 * vz[b] + l2 * vz[d])
+            out_tri[p] = t
+            return
 
 
 def grid_for(xmin, ymin, xmax, ymax, n_items):

@@ -9,16 +9,26 @@ surfaces fitted to patches of neighbouring cells.
 
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import COARSE_CELL_POINTS, FILL_CHUNKS, NUMBA_OPTS, SPARSE_SAMPLE
+from ..core.tolerances import COARSE_CELL_POINTS, FILL_CHUNKS, SPARSE_SAMPLE
+
+if cython.compiled:
+    from cython.cimports.libc.math import fabs, sqrt
+else:
+    from math import fabs, sqrt
+
+index = cython.fused_type(cython.int, cython.longlong)  # point and cell indices: int32 unless past 2**31
 
 
-@njit(**NUMBA_OPTS)
-def cell_of(v, lo, width, n):
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def cell_of(v: cython.double, lo: cython.double, width: cython.double, n: cython.Py_ssize_t) -> cython.Py_ssize_t:
     """Index of the cell holding coordinate v (the last cell is closed)."""
-    i = int((v - lo) / width)
+    i = cython.cast(cython.Py_ssize_t, (v - lo) / width)
     if i < 0:
         return 0
     if i >= n:
@@ -26,16 +36,29 @@ def cell_of(v, lo, width, n):
     return i
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def bounds(cloud):
     """(min, max) of an (N, 3) cloud in one pass, in FILL_CHUNKS slices on the cores (numpy's axis-0
     reductions stride through it); min and max are exact, so any thread count gives the same."""
-    n = cloud.shape[0]
+    n = len(cloud)
     chunks = max(1, min(FILL_CHUNKS, n))
-    step = (n + chunks - 1) // chunks
-    lo = np.empty((chunks, 3))
-    hi = np.empty((chunks, 3))
-    for c in prange(chunks):
+    lo, hi = np.empty((chunks, 3)), np.empty((chunks, 3))
+    _bounds(np.asarray(cloud, np.float64), chunks, lo, hi)
+    return lo.min(axis=0), hi.max(axis=0)
+
+
+@cython.ccall
+def _bounds(
+    cloud: cython.const[cython.double][:, :],
+    chunks: cython.Py_ssize_t,
+    lo: cython.double[:, ::1],
+    hi: cython.double[:, ::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = cloud.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    k: cython.int
+    for c in prange(chunks, nogil=True, schedule="static"):
         a = min(n - 1, c * step)
         for k in range(3):
             lo[c, k] = cloud[a, k]
@@ -47,58 +70,90 @@ def bounds(cloud):
                     lo[c, k] = v
                 elif v > hi[c, k]:
                     hi[c, k] = v
-    out_lo = lo[0].copy()
-    out_hi = hi[0].copy()
-    for c in range(1, chunks):
-        for k in range(3):
-            out_lo[k] = min(out_lo[k], lo[c, k])
-            out_hi[k] = max(out_hi[k], hi[c, k])
-    return out_lo, out_hi
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def sort_plan(key, nkeys, chunks):
     """A counting sort of ``key`` (values in [0, nkeys); an item whose key is negative is left out) in
     ``chunks`` contiguous slices of the input, counted on the cores: (start, at), key k's items at
     [start[k], start[k + 1]) and slice c's first one at at[c, k], after the earlier slices' ones.
     Filling slice by slice from ``at`` keeps each key's items in input order whatever the number of
     threads."""
-    n = key.shape[0]
-    step = (n + chunks - 1) // chunks
     at = np.zeros((chunks, nkeys), np.int64)
-    for c in prange(chunks):
-        for p in range(c * step, min(n, (c + 1) * step)):
-            if key[p] >= 0:
-                at[c, key[p]] += 1
     start = np.zeros(nkeys + 1, np.int64)
-    s = 0
-    for k in range(nkeys):
-        start[k] = s
-        for c in range(chunks):
-            m = at[c, k]
-            at[c, k] = s
-            s += m
-    start[nkeys] = s
+    _sort_plan(key, nkeys, chunks, at, start)
     return start, at
 
 
-@njit(parallel=True, **NUMBA_OPTS)
+def _sort_plan(
+    key: cython.const[index][::1],
+    nkeys: cython.Py_ssize_t,
+    chunks: cython.Py_ssize_t,
+    at: cython.longlong[:, ::1],
+    start: cython.longlong[::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = key.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    k: cython.Py_ssize_t
+    for c in prange(chunks, nogil=True, schedule="static"):
+        for p in range(c * step, min(n, (c + 1) * step)):
+            if key[p] >= 0:
+                at[c, key[p]] += 1
+    s: cython.longlong = 0
+    with cython.nogil:
+        for k in range(nkeys):
+            start[k] = s
+            for c in range(chunks):
+                m = at[c, k]
+                at[c, k] = s
+                s += m
+        start[nkeys] = s
+
+
 def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):
     """The points by cell (sort_plan in FILL_CHUNKS slices, filled on the cores); returns the starts."""
-    n = x.shape[0]
+    n = len(x)
     nc = nx * ny
     chunks = max(1, min(FILL_CHUNKS, n // max(nc, 1)))
-    step = (n + chunks - 1) // chunks
     cell = np.empty(n, np.int32)
-    for p in prange(n):
-        cell[p] = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
+    _cells_of(x, y, cx, cy, x0, y0, wx, wy, nx, ny, cell)
     start, at = sort_plan(cell, nc, chunks)
-    for c in prange(chunks):
+    _fill(cell, chunks, at, pts)
+    return start
+
+
+@cython.ccall
+def _cells_of(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    cx: cython.double,
+    cy: cython.double,
+    x0: cython.double,
+    y0: cython.double,
+    wx: cython.double,
+    wy: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    cell: cython.int[::1],
+) -> cython.void:
+    p: cython.Py_ssize_t
+    for p in prange(x.shape[0], nogil=True, schedule="static"):
+        cell[p] = cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)
+
+
+def _fill(
+    cell: cython.int[::1], chunks: cython.Py_ssize_t, at: cython.longlong[:, ::1], pts: index[::1]
+) -> cython.void:
+    n: cython.Py_ssize_t = cell.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    for c in prange(chunks, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
             k = cell[p]
             pts[at[c, k]] = p
             at[c, k] += 1
-    return start
 
 
 class Cells:
@@ -112,16 +167,21 @@ class Cells:
         self.start = _bucket(x, y, centre[0], centre[1], lo[0], lo[1], self.width[0], self.width[1], nx, ny, self.pts)
 
 
-@njit(**NUMBA_OPTS)
-def _solve6(a, b):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _solve6(a: cython.double[:, ::1], b: cython.double[::1]) -> cython.bint:
     """Solve the 6x6 system a x = b in place by Gaussian elimination; False when singular."""
-    n = 6
+    n: cython.int = 6
+    col: cython.int
+    r: cython.int
+    k: cython.int
     for col in range(n):
         piv = col
         for r in range(col + 1, n):
-            if abs(a[r, col]) > abs(a[piv, col]):
+            if fabs(a[r, col]) > fabs(a[piv, col]):
                 piv = r
-        if abs(a[piv, col]) <= 1e-12 * (abs(a[0, 0]) + 1e-300):
+        if fabs(a[piv, col]) <= 1e-12 * (fabs(a[0, 0]) + 1e-300):
             return False
         for k in range(n):
             a[col, k], a[piv, k] = a[piv, k], a[col, k]
@@ -139,8 +199,21 @@ def _solve6(a, b):
     return True
 
 
-@njit(**NUMBA_OPTS)
-def patch_noise(x, y, z, centre, cstart, cpts, nx, ny, g, stride, cap, min_points, out):
+def patch_noise(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    z: cython.const[cython.double][:],
+    centre: cython.const[cython.double][:],
+    cstart: cython.const[cython.longlong][::1],
+    cpts: cython.const[index][::1],
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    g: cython.Py_ssize_t,
+    stride: cython.Py_ssize_t,
+    cap: cython.Py_ssize_t,
+    min_points: cython.Py_ssize_t,
+    out: cython.double[::1],
+) -> cython.Py_ssize_t:
     """RMS residual of a quadratic surface over patches of g x g cells (every ``stride``-th patch).
 
     At most ``cap`` points of a patch are used, spread over its cells.
@@ -148,68 +221,97 @@ def patch_noise(x, y, z, centre, cstart, cpts, nx, ny, g, stride, cap, min_point
     fewer than ``min_points`` points or they do not span a quadratic); returns
     how many were written.
     """
-    px = np.empty(cap)
-    py = np.empty(cap)
-    pz = np.empty(cap)
-    a = np.empty((6, 6))
-    b = np.empty(6)
-    phi = np.empty(6)
-    npx = (nx + g - 1) // g
-    npy = (ny + g - 1) // g
-    written = 0
-    for patch in range(0, npx * npy, stride):
-        if written >= out.shape[0]:
-            break
-        pi = patch % npx
-        pj = patch // npx
-        total = 0
-        for cj in range(pj * g, min((pj + 1) * g, ny)):
-            for ci in range(pi * g, min((pi + 1) * g, nx)):
-                c = cj * nx + ci
-                total += cstart[c + 1] - cstart[c]
-        out[written] = np.nan
-        written += 1
-        if total < min_points:
-            continue
-        step = max(1, total // cap)
-        n = 0
-        seen = 0
-        for cj in range(pj * g, min((pj + 1) * g, ny)):
-            for ci in range(pi * g, min((pi + 1) * g, nx)):
-                c = cj * nx + ci
-                for q in range(cstart[c], cstart[c + 1]):
-                    if seen % step == 0 and n < cap:
-                        p = cpts[q]
-                        px[n] = x[p] - centre[0]
-                        py[n] = y[p] - centre[1]
-                        pz[n] = z[p] - centre[2]
-                        n += 1
-                    seen += 1
-        if n < min_points:
-            continue
-        mx = px[:n].mean()
-        my = py[:n].mean()
-        mz = pz[:n].mean()
-        sc = max(np.sqrt(((px[:n] - mx) ** 2 + (py[:n] - my) ** 2).mean()), 1e-300)
-        a[:, :] = 0.0
-        b[:] = 0.0
-        for i in range(n):
-            u = (px[i] - mx) / sc
-            v = (py[i] - my) / sc
-            phi[0], phi[1], phi[2], phi[3], phi[4], phi[5] = 1.0, u, v, u * u, u * v, v * v
+    px_, py_, pz_ = np.empty(cap), np.empty(cap), np.empty(cap)
+    px: cython.double[::1] = px_
+    py: cython.double[::1] = py_
+    pz: cython.double[::1] = pz_
+    a_ = np.empty((6, 6))
+    a: cython.double[:, ::1] = a_
+    b_, phi_ = np.empty(6), np.empty(6)
+    b: cython.double[::1] = b_
+    phi: cython.double[::1] = phi_
+    npx: cython.Py_ssize_t = (nx + g - 1) // g
+    npy: cython.Py_ssize_t = (ny + g - 1) // g
+    written: cython.Py_ssize_t = 0
+    patch: cython.Py_ssize_t
+    ci: cython.Py_ssize_t
+    cj: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    r: cython.int
+    k: cython.int
+    nan: cython.double = float("nan")
+    with cython.nogil:
+        patch = -stride
+        while patch + stride < npx * npy:  # every stride-th patch
+            patch += stride
+            if written >= out.shape[0]:
+                break
+            pi = patch % npx
+            pj = patch // npx
+            total: cython.Py_ssize_t = 0
+            for cj in range(pj * g, min((pj + 1) * g, ny)):
+                for ci in range(pi * g, min((pi + 1) * g, nx)):
+                    c = cj * nx + ci
+                    total += cstart[c + 1] - cstart[c]
+            out[written] = nan
+            written += 1
+            if total < min_points:
+                continue
+            step = max(1, total // cap)
+            n: cython.Py_ssize_t = 0
+            seen: cython.Py_ssize_t = 0
+            for cj in range(pj * g, min((pj + 1) * g, ny)):
+                for ci in range(pi * g, min((pi + 1) * g, nx)):
+                    c = cj * nx + ci
+                    for q in range(cstart[c], cstart[c + 1]):
+                        if seen % step == 0 and n < cap:
+                            p = cpts[q]
+                            px[n] = x[p] - centre[0]
+                            py[n] = y[p] - centre[1]
+                            pz[n] = z[p] - centre[2]
+                            n += 1
+                        seen += 1
+            if n < min_points:
+                continue
+            mx: cython.double = 0.0  # the means as numpy's mean of the first n (a plain sum)
+            my: cython.double = 0.0
+            mz: cython.double = 0.0
+            for i in range(n):
+                mx += px[i]
+                my += py[i]
+                mz += pz[i]
+            mx, my, mz = mx / n, my / n, mz / n
+            spread: cython.double = 0.0
+            for i in range(n):
+                spread += (px[i] - mx) * (px[i] - mx) + (py[i] - my) * (py[i] - my)
+            sc = max(sqrt(spread / n), 1e-300)
             for r in range(6):
-                b[r] += phi[r] * (pz[i] - mz)
+                b[r] = 0.0
                 for k in range(6):
-                    a[r, k] += phi[r] * phi[k]
-        if not _solve6(a, b):
-            continue
-        s = 0.0
-        for i in range(n):
-            u = (px[i] - mx) / sc
-            v = (py[i] - my) / sc
-            r = (pz[i] - mz) - (b[0] + b[1] * u + b[2] * v + b[3] * u * u + b[4] * u * v + b[5] * v * v)
-            s += r * r
-        out[written - 1] = np.sqrt(s / (n - 6))
+                    a[r, k] = 0.0
+            for i in range(n):
+                u = (px[i] - mx) / sc
+                v = (py[i] - my) / sc
+                phi[0] = 1.0
+                phi[1] = u
+                phi[2] = v
+                phi[3] = u * u
+                phi[4] = u * v
+                phi[5] = v * v
+                for r in range(6):
+                    b[r] += phi[r] * (pz[i] - mz)
+                    for k in range(6):
+                        a[r, k] += phi[r] * phi[k]
+            if not _solve6(a, b):
+                continue
+            s: cython.double = 0.0
+            for i in range(n):
+                u = (px[i] - mx) / sc
+                v = (py[i] - my) / sc
+                res = (pz[i] - mz) - (b[0] + b[1] * u + b[2] * v + b[3] * u * u + b[4] * u * v + b[5] * v * v)
+                s += res * res
+            out[written - 1] = sqrt(s / (n - 6))
     return written
 
 
@@ -238,7 +340,8 @@ def _sparse_cells(cloud, centre, cells, target):
         w = np.sqrt(target * len(keys) * w * w / len(sub))
     keys = _cell_keys(xy, lo, w)
     order = np.argsort(keys, kind="stable")
-    bounds = np.flatnonzero(np.r_[True, keys[order][1:] != keys[order][:-1], True])
+    sorted_keys = keys[order]
+    bounds = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[: len(sorted_keys) - 1], True])
     return sub, _CSR(bounds.astype(np.int64), order.astype(np.int64), len(bounds) - 1, 1)
 
 

@@ -47,7 +47,8 @@ if cython.compiled:
     from cython.cimports.scanmesh.core.tolerances import MIN_POINTS_FIT
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
-    from math import fabs, inf as INFINITY, sqrt
+    from math import fabs, sqrt
+    from math import inf as INFINITY
 
     from ..core.layout import (
         C_NT,
@@ -243,7 +244,9 @@ def fit_range(
 
 
 @cython.ccall
-def vertex_heights(M: MeshArrays, rule: cython.int, zshift: float, max_leverage: float, out_z: cython.double[::1]) -> cython.void:
+def vertex_heights(
+    M: MeshArrays, rule: cython.int, zshift: float, max_leverage: float, out_z: cython.double[::1]
+) -> cython.void:
     """Give every vertex one z from the planes of its unfiltered triangles.
 
     ``rule`` is Z_MAX, Z_MIN or Z_AVG (paper 3.5).  A plane whose leverage at
@@ -315,7 +318,9 @@ def triangle_error(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) 
 
 
 @cython.ccall
-def c0_errors(M: MeshArrays, vz: cython.double[::1], tris: cython.longlong[::1], out_err: cython.double[::1]) -> cython.void:
+def c0_errors(
+    M: MeshArrays, vz: cython.double[::1], tris: cython.longlong[::1], out_err: cython.double[::1]
+) -> cython.void:
     """Mesh (C0) error of each triangle of ``tris``: max |z - mesh(x, y)| over its points."""
     tflag = M.tflag
     j: cython.Py_ssize_t

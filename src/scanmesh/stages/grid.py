@@ -9,14 +9,17 @@ to a triangle by a cross product against the diagonal.
 
 from __future__ import annotations
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
 from ..core.layout import C_NT, C_NV
 from ..core.mesh import Mesh
 from ..core.predicates import snap
-from ..core.tolerances import FILL_CHUNKS, NUMBA_OPTS, POINT_ROOM_DIV, POINT_ROOM_MIN
+from ..core.tolerances import FILL_CHUNKS, POINT_ROOM_DIV, POINT_ROOM_MIN
 from .cells import sort_plan
+
+index = cython.fused_type(cython.int, cython.longlong)  # triangle indices: int32 unless past 2**31
 
 
 def grid_lines(lo, hi, nseg, shift):
@@ -29,8 +32,8 @@ def grid_lines(lo, hi, nseg, shift):
     f32 = np.float32
     if g[0] > lo:
         g[0] = float(np.nextafter(f32(g[0] + shift), f32(-np.inf))) - shift
-    if g[-1] < hi:
-        g[-1] = float(np.nextafter(f32(g[-1] + shift), f32(np.inf))) - shift
+    if g[nseg] < hi:
+        g[nseg] = float(np.nextafter(f32(g[nseg] + shift), f32(np.inf))) - shift
     return g
 
 
@@ -58,12 +61,16 @@ def grid_topology(nsx, nsy):
     return tv, tn
 
 
-@njit(**NUMBA_OPTS)
-def slab(v, lines):
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def slab(v: cython.double, lines: cython.const[cython.double][::1]) -> cython.Py_ssize_t:
     """The i with v in [lines[i], lines[i+1]) (the first and last slabs open outward): from the
     coordinate, then stepped to the exact line (the lines are float32-snapped, not equally spaced)."""
-    n = lines.shape[0] - 1
-    i = int((v - lines[0]) / (lines[n] - lines[0]) * n) if lines[n] > lines[0] else 0
+    n: cython.Py_ssize_t = lines.shape[0] - 1
+    i: cython.Py_ssize_t = 0
+    if lines[n] > lines[0]:
+        i = cython.cast(cython.Py_ssize_t, (v - lines[0]) / (lines[n] - lines[0]) * n)
     i = min(max(i, 0), n - 1)
     while i > 0 and v < lines[i]:
         i -= 1
@@ -72,36 +79,63 @@ def slab(v, lines):
     return i
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def grid_owner(x, y, centre, gx, gy, out):
+def grid_owner(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    centre: cython.const[cython.double][:],
+    gx: cython.const[cython.double][::1],
+    gy: cython.const[cython.double][::1],
+    out: index[::1],
+) -> cython.void:
     """The grid triangle of every point: its rectangle from its coordinates, then the side of the
     diagonal (right of v00 -> v11 is the lower triangle, on or left the upper)."""
-    nsx = gx.shape[0] - 1
-    cx, cy = centre[0], centre[1]
-    for p in prange(x.shape[0]):
+    nsx: cython.Py_ssize_t = gx.shape[0] - 1
+    cx: cython.double = centre[0]
+    cy: cython.double = centre[1]
+    p: cython.Py_ssize_t
+    for p in prange(x.shape[0], nogil=True, schedule="static"):
         xx = x[p] - cx
         yy = y[p] - cy
         i = slab(xx, gx)
         j = slab(yy, gy)
         bx0, bx1, by0, by1 = gx[i], gx[i + 1], gy[j], gy[j + 1]
-        lower = (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0) < 0.0
-        out[p] = 2 * (j * nsx + i) + (0 if lower else 1)
+        if (bx1 - bx0) * (yy - by0) - (by1 - by0) * (xx - bx0) < 0.0:  # lower
+            out[p] = 2 * (j * nsx + i)
+        else:
+            out[p] = 2 * (j * nsx + i) + 1
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def fill_by_owner(x, y, z, centre, owner, nt, chunks, px, py, pz, ts, tc):
     """px/py/pz (centred) in triangle order, each triangle's points in input order; the ranges ts/tc.
 
     cells.sort_plan in ``chunks`` contiguous slices of the input, filled on the cores: the order is
     the input order whatever the number of threads."""
-    n = owner.shape[0]
-    step = (n + chunks - 1) // chunks
     start, at = sort_plan(owner, nt, chunks)
-    for t in range(nt):
-        ts[t] = start[t]
-        tc[t] = start[t + 1] - start[t]
-    cx, cy, cz = centre[0], centre[1], centre[2]
-    for c in prange(chunks):
+    ts[:nt] = start[:nt]
+    tc[:nt] = np.diff(start)
+    _fill(x, y, z, centre, owner, chunks, at, px, py, pz)
+
+
+def _fill(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    z: cython.const[cython.double][:],
+    centre: cython.const[cython.double][:],
+    owner: cython.const[index][::1],
+    chunks: cython.Py_ssize_t,
+    at: cython.longlong[:, ::1],
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = owner.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    cx: cython.double = centre[0]
+    cy: cython.double = centre[1]
+    cz: cython.double = centre[2]
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    for c in prange(chunks, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
             t = owner[p]
             k = at[c, t]

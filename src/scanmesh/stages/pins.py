@@ -145,7 +145,9 @@ def pin_worst(
             continue
         # an earlier move of this pass may have reordered t's points: the same slot, the same point?
         c = cand[j]
-        same: cython.bint = i == c and M.px[i] == cand_xyz[j, 0] and M.py[i] == cand_xyz[j, 1] and M.pz[i] == cand_xyz[j, 2]
+        same: cython.bint = (
+            i == c and M.px[i] == cand_xyz[j, 0] and M.py[i] == cand_xyz[j, 1] and M.pz[i] == cand_xyz[j, 2]
+        )
         if not same:
             continue  # t changed under this pass: the next round names or pins its worst point afresh
         z = cand_z[j]

@@ -39,7 +39,17 @@ from .pins import Named, pin_or_name
 from .subdivide import push_all, run_stage2
 
 if cython.compiled:
-    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
+    from cython.cimports.scanmesh.core.layout import (
+        ALL_FLAGS,
+        C_NT,
+        C_NV,
+        C_PINS,
+        CAPPED,
+        DIRTY,
+        FILTERED,
+        FORCED,
+        STUCK,
+    )
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
     from ..core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK

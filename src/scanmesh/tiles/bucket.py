@@ -7,13 +7,18 @@ import errno
 import os
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import FILL_CHUNKS, NUMBA_OPTS, PIECE_BLOCK, PIECE_STAGE, SEAM_STRIP_CELLS
+from ..core.tolerances import FILL_CHUNKS, PIECE_BLOCK, PIECE_STAGE, SEAM_STRIP_CELLS
 from ..stages.cells import sort_plan
-from ..stages.grid import slab
 from .stream import chunks, finite_rows
+
+if cython.compiled:
+    from cython.cimports.scanmesh.stages.grid import slab
+else:
+    from ..stages.grid import slab
 
 
 class Part(NamedTuple):
@@ -85,11 +90,28 @@ def _near(lines, width, n):
     return out
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _piece_keys(x, y, cx, cy, gx, gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys):
+@cython.ccall
+def _piece_keys(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    cx: cython.double,
+    cy: cython.double,
+    gx: cython.const[cython.double][::1],
+    gy: cython.const[cython.double][::1],
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    tcol: cython.const[cython.longlong][::1],
+    trow: cython.const[cython.longlong][::1],
+    vk: cython.const[cython.longlong][::1],
+    hk: cython.const[cython.longlong][::1],
+    ck: cython.const[cython.longlong][::1],
+    cr: cython.const[cython.longlong][::1],
+    keys: cython.longlong[:, :],
+) -> cython.void:
     """Each point's pieces, from its start-grid rectangle (i, j), of nx x ny tiles: keys[0] its tile,
     keys[1] its vertical seam strip, keys[2] its horizontal one, keys[3] its corner patch (-1: none)."""
-    for p in prange(x.shape[0]):
+    p: cython.Py_ssize_t
+    for p in prange(x.shape[0], nogil=True, schedule="static"):
         i = slab(x[p] - cx, gx)
         j = slab(y[p] - cy, gy)
         keys[0, p] = trow[j] * nx + tcol[i]
@@ -98,21 +120,33 @@ def _piece_keys(x, y, cx, cy, gx, gy, nx, ny, tcol, trow, vk, hk, ck, cr, keys):
         keys[3, p] = ck[i] * (ny - 1) + cr[j] if ck[i] >= 0 and cr[j] >= 0 else -1
 
 
-@njit(parallel=True, **NUMBA_OPTS)
 def _group_rows(key, nkeys, c, out):
     """The rows of c whose key is >= 0 into out, grouped by key, in input order within a group
     (cells.sort_plan in FILL_CHUNKS slices, filled on the cores); returns the groups' starts (nkeys + 1)."""
-    n = key.shape[0]
-    step = (n + FILL_CHUNKS - 1) // FILL_CHUNKS
     start, at = sort_plan(key, nkeys, FILL_CHUNKS)
-    for s in prange(FILL_CHUNKS):
+    _fill_groups(key, c, at, out)
+    return start
+
+
+@cython.ccall
+def _fill_groups(
+    key: cython.const[cython.longlong][::1],
+    c: cython.const[cython.double][:, :],
+    at: cython.longlong[:, ::1],
+    out: cython.double[:, ::1],
+) -> cython.void:
+    n: cython.Py_ssize_t = key.shape[0]
+    chunks_: cython.Py_ssize_t = at.shape[0]
+    step: cython.Py_ssize_t = (n + chunks_ - 1) // chunks_
+    s: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    for s in prange(chunks_, nogil=True, schedule="static"):
         for p in range(s * step, min(n, (s + 1) * step)):
             k = key[p]
             if k >= 0:
                 i = at[s, k]
                 at[s, k] = i + 1
                 out[i, 0], out[i, 1], out[i, 2] = c[p, 0], c[p, 1], c[p, 2]
-    return start
 
 
 class _Stage:
@@ -207,8 +241,9 @@ def bucket(path, tiling, folder):
     corners, vertical, horizontal, tiles = pieces = parts(sv, cols, rows, folder)
     tcol, trow = np.repeat(np.arange(nx), np.diff(cols)), np.repeat(np.arange(ny), np.diff(rows))
     # which inner line (1 .. n-1) a column or row is near, for the strips and the corners
-    vk, hk = _near(cols[1:-1], SEAM_STRIP_CELLS, nsx), _near(rows[1:-1], SEAM_STRIP_CELLS, nsy)
-    ck, cr = _near(cols[1:-1], 1, nsx), _near(rows[1:-1], 1, nsy)
+    inner_cols, inner_rows = cols[1 : len(cols) - 1], rows[1 : len(rows) - 1]
+    vk, hk = _near(inner_cols, SEAM_STRIP_CELLS, nsx), _near(inner_rows, SEAM_STRIP_CELLS, nsy)
+    ck, cr = _near(inner_cols, 1, nsx), _near(inner_rows, 1, nsy)
     names = [
         [tiles[(a, b)].name for b in range(ny) for a in range(nx)],
         [vertical[(k, b)].name for k in range(1, nx) for b in range(ny)],

@@ -6,23 +6,28 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
 from ..core.tolerances import (
     CORNER_MARGIN,
     FINE_CELLS,
     GRID_PAD_SPACINGS,
-    NUMBA_OPTS,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
     TILE_WORKER_BYTES,
 )
 from ..errors import InputError, ParameterError
 from ..methods import METHODS
-from ..stages.cells import bounds, cell_of
+from ..stages.cells import bounds
 from ..survey import Survey, default_cells, frame_of, grid_size, refuse_absurd_spread, start_lines
 from .stream import chunks, finite_rows
+
+if cython.compiled:
+    from cython.cimports.scanmesh.stages.cells import cell_of
+else:
+    from ..stages.cells import cell_of
 
 
 class Tiling(NamedTuple):
@@ -70,12 +75,27 @@ def parse_tiles(text):
     return nx, ny
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _count_cells(x, y, cx, cy, x0, y0, wx, wy, nx, ny, counts, chunks_):
+@cython.ccall
+def _count_cells(
+    x: cython.const[cython.double][:],
+    y: cython.const[cython.double][:],
+    cx: cython.double,
+    cy: cython.double,
+    x0: cython.double,
+    y0: cython.double,
+    wx: cython.double,
+    wy: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    counts: cython.longlong[:, ::1],
+    chunks_: cython.Py_ssize_t,
+) -> cython.void:
     """Add each point's cell (cells.Cells' rule) to counts (chunks_ x cells, summed by the caller)."""
-    n = x.shape[0]
-    step = (n + chunks_ - 1) // chunks_
-    for c in prange(chunks_):
+    n: cython.Py_ssize_t = x.shape[0]
+    step: cython.Py_ssize_t = (n + chunks_ - 1) // chunks_
+    c: cython.Py_ssize_t
+    p: cython.Py_ssize_t
+    for c in prange(chunks_, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
             counts[c, cell_of(y[p] - cy, y0, wy, ny) * nx + cell_of(x[p] - cx, x0, wx, nx)] += 1
 
@@ -239,10 +259,11 @@ def _split(counts, k, least):
     at least ``least`` columns (the caller makes sure k * least fits)."""
     cum = np.concatenate([[0], np.cumsum(counts)])
     n = len(counts)
-    cuts = [0]
+    cuts, last, total = [0], 0, cum[len(cum) - 1]
     for i in range(1, k):
-        j = int(np.searchsorted(cum, cum[-1] * i / k))
-        cuts.append(min(max(j, cuts[-1] + least), n - (k - i) * least))
+        j = int(np.searchsorted(cum, total * i / k))
+        last = min(max(j, last + least), n - (k - i) * least)
+        cuts.append(last)
     cuts.append(n)
     return np.array(cuts)
 

@@ -10,9 +10,9 @@ import shutil
 import tempfile
 import time
 
-import numba
 import numpy as np
 
+from ..core.threads import use_cores
 from ..errors import NothingToMesh, ParameterError
 from ..methods import METHODS
 from ..options import Options
@@ -28,11 +28,11 @@ def _sub(sv, p):
 
 
 def _share_cores(threads):
-    """numba's threads for this task (the calling thread's own setting): a worker's share of the
+    """The kernels' threads for this task (the calling thread's own setting): a worker's share of the
     machine's cores, so workers that each run a thread per core do not oversubscribe them (the
     kernels launched often, coarsening's batches, then wait on descheduled threads)."""
     if threads:
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        use_cores(max(1, min(threads, os.cpu_count() or 1)))
 
 
 def mesh_seam(p, sv, o, pins, threads=None):
@@ -40,7 +40,7 @@ def mesh_seam(p, sv, o, pins, threads=None):
     stage (no triangle crosses its seam lines), ``pins`` (centred x, y, z) pinned first; returns its
     vertices on its seam lines (centred x, y, z). Without points to mesh, the start grid's vertices on
     the lines, at heights interpolated between the pins (0 without any), so both sides still agree.
-    ``threads``: numba's threads for it (_share_cores)."""
+    ``threads``: the kernels' threads for it (_share_cores)."""
     _share_cores(threads)
     cloud = load_piece(p.name)
     meth = dataclasses.replace(METHODS[o.method], optimise=())
@@ -133,7 +133,7 @@ def triangulate_tiled(
 
 def _mesh_parts(client, pieces, sv, o, cols, rows, threads=None):
     """Steps 3 and 4 on the cluster: the corners, then every seam segment pinned at its corners, then
-    the tiles pinned on their seams; returns the tiles' Triangulations. ``threads``: numba's threads
+    the tiles pinned on their seams; returns the tiles' Triangulations. ``threads``: the kernels' threads
     per task (None: the workers' own)."""
     corners, vertical, horizontal, tiles = pieces
     none = np.empty((0, 3))

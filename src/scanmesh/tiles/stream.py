@@ -3,10 +3,16 @@ text by windows of the parser."""
 
 from __future__ import annotations
 
+import cython
 import numpy as np
-from numba import njit, prange
+from cython.parallel import prange
 
-from ..core.tolerances import NUMBA_OPTS, TILE_CHUNK_POINTS
+from ..core.tolerances import TILE_CHUNK_POINTS
+
+if cython.compiled:
+    from cython.cimports.libc.math import isfinite
+else:
+    from math import isfinite
 from ..errors import InputError
 
 
@@ -62,12 +68,13 @@ def _npy_chunks(path, size):
             yield np.frombuffer(buf, dtype).reshape(k, shape[1])[:, :3].astype(np.float64, copy=False)
 
 
-@njit(parallel=True, **NUMBA_OPTS)
-def _non_finite(c):
+@cython.ccall
+def _non_finite(c: cython.const[cython.double][:, :]) -> cython.Py_ssize_t:
     """How many rows of the (n, 3) chunk c hold a NaN or an infinity (one pass, on the cores)."""
-    bad = 0
-    for p in prange(c.shape[0]):
-        if not (np.isfinite(c[p, 0]) and np.isfinite(c[p, 1]) and np.isfinite(c[p, 2])):
+    bad: cython.Py_ssize_t = 0
+    p: cython.Py_ssize_t
+    for p in prange(c.shape[0], nogil=True, schedule="static"):
+        if not (isfinite(c[p, 0]) and isfinite(c[p, 1]) and isfinite(c[p, 2])):
             bad += 1
     return bad
 

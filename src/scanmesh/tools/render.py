@@ -1,6 +1,6 @@
 """Pictures of a mesh: a shaded 3D view, its triangles, and its error against the cloud.
 
-The 3D view is rasterized here (numba, a z-buffer, Lambert shading of each
+The 3D view is rasterized here (compiled, a z-buffer, Lambert shading of each
 facet under a light from the upper left, coloured by height), so a 100 k
 facet mesh draws in well under a second without a display and without one
 polygon per facet.  The panels are put together with matplotlib (Agg).
@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import os
 
+import cython
 import numpy as np
-from numba import njit
 
-from ..core.tolerances import NUMBA_OPTS
 from ..errors import require_extra
+
+if cython.compiled:
+    from cython.cimports.libc.math import ceil, floor
+else:
+    from math import ceil, floor
 
 
 def view_matrix(azimuth, elevation):
@@ -26,19 +30,34 @@ def view_matrix(azimuth, elevation):
     return rx @ rz
 
 
-@njit(**NUMBA_OPTS)
-def _raster(sx, sy, sz, tri, shade, colour_t, width, height, img_t, img_shade, depth):
+@cython.ccall
+def _raster(
+    sx: cython.double[:],
+    sy: cython.double[:],
+    sz: cython.double[:],
+    tri: cython.longlong[:, ::1],
+    shade: cython.double[:],
+    colour_t: cython.double[:],
+    width: cython.Py_ssize_t,
+    height: cython.Py_ssize_t,
+    img_t: cython.double[:, ::1],
+    img_shade: cython.double[:, ::1],
+    depth: cython.double[:, ::1],
+) -> cython.void:
     """Z-buffer rasterization: per pixel the nearest facet's shade and colour parameter."""
+    f: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
     for f in range(tri.shape[0]):
         a, b, c = tri[f, 0], tri[f, 1], tri[f, 2]
         x0, y0, x1, y1, x2, y2 = sx[a], sy[a], sx[b], sy[b], sx[c], sy[c]
         den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
         if den == 0.0:
             continue
-        i0 = max(int(np.floor(min(x0, x1, x2))), 0)
-        i1 = min(int(np.ceil(max(x0, x1, x2))), width - 1)
-        j0 = max(int(np.floor(min(y0, y1, y2))), 0)
-        j1 = min(int(np.ceil(max(y0, y1, y2))), height - 1)
+        i0 = max(cython.cast(cython.Py_ssize_t, floor(min(x0, x1, x2))), 0)
+        i1 = min(cython.cast(cython.Py_ssize_t, ceil(max(x0, x1, x2))), width - 1)
+        j0 = max(cython.cast(cython.Py_ssize_t, floor(min(y0, y1, y2))), 0)
+        j1 = min(cython.cast(cython.Py_ssize_t, ceil(max(y0, y1, y2))), height - 1)
         for j in range(j0, j1 + 1):
             py = j + 0.5
             for i in range(i0, i1 + 1):

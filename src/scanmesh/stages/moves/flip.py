@@ -24,11 +24,25 @@ else:
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
-def flip_side(M: MeshArrays, t: cython.Py_ssize_t, k: cython.int, s: cython.Py_ssize_t, d: cython.Py_ssize_t) -> cython.void:
+def flip_side(
+    M: MeshArrays, t: cython.Py_ssize_t, k: cython.int, s: cython.Py_ssize_t, d: cython.Py_ssize_t
+) -> cython.void:
     """Replace t = (a, b, c) (side k is a -> b) and s = (b, a, d) by (c, a, d) in t's slot and
     (d, b, c) in s's; their points partitioned by c-d (mesh.settle: back into an old range that
     holds them, else to the end of the point arrays)."""
-    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
+    px, py, pz, vx, vy, tv, tn, ts, tc, tflag, ctr = (
+        M.px,
+        M.py,
+        M.pz,
+        M.vx,
+        M.vy,
+        M.tv,
+        M.tn,
+        M.ts,
+        M.tc,
+        M.tflag,
+        M.ctr,
+    )
     a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
     n_bc, n_ca = tn[t, (k + 1) % 3], tn[t, (k + 2) % 3]
     m: cython.int = 0

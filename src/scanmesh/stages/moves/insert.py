@@ -27,7 +27,8 @@ if cython.compiled:
     )
     from cython.cimports.scanmesh.stages.moves.split import split_side
 else:
-    from math import fabs, hypot, inf as INFINITY, isnan, sqrt
+    from math import fabs, hypot, isnan, sqrt
+    from math import inf as INFINITY
 
     from ...core.layout import C_PEND, DIRTY, FILTERED, MADE, NEED_POINTS, QUEUED, REFUSED
     from ...core.predicates import fine, incircle, orient, snap

@@ -27,7 +27,9 @@ if cython.compiled:
         store,
     )
 else:
-    from math import hypot, inf as INFINITY, nan as NAN
+    from math import hypot
+    from math import inf as INFINITY
+    from math import nan as NAN
 
     import numpy as np
 
@@ -253,9 +255,9 @@ def pin_on_outline(
     if v >= 0:
         vpin[v] = z
         return v
-    i: cython.int
+    _i: cython.int
     u: cython.Py_ssize_t
-    for i in range(SEAM_SEAT_SPLITS):
+    for _i in range(SEAM_SEAT_SPLITS):
         if t < 0:
             return -1
         kl, _ = longest_side(M, t)

@@ -23,7 +23,15 @@ from .stars import seam_vertices, star_points
 
 if cython.compiled:
     from cython.cimports.libc.math import INFINITY, NAN, fabs, hypot
-    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
+    from cython.cimports.scanmesh.core.layout import (
+        ALL_FLAGS,
+        C_PEND,
+        DIRTY,
+        FILTERED,
+        MARK_ALL,
+        MARK_COARSEN,
+        NOT_AHEAD,
+    )
     from cython.cimports.scanmesh.core.mesh import settle_ptr
     from cython.cimports.scanmesh.core.predicates import facet_plane, fine, orient
     from cython.cimports.scanmesh.core.tolerances import COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
@@ -31,7 +39,9 @@ if cython.compiled:
     from cython.cimports.scanmesh.stages.optimise.outline import merged_hole, outline_merge, outline_move
     from cython.cimports.scanmesh.stages.optimise.stars import closed_star, mark_corners, star_neighbours, worst_first
 else:
-    from math import fabs, hypot, inf as INFINITY, nan as NAN
+    from math import fabs, hypot
+    from math import inf as INFINITY
+    from math import nan as NAN
 
     from ...core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
     from ...core.mesh import settle_ptr
@@ -40,8 +50,6 @@ else:
     from ...core.views import MeshArrays, Params
     from .outline import merged_hole, outline_merge, outline_move
     from .stars import closed_star, mark_corners, star_neighbours, worst_first
-
-_MAX_POINTS = cython.declare(cython.Py_ssize_t, COARSEN_MAX_POINTS)
 
 # The "triangle after v -> u" and the point-in-triangle tests are written out in each loop on purpose:
 # inlined by hand, the pass ran 2.7x faster than with helpers (docs/decisions.md).
@@ -213,7 +221,6 @@ def _commit(
     j: cython.Py_ssize_t
     i: cython.Py_ssize_t
     q: cython.Py_ssize_t
-    k: cython.int
     kk: cython.int
     s: cython.int
     # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
@@ -333,8 +340,9 @@ def coarsen_pass(
     star_ = np.empty(COARSEN_MAX_STAR, np.int64)
     cand_ = np.empty(COARSEN_MAX_STAR, np.int64)
     bound_ = np.empty(COARSEN_MAX_STAR)
-    own_ = np.empty(COARSEN_MAX_POINTS, np.int8)  # a place in the star: < COARSEN_MAX_STAR
-    spare_ = np.empty(COARSEN_MAX_POINTS, np.int8)
+    max_points: cython.Py_ssize_t = scratch.shape[1]  # the most points one collapse moves
+    own_ = np.empty(max_points, np.int8)  # a place in the star: < COARSEN_MAX_STAR
+    spare_ = np.empty(max_points, np.int8)
     star: cython.longlong[::1] = star_
     cand: cython.longlong[::1] = cand_
     bound: cython.double[::1] = bound_
@@ -365,7 +373,7 @@ def coarsen_pass(
         total: cython.Py_ssize_t = 0
         for q in range(ns):
             total += tc[star[q]]
-        if total > _MAX_POINTS:
+        if total > max_points:
             continue
         if ctr[C_PEND] + total > px.shape[0]:
             return made, j
@@ -415,7 +423,12 @@ def coarsen_pass(
 @cython.nogil
 @cython.exceptval(check=False)
 def _star_total(
-    M: MeshArrays, vt: cython.longlong[::1], v: cython.Py_ssize_t, marks: cython.uchar[::1], star: cython.longlong[::1]
+    M: MeshArrays,
+    vt: cython.longlong[::1],
+    v: cython.Py_ssize_t,
+    marks: cython.uchar[::1],
+    star: cython.longlong[::1],
+    max_points: cython.Py_ssize_t,
 ) -> cython.Py_ssize_t:
     """The points of v's closed star when think_ahead should work v out (marked, interior, not
     past COARSEN_MAX_POINTS), else 0."""
@@ -428,7 +441,7 @@ def _star_total(
     q: cython.Py_ssize_t
     for q in range(ns):
         total += M.tc[star[q]]
-    return total if total <= _MAX_POINTS else 0
+    return total if total <= max_points else 0
 
 
 @cython.cfunc
@@ -449,7 +462,9 @@ def _ahead_one(
 ) -> cython.longlong:
     ns = closed_star(M, vt[v], v, star)
     nc = star_neighbours(M.tv, star, ns, v, cand)
-    return _best(M, vz, star, ns, v, cand, nc, prm, bound, owner[off : off + total], owner[off + total : off + 2 * total])
+    return _best(
+        M, vz, star, ns, v, cand, nc, prm, bound, owner[off : off + total], owner[off + total : off + 2 * total]
+    )
 
 
 def _per_thread(*shape_dtype):
@@ -462,7 +477,19 @@ def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
     it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
     owner[off[j]:]. Only reads the mesh (the scratch is per thread), so the answers do not depend
     on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass."""
-    _think_ahead(M, vz, prm, vt, order, marks, u, off, owner, *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.float64)))
+    _think_ahead(
+        M,
+        vz,
+        prm,
+        vt,
+        order,
+        marks,
+        u,
+        off,
+        owner,
+        COARSEN_MAX_POINTS,
+        *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.float64)),
+    )
 
 
 @cython.ccall
@@ -476,6 +503,7 @@ def _think_ahead(
     u: cython.longlong[::1],
     off: cython.longlong[::1],
     owner: cython.schar[::1],
+    max_points: cython.Py_ssize_t,
     star: cython.longlong[:, ::1],
     cand: cython.longlong[:, ::1],
     bound: cython.double[:, ::1],
@@ -486,7 +514,7 @@ def _think_ahead(
     j: cython.Py_ssize_t
     for j in prange(n, nogil=True, schedule="dynamic"):
         u[j] = NOT_AHEAD
-        total[j] = _star_total(M, vt, order[j], marks, star[threadid()])
+        total[j] = _star_total(M, vt, order[j], marks, star[threadid()], max_points)
     s: cython.Py_ssize_t = 0
     room: cython.Py_ssize_t = owner.shape[0]
     for j in range(n):  # room for the answer's owners and the candidate scans' spare
@@ -531,7 +559,9 @@ def collapse_bounds(M, vz, prm, vt, order):
     collapse into it leaves (_collapse_error on the star's worst points), inf where none is
     allowed; 0 for outline vertices (their merges are tested along the outline)."""
     out = np.full(len(order), np.inf)
-    _collapse_bounds(M, vz, prm, vt, order, out, *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64)))
+    _collapse_bounds(
+        M, vz, prm, vt, order, out, *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64))
+    )
     return out
 
 

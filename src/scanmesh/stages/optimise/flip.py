@@ -27,7 +27,8 @@ if cython.compiled:
     from cython.cimports.scanmesh.stages.moves.flip import flip_side
     from cython.cimports.scanmesh.stages.optimise.stars import Tuning, worst_first
 else:
-    from math import fabs, inf as INFINITY
+    from math import fabs
+    from math import inf as INFINITY
 
     from ...core.layout import C_NT, C_PEND, FILTERED, MARK_ALL, MARK_COARSEN, MARK_FLIP, MARK_FLIP_NEXT, MARK_HEIGHT
     from ...core.predicates import facet_plane, fine, orient
@@ -152,7 +153,9 @@ def flip_pass(
 
 
 @cython.ccall
-def measure_marked(M: MeshArrays, vz: cython.double[::1], err_t: cython.double[::1], marks: cython.uchar[::1]) -> cython.void:
+def measure_marked(
+    M: MeshArrays, vz: cython.double[::1], err_t: cython.double[::1], marks: cython.uchar[::1]
+) -> cython.void:
     """err_t of each live triangle with a corner marked for flips, where still unknown, on the cores:
     the numbers the sweep would measure one by one as it reaches them."""
     tv, tflag = M.tv, M.tflag

@@ -16,7 +16,8 @@ if cython.compiled:
     from cython.cimports.scanmesh.stages.fit import triangle_error
     from cython.cimports.scanmesh.stages.optimise.stars import Tuning
 else:
-    from math import fabs, inf as INFINITY
+    from math import fabs
+    from math import inf as INFINITY
 
     from ...core.layout import ALL_FLAGS, MARK_ALL, MARK_HEIGHT
     from ...core.predicates import orient, snap
@@ -78,7 +79,12 @@ def _finite(x: cython.double) -> cython.bint:
 @cython.nogil
 @cython.exceptval(check=False)
 def minimax_height(
-    aa: cython.double[::1], ww: cython.double[::1], n: cython.Py_ssize_t, h: cython.double, tol: cython.double, steps: cython.Py_ssize_t
+    aa: cython.double[::1],
+    ww: cython.double[::1],
+    n: cython.Py_ssize_t,
+    h: cython.double,
+    tol: cython.double,
+    steps: cython.Py_ssize_t,
 ) -> tuple[cython.double, cython.double]:
     """An h within ``tol`` of minimising max_i |aa_i - ww_i h| (ww_i >= 0), from the start h; returns
     (h, the max there). U(h) = max(aa - ww h) falls and D(h) = max(ww h - aa) rises: the optimum is

@@ -175,7 +175,13 @@ def outline_edges(mesh, live):
 
 
 @cython.ccall
-def hole_loops(oe: cython.longlong[:, ::1], ne: cython.Py_ssize_t, vx: cython.double[::1], vy: cython.double[::1], nv: cython.Py_ssize_t):
+def hole_loops(
+    oe: cython.longlong[:, ::1],
+    ne: cython.Py_ssize_t,
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    nv: cython.Py_ssize_t,
+):
     """The outline edges traced into loops (mesh on the left; where loops touch at a vertex the
     first unused edge out of it is taken). A loop of negative area is a hole. Returns the hole of
     each vertex (-1: none), and each loop's area (positive for holes) and perimeter."""

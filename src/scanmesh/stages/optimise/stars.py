@@ -68,7 +68,9 @@ def walk_ccw(
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
-def closed_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]) -> cython.Py_ssize_t:
+def closed_star(
+    M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]
+) -> cython.Py_ssize_t:
     """Triangles around v counter-clockwise from t0 into out_t; their count, or -1 when v is
     on the outline (or next to a filtered triangle) or its star is larger than out_t."""
     n, end = walk_ccw(M, t0, v, out_t)
@@ -78,7 +80,9 @@ def closed_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
-def open_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]) -> cython.Py_ssize_t:
+def open_star(
+    M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t: cython.longlong[::1]
+) -> cython.Py_ssize_t:
     """The triangles around an outline vertex v, counter-clockwise from the one whose side v -> w is
     on the outline to the one whose side w' -> v is; their count, or -1 when v is not on the outline,
     touches a filtered triangle, or its star is larger than out_t."""
@@ -105,7 +109,11 @@ def open_star(M: MeshArrays, t0: cython.Py_ssize_t, v: cython.Py_ssize_t, out_t:
 @cython.nogil
 @cython.exceptval(check=False)
 def star_neighbours(
-    tv: cython.int[:, ::1], star: cython.longlong[::1], ns: cython.Py_ssize_t, v: cython.Py_ssize_t, out: cython.longlong[::1]
+    tv: cython.int[:, ::1],
+    star: cython.longlong[::1],
+    ns: cython.Py_ssize_t,
+    v: cython.Py_ssize_t,
+    out: cython.longlong[::1],
 ) -> cython.Py_ssize_t:
     """The vertex after v in each triangle of v's (closed) star: v's neighbours, once each."""
     q: cython.Py_ssize_t
