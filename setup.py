@@ -20,9 +20,11 @@ def _kernel_list():
 
 KERNELS = _kernel_list()
 
-# no fast-math and no fused multiply-add: the error bound and the output bytes are the product
+# no fast-math and no fused multiply-add: the error bound and the output bytes are the product; no
+# debug information (a third of the compile time)
 FLAGS = dict(
-    extra_compile_args=["-O2", "-fopenmp", "-ffp-contract=off", "-fno-fast-math"], extra_link_args=["-fopenmp"]
+    extra_compile_args=["-O2", "-g0", "-fopenmp", "-ffp-contract=off", "-fno-fast-math"],
+    extra_link_args=["-fopenmp"],
 )
 DIRECTIVES = dict(
     language_level=3,
@@ -37,14 +39,14 @@ SHARED = "scanmesh._cyutility"  # the memoryview code every module needs, compil
 
 
 def extensions():
-    exts = [
-        Extension("scanmesh." + k.replace("/", "."), [os.path.join("src", "scanmesh", k + ".py")], **FLAGS)
-        for k in KERNELS
-    ]
+    path = {k: os.path.join("src", "scanmesh", k + ".py") for k in KERNELS}
+    largest = sorted(KERNELS, key=lambda k: -os.path.getsize(path[k]))
+    exts = [Extension("scanmesh." + k.replace("/", "."), [path[k]], **FLAGS) for k in largest]
     exts.append(Extension(SHARED, [os.path.join("src", "scanmesh", "_cyutility.c")], **FLAGS))
     return cythonize(
         exts, compiler_directives=DIRECTIVES, shared_utility_qualified_name=SHARED, nthreads=os.cpu_count() or 1
     )
 
 
-setup(ext_modules=extensions())
+# the extensions compiled on every core, the largest first (setuptools hands them out in order)
+setup(ext_modules=extensions(), options={"build_ext": {"parallel": os.cpu_count() or 1}})
