@@ -43,24 +43,23 @@ def local_normal_equations(
 @cython.nogil
 @cython.exceptval(check=False)
 def _normal_block(M: MeshArrays, t: cython.Py_ssize_t, m: cython.double[::1], r: cython.double[::1]) -> cython.void:
-    px, py, pz, vx, vy, tv, ts, tc, tflag = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc, M.tflag
     k: cython.int
     i: cython.Py_ssize_t
     for k in range(6):
         m[k] = 0.0
     for k in range(3):
         r[k] = 0.0
-    if tflag[t] & FILTERED:
+    if M.tflag[t] & FILTERED:
         return
-    i0 = tv[t, 0]
-    i1 = tv[t, 1]
-    i2 = tv[t, 2]
-    x0: float = vx[i0]
-    y0: float = vy[i0]
-    ax: float = vx[i1] - x0
-    ay: float = vy[i1] - y0
-    bx: float = vx[i2] - x0
-    by: float = vy[i2] - y0
+    i0 = M.tv[t, 0]
+    i1 = M.tv[t, 1]
+    i2 = M.tv[t, 2]
+    x0: float = M.vx[i0]
+    y0: float = M.vy[i0]
+    ax: float = M.vx[i1] - x0
+    ay: float = M.vy[i1] - y0
+    bx: float = M.vx[i2] - x0
+    by: float = M.vy[i2] - y0
     d: float = ax * by - ay * bx
     m00: float = 0.0
     m01: float = 0.0
@@ -71,13 +70,13 @@ def _normal_block(M: MeshArrays, t: cython.Py_ssize_t, m: cython.double[::1], r:
     r0: float = 0.0
     r1: float = 0.0
     r2: float = 0.0
-    for i in range(ts[t], ts[t] + tc[t]):
-        qx = px[i] - x0
-        qy = py[i] - y0
+    for i in range(M.ts[t], M.ts[t] + M.tc[t]):
+        qx = M.px[i] - x0
+        qy = M.py[i] - y0
         l1 = (qx * by - qy * bx) / d
         l2 = (ax * qy - ay * qx) / d
         l0 = 1.0 - l1 - l2
-        z = pz[i]
+        z = M.pz[i]
         m00 += l0 * l0
         m01 += l0 * l1
         m02 += l0 * l2
@@ -107,13 +106,14 @@ def snap_all(z: cython.double[::1], zshift: float) -> cython.void:
         z[i] = snap(z[i], zshift)
 
 
-def hinge_rows(tv, tn, tris, live, vx, vy):
+def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
     """Sparse rows (E, V) of the hinge residuals of the sides of ``tris`` with a live triangle across.
 
     For side a -> b of t = (a, b, c) with the live neighbour (b, a, d), the
     residual is z_d minus the plane of t at d: zero for any plane, so a prior
     on it bends the mesh as little as it can without biasing planar data.
     Each side is taken once (from its lower-numbered triangle when both are in ``tris``).
+    ``cols_of``: a renumbering of the vertices (``ncols`` of them) for the columns.
     """
     rows, cols, vals = [], [], []
     e = 0
@@ -121,12 +121,12 @@ def hinge_rows(tv, tn, tris, live, vx, vy):
     in_tris[tris] = True
     for k in range(3):
         t = tris
-        n = tn[t, k]
+        n = tn[t, k].astype(np.int64)
         ok = n >= 0
         nk = n[ok]
         ok[ok] = live[nk] & ((nk > t[ok]) | ~in_tris[nk])
         t, n = t[ok], n[ok]
-        a, b, c = tv[t, k], tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
+        a, b, c = (tv[t, (k + j) % 3].astype(np.int64) for j in range(3))
         d = np.full(len(t), -1, np.int64)
         for j in range(3):
             hit = (tv[n, j] == b) & (tv[n, (j + 1) % 3] == a)
@@ -142,9 +142,11 @@ def hinge_rows(tv, tn, tris, live, vx, vy):
         e += len(t)
     if e == 0:
         return None
-    return scipy.sparse.coo_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(e, len(vx))
-    ).tocsr()
+    col = np.concatenate(cols)
+    if cols_of is not None:
+        col = cols_of[col]
+    shape = (e, len(vx) if ncols is None else ncols)
+    return scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), col)), shape=shape).tocsr()
 
 
 def solve_spd(mat, rhs, guess=None):
@@ -187,6 +189,8 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
     if tris is None:
         tris = np.flatnonzero(live_mask)
     tris = np.asarray(tris, np.int64)
+    if held is not None and mesh.lsq_eps is not None:
+        return _local_heights(mesh, zshift, tris, held, guess, live_mask)
     mat, rhs, tri = _data_equations(mesh, tris)
     if held is None or mesh.lsq_eps is None:
         diag = mat.diagonal()
@@ -213,30 +217,72 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
     return z
 
 
-def _data_equations(mesh, tris):
-    """The normal equations of the points of ``tris`` (V x V, CSR), their right side, the corners."""
-    nv = mesh.nv
+def _data_equations(mesh, tris, rows_of=None, n=None):
+    """The normal equations of the points of ``tris`` (V x V, CSR), their right side, the corners.
+    ``rows_of``: a renumbering of the vertices (``n`` of them) for the rows and columns."""
+    n = mesh.nv if n is None else n
     m = np.zeros((len(tris), 6))
     r = np.zeros((len(tris), 3))
     local_normal_equations(mesh.arrays(), tris, m, r)
     tri = mesh.tv[tris].astype(np.int64)
+    at = tri if rows_of is None else rows_of[tri]
     a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
     upper = a != b
-    rows = np.concatenate([tri[:, a].ravel(), tri[:, b[upper]].ravel()])
-    cols = np.concatenate([tri[:, b].ravel(), tri[:, a[upper]].ravel()])
+    rows = np.concatenate([at[:, a].ravel(), at[:, b[upper]].ravel()])
+    cols = np.concatenate([at[:, b].ravel(), at[:, a[upper]].ravel()])
     data = np.concatenate([m.ravel(), m[:, upper].ravel()])
-    mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(nv, nv)).tocsr()
-    rhs = np.bincount(tri.ravel(), weights=r.ravel(), minlength=nv)
+    mat = scipy.sparse.coo_matrix((data, (rows, cols)), shape=(n, n)).tocsr()
+    rhs = np.bincount(at.ravel(), weights=r.ravel(), minlength=n)
     return mat, rhs, tri
+
+
+def _local_heights(mesh, zshift, tris, held, guess, live_mask):
+    """lsq_heights' local mode, on the equations of the vertices ``tris`` and their hinges touch only.
+
+    The same system as the whole-mesh matrices restricted to the free vertices,
+    entry for entry: the vertices are renumbered in increasing order, so every
+    row keeps its entries in the same order and every sum (duplicates, the
+    hinge product, the fixed part of the right side) is taken in the same
+    order; the solve then gives the same heights, at a cost that follows the
+    region, not the mesh."""
+    nt, nv = mesh.nt, mesh.nv
+    eps = mesh.lsq_eps
+    tv, tn = mesh.tv[:nt], mesh.tn[:nt]
+    used = np.zeros(nv, bool)
+    used[tv[tris].ravel()] = True
+    sides = tn[tris].ravel()
+    sides = sides[sides >= 0]
+    used[tv[sides].ravel()] = True  # the hinges reach the far corner of each neighbour
+    loc = np.flatnonzero(used)
+    renum = np.zeros(nv, np.int64)
+    renum[loc] = np.arange(len(loc))
+    mat, rhs, tri = _data_equations(mesh, tris, renum, len(loc))
+    hinge = hinge_rows(tv, tn, tris, live_mask, mesh.vx[:nv], mesh.vy[:nv], renum, len(loc))
+    in_mesh = np.zeros(len(loc), bool)
+    in_mesh[renum[tri.ravel()]] = True
+    if hinge is not None:
+        mat = mat + eps * (hinge.T @ hinge)
+        in_mesh[hinge.indices] = True
+    mat = (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr()
+    pinned = ~np.isnan(mesh.vpin[:nv])
+    z = guess[:nv].copy()
+    z[pinned] = mesh.vpin[:nv][pinned]
+    fixed = pinned[loc] | ~in_mesh | held[:nv][loc]
+    free, kept = np.flatnonzero(~fixed), np.flatnonzero(fixed)
+    if len(free):
+        sub = mat[free]
+        rhs_free = rhs[free] - sub[:, kept] @ z[loc[kept]]
+        z[loc[free]] = solve_spd(sub[:, free].tocsr(), rhs_free, guess[loc[free]])
+    snap_all(z, zshift)
+    z[held[:nv]] = guess[:nv][held[:nv]]
+    return z
 
 
 def _with_prior(mesh, mat, tri, tris, live_mask, eps):
     """The equations with the hinge prior (weight eps) over the sides of ``tris``, and a tiny pull to 0
     that keeps a mesh without any data definite; and which vertices they hold."""
     nt, nv = mesh.nt, mesh.nv
-    hinge = hinge_rows(
-        mesh.tv[:nt].astype(np.int64), mesh.tn[:nt].astype(np.int64), tris, live_mask, mesh.vx[:nv], mesh.vy[:nv]
-    )
+    hinge = hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live_mask, mesh.vx[:nv], mesh.vy[:nv])
     if hinge is not None:
         mat = mat + eps * (hinge.T @ hinge)
     in_mesh = np.zeros(nv, bool)

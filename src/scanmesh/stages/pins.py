@@ -64,14 +64,13 @@ else:
 @cython.exceptval(check=False)
 def worst_point(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> tuple[cython.Py_ssize_t, float]:
     """(index, |error|) of the point of t farthest from the mesh; (-1, 0) when t is empty."""
-    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
-    i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
-    a, b, c = facet_plane(vx[i0], vy[i0], vz[i0], vx[i1], vy[i1], vz[i1], vx[i2], vy[i2], vz[i2])
+    i0, i1, i2 = M.tv[t, 0], M.tv[t, 1], M.tv[t, 2]
+    a, b, c = facet_plane(M.vx[i0], M.vy[i0], vz[i0], M.vx[i1], M.vy[i1], vz[i1], M.vx[i2], M.vy[i2], vz[i2])
     best: cython.Py_ssize_t = -1
     worst: float = 0.0
     i: cython.Py_ssize_t
-    for i in range(ts[t], ts[t] + tc[t]):
-        e = fabs(pz[i] - (a * px[i] + b * py[i] + c))
+    for i in range(M.ts[t], M.ts[t] + M.tc[t]):
+        e = fabs(M.pz[i] - (a * M.px[i] + b * M.py[i] + c))
         if e > worst:
             worst = e
             best = i

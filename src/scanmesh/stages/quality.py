@@ -44,11 +44,10 @@ def height_ratio(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t, fl
 @cython.nogil
 @cython.exceptval(check=False)
 def is_boundary(M: MeshArrays, t: cython.Py_ssize_t) -> cython.bint:
-    tn, tflag = M.tn, M.tflag
     k: cython.int
     for k in range(3):
-        n = tn[t, k]
-        if n < 0 or (tflag[n] & FILTERED):
+        n = M.tn[t, k]
+        if n < 0 or (M.tflag[n] & FILTERED):
             return True
     return False
 

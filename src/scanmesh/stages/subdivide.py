@@ -77,13 +77,12 @@ def choose_split(M: MeshArrays, prm: Params, t: cython.Py_ssize_t) -> tuple[cyth
     threshold is taken below ``min_close`` (a few point spacings): a gap
     smaller than that is sampling, not an empty region.
     """
-    vx, vy, tv, tstat = M.vx, M.vy, M.tv, M.tstat
     area_min: float = prm.area_min
     percent: float = prm.percent
     min_close: float = prm.min_close
-    x0, y0 = vx[tv[t, 0]], vy[tv[t, 0]]
-    x1, y1 = vx[tv[t, 1]], vy[tv[t, 1]]
-    x2, y2 = vx[tv[t, 2]], vy[tv[t, 2]]
+    x0, y0 = M.vx[M.tv[t, 0]], M.vy[M.tv[t, 0]]
+    x1, y1 = M.vx[M.tv[t, 1]], M.vy[M.tv[t, 1]]
+    x2, y2 = M.vx[M.tv[t, 2]], M.vy[M.tv[t, 2]]
     area = 0.5 * orient(x0, y0, x1, y1, x2, y2)
     if area < area_min:
         return 0, -1, 0.0
@@ -98,7 +97,7 @@ def choose_split(M: MeshArrays, prm: Params, t: cython.Py_ssize_t) -> tuple[cyth
     for k in range(3):
         # eq. 3 and 5: vertex k touches sides k and k-1
         thr = max(percent * max(side[k], side[(k + 2) % 3]), min_close)
-        if tstat[t, ST_NEAR_S + k] <= thr:
+        if M.tstat[t, ST_NEAR_S + k] <= thr:
             nclose += 1
             last_close = k
         else:
@@ -106,31 +105,31 @@ def choose_split(M: MeshArrays, prm: Params, t: cython.Py_ssize_t) -> tuple[cyth
     if nclose == 1:
         # category 1: points cluster at vertex k; cut at R / cos(half angle)
         k = last_close
-        xs, ys = vx[tv[t, k]], vy[tv[t, k]]
-        xb, yb = vx[tv[t, (k + 1) % 3]], vy[tv[t, (k + 1) % 3]]
-        xc, yc = vx[tv[t, (k + 2) % 3]], vy[tv[t, (k + 2) % 3]]
+        xs, ys = M.vx[M.tv[t, k]], M.vy[M.tv[t, k]]
+        xb, yb = M.vx[M.tv[t, (k + 1) % 3]], M.vy[M.tv[t, (k + 1) % 3]]
+        xc, yc = M.vx[M.tv[t, (k + 2) % 3]], M.vy[M.tv[t, (k + 2) % 3]]
         lb = hypot(xb - xs, yb - ys)
         lc = hypot(xc - xs, yc - ys)
         ux = (xb - xs) / lb + (xc - xs) / lc
         uy = (yb - ys) / lb + (yc - ys) / lc
         cos_half = ((xb - xs) / lb * ux + (yb - ys) / lb * uy) / hypot(ux, uy)
-        return 1, k, tstat[t, ST_FAR_S + k] / cos_half
+        return 1, k, M.tstat[t, ST_FAR_S + k] / cos_half
     if nclose == 2:
         # category 2: points are far from vertex k only
-        return 2, last_far, tstat[t, ST_NEAR_S + last_far]
+        return 2, last_far, M.tstat[t, ST_NEAR_S + last_far]
     if nclose == 0:
         # category 4: category 2 at the vertex whose nearest point is farthest
         k = 0
         for j in range(1, 3):
-            if tstat[t, ST_NEAR_S + j] > tstat[t, ST_NEAR_S + k]:
+            if M.tstat[t, ST_NEAR_S + j] > M.tstat[t, ST_NEAR_S + k]:
                 k = j
-        return 4, k, tstat[t, ST_NEAR_S + k]
+        return 4, k, M.tstat[t, ST_NEAR_S + k]
     # category 3: all vertices close; the midpoint farthest beyond its threshold (eq. 4 and 6)
     best: cython.int = -1
     worst: float = 1.0
     for k in range(3):
         thr = max(percent * side[k], min_close)
-        r = tstat[t, ST_NEAR_M + k] / thr if thr > 0.0 else 0.0
+        r = M.tstat[t, ST_NEAR_M + k] / thr if thr > 0.0 else 0.0
         if r > worst:
             worst = r
             best = k

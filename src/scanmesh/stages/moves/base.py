@@ -94,23 +94,21 @@ def on_seam_lines(vx, vy, prm):
 @cython.nogil
 @cython.exceptval(check=False)
 def push(M: MeshArrays, t: cython.Py_ssize_t) -> cython.void:
-    tflag, queue, ctr = M.tflag, M.queue, M.ctr
-    if tflag[t] & QUEUED:
+    if M.tflag[t] & QUEUED:
         return
-    tflag[t] |= QUEUED
-    queue[(ctr[C_QHEAD] + ctr[C_QLEN]) % queue.shape[0]] = t
-    ctr[C_QLEN] += 1
+    M.tflag[t] |= QUEUED
+    M.queue[(M.ctr[C_QHEAD] + M.ctr[C_QLEN]) % M.queue.shape[0]] = t
+    M.ctr[C_QLEN] += 1
 
 
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
 def pop(M: MeshArrays) -> cython.Py_ssize_t:
-    tflag, queue, ctr = M.tflag, M.queue, M.ctr
-    t: cython.Py_ssize_t = queue[ctr[C_QHEAD]]
-    ctr[C_QHEAD] = (ctr[C_QHEAD] + 1) % queue.shape[0]
-    ctr[C_QLEN] -= 1
-    tflag[t] &= ALL_FLAGS ^ QUEUED
+    t: cython.Py_ssize_t = M.queue[M.ctr[C_QHEAD]]
+    M.ctr[C_QHEAD] = (M.ctr[C_QHEAD] + 1) % M.queue.shape[0]
+    M.ctr[C_QLEN] -= 1
+    M.tflag[t] &= ALL_FLAGS ^ QUEUED
     return t
 
 
@@ -286,13 +284,12 @@ def set_triangle(
     n1: cython.Py_ssize_t,
     n2: cython.Py_ssize_t,
 ) -> cython.void:
-    tv, tn = M.tv, M.tn
-    tv[t, 0] = a
-    tv[t, 1] = b
-    tv[t, 2] = c
-    tn[t, 0] = n0
-    tn[t, 1] = n1
-    tn[t, 2] = n2
+    M.tv[t, 0] = a
+    M.tv[t, 1] = b
+    M.tv[t, 2] = c
+    M.tn[t, 0] = n0
+    M.tn[t, 1] = n1
+    M.tn[t, 2] = n2
 
 
 @cython.ccall
@@ -327,19 +324,18 @@ def store(
     paper) so is a child without a plane of its own.  ``last`` is the parent's
     error before its forced split (refine's "did the split help" test).
     """
-    ts, tc, tplane, terr, tstat, tflag, tlast = M.ts, M.tc, M.tplane, M.terr, M.tstat, M.tflag, M.tlast
     k: cython.int
-    ts[t] = S.start[row]
-    tc[t] = S.count[row]
+    M.ts[t] = S.start[row]
+    M.tc[t] = S.count[row]
     for k in range(3):
-        tplane[t, k] = S.plane[row, k]
+        M.tplane[t, k] = S.plane[row, k]
     for k in range(N_STAT):
-        tstat[t, k] = S.stat[row, k]
-    terr[t] = S.err[row]
-    tlast[t] = last
-    tflag[t] = (tflag[t] & QUEUED) | DIRTY
+        M.tstat[t, k] = S.stat[row, k]
+    M.terr[t] = S.err[row]
+    M.tlast[t] = last
+    M.tflag[t] = (M.tflag[t] & QUEUED) | DIRTY
     if parent_filtered or (strict and S.status[row] != FIT_OK):
-        tflag[t] |= FILTERED
+        M.tflag[t] |= FILTERED
     push(M, t)
 
 
@@ -391,14 +387,13 @@ def side_index(tv: cython.int[:, ::1], n: cython.Py_ssize_t, p: cython.Py_ssize_
 @cython.exceptval(check=False)
 def longest_side(M: MeshArrays, t: cython.Py_ssize_t) -> tuple[cython.int, float]:
     """(index, length) of the longest side of t; ties go to the lowest index."""
-    vx, vy, tv = M.vx, M.vy, M.tv
     best: float = -1.0
     k: cython.int = 0
     j: cython.int
     for j in range(3):
-        a = tv[t, j]
-        b = tv[t, (j + 1) % 3]
-        length = hypot(vx[b] - vx[a], vy[b] - vy[a])
+        a = M.tv[t, j]
+        b = M.tv[t, (j + 1) % 3]
+        length = hypot(M.vx[b] - M.vx[a], M.vy[b] - M.vy[a])
         if length > best * (1.0 + _LONGEST_TIE_REL):
             best = length
             k = j

@@ -196,8 +196,10 @@ def insert_cavity(
     ``insert_point``) or NEED_POINTS (the caller makes room and calls again).
     ``in_cav`` is a scratch flag per triangle, all False, left all False.
     """
-    px, py, pz, vx, vy, tv, tn, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.tn, M.ts, M.tc
-    tplane, terr, tstat, tflag, tlast, ctr = M.tplane, M.terr, M.tstat, M.tflag, M.tlast, M.ctr
+    tv = M.tv
+    pz = M.pz
+    py = M.py
+    px = M.px
     mx = snap(x, prm.xshift)
     my = snap(y, prm.yshift)
     mz = snap(z, prm.zshift)
@@ -220,15 +222,15 @@ def insert_cavity(
         u = cav[head]
         head += 1
         for k in range(3):
-            n = tn[u, k]
-            if n < 0 or in_cav[n] or (tflag[n] & FILTERED) or ncav >= MAX_CAVITY:
+            n = M.tn[u, k]
+            if n < 0 or in_cav[n] or (M.tflag[n] & FILTERED) or ncav >= MAX_CAVITY:
                 continue
             p = tv[u, k]
             q = tv[u, (k + 1) % 3]
-            if on_seam(prm, vx[p], vy[p], vx[q], vy[q]):
+            if on_seam(prm, M.vx[p], M.vy[p], M.vx[q], M.vy[q]):
                 continue  # a seam stays a line of sides: the tiles on both sides are meshed against it
             a, b, c = tv[n, 0], tv[n, 1], tv[n, 2]
-            if incircle(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], mx, my) > 0.0:
+            if incircle(M.vx[a], M.vy[a], M.vx[b], M.vy[b], M.vx[c], M.vy[c], mx, my) > 0.0:
                 cav[ncav] = n
                 ncav += 1
                 in_cav[n] = True
@@ -239,7 +241,7 @@ def insert_cavity(
         ok = ne == ncav + 2 and ne <= MAX_CAVITY + 2  # a disc with no vertex inside it
         if ok:
             for j in range(ne):
-                if not fine(vx[ea[j]], vy[ea[j]], vx[eb[j]], vy[eb[j]], mx, my, prm.area_floor):
+                if not fine(M.vx[ea[j]], M.vy[ea[j]], M.vx[eb[j]], M.vy[eb[j]], mx, my, prm.area_floor):
                     ok = False
                     break
         if ok or ncav == 1:
@@ -249,8 +251,8 @@ def insert_cavity(
     if ok:
         total: cython.Py_ssize_t = 0
         for j in range(ncav):
-            total += tc[cav[j]]
-        if ctr[C_PEND] + total > px.shape[0]:
+            total += M.tc[cav[j]]
+        if M.ctr[C_PEND] + total > px.shape[0]:
             for j in range(ncav):
                 in_cav[cav[j]] = False
             return NEED_POINTS
@@ -270,23 +272,23 @@ def insert_cavity(
     # copy the cavity's points to the end, by fan triangle (counting sort)
     for j in range(ne + 1):
         count[j] = 0
-    base: cython.Py_ssize_t = ctr[C_PEND]
+    base: cython.Py_ssize_t = M.ctr[C_PEND]
     for pas in range(2):
         if pas == 1:
             for j in range(ne):
                 count[j + 1] += count[j]
             for j in range(ne):
                 fill[j] = count[j]
-            base = ctr[C_PEND]
+            base = M.ctr[C_PEND]
         for c_ in range(ncav):
             u = cav[c_]
-            for i in range(ts[u], ts[u] + tc[u]):
+            for i in range(M.ts[u], M.ts[u] + M.tc[u]):
                 w: cython.Py_ssize_t = 0
                 for j in range(ne):
                     # fan triangle j = (a_j, b_j, m): between the rays m -> a_j (on) and m -> b_j (not on)
                     if (
-                        orient(mx, my, vx[ea[j]], vy[ea[j]], px[i], py[i]) >= 0.0
-                        and orient(mx, my, vx[eb[j]], vy[eb[j]], px[i], py[i]) < 0.0
+                        orient(mx, my, M.vx[ea[j]], M.vy[ea[j]], px[i], py[i]) >= 0.0
+                        and orient(mx, my, M.vx[eb[j]], M.vy[eb[j]], px[i], py[i]) < 0.0
                     ):
                         w = j
                         break
@@ -296,7 +298,7 @@ def insert_cavity(
                     kk = base + fill[w]
                     px[kk], py[kk], pz[kk] = px[i], py[i], pz[i]
                     fill[w] += 1
-    ctr[C_PEND] += count[ne]
+    M.ctr[C_PEND] += count[ne]
     # slots: the cavity's triangles, then two new ones
     for j in range(ncav):
         slot[j] = cav[j]
@@ -309,12 +311,14 @@ def insert_cavity(
         b = eb[j]
         set_triangle(M, s, a, b, m, en[j], slot[(j + 1) % ne], slot[(j - 1 + ne) % ne])
         if en[j] >= 0:  # by the side itself: a slot may be reused by another part of the outline
-            tn[en[j], side_index(tv, en[j], b, a)] = s
-        ts[s] = base + count[j]
-        tc[s] = count[j + 1] - count[j]
-        st, err = fit_range(px, py, pz, ts[s], tc[s], vx[a], vy[a], vx[b], vy[b], mx, my, tplane[s], tstat[s])
-        terr[s] = err
-        tlast[s] = INFINITY
-        tflag[s] = (tflag[s] & QUEUED) | DIRTY
+            M.tn[en[j], side_index(tv, en[j], b, a)] = s
+        M.ts[s] = base + count[j]
+        M.tc[s] = count[j + 1] - count[j]
+        st, err = fit_range(
+            px, py, pz, M.ts[s], M.tc[s], M.vx[a], M.vy[a], M.vx[b], M.vy[b], mx, my, M.tplane[s], M.tstat[s]
+        )
+        M.terr[s] = err
+        M.tlast[s] = INFINITY
+        M.tflag[s] = (M.tflag[s] & QUEUED) | DIRTY
         push(M, s)
     return MADE

@@ -75,7 +75,6 @@ def _collapse_error(
     ``cores_only``: over each triangle's worst points only (worst_first), the scan's first half, so
     a lower bound of the whole scan's result. ``own``: where to write each point's new triangle (its
     place in star), in the order of the star's point ranges, for _commit."""
-    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
     # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
     # Their corners and planes are worked out once here, not once per point.
     nx = cython.declare(cython.double[COARSEN_STAR3])
@@ -95,19 +94,19 @@ def _collapse_error(
     for j in range(ns):
         t = star[j]
         base[j] = n_own
-        n_own += tc[t]
-        a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+        n_own += M.tc[t]
+        a, b, c = M.tv[t, 0], M.tv[t, 1], M.tv[t, 2]
         if a == u or b == u or c == u:
             continue
         a = u if a == v else a
         b = u if b == v else b
         c = u if c == v else c
-        if not fine(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], area_floor):
+        if not fine(M.vx[a], M.vy[a], M.vx[b], M.vy[b], M.vx[c], M.vy[c], area_floor):
             return INFINITY
-        nx[3 * m], nx[3 * m + 1], nx[3 * m + 2] = vx[a], vx[b], vx[c]
-        ny[3 * m], ny[3 * m + 1], ny[3 * m + 2] = vy[a], vy[b], vy[c]
+        nx[3 * m], nx[3 * m + 1], nx[3 * m + 2] = M.vx[a], M.vx[b], M.vx[c]
+        ny[3 * m], ny[3 * m + 1], ny[3 * m + 2] = M.vy[a], M.vy[b], M.vy[c]
         pl[3 * m], pl[3 * m + 1], pl[3 * m + 2] = facet_plane(
-            vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c]
+            M.vx[a], M.vy[a], vz[a], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c]
         )
         place[m] = j
         m += 1
@@ -116,10 +115,10 @@ def _collapse_error(
     # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
     for j in range(ns if cores_only else 2 * ns):
         t = star[j % ns]
-        cut = ts[t] + min(tc[t], CORE_POINTS)
-        lo, hi = (ts[t], cut) if j < ns else (cut, ts[t] + tc[t])
+        cut = M.ts[t] + min(M.tc[t], CORE_POINTS)
+        lo, hi = (M.ts[t], cut) if j < ns else (cut, M.ts[t] + M.tc[t])
         for i in range(lo, hi):
-            x, y = px[i], py[i]
+            x, y = M.px[i], M.py[i]
             found: cython.Py_ssize_t = -1
             for r in range(m):
                 q = (last + r) % m
@@ -134,8 +133,8 @@ def _collapse_error(
                 return INFINITY
             last = found
             if has_own:
-                own[base[j % ns] + i - ts[t]] = place[found]
-            e = fabs(pz[i] - (pl[3 * found] * x + pl[3 * found + 1] * y + pl[3 * found + 2]))
+                own[base[j % ns] + i - M.ts[t]] = place[found]
+            e = fabs(M.pz[i] - (pl[3 * found] * x + pl[3 * found + 1] * y + pl[3 * found + 2]))
             if e > worst:
                 worst = e
                 if worst > precision:
@@ -217,7 +216,11 @@ def _commit(
     """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
     each one's new triangle, as _collapse_error wrote it) by new triangle into sx, sy, sz, and from
     there into place (mesh.settle)."""
-    px, py, pz, tv, tn, ts, tc, tflag, ctr = M.px, M.py, M.pz, M.tv, M.tn, M.ts, M.tc, M.tflag, M.ctr
+    tc = M.tc
+    ts = M.ts
+    pz = M.pz
+    py = M.py
+    px = M.px
     j: cython.Py_ssize_t
     i: cython.Py_ssize_t
     q: cython.Py_ssize_t
@@ -226,26 +229,26 @@ def _commit(
     # relink across each dropped triangle: (v, u, x) joins the triangles across u-x and x-v
     for j in range(ns):
         t = star[j]
-        if not (tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u):
+        if not (M.tv[t, 0] == u or M.tv[t, 1] == u or M.tv[t, 2] == u):
             continue
-        # sides of t: v -> tv[k+1], tv[k+1] -> tv[k+2], tv[k+2] -> v; the two not on v-u face outward
+        # sides of t: v -> M.tv[k+1], M.tv[k+1] -> M.tv[k+2], M.tv[k+2] -> v; the two not on v-u face outward
         n0: cython.Py_ssize_t = -1
         n1: cython.Py_ssize_t = -1
         m: cython.int = 0
         for s in range(3):
-            a, b = tv[t, s], tv[t, (s + 1) % 3]
+            a, b = M.tv[t, s], M.tv[t, (s + 1) % 3]
             if (a == v and b == u) or (a == u and b == v):
                 continue
             if m == 0:
-                n0 = tn[t, s]
+                n0 = M.tn[t, s]
             else:
-                n1 = tn[t, s]
+                n1 = M.tn[t, s]
             m += 1
         for kk in range(3):
-            if n0 >= 0 and tn[n0, kk] == t:
-                tn[n0, kk] = n1
-            if n1 >= 0 and tn[n1, kk] == t:
-                tn[n1, kk] = n0
+            if n0 >= 0 and M.tn[n0, kk] == t:
+                M.tn[n0, kk] = n1
+            if n1 >= 0 and M.tn[n1, kk] == t:
+                M.tn[n1, kk] = n0
     # the points of the star, by new triangle (old ranges saved first)
     s0 = cython.declare(cython.longlong[COARSEN_MAX_STAR])
     c0 = cython.declare(cython.longlong[COARSEN_MAX_STAR])
@@ -282,23 +285,23 @@ def _commit(
             fill[q] = f + 1
     # back into the old ranges where they fit (the two triangles on v-u hold no point now)
     if cython.compiled:
-        k_out = settle_ptr(px, py, pz, ts, tc, cython.address(star[0]), ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
+        k_out = settle_ptr(px, py, pz, ts, tc, cython.address(star[0]), ns, s0, c0, count, M.ctr[C_PEND], sx, sy, sz)
     else:
-        k_out = settle_ptr(px, py, pz, ts, tc, star, ns, s0, c0, count, ctr[C_PEND], sx, sy, sz)
+        k_out = settle_ptr(px, py, pz, ts, tc, star, ns, s0, c0, count, M.ctr[C_PEND], sx, sy, sz)
     for q in range(ns):
         t = star[q]
-        if tv[t, 0] == u or tv[t, 1] == u or tv[t, 2] == u:
-            tflag[t] = FILTERED  # dropped: nothing points at it any more
+        if M.tv[t, 0] == u or M.tv[t, 1] == u or M.tv[t, 2] == u:
+            M.tflag[t] = FILTERED  # dropped: nothing points at it any more
             tc[t] = 0
             continue
         for kk in range(3):
-            if tv[t, kk] == v:
-                tv[t, kk] = u
-        tflag[t] |= DIRTY
+            if M.tv[t, kk] == v:
+                M.tv[t, kk] = u
+        M.tflag[t] |= DIRTY
         vt[u] = t
         for kk in range(3):
-            vt[tv[t, kk]] = t
-    ctr[C_PEND] = k_out
+            vt[M.tv[t, kk]] = t
+    M.ctr[C_PEND] = k_out
     vt[v] = -1
 
 

@@ -59,9 +59,8 @@ def _pair_error(
 ) -> cython.double:
     """Max |z - mesh| over the points [i0, i0+n0) and [i1, i1+n1) on (c, a, d) and (d, b, c): the
     quad split along c-d, a point on c-d counted to the first. inf as soon as it passes ``limit``."""
-    px, py, pz, vx, vy = M.px, M.py, M.pz, M.vx, M.vy
-    p00, p01, p02 = facet_plane(vx[c], vy[c], vz[c], vx[a], vy[a], vz[a], vx[d], vy[d], vz[d])
-    p10, p11, p12 = facet_plane(vx[d], vy[d], vz[d], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    p00, p01, p02 = facet_plane(M.vx[c], M.vy[c], vz[c], M.vx[a], M.vy[a], vz[a], M.vx[d], M.vy[d], vz[d])
+    p10, p11, p12 = facet_plane(M.vx[d], M.vy[d], vz[d], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c])
     worst: cython.double = 0.0
     i: cython.Py_ssize_t
     r: cython.int
@@ -69,10 +68,10 @@ def _pair_error(
         s, n = (i0, n0) if r % 2 == 0 else (i1, n1)
         lo, hi = (s, s + min(n, CORE_POINTS)) if r < 2 else (s + min(n, CORE_POINTS), s + n)
         for i in range(lo, hi):
-            if orient(vx[d], vy[d], vx[c], vy[c], px[i], py[i]) >= 0.0:
-                e = fabs(pz[i] - (p00 * px[i] + p01 * py[i] + p02))
+            if orient(M.vx[d], M.vy[d], M.vx[c], M.vy[c], M.px[i], M.py[i]) >= 0.0:
+                e = fabs(M.pz[i] - (p00 * M.px[i] + p01 * M.py[i] + p02))
             else:
-                e = fabs(pz[i] - (p10 * px[i] + p11 * py[i] + p12))
+                e = fabs(M.pz[i] - (p10 * M.px[i] + p11 * M.py[i] + p12))
             if e > worst:
                 worst = e
                 if worst > limit:

@@ -43,7 +43,6 @@ def _weights(
     """The star of v as lines: point i's residual is aa[i] - ww[i] * vz[v] (ww the barycentric
     weight of v at the point, aa its z less the other two corners' part), for the first
     ``per_triangle`` points of each triangle. Returns (the count, the points' lowest z, highest z)."""
-    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
     n: cython.Py_ssize_t = 0
     zlo: cython.double = INFINITY
     zhi: cython.double = -INFINITY
@@ -53,16 +52,16 @@ def _weights(
     for j in range(inc_ptr[v], inc_ptr[v + 1]):
         t = inc_t[j]
         k = 0
-        while tv[t, k] != v:
+        while M.tv[t, k] != v:
             k += 1
-        b, c = tv[t, (k + 1) % 3], tv[t, (k + 2) % 3]
-        den = orient(vx[v], vy[v], vx[b], vy[b], vx[c], vy[c])
-        for i in range(ts[t], ts[t] + min(tc[t], per_triangle)):
-            wv = orient(vx[b], vy[b], vx[c], vy[c], px[i], py[i]) / den
-            wb = orient(vx[c], vy[c], vx[v], vy[v], px[i], py[i]) / den
-            aa[n] = pz[i] - wb * vz[b] - (1.0 - wv - wb) * vz[c]
+        b, c = M.tv[t, (k + 1) % 3], M.tv[t, (k + 2) % 3]
+        den = orient(M.vx[v], M.vy[v], M.vx[b], M.vy[b], M.vx[c], M.vy[c])
+        for i in range(M.ts[t], M.ts[t] + min(M.tc[t], per_triangle)):
+            wv = orient(M.vx[b], M.vy[b], M.vx[c], M.vy[c], M.px[i], M.py[i]) / den
+            wb = orient(M.vx[c], M.vy[c], M.vx[v], M.vy[v], M.px[i], M.py[i]) / den
+            aa[n] = M.pz[i] - wb * vz[b] - (1.0 - wv - wb) * vz[c]
             ww[n] = wv
-            zlo, zhi = min(zlo, pz[i]), max(zhi, pz[i])
+            zlo, zhi = min(zlo, M.pz[i]), max(zhi, M.pz[i])
             n += 1
     return n, zlo, zhi
 

@@ -46,19 +46,18 @@ def walk_ccw(
     """The triangles around v counter-clockwise from t0 into out_t, until the walk closes at t0 or
     reaches the outline; (count, 0 closed / 1 at the outline / -1 at a filtered triangle or past
     the size of out_t)."""
-    tv, tn, tflag = M.tv, M.tn, M.tflag
     n: cython.Py_ssize_t = 0
     t: cython.Py_ssize_t = t0
     k: cython.int
     while True:
-        if n >= out_t.shape[0] or (tflag[t] & FILTERED):
+        if n >= out_t.shape[0] or (M.tflag[t] & FILTERED):
             return n, -1
         out_t[n] = t
         n += 1
         k = 0
-        while tv[t, k] != v:
+        while M.tv[t, k] != v:
             k += 1
-        t = tn[t, (k + 2) % 3]  # across the side w -> v: the next triangle counter-clockwise
+        t = M.tn[t, (k + 2) % 3]  # across the side w -> v: the next triangle counter-clockwise
         if t < 0:
             return n, 1
         if t == t0:
@@ -86,18 +85,17 @@ def open_star(
     """The triangles around an outline vertex v, counter-clockwise from the one whose side v -> w is
     on the outline to the one whose side w' -> v is; their count, or -1 when v is not on the outline,
     touches a filtered triangle, or its star is larger than out_t."""
-    tv, tn, tflag = M.tv, M.tn, M.tflag
     t: cython.Py_ssize_t = t0
     steps: cython.Py_ssize_t = 0
     k: cython.int
     while True:  # clockwise, across the side v -> next, to the outline
         k = 0
-        while tv[t, k] != v:
+        while M.tv[t, k] != v:
             k += 1
-        s = tn[t, k]
+        s = M.tn[t, k]
         if s < 0:
             break
-        if tflag[s] & FILTERED or s == t0 or steps >= out_t.shape[0]:
+        if M.tflag[s] & FILTERED or s == t0 or steps >= out_t.shape[0]:
             return -1
         t = s
         steps += 1
@@ -133,14 +131,13 @@ def star_neighbours(
 def mark_corners(
     M: MeshArrays, tris: cython.longlong[::1], n: cython.Py_ssize_t, marks: cython.uchar[::1], bits: cython.uchar
 ) -> cython.void:
-    tv, tflag = M.tv, M.tflag
     j: cython.Py_ssize_t
     k: cython.int
     for j in range(n):
         t = tris[j]
-        if not (tflag[t] & FILTERED):
+        if not (M.tflag[t] & FILTERED):
             for k in range(3):
-                marks[tv[t, k]] |= bits
+                marks[M.tv[t, k]] |= bits
 
 
 @cython.ccall
@@ -149,20 +146,19 @@ def mark_corners(
 def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> cython.void:
     """Put t's CORE_POINTS largest |z - mesh| points at the front of its range (ties may add more), in
     place: the passes test those first, and the heights are solved on them."""
-    px, py, pz, vx, vy, tv, ts, tc = M.px, M.py, M.pz, M.vx, M.vy, M.tv, M.ts, M.tc
-    s: cython.Py_ssize_t = ts[t]
-    n: cython.Py_ssize_t = tc[t]
+    s: cython.Py_ssize_t = M.ts[t]
+    n: cython.Py_ssize_t = M.tc[t]
     if n <= CORE_POINTS:
         return
-    a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-    p0, p1, p2 = facet_plane(vx[a], vy[a], vz[a], vx[b], vy[b], vz[b], vx[c], vy[c], vz[c])
+    a, b, c = M.tv[t, 0], M.tv[t, 1], M.tv[t, 2]
+    p0, p1, p2 = facet_plane(M.vx[a], M.vy[a], vz[a], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c])
     top = cython.declare(cython.double[CORE_POINTS])  # the CORE_POINTS largest so far, smallest at top[0]
     i: cython.Py_ssize_t
     k: cython.int
     for k in range(CORE_POINTS):
         top[k] = -1.0
     for i in range(s, s + n):
-        e = fabs(pz[i] - (p0 * px[i] + p1 * py[i] + p2))
+        e = fabs(M.pz[i] - (p0 * M.px[i] + p1 * M.py[i] + p2))
         if e > top[0]:
             k = 0
             while k + 1 < CORE_POINTS and top[k + 1] < e:
@@ -171,10 +167,10 @@ def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> 
             top[k] = e
     lo: cython.Py_ssize_t = s
     for i in range(s, s + n):  # the few with |r| >= top[0] swap forward; the rest stay put
-        if fabs(pz[i] - (p0 * px[i] + p1 * py[i] + p2)) >= top[0]:
-            px[lo], px[i] = px[i], px[lo]
-            py[lo], py[i] = py[i], py[lo]
-            pz[lo], pz[i] = pz[i], pz[lo]
+        if fabs(M.pz[i] - (p0 * M.px[i] + p1 * M.py[i] + p2)) >= top[0]:
+            M.px[lo], M.px[i] = M.px[i], M.px[lo]
+            M.py[lo], M.py[i] = M.py[i], M.py[lo]
+            M.pz[lo], M.pz[i] = M.pz[i], M.pz[lo]
             lo += 1
 
 
