@@ -3,6 +3,8 @@
     python benchmarks/speed.py            # Fuji at 30, 10, 5 and 2 m; `first` as a 4096-pixel GeoTIFF at 0.01
     python benchmarks/speed.py --fresh    # also: a clone in a fresh venv, `pip install .` timed, then the
                                           # README's example (first and second run) and a first `check`
+    python benchmarks/speed.py --scale    # also: `first` 13.9 M from .npy against the load-and-bucket floor,
+                                          # and from .xyz and .laz against the .npy run
 
 Each pair runs alternated (ours, the peer, ours, the peer, ...), three of each, and takes the medians of
 the whole process's wall time and peak memory (the peer: ``python benchmarks/speed.py delatin``, a
@@ -31,7 +33,7 @@ FUJI = os.path.join(DATA, "fuji-terrain-rgb", "fuji.png")
 SCANMESH = [sys.executable, "-m", "scanmesh.cli"]
 
 sys.path.insert(0, HERE)
-from scale import measure  # noqa: E402  (seconds, peak MB of the process tree, exit code)
+from scale import cloud, measure  # noqa: E402  (seconds, peak MB of the process tree, exit code)
 
 
 def log(*a):
@@ -60,6 +62,18 @@ def delatin(raster, max_error, pixel, out):
     rec["n"], rec["v"] = n, f
     with open(out, "wb") as fh:
         fh.write(b"\0" * 80 + np.uint32(len(f)).tobytes() + rec.tobytes())
+
+
+def floor(path):
+    """The load-and-bucket floor: a process that imports scanmesh, reads the cloud and buckets it
+    into the cells (the survey), nothing more."""
+    from scanmesh.io.load import load
+    from scanmesh.methods import METHODS
+    from scanmesh.options import Options
+    from scanmesh.survey import survey
+
+    pts, _ = load(path)
+    survey(pts, Options(precision=0.005, nseg=(100, 50)), METHODS["ours"])
 
 
 def first_geotiff(width=4096):
@@ -142,6 +156,28 @@ def dem_rows(tmp):
     return rows
 
 
+def scale_rows(tmp):
+    """`first` 13.9 M points at 0.005, Nseg 100x50: from .npy against the floor, and from .xyz and
+    .laz against the .npy run (each pair alternated, three of each)."""
+    n = 13_936_807
+    stl = os.path.join(tmp, "s.stl")
+
+    def run(ext):
+        cmd = [*SCANMESH, "triangulate", cloud(n, ext), "-o", stl, "--precision", "0.005", "--nseg", "100x50"]
+        return cmd + ["--quiet"]
+
+    rows = [
+        pair(
+            "first 13.9 M .npy / its load-and-bucket floor",
+            run("npy"),
+            [sys.executable, __file__, "floor", cloud(n, "npy")],
+        )
+    ]
+    for ext in ("xyz", "laz"):
+        rows.append(pair(f"first 13.9 M .{ext} / .npy", run(ext), run("npy")))
+    return rows
+
+
 def fresh_rows(tmp):
     """A clone of HEAD in a fresh venv (no pip cache): the install, then the README's example twice
     and a first ``check``, each a whole process."""
@@ -188,6 +224,14 @@ def report(res):
             f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.1f}x | "
             f"{r['ours_triangles']:,} / {r['peer_triangles']:,} | {r['max_error']:.4g} ({met}){mem} |"
         )
+    if "scale" in res:
+        lines += [
+            "",
+            "| pair (whole commands, alternated, medians of 3) | first (s) | second (s) | ratio |",
+            "|---|---|---|---|",
+        ]
+        for r in res["scale"]:
+            lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
     if "fresh" in res:
         f = res["fresh"]
         lines += [
@@ -204,8 +248,12 @@ def main():
     if len(sys.argv) > 1 and sys.argv[1] == "delatin":
         raster, err, pixel, out = sys.argv[2:6]
         return delatin(raster, float(err), float(pixel), out)
+    if len(sys.argv) > 1 and sys.argv[1] == "floor":
+        return floor(sys.argv[2])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fresh", action="store_true", help="also time a fresh install and the README's example")
+    ap.add_argument("--scale", action="store_true", help="also `first` 13.9 M: .npy against its floor, .xyz and .laz")
+    ap.add_argument("--only-extra", action="store_true", help="skip the DEM rows (keep the last ones)")
     args = ap.parse_args()
     import platform
 
@@ -213,7 +261,14 @@ def main():
         when=time.strftime("%Y-%m-%d %H:%M"), machine=f"{os.cpu_count()} cores, Python {platform.python_version()}"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        res["dem"] = dem_rows(tmp)
+        if args.only_extra and os.path.exists(os.path.join(OUT, "results.json")):
+            with open(os.path.join(OUT, "results.json")) as fh:
+                last = json.load(fh)
+            res.update({k: v for k, v in last.items() if k in ("dem", "fresh", "scale")})
+        else:
+            res["dem"] = dem_rows(tmp)
+        if args.scale:
+            res["scale"] = scale_rows(tmp)
         if args.fresh:
             res["fresh"] = fresh_rows(tmp)
     os.makedirs(OUT, exist_ok=True)
