@@ -3,10 +3,13 @@ Python source (pure Python mode: the same file runs uncompiled, slowly, for cove
 ``pip install .`` builds them; the list is KERNELS."""
 
 import ast
+import hashlib
+import json
 import os
 
 from Cython.Build import cythonize
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 
 
 def _kernel_list():
@@ -48,5 +51,24 @@ def extensions():
     )
 
 
+class BuildKernels(build_ext):
+    """build_ext, then the SHA-256 of each kernel's source beside the extensions (``_built.json``):
+    the import names a kernel whose source has changed since (scanmesh/_kernels.py)."""
+
+    def run(self):
+        super().run()
+        folder = os.path.dirname(self.get_ext_fullpath(SHARED))
+        sums = {}
+        for k in KERNELS:
+            with open(os.path.join("src", "scanmesh", k + ".py"), "rb") as fh:
+                sums[k] = hashlib.sha256(fh.read()).hexdigest()
+        with open(os.path.join(folder, "_built.json"), "w") as fh:
+            json.dump(sums, fh, indent=0, sort_keys=True)
+
+
 # the extensions compiled on every core, the largest first (setuptools hands them out in order)
-setup(ext_modules=extensions(), options={"build_ext": {"parallel": os.cpu_count() or 1}})
+setup(
+    ext_modules=extensions(),
+    cmdclass={"build_ext": BuildKernels},
+    options={"build_ext": {"parallel": os.cpu_count() or 1}},
+)

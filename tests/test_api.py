@@ -68,11 +68,11 @@ def test_the_stage_line_stops_after_any_stage():
 
 
 def test_the_kernels_run_compiled_and_a_stale_build_is_named(tmp_path):
-    """Every kernel module is the extension Cython built (a test of plain Python would hide a
-    build that does not compile), and a source edited after its build is named at import."""
+    """Every kernel module is the extension Cython built from the source beside it (a test of
+    plain Python would hide a build that does not compile), and a source edited since is named."""
+    import hashlib
     import importlib
-    import os
-    import time
+    import json
 
     from scanmesh import _kernels
 
@@ -81,14 +81,14 @@ def test_the_kernels_run_compiled_and_a_stale_build_is_named(tmp_path):
         assert not mod.__file__.endswith(".py"), name
     assert _kernels.unbuilt() == []
     (tmp_path / "core").mkdir()
-    src, so = tmp_path / "core" / "mesh.py", tmp_path / "core" / "mesh.cpython-311-x86_64-linux-gnu.so"
-    src.write_text("")
+    src = tmp_path / "core" / "mesh.py"
+    src.write_text("X = 1\n")
     assert "core/mesh" in _kernels.unbuilt(str(tmp_path))  # not built
-    so.write_text("")
-    os.utime(src, (time.time() - 60, time.time() - 60))
-    assert "core/mesh" not in _kernels.unbuilt(str(tmp_path))
-    os.utime(src, None)
-    os.utime(so, (time.time() - 60, time.time() - 60))
+    (tmp_path / "core" / "mesh.cpython-311-x86_64-linux-gnu.so").write_text("")
+    digest = hashlib.sha256(src.read_bytes()).hexdigest()
+    (tmp_path / "_built.json").write_text(json.dumps({"core/mesh": digest}))
+    assert "core/mesh" not in _kernels.unbuilt(str(tmp_path))  # built from this source
+    src.write_text("X = 2\n")
     assert "core/mesh" in _kernels.unbuilt(str(tmp_path))  # edited since
 
 

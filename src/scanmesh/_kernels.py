@@ -1,6 +1,7 @@
 """The modules Cython compiles from their Python source when scanmesh is installed (setup.py
-reads KERNELS from here), and the import-time word when they are not built or are older than
-their source: uncompiled, the kernels run as plain Python, hundreds of times slower."""
+reads KERNELS from here), and the import-time word when one is not built, or was built from
+another version of its source: uncompiled, the kernels run as plain Python, hundreds of times
+slower."""
 
 import os
 import sys
@@ -41,19 +42,28 @@ KERNELS = (
 
 
 def unbuilt(here=None):
-    """The kernel modules with no compiled extension next to their source, or one older than it."""
+    """The kernel modules with no compiled extension next to their source, or whose source is not
+    the one they were built from (its SHA-256 in ``_built.json``, written by the build)."""
+    import hashlib
     import importlib.machinery
+    import json
 
     here = here or os.path.dirname(os.path.abspath(__file__))
+    try:
+        with open(os.path.join(here, "_built.json")) as fh:
+            built_from = json.load(fh)
+    except (OSError, ValueError):
+        built_from = {}
     out = []
     for name in KERNELS:
         src = os.path.join(here, *name.split("/")) + ".py"
-        built = [src[:-3] + s for s in importlib.machinery.EXTENSION_SUFFIXES if os.path.exists(src[:-3] + s)]
+        built = any(os.path.exists(src[:-3] + s) for s in importlib.machinery.EXTENSION_SUFFIXES)
         try:
-            stale = bool(built) and os.path.getmtime(src) > os.path.getmtime(built[0]) + 1.0
+            with open(src, "rb") as fh:
+                same = hashlib.sha256(fh.read()).hexdigest() == built_from.get(name)
         except OSError:
-            stale = False
-        if not built or stale:
+            same = built  # an install without sources: nothing to compare
+        if not (built and same):
             out.append(name)
     return out
 
@@ -63,7 +73,7 @@ def warn_if_unbuilt():
     missing = unbuilt()
     if missing and not os.environ.get("SCANMESH_PURE_PYTHON"):
         print(
-            f"scanmesh: {len(missing)} kernel module(s) not built or older than their source "
+            f"scanmesh: {len(missing)} kernel module(s) not built, or changed since they were built "
             f"({', '.join(missing[:3])}{'...' if len(missing) > 3 else ''}): run `pip install .` "
             "(SCANMESH_PURE_PYTHON=1 runs them as plain Python, slowly, without this word)",
             file=sys.stderr,

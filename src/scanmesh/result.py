@@ -1,4 +1,4 @@
-"""What a run returns: the mesh as arrays, its figures, and its STL."""
+"""What a run returns: the mesh as arrays, its figures, and its files (every format, surface or solid)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from . import stats
-from .io.stl import write_stl
+from .errors import ParameterError
 
 
 class Triangulation:
@@ -38,10 +38,42 @@ class Triangulation:
 
     def to_stl(self, path: str | os.PathLike, ascii: bool = False, units: str | None = None) -> None:
         """Write the STL; ``units`` is the cloud's unit for the header (default mm)."""
+        self.write(path, "stl", ascii=ascii, units=units)
+
+    def write(
+        self,
+        path: str | os.PathLike,
+        fmt: str | None = None,
+        *,
+        ascii: bool = False,
+        units: str | None = None,
+        solid: bool = False,
+        base_z: float | None = None,
+        base_thickness: float | None = None,
+    ) -> dict:
+        """Write the mesh in ``fmt`` (default: from the extension: .stl .obj .ply .glb .3mf .xml), the
+        top surface or, with ``solid``, the closed solid over a flat base (tools/solid). ``units`` is
+        the cloud's unit (default mm). Returns what was written: format, unit, and the solid's figures."""
+        from .io.stl import unit_label
+        from .io.writers import format_of, write_mesh
+
         s = self.stats
-        # the origin goes first: the header holds 80 characters and check reads it back
-        note = "origin %s; precision %g, error %.4g" % (",".join("%.17g" % o for o in s.origin), s.precision, s.error)
-        write_stl(path, self.vertices, self.triangles, ascii=ascii, note=note, units=units)
+        fmt = format_of(path, fmt)
+        if ascii and fmt != "stl":
+            raise ParameterError(f"--ascii is for STL only, not {fmt}")
+        note = "precision %g, error %.4g" % (s.precision, s.error)
+        written = dict(format=fmt, units=unit_label(units), solid=None)
+        vertices, triangles = self.vertices, self.triangles
+        if solid:
+            from .tools import solid as closing
+
+            z = closing.base_height(vertices, s.point_spacing, base_z, base_thickness, s.origin[2])
+            body = closing.close(vertices, closing.facing_up(vertices, triangles), z)
+            vertices, triangles = body.vertices, body.triangles
+            written["solid"] = closing.figures(body, s.origin)
+            note += ", solid"
+        write_mesh(path, fmt, vertices, triangles, s.origin, units=units, note=note, ascii=ascii, up=not solid)
+        return written
 
 
 def output_arrays(mesh, vz, fr):

@@ -33,6 +33,9 @@ _CLI_FIELDS = (
     "pixel_size",
     "raster_shape",
     "tiles",
+    "output_format",
+    "output_units",
+    "solid",
 )
 
 
@@ -101,6 +104,9 @@ class Stats:
     pixel_size: Any = None
     raster_shape: Any = None
     tiles: list | None = None  # a tiled run: each tile's points, triangles, error and seconds
+    output_format: str | None = None  # stl, obj, ply, glb, 3mf or landxml
+    output_units: str | None = None  # the unit the output states (mm unless the cloud said otherwise)
+    solid: dict | None = None  # a --solid output: volume, base_z and its triangles (top, walls, base)
 
     def to_json(self) -> dict:
         """A plain dict for ``json.dumps``: non-finite floats become None, unset CLI fields are left out."""

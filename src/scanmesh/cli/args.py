@@ -12,7 +12,7 @@ from ..options import DEFAULTS, Options
 def add_triangulate(sub):
     p = sub.add_parser("triangulate", help="turn a point cloud into an STL within a vertical tolerance")
     p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57 or PNG/GeoTIFF DEM point cloud")
-    p.add_argument("-o", "--output", required=True, help="output STL path")
+    p.add_argument("-o", "--output", required=True, help="output mesh: .stl, .obj, .ply, .glb, .3mf or .xml (LandXML)")
     p.add_argument(
         "--precision",
         type=float,
@@ -31,7 +31,7 @@ def add_triangulate(sub):
     add_input_options(p)
     add_condition_options(p)
     _add_tile_options(p)
-    p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
+    _add_output_options(p)
     p.add_argument("--json", default=None, help="write the metrics to this JSON file")
     p.add_argument(
         "--report",
@@ -84,6 +84,30 @@ def _add_mesh_options(p):
         default=d.min_hole,
         metavar="D",
         help="empty regions enclosed by data narrower than D stay meshed (default 10 point spacings)",
+    )
+
+
+def _add_output_options(p):
+    p.add_argument(
+        "--format",
+        default=None,
+        choices=["stl", "obj", "ply", "glb", "3mf", "landxml"],
+        help="the output's format (default: from -o's extension; none: STL)",
+    )
+    p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
+    p.add_argument(
+        "--solid",
+        action="store_true",
+        help="close the mesh into a watertight solid: walls down from every boundary loop to a flat base",
+    )
+    p.add_argument("--base-z", type=float, default=None, metavar="Z", help="with --solid: the base's height")
+    p.add_argument(
+        "--base-thickness",
+        type=float,
+        default=None,
+        metavar="T",
+        help="with --solid: the base this far below the lowest vertex (default 10%% of the z range, "
+        "at least one point spacing)",
     )
 
 
@@ -144,7 +168,7 @@ def add_condition_options(p):
 
 def add_check(sub):
     p = sub.add_parser("check", help="measure any mesh against a cloud, trusting nothing of the mesher")
-    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh")
+    p.add_argument("mesh", help="STL (binary or ASCII), OBJ, PLY, glTF binary, 3MF or LandXML mesh")
     p.add_argument("cloud", help="the point cloud the mesh should approximate")
     p.add_argument("--precision", type=float, default=None, help="fail (exit 1) when the max error exceeds this")
     p.add_argument(
@@ -152,6 +176,11 @@ def add_check(sub):
         type=float,
         default=0.999,
         help="fail (exit 1) when the mesh covers less of the cloud than this fraction (default 0.999)",
+    )
+    p.add_argument(
+        "--solid",
+        action="store_true",
+        help="the mesh is a closed solid: check it is closed, manifold and outward, and measure its top",
     )
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
@@ -162,7 +191,7 @@ def add_check(sub):
 
 def add_render(sub):
     p = sub.add_parser("render", help="pictures of a mesh: shaded view, triangles, and error against a cloud")
-    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh")
+    p.add_argument("mesh", help="STL (binary or ASCII), OBJ, PLY, glTF binary, 3MF or LandXML mesh")
     p.add_argument("--cloud", default=None, help="a cloud to map the vertical error of")
     p.add_argument("-o", "--output", required=True, help="output PNG")
     p.add_argument("--precision", type=float, default=None, help="error colour scale and histogram line")
@@ -173,7 +202,7 @@ def add_render(sub):
 
 def add_toolpath(sub):
     p = sub.add_parser("toolpath", help="3-axis roughing and finishing G-code over a mesh (OpenCAMLib)")
-    p.add_argument("mesh", help="STL (binary or ASCII), PLY or OBJ mesh, Z the tool axis")
+    p.add_argument("mesh", help="STL (binary or ASCII), OBJ, PLY, glTF binary, 3MF or LandXML mesh, Z the tool axis")
     p.add_argument("-o", "--output", required=True, help="output G-code (.nc, .ngc, .gcode)")
     p.add_argument("--tool", default="ball:3", help="ball:D, flat:D or bull:D:R in mm (default ball:3)")
     p.add_argument("--strategy", default="parallel-x", help="finishing: parallel-x, parallel-y or waterline")
@@ -258,6 +287,36 @@ def check_before_reading(args):
     if args.precision is None and args.max_triangles is None:
         args.precision = DEFAULTS.precision
     mesh_options(args).check()
+    check_output_options(args)
+
+
+def check_output_options(args):
+    """The output's format and the solid's options, refused before any work."""
+    from ..io.writers import format_of
+
+    fmt = format_of(args.output, args.format)
+    if args.ascii and fmt != "stl":
+        raise ScanmeshError(f"--ascii is for STL only, not {fmt}")
+    if not args.solid and (args.base_z is not None or args.base_thickness is not None):
+        raise ScanmeshError("--base-z and --base-thickness go with --solid")
+    if args.base_z is not None and args.base_thickness is not None:
+        raise ScanmeshError("give --base-z or --base-thickness, not both")
+    if args.base_z is not None and not np.isfinite(args.base_z):
+        raise ScanmeshError(f"--base-z must be a finite number, got {args.base_z}")
+    if args.base_thickness is not None and not (np.isfinite(args.base_thickness) and args.base_thickness > 0):
+        raise ScanmeshError(f"--base-thickness must be a positive number, got {args.base_thickness}")
+
+
+def write_options(args, units):
+    """The keywords of Triangulation.write from the command line."""
+    return dict(
+        fmt=args.format,
+        ascii=args.ascii,
+        units=units,
+        solid=args.solid,
+        base_z=args.base_z,
+        base_thickness=args.base_thickness,
+    )
 
 
 def mesh_options(args):

@@ -23,7 +23,12 @@ def cmd_check(args):
         raise ScanmeshError(f"--precision must be a positive number, got {args.precision}")
     cloud, _ = condition.apply(read_cloud(args.cloud, **load_options(args)), condition_options(args))
     report = check_files(
-        args.mesh, cloud, precision=args.precision, origin=parse_origin(args.origin), min_covered=args.min_covered
+        args.mesh,
+        cloud,
+        precision=args.precision,
+        origin=parse_origin(args.origin),
+        min_covered=args.min_covered,
+        solid=args.solid,
     )
     report["cloud"] = os.path.abspath(args.cloud)
     if args.json:

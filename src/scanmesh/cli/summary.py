@@ -61,6 +61,8 @@ def summary(stats, path):
     unit = unit_label(stats.units)
     t.add_row(f"Error ({unit})", f"{stats.error:.5f}  (precision {stats.precision:g}: {ok})")
     t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
+    if stats.output_format:
+        t.add_row("Written", written_text(stats))
     if stats.max_triangles is not None:
         t.add_row("Triangle budget", f"{stats.max_triangles:,} ({stats.budget_runs} runs searched the precision)")
     t.add_row("Ratio T_height/P_height", f"{stats.ratio_height_max:.2f}")
@@ -110,6 +112,18 @@ def named_text(stats):
     return "; ".join(parts)
 
 
+def written_text(stats):
+    """One line: the output's format and unit, and a solid's figures."""
+    what = f"{stats.output_format.upper()} in {stats.output_units}, "
+    b = stats.solid
+    if b is None:
+        return what + "the top surface"
+    return what + (
+        f"a closed solid: {b['triangles']:,} triangles ({b['wall_triangles']:,} walls, {b['base_triangles']:,} base), "
+        f"base at z {b['base_z']:.6g}, volume {b['volume']:.6g} {stats.output_units}\u00b3"
+    )
+
+
 def print_check(r):
     """The referee's figures as a table on stdout."""
     from rich.console import Console
@@ -142,12 +156,23 @@ def print_check(r):
         f"{r['degenerate_facets']} / {r['downward_facets']} / {r['normals_disagree']}",
     )
     t.add_row("Overreach (mesh area over empty XY)", f"{100 * r['overreach_fraction']:.3f}%")
+    if r.get("solid"):
+        b = r["solid"]
+        t.add_row(
+            "Solid: closed / manifold / outward",
+            f"{_yes(b['closed'])} / {_yes(b['manifold'])} / {_yes(b['outward'])}; volume {b['volume']:.6g}; "
+            f"{b['top_facets']:,} top facets measured, {b['side_and_base_facets']:,} walls and base not",
+        )
     if r["holes"]:
         sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
         t.add_row("Holes (interior loops)", f"{r['holes']}; narrowest widths {sizes}")
     else:
         t.add_row("Holes (interior loops)", "none")
     Console().print(t)
+
+
+def _yes(flag):
+    return "yes" if flag else "NO"
 
 
 def print_toolpath(f):

@@ -1,5 +1,5 @@
-"""``scanmesh triangulate``: read, mesh (whole or in tiles), write the STL, the JSON and the report
-together; exit 1 with one line when the precision is missed."""
+"""``scanmesh triangulate``: read, mesh (whole or in tiles), write the mesh (any format, surface or
+solid), the JSON and the report together; exit 1 with one line when the precision is missed."""
 
 import os
 import sys
@@ -8,7 +8,7 @@ import time
 from ..errors import ScanmeshError, require_extra
 from ..io.outputs import check_outputs, staged_outputs
 from ..io.stl import unit_label
-from .args import check_before_reading, load_options, mesh_options, write_json
+from .args import check_before_reading, load_options, mesh_options, write_json, write_options
 from .process import peak_memory_mb
 from .summary import Progress, named_text, summary
 
@@ -55,6 +55,14 @@ def _add_run_facts(stats, args, meta, points_read, seconds):
     stats.peak_memory_mb = peak_memory_mb()
 
 
+def _add_written(stats, written):
+    """What was written: the format, the unit, and the solid's figures (None for a surface)."""
+    stats.output_format = written["format"]
+    stats.output_units = written["units"]
+    stats.solid = written["solid"]
+    stats.parameters.update(solid=written["solid"] is not None)
+
+
 def cmd_triangulate(args):
     from ..api import triangulate_with
     from ..io.load import load
@@ -84,9 +92,10 @@ def cmd_triangulate(args):
         progress.stop()
     with staged_outputs():  # the STL, the JSON and the report land together, or none does
         t0 = time.perf_counter()
-        result.to_stl(args.output, ascii=args.ascii, units=meta.get("units"))
+        written = result.write(args.output, **write_options(args, meta.get("units")))
         seconds["write"] = time.perf_counter() - t0
         stats = result.stats
+        _add_written(stats, written)
         seconds["total"] = time.perf_counter() - t_start
         _add_run_facts(stats, args, meta, points_read, seconds)
         if args.json:
@@ -172,8 +181,9 @@ def _triangulate_tiled(args, t_start):
     )
     with staged_outputs():
         t0 = time.perf_counter()
-        result.to_stl(args.output, ascii=args.ascii)
+        written = result.write(args.output, **write_options(args, None))
         stats = result.stats
+        _add_written(stats, written)
         stats.stage_seconds["write"] = time.perf_counter() - t0
         stats.seconds = time.perf_counter() - t_start
         stats.input = os.path.abspath(args.cloud)

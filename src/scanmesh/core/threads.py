@@ -9,9 +9,9 @@ if cython.compiled:
 
 def cores():
     """The threads a parallel loop of the kernels runs on."""
-    if cython.compiled:
-        return openmp.omp_get_max_threads()
-    return 1
+    if not cython.compiled:
+        return 1
+    return openmp.omp_get_max_threads()
 
 
 def use_cores(n):

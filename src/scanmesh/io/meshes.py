@@ -1,4 +1,5 @@
-"""Reading triangle meshes (STL binary/ASCII, PLY, OBJ) and the local origin a scanmesh STL states.
+"""Reading triangle meshes (STL binary/ASCII, PLY, OBJ, glTF binary, 3MF, LandXML TIN) and the unit
+and local origin a scanmesh file states (its header line, io/writers.header_line).
 
 The referee, ``render`` and ``toolpath`` read meshes through here; the cloud
 readers are behind ``load``.
@@ -35,9 +36,29 @@ def _read_any_mesh(path):
         raise InputError(f"{path}: the file is empty")
     ext = os.path.splitext(path)[1].lower()
     if data[:3] == b"ply":
-        return _read_ply_mesh(path) + ("",)
+        return _read_ply_mesh(path)
     if ext == ".obj":
-        return _read_obj(path, data), None, ""
+        return _read_obj(path, data), None, _first_comment(data)
+    if data[:4] == b"glTF":
+        from .glb import read_glb
+        from .writers import header_line
+
+        facets, origin, unit = read_glb(path)
+        return facets, None, header_line("glb", unit or "m", origin)
+    if data[:2] == b"PK" and ext == ".3mf":
+        from .threemf import read_3mf
+
+        facets, header, unit = read_3mf(path)
+        return facets, None, header if header_unit(header) else f"scanmesh 3MF, units {unit}. {header}"
+    if data.lstrip()[:1] == b"<" and b"LandXML" in data[:1000]:
+        from .landxml import read_landxml
+
+        facets, header, unit = read_landxml(path)
+        return (
+            facets,
+            None,
+            header if header_unit(header) or unit is None else f"scanmesh LANDXML, units {unit}. {header}",
+        )
     ascii_like = data.lstrip()[:5].lower() == b"solid" and b"endfacet" in data[:4096].lower()
     if len(data) >= 84:
         n = int(np.frombuffer(data, "<u4", 1, 80)[0])
@@ -79,7 +100,15 @@ def _read_ply_mesh(path):
         raise InputError(f"{path}: unreadable PLY mesh ({exc})") from None
     if tri.ndim != 2 or tri.shape[1] != 3:
         raise InputError(f"{path}: PLY mesh faces must be triangles")
-    return xyz[tri], None
+    if tri.size and (tri.min() < 0 or tri.max() >= len(xyz)):
+        raise InputError(f"{path}: a face of the PLY mesh names a vertex it does not have")
+    return xyz[tri], None, (ply.comments or [""])[0]
+
+
+def _first_comment(data):
+    """The text of a file's first line when it is a '#' comment (our OBJ's header), else ''."""
+    line = data.split(b"\n", 1)[0].decode("utf-8", "replace").strip()
+    return line[1:].strip() if line.startswith("#") else ""
 
 
 def _read_obj(path, data):
@@ -115,11 +144,11 @@ def _read_obj(path, data):
 
 _ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
 
-_UNIT_RE = re.compile(r"^(?:solid )?scanmesh STL, units ([^.]+)\.")
+_UNIT_RE = re.compile(r"^(?:solid )?scanmesh \w+, units ([^.]+)\.")
 
 
 def header_unit(header: str) -> str | None:
-    """The unit a scanmesh STL header states ("mm", "ft", ...), or None."""
+    """The unit a scanmesh file's header states ("mm", "ft", ...), or None."""
     m = _UNIT_RE.match((header or "").strip())
     return m.group(1) if m else None
 

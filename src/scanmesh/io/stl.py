@@ -25,9 +25,11 @@ def facet_normals(v):
     return n / length[:, None]
 
 
-def stl_facets(vertices, triangles):
-    """(T, 3, 3) float32 facet corners, each facet turned so its normal points up."""
+def stl_facets(vertices, triangles, up=True):
+    """(T, 3, 3) float32 facet corners, each facet turned so its normal points up (``up``; else as given)."""
     f = vertices[triangles].astype(np.float32)
+    if not up:
+        return f
     v = f.astype(np.float64)
     nz = (v[:, 1, 0] - v[:, 0, 0]) * (v[:, 2, 1] - v[:, 0, 1]) - (v[:, 1, 1] - v[:, 0, 1]) * (v[:, 2, 0] - v[:, 0, 0])
     down = nz < 0
@@ -57,9 +59,11 @@ def write_stl(
     ascii: bool = False,
     note: str = "",
     units: str | None = None,
+    up: bool = True,
 ) -> None:
-    """Write facets (vertices (V, 3), triangles (T, 3)) as an STL file."""
-    facets = stl_facets(np.asarray(vertices), np.asarray(triangles))
+    """Write facets (vertices (V, 3), triangles (T, 3)) as an STL file; ``up``: each facet turned to
+    face +Z (a surface), else as given (a solid's outward facets)."""
+    facets = stl_facets(np.asarray(vertices), np.asarray(triangles), up)
     normals = facet_normals(facets).astype(np.float32)
 
     def binary(fh):

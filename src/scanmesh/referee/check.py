@@ -179,15 +179,28 @@ def check_files(
     up: str = "+z",
     load_options: dict | None = None,
     min_covered: float = MIN_COVERED_FRACTION,
+    solid: bool = False,
 ) -> dict:
     """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
-    A scanmesh STL that was written relative to a local origin says so in its
-    header; that origin is added back (``origin`` overrides it).
+    A scanmesh file that was written relative to a local origin says so in its
+    header; that origin is added back (``origin`` overrides it). ``solid``: the
+    mesh must be a closed, manifold, outward solid, and only its top (the facets
+    facing up) is measured against the cloud.
     """
     if precision is not None and not (precision > 0):
         raise ScanmeshError(f"precision must be > 0, got {precision}")
     facets, normals, origin = mesh_with_origin(mesh_path, origin, with_normals=True)
+    body = None
+    if solid:
+        from .solid import solid_figures
+
+        body = solid_figures(facets)
+        top = body.pop("top")
+        if not top.any():
+            raise InputError(f"{mesh_path}: the solid has no facet facing up to measure")
+        body.update(top_facets=int(top.sum()), side_and_base_facets=int((~top).sum()))
+        facets, normals = facets[top], None if normals is None else normals[top]
     if isinstance(cloud, (str, os.PathLike)):
         from ..io.axes import to_up
 
@@ -198,6 +211,10 @@ def check_files(
     report = check_mesh(
         facets + np.asarray(origin, dtype=np.float64), cloud, precision, normals=normals, min_covered=min_covered
     )
+    if body is not None:
+        report["solid"] = body
+        sound = body["closed"] and body["manifold"] and body["outward"] and body["degenerate_facets_3d"] == 0
+        report["passed"] = bool(report["passed"] and sound)
     report["mesh"] = os.path.abspath(mesh_path)
     report["cloud"] = cloud_name
     report["origin"] = list(origin)

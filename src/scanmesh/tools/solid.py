@@ -178,14 +178,39 @@ def volume(vertices, triangles):
     return float(np.einsum("ij,ij->i", f[:, 0], np.cross(f[:, 1], f[:, 2])).sum() / 6.0)
 
 
-def default_base_z(vertices, spacing, base_z=None, thickness=None):
-    """``base_z``, or the lowest vertex less ``thickness`` (default: a tenth of the z range, at least
-    one point spacing)."""
+def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
+    """The base's z relative to the origin's ``z0`` (float32-exact, as every format stores it):
+    ``base_z`` (in the cloud's frame), or the lowest vertex less ``thickness`` (default: a tenth of
+    the z range, at least one point spacing)."""
+    low = np.float32(vertices[:, 2].min())
     if base_z is not None:
-        return float(base_z)
-    z = vertices[:, 2]
+        if not (np.isfinite(base_z) and np.float32(base_z - z0) < low):
+            raise ScanmeshError(f"--base-z {base_z:g} must be below the mesh's lowest vertex ({low + z0:g})")
+        return float(np.float32(base_z - z0))
     if thickness is None:
+        z = vertices[:, 2]
         thickness = max(0.1 * float(z.max() - z.min()), float(spacing or 0.0))
-    if not thickness > 0:
-        raise ScanmeshError(f"--base-thickness must be positive, got {thickness:g}")
-    return float(z.min() - thickness)
+    if not (np.isfinite(thickness) and thickness > 0):
+        raise ScanmeshError(f"--base-thickness must be a positive number, got {thickness:g}")
+    # float32 rounding may take a very thin base up to the lowest vertex: then one float32 step below it
+    return float(min(np.float32(low - thickness), np.nextafter(low, np.float32(-np.inf))))
+
+
+def facing_up(vertices, triangles):
+    """The top's triangles counter-clockwise seen from +Z, as the surface writers turn them."""
+    from ..io.writers import facing_up as turned
+
+    return turned(np.asarray(vertices, np.float64), np.asarray(triangles, np.int64))
+
+
+def figures(body, origin):
+    """What the JSON and the summary say of a solid (``base_z`` in the cloud's frame)."""
+    return dict(
+        volume=body.volume,
+        base_z=body.base_z + float(origin[2]),
+        triangles=int(len(body.triangles)),
+        vertices=int(len(body.vertices)),
+        top_triangles=body.top,
+        wall_triangles=body.walls,
+        base_triangles=body.base,
+    )

@@ -1,0 +1,89 @@
+"""LandXML 1.2 TIN surfaces (civil CAD: stake-out, volumes): one ``Surface`` whose ``Definition``
+(``surfType="TIN"``) holds the points (``P``: northing, easting, elevation, i.e. "y x z", in the
+cloud's own frame, 17 significant digits) and the faces (``F``: three 1-based point ids). The
+``Units`` element from the cloud's unit. Written and read with the standard library's XML."""
+
+from __future__ import annotations
+
+import datetime
+from xml.etree import ElementTree
+
+import numpy as np
+
+from ..errors import InputError
+from .outputs import atomic_write
+from .writers import header_line
+
+NS = "http://www.landxml.org/schema/LandXML-1.2"
+
+# LandXML's linear units by our unit label; (Metric or Imperial, linearUnit)
+UNITS_LANDXML = {
+    "mm": ("Metric", "millimeter"),
+    "m": ("Metric", "meter"),
+    "kilometre": ("Metric", "kilometer"),
+    "ft": ("Imperial", "foot"),
+    "US ft": ("Imperial", "USSurveyFoot"),
+}
+LABELS_LANDXML = {linear: label for label, (_, linear) in UNITS_LANDXML.items()}
+
+
+def write_landxml(path, vertices, triangles, unit, note=""):
+    """Write vertices (V, 3) in the cloud's frame and triangles (T, 3) as a LandXML TIN surface."""
+    system, linear = UNITS_LANDXML.get(unit, ("Metric", "meter"))
+    now = datetime.datetime.now(datetime.timezone.utc)
+    root = ElementTree.Element(
+        "LandXML",
+        {"xmlns": NS, "version": "1.2", "date": now.strftime("%Y-%m-%d"), "time": now.strftime("%H:%M:%S")},
+    )
+    units = ElementTree.SubElement(ElementTree.SubElement(root, "Units"), system)
+    units.attrib.update({"linearUnit": linear, "areaUnit": "squareMeter" if system == "Metric" else "squareFoot"})
+    units.attrib.update(
+        {"volumeUnit": "cubicMeter" if system == "Metric" else "cubicFeet", "temperatureUnit": "celsius"}
+    )
+    units.attrib.update(
+        {"pressureUnit": "milliBars" if system == "Metric" else "inHG", "angularUnit": "decimal degrees"}
+    )
+    units.attrib["directionUnit"] = "decimal degrees"
+    ElementTree.SubElement(root, "Application", {"name": "scanmesh", "desc": header_line("landxml", unit, None, note)})
+    surface = ElementTree.SubElement(ElementTree.SubElement(root, "Surfaces"), "Surface", {"name": "scanmesh"})
+    definition = ElementTree.SubElement(surface, "Definition", {"surfType": "TIN"})
+    pnts = ElementTree.SubElement(definition, "Pnts")
+    for k, (x, y, z) in enumerate(vertices.tolist(), 1):
+        ElementTree.SubElement(pnts, "P", {"id": str(k)}).text = "%.17g %.17g %.17g" % (y, x, z)
+    faces = ElementTree.SubElement(definition, "Faces")
+    for a, b, c in (triangles + 1).tolist():
+        ElementTree.SubElement(faces, "F").text = f"{a} {b} {c}"
+    ElementTree.indent(root, space=" ")
+    data = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ElementTree.tostring(root, encoding="utf-8") + b"\n"
+    atomic_write(path, lambda fh: fh.write(data))
+
+
+def read_landxml(path):
+    """(facets (T, 3, 3) in the file's frame, header text, unit label or None) of the first TIN
+    surface of a LandXML file."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError) as exc:
+        raise InputError(f"{path}: unreadable LandXML file ({exc})") from None
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    definition = root.find(f".//{ns}Surface/{ns}Definition")
+    if definition is None:
+        raise InputError(f"{path}: the LandXML file holds no surface")
+    ids, points = {}, []
+    try:
+        for p in definition.iter(f"{ns}P"):
+            n, e, z = (float(c) for c in p.text.split()[:3])
+            ids[p.get("id")] = len(points)
+            points.append((e, n, z))
+        tri = [[ids[i] for i in f.text.split()[:3]] for f in definition.iter(f"{ns}F") if f.get("i") != "1"]
+    except (ValueError, KeyError, AttributeError, TypeError):
+        raise InputError(f"{path}: a LandXML point or face is malformed or names a point it does not have") from None
+    unit = None
+    for element in root.iter():
+        if element.get("linearUnit"):
+            unit = LABELS_LANDXML.get(element.get("linearUnit"), element.get("linearUnit"))
+            break
+    app = root.find(f"{ns}Application")
+    header = app.get("desc", "") if app is not None else ""
+    v = np.array(points, np.float64).reshape(-1, 3)
+    return v[np.array(tri, np.int64).reshape(-1, 3)], header, unit

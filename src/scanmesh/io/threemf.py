@@ -1,0 +1,82 @@
+"""3MF (the printing format) by lib3mf: one mesh object, its vertices relative to the local origin
+(a slicer places the part on its bed anyway), the model's ``unit`` from the cloud's, the origin and
+unit in the model's Description. Read back without lib3mf (the zip's XML) by ``read_3mf``."""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import zipfile
+from xml.etree import ElementTree
+
+import numpy as np
+
+from ..errors import InputError, require_extra
+from .outputs import atomic_write
+from .writers import METRES, header_line
+
+# 3MF's units by our unit label; a unit 3MF has not (kilometre, nautical mile) is written in metres
+UNITS_3MF = {"mm": "MilliMeter", "m": "Meter", "ft": "Foot", "US ft": "Foot"}
+NAMES_3MF = {"micron": 1e-6, "millimeter": 1e-3, "centimeter": 1e-2, "inch": 0.0254, "foot": 0.3048, "meter": 1.0}
+
+
+def write_3mf(path, vertices, triangles, origin, unit, note=""):
+    """Write vertices (V, 3) relative to ``origin`` and triangles (T, 3) as a .3mf file."""
+    lib3mf = require_extra("lib3mf", "formats", "writing 3MF")
+    scale = 1.0
+    if unit not in UNITS_3MF:
+        scale, unit = METRES.get(unit, 1.0), "m"
+        origin = [o * scale for o in origin]
+        note = f"coordinates converted to metres; {note}"
+    wrapper = lib3mf.get_wrapper()
+    model = wrapper.CreateModel()
+    model.SetUnit(getattr(lib3mf.ModelUnit, UNITS_3MF[unit]))
+    mesh = model.AddMeshObject()
+    mesh.SetName("scanmesh")
+    pos = np.ascontiguousarray(vertices * scale, np.float32)
+    idx = np.ascontiguousarray(triangles, np.uint32)
+    pbuf = (lib3mf.Position * len(pos)).from_buffer_copy(pos.tobytes())
+    tbuf = (lib3mf.Triangle * len(idx)).from_buffer_copy(idx.tobytes())
+    lib = wrapper.lib
+    wrapper.checkError(
+        mesh,
+        lib.lib3mf_meshobject_setgeometry(
+            mesh._handle, ctypes.c_uint64(len(pos)), pbuf, ctypes.c_uint64(len(idx)), tbuf
+        ),
+    )
+    group = model.GetMetaDataGroup()
+    group.AddMetaData("", "Title", "scanmesh mesh", "string", False)
+    group.AddMetaData("", "Description", header_line("3mf", unit, origin, note), "string", False)
+    group.AddMetaData("", "Application", "scanmesh", "string", False)
+    model.AddBuildItem(mesh, wrapper.GetIdentityTransform())
+    data = bytes(model.QueryWriter("3mf").WriteToBuffer())
+    atomic_write(path, lambda fh: fh.write(data))
+
+
+def read_3mf(path):
+    """(facets (T, 3, 3) relative to the origin, in the model's unit; header text; unit label) of the
+    first mesh object of a 3MF file (read from its XML part, without lib3mf)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            name = next(n for n in z.namelist() if n.lower().endswith(".model"))
+            root = ElementTree.fromstring(z.read(name))
+    except Exception as exc:  # a damaged zip, no model part, malformed XML
+        raise InputError(f"{path}: unreadable 3MF file ({exc})") from None
+    ns = re.match(r"\{.*\}", root.tag)
+    ns = ns.group(0) if ns else ""
+    mesh = root.find(f".//{ns}mesh")
+    if mesh is None:
+        raise InputError(f"{path}: the 3MF file holds no mesh")
+    v = np.array([[float(e.get(c)) for c in "xyz"] for e in mesh.iter(f"{ns}vertex")], np.float64).reshape(-1, 3)
+    t = np.array([[int(e.get(c)) for c in ("v1", "v2", "v3")] for e in mesh.iter(f"{ns}triangle")], np.int64).reshape(
+        -1, 3
+    )
+    if t.size and (t.min() < 0 or t.max() >= len(v)):
+        raise InputError(f"{path}: a triangle of the 3MF mesh names a vertex it does not have")
+    header = ""
+    for m in root.iter(f"{ns}metadata"):
+        if m.get("name") == "Description":
+            header = m.text or ""
+    unit = root.get("unit", "millimeter")
+    label = {"millimeter": "mm", "meter": "m", "foot": "ft"}.get(unit, unit)
+    return v[t], header, label

@@ -1,0 +1,108 @@
+"""The mesh writers, by format: the format from ``-o``'s extension (or ``--format``), and what every
+writer shares (the unit's names and scale, the header line a reader of ours reads back).
+
+Coordinates: the float32 formats (STL, glTF, 3MF) hold the vertices relative to the local origin
+(float32 would lose the digits of UTM-sized coordinates) and state the origin (STL: its header;
+glTF: the node's translation; 3MF: metadata); OBJ, PLY (doubles) and LandXML hold the cloud's own
+coordinates in full."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import ParameterError
+
+FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".glb": "glb", ".3mf": "3mf", ".xml": "landxml"}
+"""Output formats by file extension."""
+
+# metres per unit, by the short unit label (stl.unit_label)
+METRES = {"mm": 1e-3, "m": 1.0, "ft": 0.3048, "US ft": 1200.0 / 3937.0, "kilometre": 1e3, "nautical mile": 1852.0}
+
+
+def format_of(path, fmt=None):
+    """The format to write ``path`` in: ``fmt`` when given, else its extension's (none: STL; an
+    unknown one is refused)."""
+    if fmt is not None:
+        if fmt not in FORMATS.values():
+            raise ParameterError(f"--format must be one of {', '.join(sorted(set(FORMATS.values())))}, got {fmt!r}")
+        return fmt
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if not ext:
+        return "stl"
+    if ext not in FORMATS:
+        known = ", ".join(FORMATS)
+        raise ParameterError(f"cannot tell the format of {path} from its extension (use {known} or --format)")
+    return FORMATS[ext]
+
+
+def header_line(fmt, unit, origin=None, note=""):
+    """The line our readers read back: 'scanmesh FMT, units U. origin X,Y,Z; note'."""
+    text = f"scanmesh {fmt.upper()}, units {unit}."
+    if origin is not None:
+        text += " origin " + ",".join("%.17g" % o for o in origin) + ";"
+    return (text + " " + note).strip()
+
+
+def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", ascii=False, up=True):
+    """Write the mesh (``vertices`` relative to ``origin``, float32-exact) in format ``fmt``; ``units``
+    the cloud's (None: mm). ``up``: each facet turned to face +Z (a surface); False keeps the given
+    order (a solid, outward)."""
+    from .stl import unit_label
+
+    unit = unit_label(units)
+    vertices = np.asarray(vertices, np.float64)
+    triangles = np.asarray(triangles, np.int64)
+    if fmt == "stl":
+        from .stl import write_stl
+
+        # the origin goes first: the header holds 80 characters and check reads it back
+        stl_note = "origin %s; %s" % (",".join("%.17g" % o for o in origin), note)
+        return write_stl(path, vertices, triangles, ascii=ascii, note=stl_note, units=units, up=up)
+    if up:
+        triangles = facing_up(vertices, triangles)
+    absolute = vertices + np.asarray(origin, np.float64)
+    if fmt == "obj":
+        from .obj import write_obj
+
+        return write_obj(path, absolute, triangles, header_line("obj", unit, None, note))
+    if fmt == "ply":
+        from .ply import write_ply_mesh
+
+        return write_ply_mesh(path, absolute, triangles, header_line("ply", unit, None, note))
+    if fmt == "glb":
+        from .glb import write_glb
+
+        return write_glb(path, vertices, triangles, origin, unit, note)
+    if fmt == "3mf":
+        from .threemf import write_3mf
+
+        return write_3mf(path, vertices, triangles, origin, unit, note)
+    if fmt == "landxml":
+        from .landxml import write_landxml
+
+        return write_landxml(path, absolute, triangles, unit, note)
+    raise ParameterError(f"unknown format {fmt!r}")
+
+
+def facing_up(vertices, triangles):
+    """The triangles turned, where need be, so each is counter-clockwise seen from +Z (judged on the
+    float32 corners, as the STL writer judges them: every format holds the same triangles)."""
+    v = vertices[triangles].astype(np.float32).astype(np.float64)
+    nz = (v[:, 1, 0] - v[:, 0, 0]) * (v[:, 2, 1] - v[:, 0, 1]) - (v[:, 1, 1] - v[:, 0, 1]) * (v[:, 2, 0] - v[:, 0, 0])
+    out = triangles.copy()
+    out[nz < 0] = out[nz < 0][:, ::-1]
+    return out
+
+
+def vertex_normals(vertices, triangles):
+    """Unit normals per vertex: the area-weighted mean of its facets' normals."""
+    f = vertices[triangles]
+    n = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
+    out = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(out, triangles[:, k], n)
+    length = np.linalg.norm(out, axis=1)
+    length[length == 0] = 1.0
+    return out / length[:, None]
