@@ -128,3 +128,9 @@ ERROR_CHUNKS = 8  # the error summary's slices: its sums do not depend on the nu
 
 # ---- toolpaths (tools/toolpath.py)
 STEEP = 2.0  # dz / horizontal distance beyond which a move is made in two (63 degrees)
+
+# ---- solids (tools/solid.py)
+# a pinch vertex's copies move into their own fans by this many of its longest side (ten times the
+# referee's T-junction reach, so no copy lies "on" a side of the other fan), and at least
+PINCH_NUDGE_REL = 1e-4
+PINCH_NUDGE_ULPS = 8  # ... this many float32 steps (the copies must stay apart once written)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError, require_extra
+from ..errors import InputError
 from .outputs import atomic_write
 from .writers import METRES, vertex_normals
 
@@ -16,7 +16,8 @@ Z_UP_TO_Y_UP = [-(0.5**0.5), 0.0, 0.0, 0.5**0.5]  # the node's rotation (x, y, z
 
 def write_glb(path, vertices, triangles, origin, unit, note=""):
     """Write vertices (V, 3) relative to ``origin`` and triangles (T, 3) as a .glb file."""
-    g = require_extra("pygltflib", "formats", "writing glTF")
+    import pygltflib as g
+
     scale = METRES.get(unit, 1.0)
     pos = (vertices * scale).astype(np.float32)
     nrm = vertex_normals(vertices, triangles).astype(np.float32)
@@ -64,7 +65,8 @@ def write_glb(path, vertices, triangles, origin, unit, note=""):
 def read_glb(path):
     """(facets (T, 3, 3) relative to the origin, in the file's units; origin; unit) of a .glb file:
     its first mesh's triangles (positions scaled back from metres by the asset's extras)."""
-    g = require_extra("pygltflib", "formats", "reading glTF")
+    import pygltflib as g
+
     try:
         gltf = g.GLTF2().load_binary(path)
         prim = gltf.meshes[0].primitives[0]

@@ -11,7 +11,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from ..errors import InputError, require_extra
+from ..errors import InputError
 from .outputs import atomic_write
 from .writers import METRES, header_line
 
@@ -22,7 +22,8 @@ NAMES_3MF = {"micron": 1e-6, "millimeter": 1e-3, "centimeter": 1e-2, "inch": 0.0
 
 def write_3mf(path, vertices, triangles, origin, unit, note=""):
     """Write vertices (V, 3) relative to ``origin`` and triangles (T, 3) as a .3mf file."""
-    lib3mf = require_extra("lib3mf", "formats", "writing 3MF")
+    import lib3mf
+
     scale = 1.0
     if unit not in UNITS_3MF:
         scale, unit = METRES.get(unit, 1.0), "m"
@@ -49,8 +50,17 @@ def write_3mf(path, vertices, triangles, origin, unit, note=""):
     group.AddMetaData("", "Description", header_line("3mf", unit, origin, note), "string", False)
     group.AddMetaData("", "Application", "scanmesh", "string", False)
     model.AddBuildItem(mesh, wrapper.GetIdentityTransform())
-    data = bytes(model.QueryWriter("3mf").WriteToBuffer())
+    writer = model.QueryWriter("3mf")
+    writer.SetDecimalPrecision(decimals(pos))
+    data = bytes(writer.WriteToBuffer())
     atomic_write(path, lambda fh: fh.write(data))
+
+
+def decimals(pos):
+    """The digits after the point 3MF's text needs so the largest coordinate keeps float32's nine
+    significant digits (lib3mf writes six by default: 0.1 um on a 100 mm part, too few)."""
+    largest = float(np.abs(pos).max()) if pos.size else 1.0
+    return int(min(16, max(1, 8 - np.floor(np.log10(max(largest, 1e-30))))))
 
 
 def read_3mf(path):

@@ -6,7 +6,7 @@ Every wall and base vertex is shared with the top; each boundary edge gets exact
 triangles, so every edge of the solid is used by two triangles and the solid faces outward. Where
 the top's outline touches itself at a vertex (two loops, or one loop twice, through the same
 vertex), the walls there would share one vertical edge four ways; that vertex is split, one copy
-per loop visit, each nudged a few float32 steps into its own fan, so the solid stays a 2-manifold
+per loop visit, each nudged a little way into its own fan, so the solid stays a 2-manifold
 (``split_pinches``). The top is what the precision and the referee measure."""
 
 from __future__ import annotations
@@ -15,9 +15,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ScanmeshError, require_extra
-
-PINCH_NUDGE_ULPS = 8  # how far a pinch vertex's copies move into their own fans, in float32 steps
+from ..core.tolerances import PINCH_NUDGE_REL, PINCH_NUDGE_ULPS
+from ..errors import ScanmeshError
 
 
 class Solid(NamedTuple):
@@ -42,8 +41,8 @@ def boundary_edges(triangles):
 
 def split_pinches(vertices, triangles, edges):
     """Give each fan of a pinch vertex (one the boundary passes more than once) but the first its
-    own copy, PINCH_NUDGE_ULPS float32 steps into the fan along the middle of its angle, so no wall
-    edge is shared four ways. Returns (vertices, triangles, boundary edges), renumbered alike."""
+    own copy, nudged into the fan along the middle of its angle (``_nudged``), so no wall edge is
+    shared four ways. Returns (vertices, triangles, boundary edges), renumbered alike."""
     starts = np.bincount(edges[:, 0], minlength=len(vertices))
     pinched = np.flatnonzero(starts > 1)
     if len(pinched) == 0:
@@ -51,6 +50,8 @@ def split_pinches(vertices, triangles, edges):
     triangles, edges = triangles.copy(), edges.copy()
     edge_of = {(int(a), int(b)): k for k, (a, b) in enumerate(edges)}
     for v in pinched.tolist():
+        around = np.unique(triangles[(triangles == v).any(axis=1)])
+        longest = float(np.hypot(*(vertices[around, :2] - vertices[v, :2]).T).max())  # v's longest side
         for fan in _fans(triangles, v)[1:]:
             w = len(vertices)
             start = end = None
@@ -64,7 +65,7 @@ def split_pinches(vertices, triangles, edges):
                     e = edge_of.pop((prv, v))
                     edges[e, 1], edge_of[(prv, w)], end = w, e, prv
                 triangles[t, k] = w
-            vertices = np.vstack([vertices, _nudged(vertices, v, start, end)])
+            vertices = np.vstack([vertices, _nudged(vertices, v, start, end, longest)])
     return vertices, triangles, edges
 
 
@@ -93,14 +94,16 @@ def _fans(triangles, v):
     return sorted(fans.values(), key=min)
 
 
-def _nudged(vertices, v, start, end):
-    """A copy of v moved PINCH_NUDGE_ULPS float32 steps into the fan that turns counter-clockwise
-    from the side to ``start`` to the side to ``end``, along the middle of that angle."""
+def _nudged(vertices, v, start, end, longest):
+    """A copy of v moved into the fan that turns counter-clockwise from the side to ``start`` to the
+    side to ``end``, along the middle of that angle, by PINCH_NUDGE_REL of v's ``longest`` side (at
+    least PINCH_NUDGE_ULPS float32 steps)."""
     p = vertices[v].copy()
     a0 = np.arctan2(*(vertices[start, 1::-1] - p[1::-1]))
     a1 = np.arctan2(*(vertices[end, 1::-1] - p[1::-1]))
     mid = a0 + 0.5 * ((a1 - a0) % (2 * np.pi))
-    step = PINCH_NUDGE_ULPS * float(np.spacing(np.float32(np.abs(p[:2]).max() + 1.0)))
+    ulps = PINCH_NUDGE_ULPS * float(np.spacing(np.float32(np.abs(p[:2]).max() + 1.0)))
+    step = max(PINCH_NUDGE_REL * longest, ulps)
     p[:2] = (p[:2] + step * np.array([np.cos(mid), np.sin(mid)])).astype(np.float32)
     return p
 
@@ -124,7 +127,8 @@ def loops(edges):
 def base_triangles(vertices, triangles, edges):
     """A constrained Delaunay triangulation of the boundary's own vertices and edges (no vertex
     added), the triangles outside the top's footprint left out; counter-clockwise seen from +Z."""
-    triangle = require_extra("triangle", "solid", "--solid")
+    import triangle
+
     from ..referee.locate import locate
 
     used = np.unique(edges)
