@@ -155,3 +155,13 @@ def test_triangulate_report_option(tmp_path, capsys):
     text = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
     assert "Error (mm)" in text and "precision 0.3: met" in text
     assert _png(tmp_path / "rep" / "view.png").shape[1] > 1000
+
+
+@pytest.mark.parametrize("ext", ["obj", "ply", "glb", "3mf", "xml"])
+def test_render_reads_every_format_we_write_with_its_unit(second, tmp_path, capsys, saved_figures, ext):
+    cloud, r = second
+    r.write(tmp_path / f"m.{ext}", units="foot", solid=ext == "glb")
+    write_cloud(tmp_path / "c.npy", cloud)
+    args = ["render", str(tmp_path / f"m.{ext}"), "--cloud", str(tmp_path / "c.npy"), "-o", str(tmp_path / "p.png")]
+    assert main(args + ["--precision", "0.2"]) == 0
+    assert saved_figures[-1].axes[3].get_xlabel() == "|vertical error| (ft)"

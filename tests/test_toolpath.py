@@ -237,3 +237,17 @@ def test_a_local_origin_is_stated_in_the_program(tmp_path, capsys):
     assert "coordinates relative to origin 500000,4000000,100" in head
     xyz = np.array([m[1:] for m in gcode.parse_gcode(out.read_text())][1:], dtype=float)
     assert np.abs(xyz[:, :2]).max() < 100  # the program runs in the STL's local frame
+
+
+@pytest.mark.parametrize("ext", ["glb", "3mf", "xml"])
+def test_toolpath_reads_every_format_we_write_and_cuts_the_same_path(small_job, ext, tmp_path):
+    d, fig = small_job
+    r = scanmesh.triangulate(np.load(d / "c.npy"), precision=0.05)
+    r.write(tmp_path / f"m.{ext}")
+    argv = ["toolpath", str(tmp_path / f"m.{ext}"), "-o", str(tmp_path / "p.nc"), "--json", str(tmp_path / "p.json")]
+    assert main(argv + ["--quiet", "--stepover", "0.5", "--step-down", "1"]) == 0
+    got = json.loads((tmp_path / "p.json").read_text())
+    assert got["facets"] == fig["facets"]
+    assert (got["finishing_passes"], got["roughing_passes"]) == (fig["finishing_passes"], fig["roughing_passes"])
+    assert got["stock"] == pytest.approx(fig["stock"], abs=1e-4)  # float32 glTF in metres, scaled back
+    assert got["cut_length"] == pytest.approx(fig["cut_length"], rel=1e-3)
