@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.threads import use_cores
 from ..errors import NothingToMesh, ParameterError
+from ..io.outputs import remove_stale, temporary_prefix
 from ..methods import METHODS
 from ..options import Options
 from ..pipeline import run
@@ -105,7 +106,8 @@ def triangulate_tiled(
     seconds["survey"] = time.perf_counter() - t0
     if progress:
         progress("tiles", tiles=(nx, ny), points=tiling.points)
-    folder = tempfile.mkdtemp(prefix="scanmesh-tiles-", dir=folder)
+    remove_stale(folder or tempfile.gettempdir())  # a killed run's tile folders: gigabytes
+    folder = tempfile.mkdtemp(prefix=temporary_prefix("scanmesh-tiles-"), dir=folder)
     try:
         t = time.perf_counter()
         pieces = bucket(path, tiling, folder)
