@@ -145,3 +145,176 @@ def test_json_still_lands_with_the_mesh(job):
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "n.stl"), "--json", str(d / "n.json"), "--quiet"]) == 0
     assert json.loads((d / "n.json").read_text())["triangles"] > 0
     assert np.isfinite(json.loads((d / "n.json").read_text())["error"])
+
+
+def _mesh_file(path, facets, header=b"scanmesh STL, units mm. origin 0,0,0;"):
+    """A binary STL of the given facets (float32) with this header."""
+    facets = np.asarray(facets, np.float32)
+    rec = np.zeros(len(facets), [("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["v"] = facets
+    path.write_bytes(header.ljust(80, b" ")[:80] + np.uint32(len(facets)).tobytes() + rec.tobytes())
+    return path
+
+
+SQUARE = [[[0, 0, 0], [10, 0, 0], [10, 10, 1]], [[0, 0, 0], [10, 10, 1], [0, 10, 0]]]
+
+
+# 4. a mesh with a NaN vertex is refused by render and toolpath (check measures it invalid)
+@pytest.mark.parametrize("command", ["toolpath", "render"])
+def test_4_a_non_finite_mesh_is_refused(tmp_path, command, capsys):
+    bad = [SQUARE[0], [[0, 0, 0], [10, 10, np.nan], [0, 10, 0]]]
+    m = _mesh_file(tmp_path / "nan.stl", bad)
+    pytest.importorskip({"toolpath": "opencamlib", "render": "matplotlib"}[command])
+    out = tmp_path / ("p.nc" if command == "toolpath" else "p.png")
+    assert main([command, str(m), "-o", str(out)]) == 2
+    _one_line(capsys, "NaN or infinite corner")
+    assert not out.exists()
+
+
+def test_4_check_measures_a_non_finite_mesh_as_invalid(tmp_path, capsys):
+    m = _mesh_file(tmp_path / "inf.stl", [SQUARE[0], [[0, 0, 0], [10, 10, np.inf], [0, 10, 0]]])
+    np.save(tmp_path / "c.npy", np.array([[5, 2, 0.5], [2, 5, 0.2], [8, 9, 0.9]]))
+    assert main(["check", str(m), str(tmp_path / "c.npy"), "--json", str(tmp_path / "c.json"), "--quiet"]) == 1
+    c = json.loads((tmp_path / "c.json").read_text())
+    assert c["nonfinite_facets"] == 1 and not c["valid"]
+
+
+# 7. the automatic origin never costs precision: a tiny relief at a tinier precision
+@pytest.mark.parametrize("offset", [0.0, 1000.0])
+def test_7_a_tiny_relief_is_met_at_its_precision(offset):
+    from scanmesh import triangulate
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 1, (20000, 2))
+    cloud = np.c_[xy + offset, 1e-7 * np.sin(6 * xy[:, 0]) + offset]
+    r = triangulate(cloud, precision=1e-8)
+    assert r.stats.precision_met and r.stats.covered_fraction == 1.0
+    from scanmesh.referee.check import check_mesh
+
+    assert check_mesh(r.facets(), cloud, precision=1e-8)["passed"]
+
+
+# 10, 11, 12: absurd numbers get one line and exit 2, not a traceback
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--origin", "1e9,1e9,0"], "too far from the cloud"),
+        (["--origin", "1e308,1e308,0"], "too far from the cloud"),
+        (["--origin", "0,0,1e9"], "too far from the cloud"),
+        (["--cells", "99999999999999999999x2"], "at most"),
+        (["--nseg", "2x99999999999999999999"], "at most"),
+        (["--tiles", "2x2", "--memory", "1e400B"], "--memory must be a size"),
+        (["--tiles", "2x2", "--memory", "infGB"], "--memory must be a size"),
+        (["--tiles", "99999x99999"], "at most"),
+    ],
+)
+def test_10_to_12_absurd_parameters_are_refused_in_one_line(job, argv, says, capsys):
+    d, files = job
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), *argv]) == 2
+    _one_line(capsys, says)
+    assert not (d / "o.stl").exists()
+
+
+# 15. a PLY face naming a vertex it does not have
+def test_15_a_ply_face_past_its_vertices_is_one_line(job, capsys):
+    import plyfile
+
+    d, _ = job
+    vert = np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [("x", "f8"), ("y", "f8"), ("z", "f8")])
+    face = np.array([([0, 1, 7],)], [("vertex_indices", "i4", (3,))])
+    plyfile.PlyData([plyfile.PlyElement.describe(vert, "vertex"), plyfile.PlyElement.describe(face, "face")]).write(
+        str(d / "bad.ply")
+    )
+    assert main(["check", str(d / "bad.ply"), str(d / "cl.xyz")]) == 2
+    _one_line(capsys, "names a vertex it does not have")
+
+
+# 16. render of a mesh with (near-)vertical facets, with a cloud
+@pytest.mark.parametrize("lean", [0.0, 1e-9])
+def test_16_render_draws_a_mesh_with_vertical_facets(tmp_path, lean, capsys):
+    pytest.importorskip("matplotlib")
+    wall = [[[10, 0, 0], [10 + lean, 10, 1], [10, 10, 50]]]
+    m = _mesh_file(tmp_path / "w.stl", SQUARE + wall)
+    np.save(tmp_path / "c.npy", np.array([[5, 2, 0.5], [2, 5, 0.2], [10, 5, 20], [10, 6, 30]]))
+    assert main(["render", str(m), "--cloud", str(tmp_path / "c.npy"), "-o", str(tmp_path / "p.png")]) == 0
+
+
+# 24. the toolpath's own defaults are not blamed on a flag the user did not give
+def test_24_a_mesh_too_high_for_the_default_safe_height_says_so(tmp_path, capsys):
+    pytest.importorskip("opencamlib")
+    m = _mesh_file(tmp_path / "hi.stl", np.array(SQUARE) + [0, 0, 1e31])
+    assert main(["toolpath", str(m), "-o", str(tmp_path / "p.nc")]) == 2
+    err = capsys.readouterr().err
+    assert "--safe-z" not in err and "--origin" in err
+
+
+# 26. an STL header whose origin is not three finite numbers
+@pytest.mark.parametrize("origin", [b"nan,0,0", b"inf,0,0", b"0,-inf,0", b"1e400,0,0", b"x,0,0"])
+def test_26_a_header_origin_that_is_not_finite_is_refused(tmp_path, origin, capsys):
+    m = _mesh_file(tmp_path / "o.stl", SQUARE, b"scanmesh STL, units mm. origin " + origin + b";")
+    np.save(tmp_path / "c.npy", np.array([[5, 2, 0.5], [2, 5, 0.2]]))
+    assert main(["check", str(m), str(tmp_path / "c.npy")]) == 2
+    _one_line(capsys, "--origin X,Y,Z")
+
+
+# 27. a Latin-1 byte in a comment is a comment
+@pytest.mark.parametrize("where", ["first", "later"])
+def test_27_a_latin1_comment_is_read_past(tmp_path, where):
+    from scanmesh.io.load import load
+
+    rows = "".join(f"{x} {y} {x * y}\n" for x in range(5) for y in range(5)).encode()
+    cut = rows.index(b"\n", 20) + 1  # after a whole row
+    text = b"# caf\xe9\n" + rows if where == "first" else rows[:cut] + b"# r\xe9sum\xe9\n" + rows[cut:]
+    (tmp_path / "c.xyz").write_bytes(text)
+    assert len(load(str(tmp_path / "c.xyz"))[0]) == 25
+
+
+# 29. render --precision must be positive; 31. render writes the format of its extension
+@pytest.mark.parametrize("value", ["-1", "0", "nan"])
+def test_29_render_refuses_a_precision_that_is_not_positive(tmp_path, value, capsys):
+    m = _mesh_file(tmp_path / "m.stl", SQUARE)
+    assert main(["render", str(m), "-o", str(tmp_path / "p.png"), "--precision", value]) == 2
+    _one_line(capsys, "--precision must be a positive number")
+
+
+@pytest.mark.parametrize(
+    "ext, magic", [("jpg", b"\xff\xd8\xff"), ("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")]
+)
+def test_31_render_writes_the_picture_format_of_its_extension(tmp_path, ext, magic):
+    pytest.importorskip("matplotlib")
+    m = _mesh_file(tmp_path / "m.stl", SQUARE)
+    assert main(["render", str(m), "-o", str(tmp_path / f"p.{ext}")]) == 0
+    assert (tmp_path / f"p.{ext}").read_bytes().startswith(magic)
+
+
+def test_31_render_refuses_a_picture_format_it_cannot_write(tmp_path, capsys):
+    m = _mesh_file(tmp_path / "m.stl", SQUARE)
+    assert main(["render", str(m), "-o", str(tmp_path / "p.bmpx")]) == 2
+    _one_line(capsys, "use .png, .jpg, .svg or .pdf")
+
+
+def test_31_scanmesh_has_a_version(capsys):
+    import scanmesh
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == f"scanmesh {scanmesh.__version__}"
+
+
+# 32. --up -z as well as --up=-z
+@pytest.mark.parametrize("form", [["--up", "-z"], ["--up=-z"]])
+def test_32_up_takes_a_minus_sign_either_way(job, form, tmp_path):
+    d, _ = job
+    js = tmp_path / "j.json"
+    assert main(
+        ["triangulate", str(d / "cl.xyz"), "-o", str(tmp_path / "o.stl"), "--quiet", "--json", str(js), *form]
+    ) in (0, 1)
+    assert json.loads(js.read_text())["parameters"]["up"] == "-z"
+
+
+# 33. --help says what the tool does
+def test_33_help_opens_with_what_the_tool_does(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "point cloud" in out.split("\n\n")[1] and "thin, timed" not in out

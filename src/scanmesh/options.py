@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .core.tolerances import BUDGET_START
+from .core.tolerances import BUDGET_START, MAX_GRID_SIDE
 from .errors import ParameterError
 from .io.axes import up_axis
 from .methods import METHODS
@@ -96,6 +96,8 @@ class Options:
             ("seg-length", self.seg_length, float),
         ):
             pair = parse_pair(value, name, kind)
+            if pair is not None and kind is int and max(pair) > MAX_GRID_SIDE:  # before isfinite: no int64 holds it
+                raise ParameterError(f"{name} must be at most {MAX_GRID_SIDE:,} in each direction, got {value!r}")
             if pair is not None and not all(np.isfinite(v) and v > 0 for v in pair):
                 raise ParameterError(f"{name} must be > 0 in each direction, got {value!r}")
         if self.origin is not None and (len(self.origin) != 3 or not np.all(np.isfinite(self.origin))):

@@ -28,11 +28,33 @@ from .stages.grid import grid_lines
 
 
 def choose_origin(lo, hi, precision):
-    """Local origin for the STL: zero unless float32 cannot hold the precision there."""
+    """Local origin for the STL: zero unless float32 cannot hold the precision there; then the
+    whole numbers below the cloud, or, on an axis where even they are too far (a tiny relief at a
+    tinier precision), the cloud's centre on that axis."""
     big = max(abs(float(v)) for v in (*lo, *hi))
     if big * FLOAT32_HALF_ULP <= ORIGIN_FRACTION_OF_PRECISION * precision:
         return (0.0, 0.0, 0.0)
-    return tuple(float(math.floor(v)) for v in lo)
+    out = []
+    for a, b in zip(lo, hi, strict=True):
+        o = float(math.floor(a))
+        if max(abs(a - o), abs(b - o)) * FLOAT32_HALF_ULP > ORIGIN_FRACTION_OF_PRECISION * precision:
+            o = 0.5 * (float(a) + float(b))
+        out.append(o)
+    return tuple(out)
+
+
+def check_origin(lo, hi, origin, precision):
+    """Refuse an origin so far from the cloud that float32 coordinates relative to it cannot hold
+    the precision in z, or the cloud's own size in x and y."""
+    reach = [
+        max(abs(float(a) - o), abs(float(b) - o)) * FLOAT32_HALF_ULP for a, b, o in zip(lo, hi, origin, strict=True)
+    ]
+    size = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]))
+    if reach[2] > 0.5 * precision or max(reach[:2]) > ORIGIN_FRACTION_OF_PRECISION * size:
+        raise ParameterError(
+            f"--origin {','.join('%.6g' % o for o in origin)} is too far from the cloud: float32 coordinates "
+            f"relative to it would lose the precision (leave --origin out: one is chosen that holds it)"
+        )
 
 
 def default_cells(extent):
@@ -104,6 +126,7 @@ def frame_of(pmin, pmax, precision, origin):
     if origin is None:
         origin = choose_origin(pmin, pmax, precision)
     origin = tuple(float(v) for v in origin)
+    check_origin(pmin, pmax, origin, precision)
     return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, pmax - pmin, origin, centre - np.array(origin))
 
 

@@ -36,14 +36,17 @@ class Parser(argparse.ArgumentParser):
 
 
 def main(argv=None):
+    from .. import __version__
+
     parser = Parser(prog="scanmesh", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"scanmesh {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     add_triangulate(sub)
     add_check(sub)
     add_render(sub)
     add_toolpath(sub)
     add_sample(sub)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_signed_values(sys.argv[1:] if argv is None else list(argv)))
     # the command speaks in its own one-line messages: library warnings (matplotlib glyphs, numpy casts)
     # would be more lines on stderr for the same run
     warnings.filterwarnings("ignore")
@@ -74,6 +77,21 @@ def main(argv=None):
         raise
     finally:
         on_sigterm(previous)
+
+
+def _signed_values(argv):
+    """``--up -z`` as ``--up=-z``: argparse takes a value that starts with a minus for an option."""
+    out = []
+    k = 0
+    while k < len(argv):
+        a = str(argv[k])
+        if a == "--up" and k + 1 < len(argv) and re.fullmatch(r"[-+][xyzXYZ]", str(argv[k + 1])):
+            out.append(f"--up={argv[k + 1]}")
+            k += 2
+            continue
+        out.append(argv[k])
+        k += 1
+    return out
 
 
 def entry():

@@ -149,7 +149,7 @@ def add_condition_options(p):
     p.add_argument(
         "--up",
         default="+z",
-        help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x (write --up=-z for a minus sign)",
+        help="the tool axis of the cloud: +z (default), -z, +y, -y, +x, -x",
     )
     p.add_argument("--dedupe", action="store_true", help="collapse exactly repeated points")
     p.add_argument(

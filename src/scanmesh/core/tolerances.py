@@ -80,6 +80,7 @@ FAR_SPREAD = 1e6  # a bounding box this many times the 1-99 percentile box holds
 FLOAT32_HALF_ULP = 2.0**-24  # half a float32 ulp, relative
 ORIGIN_FRACTION_OF_PRECISION = 0.01  # an origin is used when half an ulp of the output passes this x precision
 MIN_COVERED_FRACTION = 0.999  # the precision is met only when the mesh covers this fraction of the points
+MAX_GRID_SIDE = 2**24  # --cells, --nseg: at most this many along a side (and --tiles in all)
 NOISE_PATCH_POINTS = 48  # the noise: quadratics fitted to patches of about this many points,
 NOISE_MIN_POINTS = 12  # ... patches of at least this many,
 NOISE_MAX_PATCHES = 4000  # ... at most this many of them,

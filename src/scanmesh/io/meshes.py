@@ -142,7 +142,7 @@ def _read_obj(path, data):
     return np.array(v, dtype=np.float64)[np.array(f, dtype=np.int64).reshape(-1, 3)]
 
 
-_ORIGIN_RE = re.compile(r"origin\s+([-+0-9.eE]+),([-+0-9.eE]+),([-+0-9.eE]+)")
+_ORIGIN_RE = re.compile(r"origin\s+([^,;\s]+),([^,;\s]+),([^,;\s]+)")
 
 _UNIT_RE = re.compile(r"^(?:solid )?scanmesh \w+, units ([^.]+)\.")
 
@@ -162,12 +162,22 @@ class MeshFile(NamedTuple):
     unit: str | None  # the header's unit, None when it states none
 
 
-def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None) -> MeshFile:
-    """Read a mesh file once: facets, stored normals, local origin (``origin`` overrides the header's), unit."""
+def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None, finite: bool = False) -> MeshFile:
+    """Read a mesh file once: facets, stored normals, local origin (``origin`` overrides the header's),
+    unit. ``finite``: refuse a mesh with a NaN or infinite corner (render and toolpath cannot draw or
+    cut one; check measures it as invalid)."""
     facets, normals, header = read_mesh(mesh_path)
+    if finite and not np.isfinite(facets).all():
+        bad = int((~np.isfinite(facets).all(axis=(1, 2))).sum())
+        raise InputError(f"{mesh_path}: {bad} facet(s) have a NaN or infinite corner; the mesh cannot be used")
     if origin is None:
         m = _ORIGIN_RE.search(header or "")
-        origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+        try:
+            origin = tuple(float(g) for g in m.groups()) if m else (0.0, 0.0, 0.0)
+        except ValueError:
+            raise InputError(
+                f"{mesh_path}: the header's origin {m.group(0)!r} is not three numbers; give --origin X,Y,Z"
+            ) from None
         if not np.all(np.isfinite(origin)):
             raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
     return MeshFile(facets, normals, tuple(origin), header_unit(header))

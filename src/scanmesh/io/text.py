@@ -18,6 +18,10 @@ def text_layout(path):
     skip = 0
     with open(path, "rb") as fh:
         for raw in fh:
+            bare = raw.lstrip(b"\xef\xbb\xbf" if skip == 0 else b"").strip()
+            if not bare or bare.startswith(b"#") or bare.startswith(b"//"):  # a comment may hold any bytes
+                skip += 1
+                continue
             try:
                 line = raw.decode("utf-8-sig" if skip == 0 else "utf-8").strip()
             except UnicodeDecodeError:
@@ -68,9 +72,19 @@ def read_text(path):
                 ndmin=2,
                 encoding="utf-8-sig",
             )
+    except UnicodeDecodeError:  # a ValueError too: first
+        a = _latin1_table(path, delim, skip, cols)  # a comment further down in another encoding
     except (ValueError, IndexError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else "unparsable"
         raise InputError(f"{path}: not a numeric x y z table ({msg})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text point cloud (binary data)") from None
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _latin1_table(path, delim, skip, cols):
+    """loadtxt once more, every byte a character: numbers are ASCII, comments may be anything."""
+    try:
+        return np.loadtxt(
+            path, delimiter=delim, skiprows=skip, usecols=cols, comments=("#", "//"), ndmin=2, encoding="latin-1"
+        )
+    except (ValueError, IndexError):
+        raise InputError(f"{path}: not a text point cloud (binary data)") from None

@@ -13,6 +13,7 @@ from cython.parallel import prange
 from ..core.tolerances import (
     CORNER_MARGIN,
     FINE_CELLS,
+    MAX_GRID_SIDE,
     GRID_PAD_SPACINGS,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
@@ -57,8 +58,8 @@ def parse_memory(text):
         value = float(s) * scale
     except ValueError:
         raise ParameterError(f"--memory must be like 4GB or 500MB, got {text!r}") from None
-    if not value > 0:
-        raise ParameterError(f"--memory must be > 0, got {text!r}")
+    if not (value > 0 and value < 2.0**63):  # inf and 1e400 included
+        raise ParameterError(f"--memory must be a size between 1 byte and 8 EiB, got {text!r}")
     return int(value)
 
 
@@ -72,6 +73,8 @@ def parse_tiles(text):
         raise ParameterError(f"--tiles must be AUTO or NXxNY, got {text!r}") from None
     if nx < 1 or ny < 1:
         raise ParameterError(f"--tiles must be >= 1 in each direction, got {text!r}")
+    if nx * ny > MAX_GRID_SIDE:
+        raise ParameterError(f"--tiles {text}: at most {MAX_GRID_SIDE:,} tiles")
     return nx, ny
 
 

@@ -13,7 +13,7 @@ import os
 import cython
 import numpy as np
 
-from ..errors import require_extra
+from ..errors import ParameterError, require_extra
 
 if cython.compiled:
     from cython.cimports.libc.math import ceil, floor
@@ -139,6 +139,19 @@ def error_image(cloud, err, size=900):
     return img.reshape(ny, nx), (x0, x0 + nx * step, y0, y0 + ny * step)
 
 
+PICTURE_FORMATS = {".png": "png", ".jpg": "jpeg", ".jpeg": "jpeg", ".svg": "svg", ".pdf": "pdf"}
+
+
+def picture_format(path):
+    """The picture format of ``path``'s extension (PNG without one); any other extension is refused."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if not ext:
+        return "png"
+    if ext not in PICTURE_FORMATS:
+        raise ParameterError(f"cannot draw {path}: use .png, .jpg, .svg or .pdf")
+    return PICTURE_FORMATS[ext]
+
+
 def render(
     vertices: np.ndarray,
     triangles: np.ndarray,
@@ -149,7 +162,9 @@ def render(
     dpi: int = 110,
     unit: str = "mm",
 ) -> None:
-    """Write a PNG: shaded 3D view and triangles; with a cloud, the error map and histogram."""
+    """Write a picture (PNG, JPEG, SVG or PDF by ``out``'s extension): shaded 3D view and triangles;
+    with a cloud, the error map and histogram."""
+    fmt = picture_format(out)
     matplotlib = require_extra("matplotlib", "pictures", "drawing pictures")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -174,7 +189,9 @@ def render(
         fig.colorbar(im, ax=axs[2], fraction=0.046, pad=0.04, label=f"|vertical error| ({unit})")
         axs[2].set_title("error of the covered points (white: uncovered)")
         e = np.abs(err[np.isfinite(err)])
-        axs[3].hist(e, bins=60, color="steelblue")
+        # from zero: a near-vertical facet's huge errors would leave numpy no room for 60 bins
+        top = float(e.max()) if len(e) and e.max() > 0 else 1.0
+        axs[3].hist(e, bins=60, range=(0.0, top), color="steelblue")
         axs[3].set_yscale("log")
         axs[3].set_xlabel(f"|vertical error| ({unit})")
         axs[3].set_ylabel("points")
@@ -187,5 +204,5 @@ def render(
     fig.tight_layout()
     from ..io.outputs import atomic_write
 
-    atomic_write(out, lambda fh: fig.savefig(fh, format="png", dpi=dpi))
+    atomic_write(out, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi))
     plt.close(fig)

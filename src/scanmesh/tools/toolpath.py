@@ -124,6 +124,11 @@ class Options:
         if stock < zmax:
             raise ParameterError(f"--stock {stock:g} is below the mesh top {zmax:g}")
         if safe <= stock:
+            if self.safe_z is None:  # stock + 5 rounds back to the stock itself at such a height
+                raise ParameterError(
+                    f"the mesh is too high ({zmax:g}) for a safe height 5 above the stock in 4 decimals; "
+                    "give --origin to move it near zero"
+                )
             raise ParameterError(f"--safe-z {safe:g} must be above the stock top {stock:g}")
         return stock, safe
 
