@@ -318,3 +318,72 @@ def test_33_help_opens_with_what_the_tool_does(capsys):
         main(["--help"])
     out = capsys.readouterr().out
     assert "point cloud" in out.split("\n\n")[1] and "thin, timed" not in out
+
+
+# the DEM formats people have: ESRI ASCII grids and SRTM tiles
+def _esri(path, z, corner=True, nodata=-9999, cell=2.5, x0=1000.0, y0=5000.0):
+    ny, nx = z.shape
+    keys = ("xllcorner", "yllcorner") if corner else ("xllcenter", "yllcenter")
+    head = f"ncols {nx}\nNROWS {ny}\n{keys[0]} {x0}\n{keys[1]} {y0}\ncellsize {cell}\n"
+    head += f"NODATA_value {nodata}\n" if nodata is not None else ""
+    path.write_text(head + "\n".join(" ".join("%.6f" % v for v in row) for row in z) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("corner", [True, False])
+def test_an_esri_grid_is_read_with_its_georeference_and_nodata_dropped(tmp_path, corner):
+    from scanmesh.io.load import load
+
+    z = np.arange(12.0).reshape(3, 4)
+    z[1, 2] = -9999
+    pts, meta = load(str(_esri(tmp_path / "g.asc", z, corner=corner)))
+    assert meta["format"] == "esri-grid" and len(pts) == 11 and meta["nodata_pixels"] == 1
+    first = 1000.0 + (1.25 if corner else 0.0)
+    # the first row is the north one: z[0, 0] is the top-left cell's centre
+    assert pts[0].tolist() == [first, 5000.0 + (1.25 if corner else 0.0) + 2 * 2.5, 0.0]
+    assert np.isclose(pts[:, 0].max() - pts[:, 0].min(), 3 * 2.5)
+
+
+def test_an_esri_grid_meshes_and_checks_within_its_precision(tmp_path):
+    x, y = np.meshgrid(np.arange(60) * 2.5, np.arange(40) * 2.5)
+    grid = _esri(tmp_path / "g.asc", 10 + 5 * np.exp(-((x - 75) ** 2 + (y - 50) ** 2) / 400))
+    stl, js = tmp_path / "g.stl", tmp_path / "g.json"
+    assert main(["triangulate", str(grid), "-o", str(stl), "--precision", "0.05", "--json", str(js), "--quiet"]) == 0
+    assert main(["check", str(stl), str(grid), "--precision", "0.05", "--quiet"]) == 0
+    assert json.loads(js.read_text())["georeference"]["cellsize"] == 2.5
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ("ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n4 5\n", "promises 3 x 2"),
+        ("ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\n1 2 3\n4 5 6\n", "has no cellsize"),
+        ("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 x\n", "not a number"),
+        ("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize -1\n1 2\n", "cellsize must be positive"),
+    ],
+)
+def test_a_broken_esri_grid_is_one_line(tmp_path, text, says, capsys):
+    (tmp_path / "g.asc").write_text(text)
+    assert main(["triangulate", str(tmp_path / "g.asc"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, says)
+
+
+@pytest.mark.parametrize("n", [1201, 3601])
+def test_an_srtm_tile_is_read_in_metres_from_its_corner_voids_dropped(tmp_path, n):
+    from scanmesh.io.load import load
+
+    z = np.full((n, n), 100, ">i2")
+    z[0, 0] = 250  # the north-west sample
+    z[5, 5] = -32768
+    z.tofile(tmp_path / "S12W077.hgt")
+    pts, meta = load(str(tmp_path / "S12W077.hgt"))
+    assert len(pts) == n * n - 1 and meta["units"] == "metre"
+    assert meta["georeference"]["south_west_corner_lat_lon"] == [-12, -77]
+    assert pts[0, 2] == 250 and pts[0, 0] == 0 and pts[0, 1] == pytest.approx(111_132.954)
+    assert pts[:, 0].max() == pytest.approx(111_319.491 * np.cos(np.radians(-11.5)))
+
+
+def test_an_hgt_of_the_wrong_size_is_one_line(tmp_path, capsys):
+    np.zeros(1000, ">i2").tofile(tmp_path / "N00E000.hgt")
+    assert main(["triangulate", str(tmp_path / "N00E000.hgt"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "an SRTM .hgt tile is")

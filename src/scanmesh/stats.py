@@ -32,6 +32,7 @@ _CLI_FIELDS = (
     "dem_encoding",
     "pixel_size",
     "raster_shape",
+    "georeference",
     "tiles",
     "output_format",
     "output_units",
@@ -103,6 +104,7 @@ class Stats:
     dem_encoding: str | None = None
     pixel_size: Any = None
     raster_shape: Any = None
+    georeference: dict | None = None  # ESRI grids and SRTM tiles: where the grid lies
     tiles: list | None = None  # a tiled run: each tile's points, triangles, error and seconds
     output_format: str | None = None  # stl, obj, ply, glb, 3mf or landxml
     output_units: str | None = None  # the unit the output states (mm unless the cloud said otherwise)

@@ -11,7 +11,9 @@ from ..options import DEFAULTS, Options
 
 def add_triangulate(sub):
     p = sub.add_parser("triangulate", help="turn a point cloud into an STL within a vertical tolerance")
-    p.add_argument("cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57 or PNG/GeoTIFF DEM point cloud")
+    p.add_argument(
+        "cloud", help="XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57 point cloud, or a PNG/GeoTIFF/ESRI grid/SRTM DEM"
+    )
     p.add_argument("-o", "--output", required=True, help="output mesh: .stl, .obj, .ply, .glb, .3mf or .xml (LandXML)")
     p.add_argument(
         "--precision",

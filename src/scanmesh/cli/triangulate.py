@@ -39,7 +39,7 @@ def _add_run_facts(stats, args, meta, points_read, seconds):
     stats.points_read = points_read
     if "points_filtered_out" in meta:
         stats.points_removed["las_filter"] = meta["points_filtered_out"]
-    for key in ("dem_encoding", "pixel_size", "raster_shape"):
+    for key in ("dem_encoding", "pixel_size", "raster_shape", "georeference"):
         if key in meta:
             setattr(stats, key, meta[key])
     stats.parameters.update(

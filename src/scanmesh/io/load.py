@@ -1,5 +1,5 @@
 """Stage: read. Point clouds from XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD,
-E57 and DEM rasters (grey or Terrain-RGB PNG, GeoTIFF), one reader per format.
+E57 and DEMs (grey or Terrain-RGB PNG, GeoTIFF, ESRI ASCII grid, SRTM .hgt), one reader per format.
 
 The format comes from the file's first bytes (all but text carry a magic
 number), else from its extension.
@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from .e57 import read_e57
+from .grids import is_esri_grid, read_esri_grid, read_hgt
 from .npy import read_npy
 from .pcd import read_pcd
 from .ply import read_ply
@@ -30,7 +31,8 @@ TEXT_EXTENSIONS = {".xyz", ".txt", ".csv", ".asc", ".pts"}
 
 
 def sniff(path):
-    """The cloud format of ``path``: 'npy', 'ply', 'las', 'pcd', 'e57', 'png', 'tiff' or 'text'."""
+    """The cloud format of ``path``: 'npy', 'ply', 'las', 'pcd', 'e57', 'png', 'tiff', 'esri-grid',
+    'hgt' or 'text'."""
     path = os.fspath(path)
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
@@ -52,6 +54,10 @@ def sniff(path):
         return "png"
     if head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
         return "tiff"
+    if is_esri_grid(head):
+        return "esri-grid"
+    if os.path.splitext(path)[1].lower() == ".hgt":
+        return "hgt"  # raw samples, no magic: the reader checks the size
     first = head.lstrip().split(b"\n", 1)[0]
     if first.startswith(b"# .PCD") or first.startswith(b"VERSION") or os.path.splitext(path)[1].lower() == ".pcd":
         return "pcd"
@@ -59,7 +65,8 @@ def sniff(path):
     if ext in TEXT_EXTENSIONS or _looks_like_text(head):
         return "text"
     raise InputError(
-        f"{path}: unknown point cloud format (expected XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57, PNG or GeoTIFF)"
+        f"{path}: unknown point cloud format (expected XYZ/TXT/CSV/ASC, PLY, LAS/LAZ, NPY, PCD, E57, PNG, "
+        "GeoTIFF, an ESRI ASCII grid or SRTM .hgt)"
     )
 
 
@@ -155,6 +162,10 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
         pts = read_las(path, classes, returns, meta)
     elif kind in ("png", "tiff"):
         pts = read_raster(path, kind, dem_encoding, pixel_size, meta)
+    elif kind == "esri-grid":
+        pts = read_esri_grid(path, pixel_size, meta)
+    elif kind == "hgt":
+        pts = read_hgt(path, meta)
     else:
         pts = {"npy": read_npy, "ply": read_ply, "text": read_text, "pcd": read_pcd, "e57": read_e57}[kind](path)
     if len(pts) == 0:

@@ -13,8 +13,8 @@ from cython.parallel import prange
 from ..core.tolerances import (
     CORNER_MARGIN,
     FINE_CELLS,
-    MAX_GRID_SIDE,
     GRID_PAD_SPACINGS,
+    MAX_GRID_SIDE,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
     TILE_WORKER_BYTES,
