@@ -387,3 +387,53 @@ def test_an_hgt_of_the_wrong_size_is_one_line(tmp_path, capsys):
     np.zeros(1000, ">i2").tofile(tmp_path / "N00E000.hgt")
     assert main(["triangulate", str(tmp_path / "N00E000.hgt"), "-o", str(tmp_path / "o.stl")]) == 2
     _one_line(capsys, "an SRTM .hgt tile is")
+
+
+# check cannot know the points triangulate removed: --exclude the file it writes beside its JSON
+def test_check_exclude_leaves_out_the_points_the_mesher_removed(tmp_path, capsys):
+    from scanmesh import triangulate
+
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(0, 50, (30000, 2))
+    cloud = np.vstack([np.c_[xy, 0.01 * xy[:, 0]], np.c_[rng.uniform(5, 45, (5, 2)), np.full(5, 30.0)]])
+    np.save(tmp_path / "c.npy", cloud)
+    r = triangulate(cloud, precision=0.01, remove_outliers=True)  # the mesher names the five spikes
+    assert r.stats.precision_met and len(r.removed_points) == 5
+    r.to_stl(tmp_path / "m.stl")
+    np.save(tmp_path / "m.removed.npy", r.removed_points)
+    base = ["check", str(tmp_path / "m.stl"), str(tmp_path / "c.npy"), "--precision", "0.01", "--quiet"]
+    assert main(base) == 1  # the spikes are 30 above the plane
+    assert main([*base, "--exclude", str(tmp_path / "m.removed.npy"), "--json", str(tmp_path / "c.json")]) == 0
+    c = json.loads((tmp_path / "c.json").read_text())
+    assert c["points_excluded"] == 5 and c["exclude_unmatched"] == 0 and c["points"] == 30000
+
+
+def test_triangulate_writes_the_removed_points_beside_its_json(job):
+    d, _ = job
+    js = d / "t.json"
+    argv = ["triangulate", str(d / "cl.xyz"), "-o", str(d / "t.stl"), "--json", str(js), "--top-surface", "--quiet"]
+    assert main(argv) == 0
+    removed = np.load(d / "t.removed.npy")
+    assert removed.shape == (json.loads(js.read_text())["points_removed"]["named_by_mesher"], 3)
+    assert (
+        main(["check", str(d / "t.stl"), str(d / "cl.xyz"), "--top-surface", "--exclude", str(d / "t.removed.npy")])
+        == 0
+    )
+
+
+def test_the_removed_points_file_may_not_overwrite_an_input(job, capsys):
+    d, files = job
+    (d / "t.removed.npy").write_bytes(b"")
+    os.replace(d / "cl.xyz", d / "t.removed.npy")
+    files = {d / "t.removed.npy": (d / "t.removed.npy").read_bytes()}
+    argv = ["triangulate", str(d / "t.removed.npy"), "-o", str(d / "t.stl"), "--json", str(d / "t.json")]
+    assert main([*argv, "--top-surface"]) == 2
+    _one_line(capsys, "would overwrite the input")
+    assert _untouched(files)
+
+
+def test_a_broken_exclude_file_is_one_line(job, capsys):
+    d, _ = job
+    np.save(d / "bad.npy", np.zeros((4, 2)))
+    assert main(["check", str(d / "m.stl"), str(d / "cl.xyz"), "--exclude", str(d / "bad.npy")]) == 2
+    _one_line(capsys, "an exclude file holds (K, 3) float rows")

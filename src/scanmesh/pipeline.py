@@ -213,6 +213,8 @@ def output(s, dropped, clock):
     )
     if s.seams is not None and not s.seams.lock:
         result.seam = seam_line_vertices(s.mesh, s.heights.vz, s.prm)
+    if s.named is not None:
+        result.removed_points = s.named.removed_xyz
     return result
 
 

@@ -20,6 +20,10 @@ class Triangulation:
         relative to ``stats.origin``).
     triangles : (T, 3) int64 array
         Vertex indices of each facet, counter-clockwise seen from +Z.
+    removed_points : (R, 3) float64 array
+        The points refinement named and left out of the error on request
+        (``remove_non_height_field``, ``remove_outliers``), in the cloud's frame:
+        what ``scanmesh check --exclude`` leaves out.
     stats : stats.Stats
         The metrics of SPEC (points, points_covered, triangles, vertices,
         error, precision, ratio_height_max, unreachable_triangles, seconds,
@@ -31,6 +35,7 @@ class Triangulation:
         self.vertices = vertices
         self.triangles = triangles
         self.stats = stats
+        self.removed_points = np.empty((0, 3))  # the named points left out on request (check --exclude)
 
     def facets(self) -> np.ndarray:
         """(T, 3, 3) float64 facet corners in the cloud's frame (the origin added back)."""

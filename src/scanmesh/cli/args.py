@@ -184,6 +184,12 @@ def add_check(sub):
         action="store_true",
         help="the mesh is a closed solid: check it is closed, manifold and outward, and measure its top",
     )
+    p.add_argument(
+        "--exclude",
+        default=None,
+        metavar="FILE.removed.npy",
+        help="leave out (and count) the points triangulate left out: the .removed.npy beside its --json",
+    )
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
     add_input_options(p)

@@ -15,13 +15,18 @@ def cmd_check(args):
     from ..io.load import read_cloud
     from ..referee.check import check_files
 
-    check_outputs({"--json": args.json}, [args.mesh, args.cloud])
+    check_outputs({"--json": args.json}, [args.mesh, args.cloud, args.exclude])
     check_before_reading(args)
     if not (0 <= args.min_covered <= 1):
         raise ScanmeshError(f"--min-covered must be between 0 and 1, got {args.min_covered}")
     if args.precision is not None and not (args.precision > 0 and np.isfinite(args.precision)):
         raise ScanmeshError(f"--precision must be a positive number, got {args.precision}")
     cloud, _ = condition.apply(read_cloud(args.cloud, **load_options(args)), condition_options(args))
+    excluded = None
+    if args.exclude is not None:
+        from ..referee.check import exclude_points, read_excluded
+
+        cloud, excluded = exclude_points(cloud, read_excluded(args.exclude))
     report = check_files(
         args.mesh,
         cloud,
@@ -31,6 +36,8 @@ def cmd_check(args):
         solid=args.solid,
     )
     report["cloud"] = os.path.abspath(args.cloud)
+    if excluded is not None:
+        report.update(points_excluded=excluded[0], exclude_unmatched=excluded[1], exclude=os.path.abspath(args.exclude))
     if args.json:
         write_json(args.json, report)
     if not args.quiet:

@@ -5,6 +5,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 from ..errors import ScanmeshError, require_extra
 from ..io.outputs import check_outputs, staged_outputs
 from ..io.stl import unit_label
@@ -55,6 +57,14 @@ def _add_run_facts(stats, args, meta, points_read, seconds):
     stats.peak_memory_mb = peak_memory_mb()
 
 
+def removed_path(args):
+    """Beside the JSON, the points the mesher left out on request (--top-surface, --remove-outliers):
+    ``check --exclude`` leaves them out too. None when there is no JSON or no such request."""
+    if not args.json or not (args.top_surface or args.remove_outliers):
+        return None
+    return os.path.splitext(args.json)[0] + ".removed.npy"
+
+
 def _add_written(stats, written):
     """What was written: the format, the unit, and the solid's figures (None for a surface)."""
     stats.output_format = written["format"]
@@ -68,7 +78,7 @@ def cmd_triangulate(args):
     from ..io.load import load
 
     t_start = time.perf_counter()
-    outputs = {"-o": args.output, "--json": args.json}
+    outputs = {"-o": args.output, "--json": args.json, "--json's removed points": removed_path(args)}
     if args.report:
         require_extra("matplotlib", "pictures", "--report")
         outputs.update({"--report": os.path.join(args.report, "report.html")})
@@ -100,6 +110,10 @@ def cmd_triangulate(args):
         _add_run_facts(stats, args, meta, points_read, seconds)
         if args.json:
             write_json(args.json, stats.to_json())
+        if removed_path(args):
+            from ..io.outputs import atomic_write
+
+            atomic_write(removed_path(args), lambda fh: np.save(fh, result.removed_points))
         if args.report:
             from ..tools.report import write_report
 

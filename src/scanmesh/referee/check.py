@@ -171,6 +171,30 @@ def _faultless(faults, uses):
     )
 
 
+def read_excluded(path):
+    """The (K, 3) points of an exclude file (the .removed.npy triangulate writes beside its JSON)."""
+    try:
+        pts = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not an exclude file (an .npy of x, y, z rows): {exc}") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or not np.issubdtype(pts.dtype, np.floating):
+        raise InputError(f"{path}: an exclude file holds (K, 3) float rows, this one {pts.dtype} {pts.shape}")
+    return pts.astype(np.float64)
+
+
+def exclude_points(cloud, removed):
+    """The cloud without the points at ``removed`` (the same points to a few float64 steps: the
+    mesher held them centred); (cloud, (points excluded, removed rows that matched no point))."""
+    if len(removed) == 0:
+        return cloud, (0, 0)
+    from scipy.spatial import cKDTree
+
+    reach = 8 * float(np.spacing(max(np.abs(cloud).max(), np.abs(removed).max(), 1.0)))
+    near = cKDTree(removed).query(cloud, distance_upper_bound=reach)[1] < len(removed)
+    matched = len(np.unique(cKDTree(removed).query(cloud[near])[1])) if near.any() else 0
+    return cloud[~near], (int(near.sum()), int(len(removed) - matched))
+
+
 def check_files(
     mesh_path: str | os.PathLike,
     cloud: str | os.PathLike | np.ndarray,

@@ -266,6 +266,7 @@ class NamedReport(NamedTuple):
     error: float  # max vertical error of the named points kept
     worst: list  # the worst few kept, as [x, y, z, error] in the cloud's frame
     owners: np.ndarray  # the triangle holding each named point (-1: none)
+    removed_xyz: np.ndarray  # (removed, 3) the removed points in the cloud's frame (check --exclude)
 
 
 def measure_named(mesh, named, vz, fr, remove_non_height_field, remove_outliers):
@@ -303,6 +304,7 @@ def measure_named(mesh, named, vz, fr, remove_non_height_field, remove_outliers)
         float(err[kept].max()) if kept.any() else 0.0,
         worst,
         np.where(removed, -1, owner),
+        named.xyz[removed] + fr.centre,
     )
 
 
