@@ -147,7 +147,8 @@ def print_check(r):
         f"at least {100 * r['min_covered']:g}% to pass)",
     )
     if r.get("exclude"):
-        t.add_row("Points excluded", f"{r['points_excluded']:,} ({r['exclude_unmatched']:,} of the file's matched none)")
+        unmatched = r["exclude_unmatched"]
+        t.add_row("Points excluded", f"{r['points_excluded']:,} ({unmatched:,} of the file's matched none)")
     if r["nonfinite_facets"]:
         t.add_row("Facets with NaN or infinite corners", f"{r['nonfinite_facets']:,} (the mesh is invalid)")
     t.add_row(
