@@ -437,3 +437,127 @@ def test_a_broken_exclude_file_is_one_line(job, capsys):
     np.save(d / "bad.npy", np.zeros((4, 2)))
     assert main(["check", str(d / "m.stl"), str(d / "cl.xyz"), "--exclude", str(d / "bad.npy")]) == 2
     _one_line(capsys, "an exclude file holds (K, 3) float rows")
+
+
+# 13. a scheduler nothing answers at is said at once
+def test_13_a_scheduler_that_does_not_answer_is_refused_at_once(job, capsys):
+    pytest.importorskip("distributed")
+    import time
+
+    d, _ = job
+    t0 = time.perf_counter()
+    argv = [
+        "triangulate",
+        str(d / "cl.xyz"),
+        "-o",
+        str(d / "o.stl"),
+        "--tiles",
+        "2x2",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+    ]
+    assert main(argv) == 2
+    assert time.perf_counter() - t0 < 10
+    _one_line(capsys, "no Dask scheduler answers at tcp://127.0.0.1:1")
+
+
+# 14. a full disk while the tiles are bucketed
+def test_14_a_full_disk_while_bucketing_is_one_line_and_keeps_the_old_output(job, monkeypatch, capsys):
+    pytest.importorskip("distributed")
+    import errno
+
+    from scanmesh.tiles import run as tiled
+
+    d, files = job
+
+    def full(*_):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tiled, "bucket", full)
+    assert (
+        main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "m.stl"), "--tiles", "2x2", "--nseg", "16x8", "--quiet"])
+        == 2
+    )
+    _one_line(capsys, "No space left on device")
+    assert _untouched(files)
+    assert not [p for p in os.listdir(d) if p.startswith("scanmesh-tiles-")]
+
+
+# 17. SuperLU's own allocation failure is "out of memory"
+def test_17_superlu_running_out_of_memory_is_out_of_memory(job, monkeypatch, capsys):
+    import scipy.sparse.linalg
+
+    d, files = job
+
+    def no_memory(*_, **__):
+        raise RuntimeError("Not enough memory to perform factorization.")
+
+    monkeypatch.setattr(scipy.sparse.linalg, "splu", no_memory)
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "m.stl"), "--precision", "0.005"]) == 2
+    _one_line(capsys, "out of memory")
+    assert _untouched(files)
+
+
+# 19. an explicit grid with far more rectangles than points
+@pytest.mark.parametrize("nseg", ["1x1000000", "2000x2000"])
+def test_19_a_grid_of_empty_rectangles_is_refused(job, nseg, capsys):
+    d, _ = job
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), "--nseg", nseg]) == 2
+    _one_line(capsys, "most would hold no point")
+
+
+# 20. toolpath counts its cutter locations before it computes them
+@pytest.mark.parametrize(
+    "argv", [["--stepover", "1e-7"], ["--sampling", "1e-9"], ["--step-down", "1e-9", "--strategy", "waterline"]]
+)
+def test_20_a_toolpath_of_billions_of_locations_is_refused_up_front(job, argv, capsys):
+    pytest.importorskip("opencamlib")
+    import time
+
+    d, _ = job
+    t0 = time.perf_counter()
+    assert main(["toolpath", str(d / "m.stl"), "-o", str(d / "p.nc"), *argv]) == 2
+    assert time.perf_counter() - t0 < 10
+    _one_line(capsys, "cutter locations")
+
+
+# 23. a long thin strip is a strip, not a line
+@pytest.mark.parametrize("length", [1e6, 1e4])
+def test_23_a_long_strip_is_meshed(length):
+    from scanmesh import triangulate
+
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0, length, 20000), rng.uniform(0, 1, 20000), np.zeros(20000)]
+    assert triangulate(pts, precision=0.01).stats.precision_met
+
+
+def test_23_points_on_a_slanted_line_are_still_one_line(capsys, tmp_path):
+    t = np.linspace(0, 100, 500)
+    np.save(tmp_path / "l.npy", np.c_[1000 + t, 2000 + 0.37 * t, t])
+    assert main(["triangulate", str(tmp_path / "l.npy"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "all points lie on one line")
+
+
+# 25. a LAS header claiming more points than the file holds
+@pytest.mark.parametrize("ext", ["las", "laz"])
+def test_25_a_header_claiming_too_many_points_says_so(tmp_path, ext, capsys):
+    laspy = pytest.importorskip("laspy")
+    las = laspy.create(point_format=3, file_version="1.2")
+    xyz = sample("first", 3000, seed=2)
+    las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    las.write(tmp_path / f"p.{ext}")
+    data = bytearray((tmp_path / f"p.{ext}").read_bytes())
+    data[107:111] = np.uint32(10**9).tobytes()  # the legacy point count of a 1.2 header
+    (tmp_path / f"p.{ext}").write_bytes(bytes(data))
+    assert main(["triangulate", str(tmp_path / f"p.{ext}"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "the header claims 1,000,000,000 points")
+
+
+# 28. the libraries' own lines stay off our stderr
+def test_28_a_truncated_tiff_is_one_line_of_ours(tmp_path, capsys):
+    tifffile = pytest.importorskip("tifffile")
+    tifffile.imwrite(tmp_path / "t.tif", np.random.default_rng(0).random((200, 300)).astype(np.float32))
+    data = (tmp_path / "t.tif").read_bytes()
+    (tmp_path / "cut.tif").write_bytes(data[: len(data) // 2])
+    assert main(["triangulate", str(tmp_path / "cut.tif"), "-o", str(tmp_path / "o.stl")]) == 2
+    _one_line(capsys, "unreadable TIFF raster")

@@ -11,11 +11,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .core.tolerances import (
-    COLLINEAR_REL,
+    COLLINEAR_WIDTH_REL,
     DEFAULT_SEG_LENGTH,
     FAR_SPREAD,
     FLOAT32_HALF_ULP,
     GRID_PAD_SPACINGS,
+    MAX_RECTANGLES_PER_GIVEN_POINT,
     MAX_RECTANGLES_PER_POINT,
     MIN_POINTS_PER_RECTANGLE,
     ORIGIN_FRACTION_OF_PRECISION,
@@ -113,9 +114,10 @@ def frame(cloud, precision, origin):
     centre = 0.5 * (pmin + pmax)
     extent = pmax - pmin
     sample = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]
-    cov = np.cov(sample.T)
-    tr = float(np.trace(cov))
-    if not (extent[0] > 0 and extent[1] > 0) or np.linalg.det(cov) <= COLLINEAR_REL * tr * tr:
+    width, length = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov(sample.T)), 0.0))
+    # one line when the spread across it is rounding of the coordinates, whatever the strip's aspect
+    size = max(float(length), float(np.abs(centre[:2]).max()))
+    if not (extent[0] > 0 and extent[1] > 0) or width <= COLLINEAR_WIDTH_REL * size:
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
     return frame_of(pmin, pmax, precision, origin)
 
@@ -168,6 +170,12 @@ def grid_size(fr, nseg, seg_length, occupied_area, n, check_memory=True):
                 nsx, nsy = (max(1, int(cap // nsy)), nsy) if nsx >= nsy else (nsx, max(1, int(cap // nsx)))
     if nsx < 1 or nsy < 1:
         raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
+    most = max(10_000, MAX_RECTANGLES_PER_GIVEN_POINT * n)
+    if nseg is not None and nsx * nsy > most:
+        raise ParameterError(
+            f"nseg {nsx}x{nsy} makes {nsx * nsy:,} rectangles for {n:,} points: most would hold no point "
+            f"(at most {most:,}); use fewer segments"
+        )
     need = peak_bytes(n, nsx * nsy)
     have = physical_memory()
     if check_memory and need > have:

@@ -13,6 +13,7 @@ nothing half-written).
 """
 
 import argparse
+import logging
 import os
 import re
 import sys
@@ -50,6 +51,10 @@ def main(argv=None):
     # the command speaks in its own one-line messages: library warnings (matplotlib glyphs, numpy casts)
     # would be more lines on stderr for the same run
     warnings.filterwarnings("ignore")
+    # ... and the libraries' log lines (tifffile on a damaged TIFF, asyncio as Dask stops on a signal):
+    # with a handler on the root logger, Python's last-resort printer stays silent
+    if not logging.getLogger().handlers:
+        logging.getLogger().addHandler(logging.NullHandler())
     no_hugepages()
     previous = on_sigterm(terminated)  # SIGTERM cleans up as Ctrl-C does
     try:

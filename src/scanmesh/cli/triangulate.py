@@ -179,6 +179,8 @@ def _triangulate_tiled(args, t_start):
 
     require_extra("distributed", "tiles", "--tiles")
     _check_tiled(args)
+    if args.scheduler:
+        tiles.probe_scheduler(args.scheduler)
     memory = tiles.parse_memory(args.memory) if args.memory is not None else 4 * 10**9
     grid = tiles.parse_tiles(args.tiles)
     every = mesh_options(args)

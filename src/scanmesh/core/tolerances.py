@@ -11,6 +11,7 @@ FILL_CHUNKS = 8
 
 # ---- geometry and fitting
 COLLINEAR_REL = 1e-10  # points are collinear in XY below this det / trace^2 of their covariance
+COLLINEAR_WIDTH_REL = 1e-9  # a cloud is one line when its XY width is below this x its size (rounding)
 MIN_POINTS_FIT = 3  # fewest points a triangle's least-squares plane needs (paper 3.4)
 AREA_FLOOR_REL = 1e-9  # no child smaller than this fraction of the XY box (or occupied) area
 SLIVER_REL = 1e-3  # no child thinner than this fraction of its longest side (the referee's T-junction test is 1e-5)
@@ -81,6 +82,7 @@ FLOAT32_HALF_ULP = 2.0**-24  # half a float32 ulp, relative
 ORIGIN_FRACTION_OF_PRECISION = 0.01  # an origin is used when half an ulp of the output passes this x precision
 MIN_COVERED_FRACTION = 0.999  # the precision is met only when the mesh covers this fraction of the points
 MAX_GRID_SIDE = 2**24  # --cells, --nseg: at most this many along a side (and --tiles in all)
+MAX_RECTANGLES_PER_GIVEN_POINT = 4  # an explicit --nseg may make this many rectangles a point (10,000 at least)
 NOISE_PATCH_POINTS = 48  # the noise: quadratics fitted to patches of about this many points,
 NOISE_MIN_POINTS = 12  # ... patches of at least this many,
 NOISE_MAX_PATCHES = 4000  # ... at most this many of them,
@@ -102,6 +104,7 @@ BUDGET_START = 1.0  # the precision checks stand in with when none is asked
 
 # ---- reading (io/)
 LAS_CHUNK_POINTS = 1_000_000  # LAS/LAZ read this many points at a time (lazrs on every core)
+LAZ_MAX_POINTS_PER_BYTE = 64  # a LAZ header claiming more points than this per byte of records is wrong
 TEXT_CHUNKS = 64  # text parsed in at most this many pieces in parallel,
 TEXT_CHUNK_BYTES = 1 << 20  # ... of at least this many bytes,
 TEXT_SLOW_TOKENS = 4096  # ... each leaving at most this many tokens to Python's float
@@ -128,6 +131,7 @@ OVERREACH_CELL = 3.0  # occupancy cells are this many mean point spacings wide
 ERROR_CHUNKS = 8  # the error summary's slices: its sums do not depend on the number of threads
 
 # ---- toolpaths (tools/toolpath.py)
+TOOLPATH_MAX_LOCATIONS = 20_000_000  # refused above this many cutter locations (each a few hundred bytes)
 STEEP = 2.0  # dz / horizontal distance beyond which a move is made in two (63 degrees)
 
 # ---- solids (tools/solid.py)

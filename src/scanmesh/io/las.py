@@ -7,13 +7,14 @@ own scaling makes) written straight to their place in the output, so the
 records never sit in memory whole and no scaled copy is made per field.
 """
 
+import os
 import re
 
 import cython
 import numpy as np
 from cython.parallel import prange
 
-from ..core.tolerances import LAS_CHUNK_POINTS
+from ..core.tolerances import LAS_CHUNK_POINTS, LAZ_MAX_POINTS_PER_BYTE
 from ..errors import InputError
 
 LINEAR_UNITS = {9001: "metre", 9002: "foot", 9003: "US survey foot", 9030: "nautical mile", 9036: "kilometre"}
@@ -109,6 +110,15 @@ def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all", into=No
     return n, units
 
 
+def _most_points(header, size):
+    """The most points the file's bytes can hold: its records' room for LAS; for LAZ,
+    LAZ_MAX_POINTS_PER_BYTE a byte (no compressor does better)."""
+    room = max(0, size - int(header.offset_to_point_data))
+    if header.are_points_compressed:
+        return room * LAZ_MAX_POINTS_PER_BYTE
+    return room // int(header.point_format.size)
+
+
 def read_las(path, classes=None, returns="all", meta=None):
     """The kept points, filled chunk by chunk into one array: the file's records never sit in
     memory whole (a whole read held about 4x the cloud at its peak, and decompressed on one core)."""
@@ -117,8 +127,13 @@ def read_las(path, classes=None, returns="all", meta=None):
     try:
         with laspy.open(path) as f:
             announced = int(f.header.point_count)
+            holds = _most_points(f.header, os.path.getsize(path))
     except Exception as exc:
         raise InputError(f"{path}: unreadable LAS/LAZ file ({exc})") from None
+    if announced > holds:  # before an array of the header's size is made
+        raise InputError(
+            f"{path}: the header claims {announced:,} points, more than the file holds ({holds:,} at most)"
+        )
     pts = np.empty((announced, 3))
     k = 0
     it = las_chunks(path, LAS_CHUNK_POINTS, classes, returns, into=pts)

@@ -164,7 +164,12 @@ def solve_spd(mat, rhs, guess=None):
         x, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=LSQ_CG_RTOL, maxiter=LSQ_CG_MAXITER, M=pre)
         if info == 0:
             return x
-    lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
+    try:
+        lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
+    except RuntimeError as exc:  # SuperLU's own allocation failure is a RuntimeError, not a MemoryError
+        if "memory" in str(exc).lower() or "malloc" in str(exc).lower():
+            raise MemoryError(str(exc)) from None
+        raise
     return lu.solve(rhs)
 
 

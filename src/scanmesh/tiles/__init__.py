@@ -29,6 +29,6 @@ has the seam's sides as sides.
 """
 
 from .plan import parse_memory, parse_tiles
-from .run import TILED_OPTIONS, tiled_options, triangulate_tiled
+from .run import TILED_OPTIONS, probe_scheduler, tiled_options, triangulate_tiled
 
-__all__ = ["parse_memory", "parse_tiles", "tiled_options", "triangulate_tiled", "TILED_OPTIONS"]
+__all__ = ["parse_memory", "parse_tiles", "probe_scheduler", "tiled_options", "triangulate_tiled", "TILED_OPTIONS"]

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ..core.threads import use_cores
-from ..errors import NothingToMesh, ParameterError
+from ..errors import NothingToMesh, ParameterError, ScanmeshError
 from ..io.outputs import remove_stale, temporary_prefix
 from ..methods import METHODS
 from ..options import Options
@@ -75,6 +75,22 @@ def mesh_tile(p, sv, o, xyz, threads=None):
         return None  # a tile of a few stray points
 
 
+def probe_scheduler(address, timeout=5.0):
+    """Refuse at once a scheduler address nothing answers at (Dask would retry for half a minute)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    url = urlsplit(address if "://" in address else "tcp://" + address)
+    if url.scheme not in ("tcp", "tls") or not url.hostname:
+        raise ParameterError(f"--scheduler must look like tcp://host:8786, got {address!r}")
+    try:
+        with socket.create_connection((url.hostname, url.port or 8786), timeout=timeout):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__.replace("Error", " error").lower()
+        raise ParameterError(f"no Dask scheduler answers at {address}: {why}") from None
+
+
 def _client(scheduler, workers, processes):
     from distributed import Client, LocalCluster
 
@@ -110,7 +126,12 @@ def triangulate_tiled(
     folder = tempfile.mkdtemp(prefix=temporary_prefix("scanmesh-tiles-"), dir=folder)
     try:
         t = time.perf_counter()
-        pieces = bucket(path, tiling, folder)
+        try:
+            pieces = bucket(path, tiling, folder)
+        except OSError as exc:  # a full disk: the old outputs are kept, one line says why
+            raise ScanmeshError(
+                f"cannot write the tiles' pieces in {os.path.dirname(folder)}: {exc.strerror}"
+            ) from None
         seconds["bucket"] = time.perf_counter() - t
         t = time.perf_counter()
         client, cluster = _client(scheduler, workers, processes)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.tolerances import STEEP
+from ..core.tolerances import STEEP, TOOLPATH_MAX_LOCATIONS
 from ..errors import ParameterError, require_extra
 from .gcode import DIALECTS, Program, gcode
 
@@ -415,6 +415,26 @@ class Toolpath:
         )
 
 
+def refuse_too_many_locations(lo, hi, stock, opts):
+    """Count the cutter locations before computing one: more than TOOLPATH_MAX_LOCATIONS would fill
+    the memory (a stepover of 1e-7 mm asks for billions)."""
+    ex, ey, ez = (float(hi[k] - lo[k]) for k in range(3))
+    if opts.strategy == "waterline":
+        finishing = (ez / opts.step_down + 1) * 2 * (ex + ey) / opts.sampling
+    else:
+        along, across = (ex, ey) if opts.strategy == "parallel-x" else (ey, ex)
+        finishing = (across / opts.stepover + 1) * (along / opts.sampling + 1)
+    levels = (float(stock) - float(lo[2])) / opts.step_down + 1 if opts.roughing else 0.0
+    rough = levels * (ey / max(opts.stepover, 0.5 * opts.tool.diameter) + 1) * (ex / opts.sampling + 1)
+    total = finishing + rough
+    if not total <= TOOLPATH_MAX_LOCATIONS:
+        raise ParameterError(
+            f"--stepover {opts.stepover:g}, --sampling {opts.sampling:g} and --step-down {opts.step_down:g} "
+            f"make about {total:.3g} cutter locations on this mesh, more than {TOOLPATH_MAX_LOCATIONS:,} "
+            "(memory): make them larger"
+        )
+
+
 def plan(facets, opts: Options, origin=(0.0, 0.0, 0.0), unit="mm", progress=None) -> Toolpath:
     """Roughing (unless off) then finishing over the facets (T, 3, 3), as one G-code program."""
     import time
@@ -424,6 +444,7 @@ def plan(facets, opts: Options, origin=(0.0, 0.0, 0.0), unit="mm", progress=None
     t0 = time.perf_counter()
     surface = Surface(facets, opts.tool)
     stock, safe = opts.resolve(float(surface.lo[2]), float(surface.hi[2]))
+    refuse_too_many_locations(surface.lo, surface.hi, stock, opts)
     seconds["surface"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     rough = roughing(surface, opts, stock, progress) if opts.roughing else []
