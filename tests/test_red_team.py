@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from scanmesh.cli import main
+from scanmesh.errors import InputError
 from scanmesh.io import outputs
 from scanmesh.tools.samples import sample, write_cloud
 
@@ -503,7 +504,9 @@ def test_17_superlu_running_out_of_memory_is_out_of_memory(job, monkeypatch, cap
 def test_19_a_grid_of_empty_rectangles_is_refused(job, nseg, capsys):
     d, _ = job
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), "--nseg", nseg]) == 2
-    _one_line(capsys, "most would hold no point")
+    err = capsys.readouterr().err.strip()
+    # refused as empty, or first as too large for a small machine's memory
+    assert len(err.splitlines()) == 1 and ("most would hold no point" in err or "GiB" in err), err
 
 
 # 20. toolpath counts its cutter locations before it computes them
@@ -561,3 +564,135 @@ def test_28_a_truncated_tiff_is_one_line_of_ours(tmp_path, capsys):
     (tmp_path / "cut.tif").write_bytes(data[: len(data) // 2])
     assert main(["triangulate", str(tmp_path / "cut.tif"), "-o", str(tmp_path / "o.stl")]) == 2
     _one_line(capsys, "unreadable TIFF raster")
+
+
+# 5. the triangle budget is a promise: met, or exit 1 with the smallest count reached
+@pytest.mark.parametrize("budget", [2, 10, 30])
+def test_5_a_budget_below_the_coarsest_mesh_exits_1_saying_the_smallest_count(tmp_path, budget, capsys):
+    np.save(tmp_path / "c.npy", sample("first", 5000))
+    js = tmp_path / "j.json"
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--max-triangles", str(budget)]
+    assert main([*argv, "--json", str(js), "--quiet"]) == 1
+    j = json.loads(js.read_text())
+    assert j["budget_met"] is False and j["triangles"] > budget
+    err = capsys.readouterr().err.strip()
+    assert f"--max-triangles {budget:,} not met" in err and f"{j['triangles']:,} triangles" in err
+
+
+def test_5_a_budget_that_can_be_met_is_met(tmp_path):
+    np.save(tmp_path / "c.npy", sample("first", 5000))
+    js = tmp_path / "j.json"
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--max-triangles", "200"]
+    assert main([*argv, "--json", str(js), "--quiet"]) == 0
+    j = json.loads(js.read_text())
+    assert j["budget_met"] is True and j["triangles"] <= 200
+
+
+def test_5_regular_with_a_budget_below_its_grid_says_the_grid_sets_it(tmp_path, capsys):
+    np.save(tmp_path / "c.npy", sample("first", 5000))
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--max-triangles", "100"]
+    assert main([*argv, "--regular", "--quiet"]) == 1
+    assert "the regular grid has" in capsys.readouterr().err
+
+
+# 6. a small cloud that is a height field is met
+@pytest.mark.parametrize("n", [6, 10, 30, 100, 300])
+def test_6_small_random_clouds_are_refined_to_the_precision(n):
+    from scanmesh import triangulate
+    from scanmesh.referee.check import check_mesh
+
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(0, 10, (n, 2))
+    cloud = np.c_[xy, np.sin(xy[:, 0]) * np.cos(xy[:, 1])]
+    r = triangulate(cloud, precision=0.01)
+    assert r.stats.precision_met and not r.stats.triangle_cap_reached
+    assert check_mesh(r.facets(), cloud, precision=0.01)["passed"]
+
+
+# hypothesis over the new options and the new readers' headers: exit 0, 1 or 2, never a traceback
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_VALUES = st.one_of(
+    st.sampled_from(["0", "-1", "nan", "inf", "1e999", "1e-300", "0.5", "3", "100", "abc", "", "1e9"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
+
+
+@pytest.fixture(scope="module")
+def fuzz_cloud(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzz28")
+    np.save(d / "c.npy", sample("second", 3000, seed=5))
+    return d
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.dictionaries(
+        st.sampled_from(["--base-z", "--base-thickness", "--max-triangles", "--format"]), _VALUES, max_size=3
+    ),
+    st.sampled_from(["stl", "obj", "ply", "glb", "3mf", "xml", "gltf", ""]),
+    st.booleans(),
+    st.booleans(),
+)
+def test_fuzz_output_options(fuzz_cloud, options, ext, solid, ascii_):
+    d = fuzz_cloud
+    out = d / (f"o.{ext}" if ext else "o")
+    argv = ["triangulate", str(d / "c.npy"), "-o", str(out), "--quiet", *(f"{k}={v}" for k, v in options.items())]
+    argv += (["--solid"] if solid else []) + (["--ascii"] if ascii_ else [])
+    out.unlink(missing_ok=True)
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse refusing a value it cannot convert
+        code = exc.code
+    assert code in (0, 1, 2)
+    assert out.exists() == (code != 2)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(
+        st.sampled_from(["ncols", "nrows", "xllcorner", "yllcenter", "cellsize", "NODATA_value", "2", "-1", "0", "x"]),
+        max_size=16,
+    ),
+    st.lists(st.sampled_from(["1", "2.5", "-9999", "nan", "x", "\n"]), max_size=12),
+)
+def test_fuzz_esri_grid_headers(tmp_path_factory, header, body):
+    from scanmesh.io.load import load
+
+    d = tmp_path_factory.mktemp("esri")
+    words = ["ncols"] + header  # starts like a grid, so the grid reader is the one judged
+    (d / "g.asc").write_text(" ".join(words[i] + ("\n" if i % 2 else " ") for i in range(len(words))) + " ".join(body))
+    try:
+        pts, _ = load(str(d / "g.asc"))
+    except InputError:
+        return
+    assert pts.ndim == 2 and pts.shape[1] == 3
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["glb", "3mf", "xml", "ply", "obj"]), st.integers(0, 4000), st.binary(max_size=64))
+def test_fuzz_damaged_mesh_files_of_every_format(fuzz_result, ext, cut, tail):
+    good = fuzz_result[ext]
+    path = fuzz_result["dir"] / f"bad.{ext}"
+    path.write_bytes(good[: cut % (len(good) + 1)] + tail)
+    from scanmesh.io.meshes import read_mesh
+
+    try:
+        facets, _, _ = read_mesh(path)
+    except InputError:
+        return
+    assert facets.ndim == 3 and facets.shape[1:] == (3, 3)
+
+
+@pytest.fixture(scope="module")
+def fuzz_result(tmp_path_factory):
+    from scanmesh import triangulate
+
+    d = tmp_path_factory.mktemp("meshes28")
+    r = triangulate(sample("first", 2000, seed=1), precision=0.5)
+    out = {"dir": d}
+    for ext in ("glb", "3mf", "xml", "ply", "obj"):
+        r.write(d / f"m.{ext}")
+        out[ext] = (d / f"m.{ext}").read_bytes()
+    return out

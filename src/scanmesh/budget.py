@@ -59,6 +59,7 @@ def within_budget(cloud, dropped, o, asked, budget, progress):
     st = best.stats
     st.max_triangles = budget
     st.budget_runs = len(runs)
+    st.budget_met = st.triangles <= budget  # not when even the coarsest mesh (the outline's) needs more
     if asked is not None:
         st.precision_met = bool(st.precision_met and st.error <= asked)
         st.precision = asked

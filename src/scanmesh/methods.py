@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.layout import PAPER_RULES, Z_LSQ
+from .core.layout import PAPER_RULES, ROOM_TRIANGLES, Z_LSQ
 from .core.tolerances import AREA_FLOOR_REL, MAX_LEVERAGE, MAX_ROUNDS, MAX_ROUNDS_PINNED, PRECISION_MARGIN_REL
 from .core.views import Params
 
@@ -68,7 +68,9 @@ def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt
         xshift=float(fr.shift[0]),
         yshift=float(fr.shift[1]),
         zshift=float(fr.shift[2]),
-        tcap_limit=float(4 * n_points + 4 * nt0),  # a hard cap on triangles makes termination unconditional
+        # a hard cap on triangles makes termination unconditional; the room one split reserves on top,
+        # or a cloud of a few hundred points would be capped before its first split
+        tcap_limit=float(4 * n_points + 4 * nt0 + ROOM_TRIANGLES),
         min_close=min_close if method.close_floor else 0.0,
         strict=1.0 if method.strict else 0.0,
         lepp=1.0 if method.lepp else 0.0,

@@ -34,6 +34,7 @@ _CLI_FIELDS = (
     "raster_shape",
     "georeference",
     "tiles",
+    "budget_met",
     "output_format",
     "output_units",
     "solid",
@@ -99,6 +100,7 @@ class Stats:
     points_removed: dict = field(default_factory=dict)
     max_triangles: int | None = None  # the budget of --max-triangles, when given
     budget_runs: int = 0  # whole runs the budget's search made
+    budget_met: bool | None = None  # with --max-triangles: whether the mesh is within it
     output: str | None = None
     peak_memory_mb: float | None = None
     dem_encoding: str | None = None

@@ -170,18 +170,18 @@ def grid_size(fr, nseg, seg_length, occupied_area, n, check_memory=True):
                 nsx, nsy = (max(1, int(cap // nsy)), nsy) if nsx >= nsy else (nsx, max(1, int(cap // nsx)))
     if nsx < 1 or nsy < 1:
         raise ParameterError(f"nseg must be >= 1 in each direction, got {nsx}x{nsy}")
-    most = max(10_000, MAX_RECTANGLES_PER_GIVEN_POINT * n)
-    if nseg is not None and nsx * nsy > most:
-        raise ParameterError(
-            f"nseg {nsx}x{nsy} makes {nsx * nsy:,} rectangles for {n:,} points: most would hold no point "
-            f"(at most {most:,}); use fewer segments"
-        )
     need = peak_bytes(n, nsx * nsy)
     have = physical_memory()
     if check_memory and need > have:
         raise ParameterError(
             f"nseg {nsx}x{nsy} on {n:,} points needs about {need / 2**30:.1f} GiB, this machine has "
             f"{have / 2**30:.1f}; use fewer segments"
+        )
+    most = max(10_000, MAX_RECTANGLES_PER_GIVEN_POINT * n)
+    if nseg is not None and nsx * nsy > most:
+        raise ParameterError(
+            f"nseg {nsx}x{nsy} makes {nsx * nsy:,} rectangles for {n:,} points: most would hold no point "
+            f"(at most {most:,}); use fewer segments"
         )
     return nsx, nsy
 

@@ -125,6 +125,17 @@ def finish(stats, args):
     """The summary, and the exit status: 1 (and why, on stderr) when the precision is not met."""
     if not args.quiet:
         summary(stats, args.output)
+    if stats.budget_met is False:
+        why = (
+            "the regular grid has {:,} triangles (--nseg or --seg-length sets it)"
+            if args.regular
+            else "the coarsest mesh of this cloud has {:,} triangles (its outline and holes need them)"
+        )
+        print(
+            f"scanmesh triangulate: --max-triangles {stats.max_triangles:,} not met: {why.format(stats.triangles)}",
+            file=sys.stderr,
+        )
+        return 1
     if not stats.precision_met:
         print(f"scanmesh triangulate: precision {stats.precision:g} not met: {miss_reason(stats)}", file=sys.stderr)
         return 1

@@ -81,7 +81,9 @@ def probe_scheduler(address, timeout=5.0):
     from urllib.parse import urlsplit
 
     url = urlsplit(address if "://" in address else "tcp://" + address)
-    if url.scheme not in ("tcp", "tls") or not url.hostname:
+    if url.scheme not in ("tcp", "tls"):
+        return  # inproc://, ucx://: Dask's own to reach
+    if not url.hostname:
         raise ParameterError(f"--scheduler must look like tcp://host:8786, got {address!r}")
     try:
         with socket.create_connection((url.hostname, url.port or 8786), timeout=timeout):
