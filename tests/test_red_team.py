@@ -696,3 +696,25 @@ def fuzz_result(tmp_path_factory):
         r.write(d / f"m.{ext}")
         out[ext] = (d / f"m.{ext}").read_bytes()
     return out
+
+
+# 8. a precision float32 cannot hold over the cloud's z span is said before meshing
+def test_8_a_steep_plane_at_a_precision_float32_cannot_hold_is_refused_before_meshing(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 100, (20000, 2))
+    np.save(tmp_path / "s.npy", np.c_[xy, 1000 * xy[:, 0]])
+    argv = ["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl")]
+    assert main([*argv, "--precision", "0.001"]) == 2
+    _one_line(capsys, "finer than float32")
+    assert not (tmp_path / "o.stl").exists()
+    # where float32 holds it, it is met, and the referee agrees
+    assert main([*argv, "--precision", "0.01", "--quiet"]) == 0
+    assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "s.npy"), "--precision", "0.01", "--quiet"]) == 0
+
+
+def test_8_a_budget_search_stops_at_what_float32_holds(tmp_path):
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 100, (20000, 2))
+    np.save(tmp_path / "s.npy", np.c_[xy, 1000 * xy[:, 0]])
+    argv = ["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl"), "--max-triangles", "500"]
+    assert main([*argv, "--quiet"]) in (0, 1)

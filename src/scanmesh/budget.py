@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from .core.tolerances import BUDGET_MAX_RUNS, BUDGET_START_REL, BUDGET_STEP_REL
+from .errors import BeyondFloat32
 from .pipeline import run
 from .survey import robust_relief
 
@@ -28,7 +29,12 @@ def within_budget(cloud, dropped, o, asked, budget, progress):
         return runs[p]
 
     def fits(p):
-        return at(p).stats.triangles <= budget
+        try:
+            return at(p).stats.triangles <= budget
+        except BeyondFloat32:  # finer than float32 holds: as if too many triangles there
+            if asked is not None and p == asked:
+                raise
+            return False
 
     p = o.precision if asked is not None else BUDGET_START_REL * relief
     lo, hi = None, None  # lo: too many triangles there; hi: fits

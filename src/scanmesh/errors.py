@@ -19,6 +19,10 @@ class ParameterError(ScanmeshError):
     """A parameter is outside its meaningful range."""
 
 
+class BeyondFloat32(ParameterError):
+    """The precision is finer than float32 vertices can hold over the cloud (a budget's search stops there)."""
+
+
 class MissingExtra(ScanmeshError):
     """An optional dependency is not installed."""
 

@@ -22,7 +22,7 @@ from .core.tolerances import (
     ORIGIN_FRACTION_OF_PRECISION,
     SAME_XY_SPACINGS,
 )
-from .errors import InputError, ParameterError
+from .errors import BeyondFloat32, InputError, ParameterError
 from .options import parse_pair
 from .stages.cells import Cells, bounds
 from .stages.grid import grid_lines
@@ -44,13 +44,20 @@ def choose_origin(lo, hi, precision):
     return tuple(out)
 
 
-def check_origin(lo, hi, origin, precision):
+def check_origin(lo, hi, origin, precision, given=True):
     """Refuse an origin so far from the cloud that float32 coordinates relative to it cannot hold
-    the precision in z, or the cloud's own size in x and y."""
+    the precision in z, or the cloud's own size in x and y; and (``given`` False: the origin
+    chosen) a precision float32 cannot hold over the cloud's z span from any origin."""
     reach = [
         max(abs(float(a) - o), abs(float(b) - o)) * FLOAT32_HALF_ULP for a, b, o in zip(lo, hi, origin, strict=True)
     ]
     size = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]))
+    if not given and reach[2] > 0.5 * precision:
+        span = float(hi[2] - lo[2])
+        raise BeyondFloat32(
+            f"precision {precision:g} is finer than float32 (every mesh format's vertices) can hold over this "
+            f"cloud's z span of {span:.6g}: about {FLOAT32_HALF_ULP * span:.2g} at the finest"
+        )
     if reach[2] > 0.5 * precision or max(reach[:2]) > ORIGIN_FRACTION_OF_PRECISION * size:
         raise ParameterError(
             f"--origin {','.join('%.6g' % o for o in origin)} is too far from the cloud: float32 coordinates "
@@ -125,10 +132,11 @@ def frame(cloud, precision, origin):
 def frame_of(pmin, pmax, precision, origin):
     """The Frame of a cloud with these bounds (the origin chosen when None)."""
     centre = 0.5 * (pmin + pmax)
+    given = origin is not None
     if origin is None:
         origin = choose_origin(pmin, pmax, precision)
     origin = tuple(float(v) for v in origin)
-    check_origin(pmin, pmax, origin, precision)
+    check_origin(pmin, pmax, origin, precision, given)
     return Frame(pmin, pmax, centre, pmin - centre, pmax - centre, pmax - pmin, origin, centre - np.array(origin))
 
 
