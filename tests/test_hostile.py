@@ -285,7 +285,7 @@ def test_misleading_messages_say_what_is_wrong(tmp_path, capsys):
     c[5] = [1e30, 1e30, 0.0]
     np.savetxt(tmp_path / "far.xyz", c)
     assert main(["triangulate", str(tmp_path / "far.xyz"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "1 point(s) lie more than 1e+06 times the cloud's size away (e.g. 1e+30,1e+30,0)")
+    _one_line(capsys, "1 point(s) lie more than 2e+04 times the cloud's size away (e.g. 1e+30,1e+30,0)")
     deep = tmp_path / ("d" * 200)
     deep.mkdir()
     assert main(["triangulate", str(deep / "x.xyz"), "-o", str(tmp_path / "o.stl")]) == 2

@@ -718,3 +718,32 @@ def test_8_a_budget_search_stops_at_what_float32_holds(tmp_path):
     np.save(tmp_path / "s.npy", np.c_[xy, 1000 * xy[:, 0]])
     argv = ["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl"), "--max-triangles", "500"]
     assert main([*argv, "--quiet"]) in (0, 1)
+
+
+# 22. one stray point far away is named as what it is, not as walls in the part
+@pytest.mark.parametrize("k, code", [(1e4, 0), (9e4, 2), (2e6, 2)])
+def test_22_a_stray_point_far_away_is_named_or_harmless(tmp_path, k, code, capsys):
+    p = sample("first", 20000, seed=1)
+    size = np.ptp(p[:, :2], axis=0).max()
+    np.save(tmp_path / "s.npy", np.vstack([p, [[p[:, 0].mean() + k * size, p[:, 1].mean(), p[:, 2].mean()]]]))
+    assert main(["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl"), "--quiet"]) == code
+    if code == 2:
+        _one_line(capsys, "1 point(s) lie more than")
+    else:
+        assert capsys.readouterr().err == ""
+
+
+# 9. a cliff on a seam, tiled as untiled (random and grid clouds)
+@pytest.mark.parametrize("grid", [False, True])
+@pytest.mark.parametrize("tiles", ["2x2", "2x1"])
+def test_9_a_cliff_on_a_tile_seam_meets_the_precision(tmp_path, grid, tiles):
+    pytest.importorskip("distributed")
+    if grid:
+        g = np.linspace(0, 100, 245)
+        x, y = (a.ravel() for a in np.meshgrid(g, g))
+    else:
+        x, y = np.random.default_rng(0).uniform(0, 100, (2, 60000))
+    np.save(tmp_path / "c.npy", np.c_[x, y, np.where(x < 50, 0.0, 10.0)])
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--tiles", tiles, "--quiet"]
+    assert main(argv) == 0
+    assert main(["check", str(tmp_path / "o.stl"), str(tmp_path / "c.npy"), "--precision", "0.05", "--quiet"]) == 0

@@ -77,7 +77,9 @@ DEFAULT_SEG_LENGTH = 5.0  # Table 1's initial segments,
 MIN_POINTS_PER_RECTANGLE = 100  # ... lengthened until a start rectangle holds this many points on average
 MAX_RECTANGLES_PER_POINT = 0.04  # ... and at most this many rectangles a point (a stray point far away)
 GRID_PAD_SPACINGS = 0.5  # our grid covers the box grown by this many spacings (no pin within rounding of it)
-FAR_SPREAD = 1e6  # a bounding box this many times the 1-99 percentile box holds errors of the file
+# a bounding box this many times the 1-99 percentile box holds errors of the file (at 9e4 the grid,
+# stretched over the empty box, could no longer resolve the part)
+FAR_SPREAD = 2e4
 FLOAT32_HALF_ULP = 2.0**-24  # half a float32 ulp, relative
 ORIGIN_FRACTION_OF_PRECISION = 0.01  # an origin is used when half an ulp of the output passes this x precision
 MIN_COVERED_FRACTION = 0.999  # the precision is met only when the mesh covers this fraction of the points
