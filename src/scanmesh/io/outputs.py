@@ -33,19 +33,7 @@ def check_outputs(outputs, inputs, folders=None):
     input_files = {_identity(p): p for p in inputs if p is not None and _identity(p) is not None}
     output_files = {}
     seen = {}
-    new_folders = set()
-    for name, folder in (folders or {}).items():
-        real = os.path.realpath(folder)
-        others = set(real_inputs) | {os.path.realpath(p) for p in outputs.values() if p is not None}
-        if real in others:
-            raise ScanmeshError(f"{name} {folder}: the same path as another input or output")
-        if os.path.exists(real) and not os.path.isdir(real):
-            raise ScanmeshError(f"{name} {folder}: exists and is not a folder")
-        if not os.path.exists(real):
-            parent = os.path.dirname(real)
-            if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-                raise ScanmeshError(f"{name} {folder}: cannot create it there ({parent} is not a writable folder)")
-            new_folders.add(real)
+    new_folders = _check_folders(folders or {}, set(real_inputs), outputs)
     for name, path in outputs.items():
         if path is None:
             continue
@@ -80,6 +68,25 @@ def check_outputs(outputs, inputs, folders=None):
                 raise ScanmeshError(f"cannot write {path}: it is a folder")
             if not st.st_mode & 0o222:
                 raise ScanmeshError(f"cannot write {path}: it is read-only")
+
+
+def _check_folders(folders, real_inputs, outputs):
+    """The folders a command writes into: not an input or output path, a folder if it exists, else
+    made in a writable parent. Returns the ones to be made."""
+    new_folders = set()
+    for name, folder in folders.items():
+        real = os.path.realpath(folder)
+        others = real_inputs | {os.path.realpath(p) for p in outputs.values() if p is not None}
+        if real in others:
+            raise ScanmeshError(f"{name} {folder}: the same path as another input or output")
+        if os.path.exists(real) and not os.path.isdir(real):
+            raise ScanmeshError(f"{name} {folder}: exists and is not a folder")
+        if not os.path.exists(real):
+            parent = os.path.dirname(real)
+            if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+                raise ScanmeshError(f"{name} {folder}: cannot create it there ({parent} is not a writable folder)")
+            new_folders.add(real)
+    return new_folders
 
 
 def _stat(path):
