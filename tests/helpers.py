@@ -34,3 +34,14 @@ def lower_triangle_points(n, seed=1):
 def needs(module, extra):
     """Skip unless the optional dependency is installed, naming the extra that brings it (the test extra has all)."""
     return pytest.importorskip(module, reason=f"needs the {extra} extra: pip install 'scanmesh[{extra}]'")
+
+
+def untouched(files):
+    """Whether every file of {path: bytes} still holds its bytes."""
+    return all(p.read_bytes() == b for p, b in files.items())
+
+
+def one_line(capsys, says):
+    """stderr is one line, and it says ``says``."""
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and says in err, err

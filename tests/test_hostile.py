@@ -10,25 +10,9 @@ import time
 import numpy as np
 import pytest
 
+from helpers import one_line, untouched
 from scanmesh.cli import main
 from scanmesh.tools.samples import sample, write_cloud
-
-
-@pytest.fixture
-def job(tmp_path):
-    """A cloud, a mesh made from it, and their bytes, to prove nothing was touched."""
-    write_cloud(tmp_path / "cl.xyz", sample("first", 3000, seed=4) * [0.2, 0.2, 0.2])
-    assert main(["triangulate", str(tmp_path / "cl.xyz"), "-o", str(tmp_path / "m.stl"), "--quiet"]) == 0
-    return tmp_path, {p: p.read_bytes() for p in (tmp_path / "cl.xyz", tmp_path / "m.stl")}
-
-
-def _untouched(files):
-    return all(p.read_bytes() == b for p, b in files.items())
-
-
-def _one_line(capsys, says):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and says in err, err
 
 
 @pytest.mark.parametrize(
@@ -52,8 +36,8 @@ def test_an_output_is_never_an_input_or_another_output(job, argv, says, capsys):
     os.symlink(d / "cl.xyz", d / "link.stl")
     fill = dict(m=d / "m.stl", c=d / "cl.xyz", d=d)
     assert main([a.format(**fill) for a in argv]) == 2
-    _one_line(capsys, says)
-    assert _untouched(files) and not (d / "s.stl").exists() and not (d / "p.nc").exists()
+    one_line(capsys, says)
+    assert untouched(files) and not (d / "s.stl").exists() and not (d / "p.nc").exists()
 
 
 def test_a_report_folder_holding_an_input_is_refused(job, capsys):
@@ -64,7 +48,7 @@ def test_a_report_folder_holding_an_input_is_refused(job, capsys):
     before = (d / "rep" / "view.png").read_bytes()
     argv = ["triangulate", str(d / "rep" / "view.png"), "-o", str(d / "o.stl"), "--report", str(d / "rep")]
     assert main(argv) == 2
-    _one_line(capsys, "would overwrite the input")
+    one_line(capsys, "would overwrite the input")
     assert (d / "rep" / "view.png").read_bytes() == before and not (d / "o.stl").exists()
 
 
@@ -78,8 +62,8 @@ def test_special_files_are_refused_and_stay_special(job, kind, capsys):
         os.symlink("/dev/null", target)
     mode = os.stat(target).st_mode
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(target), "--quiet"]) == 2
-    _one_line(capsys, "not a regular file")
-    assert os.stat(target).st_mode == mode and _untouched(files)
+    one_line(capsys, "not a regular file")
+    assert os.stat(target).st_mode == mode and untouched(files)
 
 
 def test_a_read_only_output_is_refused(job, capsys):
@@ -88,7 +72,7 @@ def test_a_read_only_output_is_refused(job, capsys):
     out.write_bytes(b"keep me")
     os.chmod(out, 0o444)
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(out), "--quiet"]) == 2
-    _one_line(capsys, "read-only")
+    one_line(capsys, "read-only")
     assert out.read_bytes() == b"keep me"
 
 
@@ -113,7 +97,7 @@ def test_outputs_land_together_or_not_at_all(job, monkeypatch, capsys):
 
     monkeypatch.setattr(cli, "write_json", lambda path, data: atomic_write(path, full_disk))
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(out), "--json", str(js), "--quiet"]) == 2
-    _one_line(capsys, "No space left on device")
+    one_line(capsys, "No space left on device")
     assert out.read_bytes() == b"previous mesh" and not js.exists()
     assert not [p for p in os.listdir(d) if p.startswith(".scanmesh-")]
 
@@ -140,7 +124,7 @@ def test_output_to_a_link_to_stdout_is_refused_when_stdout_is_a_pipe(job):
     argv = [sys.executable, "-c", code, "triangulate", str(d / "cl.xyz"), "-o", str(d / "out.stl"), "--quiet"]
     done = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and "not a regular file" in done.stderr and done.stdout == ""
-    assert os.path.islink(d / "out.stl") and _untouched(files)
+    assert os.path.islink(d / "out.stl") and untouched(files)
 
 
 def _facets_stl(path, facets):
@@ -203,7 +187,7 @@ def test_a_negative_pixel_scale_names_the_file_not_the_option(tmp_path, capsys):
         tmp_path / "n.tif", np.ones((4, 4), np.float32), extratags=[(33550, "d", 3, (-1.0, 1.0, 0), False)]
     )
     assert main(["triangulate", str(tmp_path / "n.tif"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "the GeoTIFF's pixel scale -1 x 1 is not positive; give --pixel-size")
+    one_line(capsys, "the GeoTIFF's pixel scale -1 x 1 is not positive; give --pixel-size")
 
 
 @pytest.mark.parametrize("kind", ["png", "tif"])
@@ -224,7 +208,7 @@ def test_a_raster_beyond_the_pixel_budget_is_refused_before_decoding(tmp_path, k
     decoded = []
     monkeypatch.setattr(Image.Image, "load", lambda self: decoded.append(1))
     assert main(["triangulate", str(tmp_path / f"big.{kind}"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "20,000 pixels is more than the 10,000")
+    one_line(capsys, "20,000 pixels is more than the 10,000")
     assert not decoded
 
 
@@ -266,7 +250,7 @@ def test_npy_arrays_a_cloud_cannot_be_are_refused_with_their_reason(tmp_path, ca
     a = np.random.default_rng(0).uniform(0, 10, (100, 3))
     np.save(tmp_path / "a.npy", a.astype(complex) if case == "complex" else a.T)
     assert main(["triangulate", str(tmp_path / "a.npy"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "complex" if case == "complex" else "points must be rows")
+    one_line(capsys, "complex" if case == "complex" else "points must be rows")
 
 
 def test_one_line_on_stderr_for_a_cjk_file_name_with_pictures(tmp_path, capsys):
@@ -285,11 +269,11 @@ def test_misleading_messages_say_what_is_wrong(tmp_path, capsys):
     c[5] = [1e30, 1e30, 0.0]
     np.savetxt(tmp_path / "far.xyz", c)
     assert main(["triangulate", str(tmp_path / "far.xyz"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "1 point(s) lie more than 2e+04 times the cloud's size away (e.g. 1e+30,1e+30,0)")
+    one_line(capsys, "1 point(s) lie more than 2e+04 times the cloud's size away (e.g. 1e+30,1e+30,0)")
     deep = tmp_path / ("d" * 200)
     deep.mkdir()
     assert main(["triangulate", str(deep / "x.xyz"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "x.xyz: no such file")
+    one_line(capsys, "x.xyz: no such file")
     import laspy
 
     las = laspy.LasData(laspy.LasHeader(point_format=3, version="1.2"))
@@ -376,7 +360,7 @@ def test_the_memory_guard_counts_points_and_grid(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(survey, "physical_memory", lambda: 300 * 2**20)
     np.save(tmp_path / "c.npy", sample("first", 2_000_000, seed=0))
     assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "needs about 0.3 GiB, this machine has 0.3")
+    one_line(capsys, "needs about 0.3 GiB, this machine has 0.3")
 
 
 def test_an_empty_or_nearly_empty_mesh_is_not_met(job, capsys):
@@ -450,7 +434,7 @@ def test_stdin_and_a_fifo_are_read_whole(job, tmp_path):
         ("sample-outliers", "--outliers must be a fraction"),
     ],
 )
-def test_former_tracebacks_are_one_line(job, case, says, capsys):
+def test_former_tracebacks_areone_line(job, case, says, capsys):
     """Class 13."""
     d, _ = job
     c = str(d / "cl.xyz")
@@ -471,7 +455,7 @@ def test_former_tracebacks_are_one_line(job, case, says, capsys):
     if case == "render-folder" or case == "render-empty":
         pytest.importorskip("matplotlib", reason="needs the pictures extra")
     assert main(argv) == 2
-    _one_line(capsys, says)
+    one_line(capsys, says)
 
 
 def test_small_silent_handlings_are_right(job, capsys):

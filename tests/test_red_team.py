@@ -9,27 +9,11 @@ import subprocess
 import numpy as np
 import pytest
 
+from helpers import one_line, untouched
 from scanmesh.cli import main
 from scanmesh.errors import InputError
 from scanmesh.io import outputs
-from scanmesh.tools.samples import sample, write_cloud
-
-
-@pytest.fixture
-def job(tmp_path):
-    """A cloud, a mesh made from it, and their bytes, to prove nothing was touched."""
-    write_cloud(tmp_path / "cl.xyz", sample("first", 3000, seed=4) * [0.2, 0.2, 0.2])
-    assert main(["triangulate", str(tmp_path / "cl.xyz"), "-o", str(tmp_path / "m.stl"), "--quiet"]) == 0
-    return tmp_path, {p: p.read_bytes() for p in (tmp_path / "cl.xyz", tmp_path / "m.stl")}
-
-
-def _untouched(files):
-    return all(p.read_bytes() == b for p, b in files.items())
-
-
-def _one_line(capsys, says):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and says in err, err
+from scanmesh.tools.samples import sample
 
 
 # 1. an output reached through another path to the input: a hard link, a bind mount
@@ -42,8 +26,8 @@ def test_1_a_hard_link_to_the_input_is_refused_as_the_input(job, command, capsys
         "check": ["check", str(d / "m.stl"), str(d / "cl.xyz"), "--json", str(d / "hard.stl")],
     }[command]
     assert main(argv) == 2
-    _one_line(capsys, "would overwrite the input")
-    assert _untouched(files)
+    one_line(capsys, "would overwrite the input")
+    assert untouched(files)
 
 
 def test_1_a_bind_mount_of_the_input_folder_is_refused(job, capsys):
@@ -53,8 +37,8 @@ def test_1_a_bind_mount_of_the_input_folder_is_refused(job, capsys):
         pytest.skip("cannot bind-mount here (needs root)")
     try:
         assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "b" / "cl.xyz")]) == 2
-        _one_line(capsys, "would overwrite the input")
-        assert _untouched(files)
+        one_line(capsys, "would overwrite the input")
+        assert untouched(files)
     finally:
         subprocess.run(["umount", str(d / "b")], check=True)
 
@@ -64,7 +48,7 @@ def test_1_two_outputs_that_are_one_file_by_a_hard_link_are_refused(job, capsys)
     (d / "o.stl").write_text("old")
     os.link(d / "o.stl", d / "o.json")
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), "--json", str(d / "o.json")]) == 2
-    _one_line(capsys, "outputs must be different files")
+    one_line(capsys, "outputs must be different files")
 
 
 # 2. every output name checked before any work, and a failed rename undoes the ones before it
@@ -73,7 +57,7 @@ def test_2_an_output_name_too_long_is_refused_before_any_work(job, capsys):
     (d / "o.stl").write_text("old")
     long_json = d / ("y" * 256 + ".json")
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), "--json", str(long_json)]) == 2
-    _one_line(capsys, "long")  # "File name too long", or our own word where stat does not say it
+    one_line(capsys, "long")  # "File name too long", or our own word where stat does not say it
     assert (d / "o.stl").read_text() == "old"
 
 
@@ -102,7 +86,7 @@ def test_3_an_output_that_is_a_symlink_loop_is_refused(job, capsys):
     d, _ = job
     os.symlink(d / "loop.stl", d / "loop.stl")
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "loop.stl")]) == 2
-    _one_line(capsys, "symlink loop")
+    one_line(capsys, "symlink loop")
     assert os.path.islink(d / "loop.stl")
 
 
@@ -119,7 +103,7 @@ def test_3_a_replaced_output_keeps_its_mode(job, mode):
 def test_30_an_output_ending_in_a_separator_is_refused(job, name, capsys):
     d, _ = job
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d) + "/" + name]) == 2
-    _one_line(capsys, "names a folder")
+    one_line(capsys, "names a folder")
     assert not (d / "o.stl").exists()
 
 
@@ -168,7 +152,7 @@ def test_4_a_non_finite_mesh_is_refused(tmp_path, command, capsys):
     pytest.importorskip({"toolpath": "opencamlib", "render": "matplotlib"}[command])
     out = tmp_path / ("p.nc" if command == "toolpath" else "p.png")
     assert main([command, str(m), "-o", str(out)]) == 2
-    _one_line(capsys, "NaN or infinite corner")
+    one_line(capsys, "NaN or infinite corner")
     assert not out.exists()
 
 
@@ -209,15 +193,15 @@ def test_7_a_tiny_relief_is_met_at_its_precision(offset):
         (["--tiles", "99999x99999"], "at most"),
     ],
 )
-def test_10_to_12_absurd_parameters_are_refused_in_one_line(job, argv, says, capsys):
+def test_10_to_12_absurd_parameters_are_refused_inone_line(job, argv, says, capsys):
     d, files = job
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "o.stl"), *argv]) == 2
-    _one_line(capsys, says)
+    one_line(capsys, says)
     assert not (d / "o.stl").exists()
 
 
 # 15. a PLY face naming a vertex it does not have
-def test_15_a_ply_face_past_its_vertices_is_one_line(job, capsys):
+def test_15_a_ply_face_past_its_vertices_isone_line(job, capsys):
     import plyfile
 
     d, _ = job
@@ -227,7 +211,7 @@ def test_15_a_ply_face_past_its_vertices_is_one_line(job, capsys):
         str(d / "bad.ply")
     )
     assert main(["check", str(d / "bad.ply"), str(d / "cl.xyz")]) == 2
-    _one_line(capsys, "names a vertex it does not have")
+    one_line(capsys, "names a vertex it does not have")
 
 
 # 16. render of a mesh with (near-)vertical facets, with a cloud
@@ -255,7 +239,7 @@ def test_26_a_header_origin_that_is_not_finite_is_refused(tmp_path, origin, caps
     m = _mesh_file(tmp_path / "o.stl", SQUARE, b"scanmesh STL, units mm. origin " + origin + b";")
     np.save(tmp_path / "c.npy", np.array([[5, 2, 0.5], [2, 5, 0.2]]))
     assert main(["check", str(m), str(tmp_path / "c.npy")]) == 2
-    _one_line(capsys, "--origin X,Y,Z")
+    one_line(capsys, "--origin X,Y,Z")
 
 
 # 27. a Latin-1 byte in a comment is a comment
@@ -275,7 +259,7 @@ def test_27_a_latin1_comment_is_read_past(tmp_path, where):
 def test_29_render_refuses_a_precision_that_is_not_positive(tmp_path, value, capsys):
     m = _mesh_file(tmp_path / "m.stl", SQUARE)
     assert main(["render", str(m), "-o", str(tmp_path / "p.png"), "--precision", value]) == 2
-    _one_line(capsys, "--precision must be a positive number")
+    one_line(capsys, "--precision must be a positive number")
 
 
 @pytest.mark.parametrize(
@@ -291,7 +275,7 @@ def test_31_render_writes_the_picture_format_of_its_extension(tmp_path, ext, mag
 def test_31_render_refuses_a_picture_format_it_cannot_write(tmp_path, capsys):
     m = _mesh_file(tmp_path / "m.stl", SQUARE)
     assert main(["render", str(m), "-o", str(tmp_path / "p.bmpx")]) == 2
-    _one_line(capsys, "use .png, .jpg, .svg or .pdf")
+    one_line(capsys, "use .png, .jpg, .svg or .pdf")
 
 
 def test_31_scanmesh_has_a_version(capsys):
@@ -363,10 +347,10 @@ def test_an_esri_grid_meshes_and_checks_within_its_precision(tmp_path):
         ("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize -1\n1 2\n", "cellsize must be positive"),
     ],
 )
-def test_a_broken_esri_grid_is_one_line(tmp_path, text, says, capsys):
+def test_a_broken_esri_grid_isone_line(tmp_path, text, says, capsys):
     (tmp_path / "g.asc").write_text(text)
     assert main(["triangulate", str(tmp_path / "g.asc"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, says)
+    one_line(capsys, says)
 
 
 @pytest.mark.parametrize("n", [1201, 3601])
@@ -384,10 +368,10 @@ def test_an_srtm_tile_is_read_in_metres_from_its_corner_voids_dropped(tmp_path, 
     assert pts[:, 0].max() == pytest.approx(111_319.491 * np.cos(np.radians(-11.5)))
 
 
-def test_an_hgt_of_the_wrong_size_is_one_line(tmp_path, capsys):
+def test_an_hgt_of_the_wrong_size_isone_line(tmp_path, capsys):
     np.zeros(1000, ">i2").tofile(tmp_path / "N00E000.hgt")
     assert main(["triangulate", str(tmp_path / "N00E000.hgt"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "an SRTM .hgt tile is")
+    one_line(capsys, "an SRTM .hgt tile is")
 
 
 # check cannot know the points triangulate removed: --exclude the file it writes beside its JSON
@@ -429,15 +413,15 @@ def test_the_removed_points_file_may_not_overwrite_an_input(job, capsys):
     files = {d / "t.removed.npy": (d / "t.removed.npy").read_bytes()}
     argv = ["triangulate", str(d / "t.removed.npy"), "-o", str(d / "t.stl"), "--json", str(d / "t.json")]
     assert main([*argv, "--top-surface"]) == 2
-    _one_line(capsys, "would overwrite the input")
-    assert _untouched(files)
+    one_line(capsys, "would overwrite the input")
+    assert untouched(files)
 
 
-def test_a_broken_exclude_file_is_one_line(job, capsys):
+def test_a_broken_exclude_file_isone_line(job, capsys):
     d, _ = job
     np.save(d / "bad.npy", np.zeros((4, 2)))
     assert main(["check", str(d / "m.stl"), str(d / "cl.xyz"), "--exclude", str(d / "bad.npy")]) == 2
-    _one_line(capsys, "an exclude file holds (K, 3) float rows")
+    one_line(capsys, "an exclude file holds (K, 3) float rows")
 
 
 # 13. a scheduler nothing answers at is said at once
@@ -459,7 +443,7 @@ def test_13_a_scheduler_that_does_not_answer_is_refused_at_once(job, capsys):
     ]
     assert main(argv) == 2
     assert time.perf_counter() - t0 < 10
-    _one_line(capsys, "no Dask scheduler answers at tcp://127.0.0.1:1")
+    one_line(capsys, "no Dask scheduler answers at tcp://127.0.0.1:1")
 
 
 # 14. a full disk while the tiles are bucketed
@@ -479,8 +463,8 @@ def test_14_a_full_disk_while_bucketing_is_one_line_and_keeps_the_old_output(job
         main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "m.stl"), "--tiles", "2x2", "--nseg", "16x8", "--quiet"])
         == 2
     )
-    _one_line(capsys, "No space left on device")
-    assert _untouched(files)
+    one_line(capsys, "No space left on device")
+    assert untouched(files)
     assert not [p for p in os.listdir(d) if p.startswith("scanmesh-tiles-")]
 
 
@@ -495,8 +479,8 @@ def test_17_superlu_running_out_of_memory_is_out_of_memory(job, monkeypatch, cap
 
     monkeypatch.setattr(scipy.sparse.linalg, "splu", no_memory)
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "m.stl"), "--precision", "0.005"]) == 2
-    _one_line(capsys, "out of memory")
-    assert _untouched(files)
+    one_line(capsys, "out of memory")
+    assert untouched(files)
 
 
 # 19. an explicit grid with far more rectangles than points
@@ -521,7 +505,7 @@ def test_20_a_toolpath_of_billions_of_locations_is_refused_up_front(job, argv, c
     t0 = time.perf_counter()
     assert main(["toolpath", str(d / "m.stl"), "-o", str(d / "p.nc"), *argv]) == 2
     assert time.perf_counter() - t0 < 10
-    _one_line(capsys, "cutter locations")
+    one_line(capsys, "cutter locations")
 
 
 # 23. a long thin strip is a strip, not a line
@@ -534,11 +518,11 @@ def test_23_a_long_strip_is_meshed(length):
     assert triangulate(pts, precision=0.01).stats.precision_met
 
 
-def test_23_points_on_a_slanted_line_are_still_one_line(capsys, tmp_path):
+def test_23_points_on_a_slanted_line_are_stillone_line(capsys, tmp_path):
     t = np.linspace(0, 100, 500)
     np.save(tmp_path / "l.npy", np.c_[1000 + t, 2000 + 0.37 * t, t])
     assert main(["triangulate", str(tmp_path / "l.npy"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "all points lie on one line")
+    one_line(capsys, "all points lie on one line")
 
 
 # 25. a LAS header claiming more points than the file holds
@@ -553,7 +537,7 @@ def test_25_a_header_claiming_too_many_points_says_so(tmp_path, ext, capsys):
     data[107:111] = np.uint32(10**9).tobytes()  # the legacy point count of a 1.2 header
     (tmp_path / f"p.{ext}").write_bytes(bytes(data))
     assert main(["triangulate", str(tmp_path / f"p.{ext}"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "the header claims 1,000,000,000 points")
+    one_line(capsys, "the header claims 1,000,000,000 points")
 
 
 # 28. the libraries' own lines stay off our stderr
@@ -563,7 +547,7 @@ def test_28_a_truncated_tiff_is_one_line_of_ours(tmp_path, capsys):
     data = (tmp_path / "t.tif").read_bytes()
     (tmp_path / "cut.tif").write_bytes(data[: len(data) // 2])
     assert main(["triangulate", str(tmp_path / "cut.tif"), "-o", str(tmp_path / "o.stl")]) == 2
-    _one_line(capsys, "unreadable TIFF raster")
+    one_line(capsys, "unreadable TIFF raster")
 
 
 # 5. the triangle budget is a promise: met, or exit 1 with the smallest count reached
@@ -705,7 +689,7 @@ def test_8_a_steep_plane_at_a_precision_float32_cannot_hold_is_refused_before_me
     np.save(tmp_path / "s.npy", np.c_[xy, 1000 * xy[:, 0]])
     argv = ["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl")]
     assert main([*argv, "--precision", "0.001"]) == 2
-    _one_line(capsys, "finer than float32")
+    one_line(capsys, "finer than float32")
     assert not (tmp_path / "o.stl").exists()
     # where float32 holds it, it is met, and the referee agrees
     assert main([*argv, "--precision", "0.01", "--quiet"]) == 0
@@ -728,7 +712,7 @@ def test_22_a_stray_point_far_away_is_named_or_harmless(tmp_path, k, code, capsy
     np.save(tmp_path / "s.npy", np.vstack([p, [[p[:, 0].mean() + k * size, p[:, 1].mean(), p[:, 2].mean()]]]))
     assert main(["triangulate", str(tmp_path / "s.npy"), "-o", str(tmp_path / "o.stl"), "--quiet"]) == code
     if code == 2:
-        _one_line(capsys, "1 point(s) lie more than")
+        one_line(capsys, "1 point(s) lie more than")
     else:
         assert capsys.readouterr().err == ""
 
