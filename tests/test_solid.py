@@ -197,9 +197,18 @@ def test_prusaslicer_finds_it_manifold_and_slices_it_without_repair(solids, name
     gcode = tmp_path / "s.gcode"
     # scaled onto the printer's bed (a terrain in metres is kilometres wide): placed there, not
     # arranged (PrusaSlicer arranges before it scales, and a 15 km part fits no bed)
-    place = ["--scale-to-fit", "150,150,100", "--align-xy", "20,20", "--dont-arrange"]
+    place = ["--scale-to-fit", "60,60,20", "--align-xy", "20,20", "--dont-arrange"]  # small: quick to slice
     sliced = subprocess.run(["prusa-slicer", "--export-gcode", *place, str(stl), "-o", str(gcode)], **run)
     said = sliced.stdout + sliced.stderr
     assert sliced.returncode == 0, said
     assert "repair" not in said.lower() and "error" not in said.lower(), said
     assert gcode.stat().st_size > 0 and "G1" in gcode.read_text()
+
+
+def test_a_tiled_run_writes_a_solid_that_check_solid_passes(tmp_path):
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "c.npy", sample("second", 60000, seed=2))
+    out = tmp_path / "t.3mf"
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(out), "--solid", "--tiles", "2x2", "--quiet"]
+    assert main(argv) == 0
+    assert main(["check", str(out), str(tmp_path / "c.npy"), "--solid", "--precision", "0.05", "--quiet"]) == 0
