@@ -212,3 +212,10 @@ def test_a_tiled_run_writes_a_solid_that_check_solid_passes(tmp_path):
     argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(out), "--solid", "--tiles", "2x2", "--quiet"]
     assert main(argv) == 0
     assert main(["check", str(out), str(tmp_path / "c.npy"), "--solid", "--precision", "0.05", "--quiet"]) == 0
+
+
+def test_check_without_solid_on_a_solid_says_to_use_solid(solids, capsys):
+    stl, meta, cloud, precision, opts = solids("second")
+    capsys.readouterr()
+    assert main(["check", str(stl), cloud, "--precision", str(precision)]) == 1  # walls are no height field
+    assert "--solid" in capsys.readouterr().out

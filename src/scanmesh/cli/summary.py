@@ -166,6 +166,8 @@ def print_check(r):
             f"{_yes(b['closed'])} / {_yes(b['manifold'])} / {_yes(b['outward'])}; volume {b['volume']:.6g}; "
             f"{b['top_facets']:,} top facets measured, {b['side_and_base_facets']:,} walls and base not",
         )
+    if not r.get("solid") and r["boundary_edges"] == 0 and r["downward_facets"]:
+        t.add_row("A closed mesh", "facets face down and walls stand vertical: check a solid with --solid")
     if r["holes"]:
         sizes = ", ".join(f"{h['width']:.4g}" for h in r["hole_sizes"][:8])
         t.add_row("Holes (interior loops)", f"{r['holes']}; narrowest widths {sizes}")
