@@ -58,9 +58,14 @@ def write_3mf(path, vertices, triangles, origin, unit, note=""):
 
 def decimals(pos):
     """The digits after the point 3MF's text needs so the largest coordinate keeps float32's nine
-    significant digits (lib3mf writes six by default: 0.1 um on a 100 mm part, too few)."""
+    significant digits (lib3mf writes six by default: 0.1 um on a 100 mm part, too few), and more
+    while rounding would merge two vertices (a solid's pinch copies are one float32 step apart)."""
     largest = float(np.abs(pos).max()) if pos.size else 1.0
-    return int(min(16, max(1, 8 - np.floor(np.log10(max(largest, 1e-30))))))
+    d = int(min(16, max(1, 8 - np.floor(np.log10(max(largest, 1e-30))))))
+    distinct = len(np.unique(pos, axis=0))
+    while d < 16 and len(np.unique(np.round(pos.astype(np.float64), d), axis=0)) < distinct:
+        d += 1
+    return d
 
 
 def read_3mf(path):

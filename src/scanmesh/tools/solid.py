@@ -101,7 +101,10 @@ def _nudged(vertices, v, start, end, longest):
     p = vertices[v].copy()
     a0 = np.arctan2(*(vertices[start, 1::-1] - p[1::-1]))
     a1 = np.arctan2(*(vertices[end, 1::-1] - p[1::-1]))
-    mid = a0 + 0.5 * ((a1 - a0) % (2 * np.pi))
+    span = (a1 - a0) % (2 * np.pi)
+    if span < 1e-9:  # the fan's two sides run along one line (a slit of the outline): it turns all round
+        span = 2 * np.pi
+    mid = a0 + 0.5 * span
     ulps = PINCH_NUDGE_ULPS * float(np.spacing(np.float32(np.abs(p[:2]).max() + 1.0)))
     step = max(PINCH_NUDGE_REL * longest, ulps)
     p[:2] = (p[:2] + step * np.array([np.cos(mid), np.sin(mid)])).astype(np.float32)
