@@ -7,7 +7,6 @@ import os
 import numpy as np
 
 from . import stats
-from .errors import ParameterError
 
 
 class Triangulation:
@@ -60,12 +59,10 @@ class Triangulation:
         top surface or, with ``solid``, the closed solid over a flat base (tools/solid). ``units`` is
         the cloud's unit (default mm). Returns what was written: format, unit, and the solid's figures."""
         from .io.stl import unit_label
-        from .io.writers import format_of, write_mesh
+        from .io.writers import facing_up, output_format, write_mesh
 
         s = self.stats
-        fmt = format_of(path, fmt)
-        if ascii and fmt != "stl":
-            raise ParameterError(f"--ascii is for STL only, not {fmt}")
+        fmt = output_format(path, fmt, ascii)
         note = "precision %g, error %.4g" % (s.precision, s.error)
         written = dict(format=fmt, units=unit_label(units), solid=None)
         vertices, triangles = self.vertices, self.triangles
@@ -73,7 +70,7 @@ class Triangulation:
             from .tools import solid as closing
 
             z = closing.base_height(vertices, s.point_spacing, base_z, base_thickness, s.origin[2])
-            body = closing.close(vertices, closing.facing_up(vertices, triangles), z)
+            body = closing.close(vertices, facing_up(vertices, triangles), z)
             vertices, triangles = body.vertices, body.triangles
             written["solid"] = closing.figures(body, s.origin)
             note += ", solid"

@@ -300,19 +300,13 @@ def check_before_reading(args):
 
 def check_output_options(args):
     """The output's format and the solid's options, refused before any work."""
-    from ..io.writers import format_of
+    from ..io.writers import output_format
+    from ..tools.solid import check_base
 
-    fmt = format_of(args.output, args.format)
-    if args.ascii and fmt != "stl":
-        raise ScanmeshError(f"--ascii is for STL only, not {fmt}")
+    output_format(args.output, args.format, args.ascii)
     if not args.solid and (args.base_z is not None or args.base_thickness is not None):
         raise ScanmeshError("--base-z and --base-thickness go with --solid")
-    if args.base_z is not None and args.base_thickness is not None:
-        raise ScanmeshError("give --base-z or --base-thickness, not both")
-    if args.base_z is not None and not np.isfinite(args.base_z):
-        raise ScanmeshError(f"--base-z must be a finite number, got {args.base_z}")
-    if args.base_thickness is not None and not (np.isfinite(args.base_thickness) and args.base_thickness > 0):
-        raise ScanmeshError(f"--base-thickness must be a positive number, got {args.base_thickness}")
+    check_base(args.base_z, args.base_thickness)
 
 
 def write_options(args, units):

@@ -30,10 +30,11 @@ def check_outputs(outputs, inputs, folders=None):
     path, a folder if it exists, else made in a writable parent.
     """
     real_inputs = {os.path.realpath(p): p for p in inputs if p is not None}
-    input_files = {_identity(p): p for p in inputs if p is not None and _identity(p) is not None}
+    input_files = {key: p for p in inputs if p is not None and (key := _identity(p)) is not None}
     output_files = {}
     seen = {}
     new_folders = _check_folders(folders or {}, set(real_inputs), outputs)
+    folders_written = set()
     for name, path in outputs.items():
         if path is None:
             continue
@@ -62,12 +63,14 @@ def check_outputs(outputs, inputs, folders=None):
         if not os.access(folder, os.W_OK):
             raise ScanmeshError(f"cannot write {path}: folder {folder} is not writable")
         _check_name(path, real, folder)
-        remove_stale(folder)
+        folders_written.add(folder)
         if st is not None:
             if stat.S_ISDIR(st.st_mode):
                 raise ScanmeshError(f"cannot write {path}: it is a folder")
             if not st.st_mode & 0o222:
                 raise ScanmeshError(f"cannot write {path}: it is read-only")
+    for folder in sorted(folders_written):  # each folder once, however many outputs go there
+        remove_stale(folder)
 
 
 def _check_folders(folders, real_inputs, outputs):

@@ -27,14 +27,9 @@ def facet_normals(v):
 
 def stl_facets(vertices, triangles, up=True):
     """(T, 3, 3) float32 facet corners, each facet turned so its normal points up (``up``; else as given)."""
-    f = vertices[triangles].astype(np.float32)
-    if not up:
-        return f
-    v = f.astype(np.float64)
-    nz = (v[:, 1, 0] - v[:, 0, 0]) * (v[:, 2, 1] - v[:, 0, 1]) - (v[:, 1, 1] - v[:, 0, 1]) * (v[:, 2, 0] - v[:, 0, 0])
-    down = nz < 0
-    f[down] = f[down][:, ::-1]
-    return f
+    from .writers import facing_up
+
+    return vertices[facing_up(vertices, triangles) if up else triangles].astype(np.float32)
 
 
 SHORT_UNITS = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}

@@ -37,6 +37,15 @@ def format_of(path, fmt=None):
     return FORMATS[ext]
 
 
+def output_format(path, fmt=None, ascii=False):
+    """``format_of``, and --ascii refused for any format but STL: the CLI asks before reading, the
+    API before writing."""
+    fmt = format_of(path, fmt)
+    if ascii and fmt != "stl":
+        raise ParameterError(f"--ascii is for STL only, not {fmt}")
+    return fmt
+
+
 def header_line(fmt, unit, origin=None, note=""):
     """The line our readers read back: 'scanmesh FMT, units U. origin X,Y,Z; note'."""
     text = f"scanmesh {fmt.upper()}, units {unit}."
@@ -54,14 +63,14 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
     unit = unit_label(units)
     vertices = np.asarray(vertices, np.float64)
     triangles = np.asarray(triangles, np.int64)
+    if up:
+        triangles = facing_up(vertices, triangles)
     if fmt == "stl":
         from .stl import write_stl
 
         # the origin goes first: the header holds 80 characters and check reads it back
         stl_note = "origin %s; %s" % (",".join("%.17g" % o for o in origin), note)
-        return write_stl(path, vertices, triangles, ascii=ascii, note=stl_note, units=units, up=up)
-    if up:
-        triangles = facing_up(vertices, triangles)
+        return write_stl(path, vertices, triangles, ascii=ascii, note=stl_note, units=units, up=False)
     absolute = vertices + np.asarray(origin, np.float64)
     if fmt == "obj":
         from .obj import write_obj

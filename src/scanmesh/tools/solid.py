@@ -185,13 +185,24 @@ def volume(vertices, triangles):
     return float(np.einsum("ij,ij->i", f[:, 0], np.cross(f[:, 1], f[:, 2])).sum() / 6.0)
 
 
+def check_base(base_z=None, thickness=None):
+    """Refuse base options that are wrong whatever the mesh (the CLI asks before reading)."""
+    if base_z is not None and thickness is not None:
+        raise ScanmeshError("give --base-z or --base-thickness, not both")
+    if base_z is not None and not np.isfinite(base_z):
+        raise ScanmeshError(f"--base-z must be a finite number, got {base_z}")
+    if thickness is not None and not (np.isfinite(thickness) and thickness > 0):
+        raise ScanmeshError(f"--base-thickness must be a positive number, got {thickness}")
+
+
 def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
     """The base's z relative to the origin's ``z0`` (float32-exact, as every format stores it):
     ``base_z`` (in the cloud's frame), or the lowest vertex less ``thickness`` (default: a tenth of
     the z range, at least one point spacing)."""
+    check_base(base_z, None if base_z is not None else thickness)  # a given base_z wins
     low = np.float32(vertices[:, 2].min())
     if base_z is not None:
-        if not (np.isfinite(base_z) and np.float32(base_z - z0) < low):
+        if not np.float32(base_z - z0) < low:
             raise ScanmeshError(f"--base-z {base_z:g} must be below the mesh's lowest vertex ({low + z0:g})")
         return float(np.float32(base_z - z0))
     if thickness is None:
@@ -201,13 +212,6 @@ def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
         raise ScanmeshError(f"--base-thickness must be a positive number, got {thickness:g}")
     # float32 rounding may take a very thin base up to the lowest vertex: then one float32 step below it
     return float(min(np.float32(low - thickness), np.nextafter(low, np.float32(-np.inf))))
-
-
-def facing_up(vertices, triangles):
-    """The top's triangles counter-clockwise seen from +Z, as the surface writers turn them."""
-    from ..io.writers import facing_up as turned
-
-    return turned(np.asarray(vertices, np.float64), np.asarray(triangles, np.int64))
 
 
 def figures(body, origin):

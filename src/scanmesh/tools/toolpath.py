@@ -348,17 +348,13 @@ def preview(path, facets, finishing_passes, title, unit="mm", roughing_passes=()
     import matplotlib.pyplot as plt
 
     from ..io.outputs import atomic_write
+    from ..io.writers import vertex_normals
     from ..referee.check import weld
 
     verts, tri = weld(np.asarray(facets, dtype=np.float64))
     fig, ax = plt.subplots(figsize=(10, 10 * max(np.ptp(verts[:, 1]), 1e-9) / max(np.ptp(verts[:, 0]), 1e-9) + 1))
     # lit from the upper left (vertex normals from the facets), so the relief reads under the path
-    f = verts[tri]
-    normal = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
-    vn = np.zeros_like(verts)
-    for k in range(3):
-        np.add.at(vn, tri[:, k], normal)
-    vn /= np.maximum(np.linalg.norm(vn, axis=1), 1e-300)[:, None]
+    vn = vertex_normals(verts, tri)
     light = np.array([-1.0, 1.0, 1.5]) / np.linalg.norm([-1.0, 1.0, 1.5])
     shade = np.clip(vn @ light, 0.0, 1.0)
     ax.tripcolor(verts[:, 0], verts[:, 1], tri, shade, shading="gouraud", cmap="Greys_r", vmin=0, vmax=1)
