@@ -96,13 +96,18 @@ def test_points_far_from_every_vertex_give_category_4():
 
 
 def test_precision_below_the_noise_is_still_met_and_said():
-    # noise of 0.05 mm at 0.001 mm: the run says so before meshing and goes on to meet it (by pins)
+    # noise of 0.05 mm at 0.001 mm, asked for with below_noise: the run says so before meshing and
+    # goes on to meet it (by pins; without below_noise it is refused, tests/test_red_team.py)
     rng = np.random.default_rng(5)
     cloud = plane_cloud(5000)
     cloud[:, 2] += rng.normal(0, 0.05, len(cloud))
     seen = {}
     r = scanmesh.triangulate(
-        cloud, precision=0.001, nseg=(2, 2), progress=lambda stage, **kw: seen.setdefault(stage, kw)
+        cloud,
+        precision=0.001,
+        nseg=(2, 2),
+        below_noise=True,
+        progress=lambda stage, **kw: seen.setdefault(stage, kw),
     )
     s = r.stats
     assert seen["noise"]["supported_precision"] > 0.001  # said before meshing

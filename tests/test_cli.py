@@ -288,8 +288,8 @@ def test_noise_warning_comes_before_meshing(tmp_path, capsys):
     cloud = np.column_stack([xy, 0.1 * xy[:, 0] + rng.normal(0, 0.05, len(xy))])
     path = tmp_path / "noisy.npy"
     np.save(path, cloud)
-    code, out, err = run(["triangulate", path, "-o", tmp_path / "o.stl", "--precision", "0.002"], capsys)
-    assert code == 0, err  # met all the same, by pins
+    code, out, err = run(["triangulate", path, "-o", tmp_path / "o.stl", "--precision", "0.1"], capsys)
+    assert code == 0, err  # met all the same, by pins (about 5% of the points beyond 0.1 of the surface)
     assert "below the noise" in err and "supports about" in err
 
 

@@ -70,7 +70,7 @@ def test_noise_estimate_is_noise_not_shape():
     rng = np.random.default_rng(4)
     p = plane(40000)
     p[:, 2] += rng.normal(0, 0.05, len(p))
-    s = scanmesh.triangulate(p, precision=0.01, nseg=(4, 4)).stats
+    s = scanmesh.triangulate(p, precision=0.1, nseg=(4, 4)).stats
     assert s.noise_rms == pytest.approx(0.05, rel=0.3)
     assert 0.15 <= s.supported_precision <= 0.4 and s.precision_below_noise
     # a noise-free curved surface: shape is not noise

@@ -593,6 +593,133 @@ def test_6_small_random_clouds_are_refined_to_the_precision(n):
     assert check_mesh(r.facets(), cloud, precision=0.01)["passed"]
 
 
+# 18. a flat raster is two triangles, in seconds (it was 618 s for 7000 x 8000 zeros)
+@pytest.mark.parametrize("tilt", [(0.0, 0.0), (2.0, 3.0)])
+def test_18_a_flat_or_tilted_raster_is_two_triangles(tmp_path, tilt):
+    from PIL import Image
+
+    jj, ii = np.mgrid[0:600, 0:500]
+    Image.fromarray((100 + tilt[0] * ii + tilt[1] * jj).astype(np.uint16)).save(tmp_path / "flat.png")
+    out = tmp_path / "o.stl"
+    argv = ["triangulate", str(tmp_path / "flat.png"), "-o", str(out), "--precision", "0.1"]
+    assert main([*argv, "--json", str(tmp_path / "o.json"), "--quiet"]) == 0
+    stats = json.loads((tmp_path / "o.json").read_text())
+    assert stats["triangles"] == 2 and stats["points"] == 300_000
+    assert main(["check", str(out), str(tmp_path / "flat.png"), "--precision", "0.1", "--quiet"]) == 0
+
+
+def test_18_a_plane_with_a_bump_or_a_hole_keeps_its_detail(tmp_path):
+    from scanmesh import triangulate
+    from scanmesh.referee.check import check_mesh
+
+    jj, ii = np.mgrid[0:300, 0:300].astype(float)
+    bump = np.c_[ii.ravel(), jj.ravel(), 0.01 * ii.ravel() + np.exp(-((ii - 150) ** 2 + (jj - 150) ** 2).ravel() / 50)]
+    r = triangulate(bump, precision=0.05)
+    assert r.stats.triangles > 2 and check_mesh(r.facets(), bump, precision=0.05)["passed"]
+    hole = bump[((ii - 150) ** 2 + (jj - 150) ** 2 > 40**2).ravel()] * [1, 1, 0]
+    r = triangulate(hole, precision=0.05)
+    assert r.stats.holes_opened == 1 and check_mesh(r.facets(), hole, precision=0.05)["passed"]
+
+
+def test_18_a_given_grid_is_kept_on_a_flat_cloud():
+    from scanmesh import triangulate
+
+    jj, ii = np.mgrid[0:100, 0:100].astype(float)
+    flat = np.c_[ii.ravel(), jj.ravel(), np.zeros(ii.size)]
+    assert triangulate(flat, precision=0.1).stats.regular_triangles == 2
+    assert triangulate(flat, precision=0.1, nseg=(4, 4)).stats.regular_triangles == 32
+    assert triangulate(flat, precision=0.1, method="paper").stats.regular_triangles > 2
+
+
+# 21. white noise far below the precision: said and refused before meshing (minutes for a mesh of
+# every point), made only when asked for
+def _white_noise(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.c_[rng.uniform(0, 100, (n, 2)), rng.uniform(0, 1, n)]
+
+
+@pytest.mark.parametrize("precision", [0.01, 0.03])
+def test_21_white_noise_far_below_the_precision_is_refused_before_meshing(tmp_path, precision, capsys):
+    np.save(tmp_path / "noise.npy", _white_noise(20000))
+    argv = ["triangulate", str(tmp_path / "noise.npy"), "-o", str(tmp_path / "o.stl"), "--precision", str(precision)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "far below the noise" in err, err
+    assert "supports about" in err and "--below-noise" in err
+    assert not (tmp_path / "o.stl").exists()
+
+
+def test_21_noise_asked_for_is_meshed_and_met(capsys):
+    from scanmesh import triangulate
+    from scanmesh.errors import BelowNoise
+    from scanmesh.referee.check import check_mesh
+
+    cloud = _white_noise(3000, seed=3)
+    with pytest.raises(BelowNoise):
+        triangulate(cloud, precision=0.05)
+    r = triangulate(cloud, precision=0.05, below_noise=True)
+    assert r.stats.precision_below_noise and r.stats.vertices > 0.5 * len(cloud)
+    assert r.stats.precision_met and check_mesh(r.facets(), cloud, precision=0.05)["passed"]
+
+
+def test_21_noise_a_little_above_the_precision_goes_on_with_a_word(tmp_path, capsys):
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 20, (8000, 2))
+    np.save(tmp_path / "c.npy", np.c_[xy, 0.1 * xy[:, 0] + rng.normal(0, 0.05, len(xy))])
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl"), "--precision", "0.1"]
+    assert main(argv) == 0
+    assert "below the noise" in capsys.readouterr().err
+
+
+def test_21_a_budget_search_stops_at_the_noise(tmp_path):
+    np.save(tmp_path / "noise.npy", _white_noise(5000))
+    out = tmp_path / "o.stl"
+    argv = ["triangulate", str(tmp_path / "noise.npy"), "-o", str(out), "--max-triangles", "400", "--quiet"]
+    assert main([*argv, "--json", str(tmp_path / "o.json")]) in (0, 1)
+    assert json.loads((tmp_path / "o.json").read_text())["triangles"] <= 400
+
+
+# 28. a tiled run stopped by a signal says one line of ours: no Dask task exception, no
+# resource tracker's leaked-semaphore warning
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_28_a_tiled_run_stopped_by_a_signal_says_only_our_lines(tmp_path, sig):
+    import signal
+    import sys
+    import time
+
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
+    proc = subprocess.Popen(
+        [*argv, "--precision", "0.0005", "--tiles", "2x2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a background job ignores it
+    )
+    first = proc.stderr.readline()  # the tiles are planned: the cluster starts now
+    time.sleep(4.0)  # its workers meshing
+    proc.send_signal(getattr(signal, sig))
+    rest = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert proc.returncode == 130, (first, rest)
+    assert "in 2x2 tiles" in first and rest.splitlines() == ["scanmesh triangulate: interrupted"], rest
+    assert not (tmp_path / "o.stl").exists()
+
+
+def test_28_a_local_cluster_that_dies_leaves_no_library_warning():
+    import sys
+
+    pytest.importorskip("distributed")
+    # the workers' semaphores outlive a killed run: multiprocessing's resource tracker removes them
+    # and, unless told not to, warns of each "leaked semaphore" on our stderr after we are gone
+    code = "import os\nfrom scanmesh.tiles.run import _client\nif __name__ == '__main__':\n"
+    code += "    _client(None, 2, True)\n    os._exit(130)\n"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 130 and done.stderr.strip() == "", done.stderr
+
+
 # hypothesis over the new options and the new readers' headers: exit 0, 1 or 2, never a traceback
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from .core.tolerances import BUDGET_MAX_RUNS, BUDGET_START_REL, BUDGET_STEP_REL
-from .errors import BeyondFloat32
+from .errors import BelowNoise, BeyondFloat32
 from .pipeline import run
 from .survey import robust_relief
 
@@ -31,7 +31,7 @@ def within_budget(cloud, dropped, o, asked, budget, progress):
     def fits(p):
         try:
             return at(p).stats.triangles <= budget
-        except BeyondFloat32:  # finer than float32 holds: as if too many triangles there
+        except (BeyondFloat32, BelowNoise):  # finer than float32 or the noise holds: as if too many triangles there
             if asked is not None and p == asked:
                 raise
             return False

@@ -23,6 +23,11 @@ class BeyondFloat32(ParameterError):
     """The precision is finer than float32 vertices can hold over the cloud (a budget's search stops there)."""
 
 
+class BelowNoise(ParameterError):
+    """The precision is so far below the data's noise that the mesh would keep most points as
+    vertices (refused unless asked for; a budget's search stops there)."""
+
+
 class MissingExtra(ScanmeshError):
     """An optional dependency is not installed."""
 

@@ -54,6 +54,8 @@ class Options:
       MIN_HOLE_SPACINGS point spacings);
     - ``max_triangles``: the finest mesh of at most this many triangles (budget.within_budget);
       ``precision`` is then the finest error wanted, and None asks for no floor;
+    - ``below_noise``: mesh even where the precision is so far below the data's noise that most
+      points would be vertices (refused by default: minutes of work for a mesh of every point);
     - ``remove_non_height_field``, ``remove_outliers``: leave the points refinement names (walls,
       gross outliers) out of the error;
     - conditioning before the cells (stages/condition.apply): ``up``, the cloud's tool axis ("+z",
@@ -74,6 +76,7 @@ class Options:
     method: str = "ours"
     min_hole: float | None = None
     max_triangles: int | None = None
+    below_noise: bool = False
     remove_non_height_field: bool = False
     remove_outliers: bool = False
     up: str = "+z"

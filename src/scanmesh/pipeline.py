@@ -28,13 +28,15 @@ from .core.tolerances import (
     NOISE_MIN_POINTS,
     NOISE_PATCH_POINTS,
     NOISE_SIGMAS,
+    NOISE_VERTEX_SHARE,
 )
+from .errors import BelowNoise
 from .methods import METHODS, Method, refine_params
 from .options import Options, parse_pair
 from .result import Triangulation, output_arrays
 from .seams import Seams, pin_seams, seam_line_vertices, seam_params
 from .stages import optimise, refine, trim
-from .stages.cells import noise_estimate
+from .stages.cells import noise_estimate, vertex_share
 from .stages.fit import Heights, regular_heights
 from .stages.grid import initial_mesh
 from .stages.pins import Named, NamedReport, holding_named, measure_named
@@ -75,9 +77,18 @@ def cells_stage(s):
         s.survey, cel = survey(s.cloud, s.o, s.method)
     else:
         s.survey, cel = s.part, bucket_cells(s.cloud, s.part.frame, s.o.cells)[0]
-    s.noise, s.supported = noise_estimate(
+    s.noise, s.supported, patch_rms = noise_estimate(
         s.cloud, s.survey.frame.centre, cel, NOISE_PATCH_POINTS, NOISE_MIN_POINTS, NOISE_MAX_PATCHES, NOISE_SIGMAS
     )
+    share = vertex_share(patch_rms, s.o.precision)
+    if s.method.pins and not s.o.below_noise and share > NOISE_VERTEX_SHARE:
+        # pins would meet it, one point at a time: minutes for a mesh of every point (docs/decisions.md)
+        raise BelowNoise(
+            f"precision {s.o.precision:g} is far below the noise of the data (it supports about {s.supported:g}, "
+            f"noise RMS {s.noise:.3g}): about {share:.0%} of the points lie farther than it from a smooth surface "
+            f"through their neighbours, so the mesh would hold about a vertex per point; "
+            f"give a precision near {s.supported:g}, or --below-noise to make that mesh anyway"
+        )
     if s.progress:
         s.progress("noise", noise_rms=s.noise, supported_precision=s.supported)
 

@@ -18,13 +18,17 @@ from .core.tolerances import (
     GRID_PAD_SPACINGS,
     MAX_RECTANGLES_PER_GIVEN_POINT,
     MAX_RECTANGLES_PER_POINT,
+    MIN_HOLE_SPACINGS,
     MIN_POINTS_PER_RECTANGLE,
     ORIGIN_FRACTION_OF_PRECISION,
+    PLANAR_MAX_SQUARES_PER_POINT,
+    PLANAR_START_REL,
+    PLANE_CHUNK,
     SAME_XY_SPACINGS,
 )
 from .errors import BeyondFloat32, InputError, ParameterError
 from .options import parse_pair
-from .stages.cells import Cells, bounds
+from .stages.cells import Cells, bounds, every_cell_holds
 from .stages.grid import grid_lines
 
 
@@ -216,12 +220,65 @@ def start_lines(fr, nsx, nsy, pad):
     )
 
 
+def plane_max_residual(cloud, centre, limit):
+    """The largest |z - plane| over the cloud, the plane fitted by least squares (centred, in
+    chunks); stops early, returning a value above ``limit``, once a sample of the points shows one."""
+    step = max(1, len(cloud) // 10000)
+    for part in (cloud[::step], cloud):  # the sample first: a cloud with relief leaves in microseconds
+        prod, tot = np.zeros((3, 3)), np.zeros(3)
+        for a in range(0, len(part), PLANE_CHUNK):
+            q = part[a : a + PLANE_CHUNK] - centre
+            prod += q.T @ q
+            tot += np.ones(len(q)) @ q  # a product, not q.sum(axis=0): twice as fast on the strided columns
+        # the normal equations of z = c0 x + c1 y + c2
+        sums = np.array(
+            [[prod[0, 0], prod[0, 1], tot[0]], [prod[0, 1], prod[1, 1], tot[1]], [tot[0], tot[1], len(part)]]
+        )
+        try:
+            c0, c1, c2 = np.linalg.solve(sums, [prod[0, 2], prod[1, 2], tot[2]])
+        except np.linalg.LinAlgError:
+            return math.inf
+        worst = 0.0
+        w = np.array([-c0, -c1, 1.0])
+        off = c2 + float(centre @ w)  # z - plane = p @ w - off, the points taken as they are
+        for a in range(0, len(part), PLANE_CHUNK):
+            r = part[a : a + PLANE_CHUNK] @ w - off
+            worst = max(worst, float(np.abs(r).max()))
+            if worst > limit:
+                return worst
+    return worst
+
+
+def planar_start(cloud, fr, o, meth, nsx, nsy, spacing):
+    """Ours starts from one rectangle (two triangles) when one plane holds every point within half
+    the precision and the points leave no empty place a hole or a notch could open in: every
+    rectangle of the start grid holds a point, and so does every square of half the smallest
+    hole's width. A flat raster is then two triangles, not a fine grid coarsened edge by edge
+    (minutes on millions of points); refinement still meets the precision. A given grid,
+    ``regular`` and the paper's method keep their grid."""
+    if not meth.pins or o.regular or o.nseg is not None or o.seg_length is not None or nsx * nsy == 1:
+        return False
+    limit = PLANAR_START_REL * o.precision
+    if plane_max_residual(cloud, fr.centre, limit) > limit:
+        return False
+    side = 0.5 * (MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole))
+    mx, my = (max(1, math.ceil(float(e) / side)) for e in fr.extent[:2])
+    if mx * my > PLANAR_MAX_SQUARES_PER_POINT * len(cloud):  # finer than the points: there are empty squares
+        return False
+    x, y = cloud[:, 0], cloud[:, 1]
+    return every_cell_holds(x, y, fr.centre, fr.lo, fr.hi, nsx, nsy) and every_cell_holds(
+        x, y, fr.centre, fr.lo, fr.hi, mx, my
+    )
+
+
 def survey(cloud, o, meth):
     """The Survey of a cloud held in memory: its frame, spacing (from the cells) and start grid;
     and the cells."""
     fr = frame(cloud, o.precision, o.origin)
     cel, spacing, occupied_area = bucket_cells(cloud, fr, o.cells)
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, len(cloud))
+    if planar_start(cloud, fr, o, meth, nsx, nsy, spacing):
+        nsx, nsy = 1, 1
     # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
     gx, gy = start_lines(fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
     return Survey(fr, spacing, occupied_area, len(cloud), gx, gy), cel

@@ -75,6 +75,11 @@ def _add_mesh_options(p):
     p.add_argument("--origin", default=None, help="X,Y,Z subtracted from the STL coordinates (default: automatic)")
     p.add_argument("--regular", action="store_true", help="stop after the initial regular triangulation")
     p.add_argument(
+        "--below-noise",
+        action="store_true",
+        help="mesh even when the precision is so far below the data's noise that most points would be vertices",
+    )
+    p.add_argument(
         "--method",
         default=d.method,
         choices=["ours", "paper"],
@@ -337,6 +342,7 @@ def mesh_options(args):
         method=args.method,
         min_hole=args.min_hole,
         max_triangles=args.max_triangles,
+        below_noise=args.below_noise,
         remove_non_height_field=args.top_surface,
         remove_outliers=args.remove_outliers,
         **_conditioning(args),

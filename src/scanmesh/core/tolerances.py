@@ -75,6 +75,9 @@ MINIMAX_TOL_REL = 1e-3  # ... or within this fraction of its optimum
 # ---- the cloud, the grid and the output (survey.py, stages/cells.py, grid.py)
 DEFAULT_SEG_LENGTH = 5.0  # Table 1's initial segments,
 MIN_POINTS_PER_RECTANGLE = 100  # ... lengthened until a start rectangle holds this many points on average
+PLANAR_START_REL = 0.5  # ours starts from one rectangle when a plane holds every point within this of the precision
+PLANAR_MAX_SQUARES_PER_POINT = 0.5  # ... tested for empty places on squares holding at least two points each
+PLANE_CHUNK = 1 << 22  # points a plane fit takes at a time (its temporaries stay small)
 MAX_RECTANGLES_PER_POINT = 0.04  # ... and at most this many rectangles a point (a stray point far away)
 GRID_PAD_SPACINGS = 0.5  # our grid covers the box grown by this many spacings (no pin within rounding of it)
 # a bounding box this many times the 1-99 percentile box holds errors of the file (at 9e4 the grid,
@@ -88,6 +91,7 @@ MAX_RECTANGLES_PER_GIVEN_POINT = 4  # an explicit --nseg may make this many rect
 NOISE_PATCH_POINTS = 48  # the noise: quadratics fitted to patches of about this many points,
 NOISE_MIN_POINTS = 12  # ... patches of at least this many,
 NOISE_MAX_PATCHES = 4000  # ... at most this many of them,
+NOISE_VERTEX_SHARE = 0.8  # ... refused (unless below_noise) when the mesh would keep about this share as vertices
 NOISE_SIGMAS = 5.0  # ... and the precision the data supports: this many times their median RMS
 COARSE_CELL_POINTS = 4096  # above this many points per occupied cell the noise patches use sparse cells
 SPARSE_SAMPLE = 400_000  # ... built from this many points

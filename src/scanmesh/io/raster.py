@@ -35,12 +35,17 @@ def read_raster(path, kind, encoding, pixel_size, meta):
     else:
         sx = sy = 1.0
     ny, nx = z.shape
-    jj, ii = np.mgrid[0:ny, 0:nx]
-    pts = np.column_stack([(ii.ravel() + 0.5) * sx, (ny - 0.5 - jj.ravel()) * sy, z.ravel()])
+    pts = np.empty((ny * nx, 3))  # filled in place: a 56 M pixel raster makes one cloud, not four
+    grid = pts.reshape(ny, nx, 3)
+    grid[..., 0] = (np.arange(nx) + 0.5) * sx
+    grid[..., 1] = ((ny - 0.5 - np.arange(ny)) * sy)[:, None]
+    grid[..., 2] = z
+    del z
     keep = np.isfinite(pts[:, 2]) if nodata is None else (pts[:, 2] != nodata) & np.isfinite(pts[:, 2])
+    voids = len(keep) - int(np.count_nonzero(keep))
     meta.update(dem_encoding=encoding, pixel_size=[sx, sy], raster_shape=[int(ny), int(nx)])
-    meta.update(nodata=nodata, nodata_pixels=int((~keep).sum()))
-    return pts[keep]
+    meta.update(nodata=nodata, nodata_pixels=voids)
+    return pts[keep] if voids else pts
 
 
 def _decode_raster(path, kind):

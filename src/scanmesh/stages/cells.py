@@ -7,6 +7,7 @@ The cells also give the noise estimate (``noise_estimate``): quadratic
 surfaces fitted to patches of neighbouring cells.
 """
 
+import math
 from typing import NamedTuple
 
 import cython
@@ -121,6 +122,13 @@ def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):
     start, at = sort_plan(cell, nc, chunks)
     _fill(cell, chunks, at, pts)
     return start
+
+
+def every_cell_holds(x, y, centre, lo, hi, nx, ny):
+    """Whether each of the nx x ny cells over [lo, hi] (centred) holds at least one point."""
+    cell = np.empty(len(x), np.int32)
+    _cells_of(x, y, centre[0], centre[1], lo[0], lo[1], (hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny, nx, ny, cell)
+    return bool(np.all(np.bincount(cell, minlength=nx * ny)))
 
 
 @cython.ccall
@@ -350,8 +358,18 @@ def _cell_keys(xy, lo, w):
     return ij[:, 1] * (int(ij[:, 0].max()) + 1) + ij[:, 0]
 
 
+def vertex_share(patch_rms, precision):
+    """The share of points a mesh within ``precision`` would keep as vertices, estimated from the
+    patches' residual RMS: the mean chance a point of a patch lies beyond the precision of the
+    smooth surface (residuals taken as Gaussian), the points no triangle holds but as its corner."""
+    if len(patch_rms) == 0:
+        return 0.0
+    return float(np.mean([math.erfc(precision / (max(r, 1e-300) * math.sqrt(2.0))) for r in patch_rms]))
+
+
 def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, sigmas):
-    """(noise RMS, supported precision): the median quadratic-patch residual, and sigmas times it.
+    """(noise RMS, supported precision, each patch's RMS): the median quadratic-patch residual, and
+    sigmas times it.
 
     Quadratics over a few point spacings leave only the scatter of the
     points, so a noise-free cloud gives (nearly) zero; the supported
@@ -383,10 +401,10 @@ def noise_estimate(cloud, centre, cells, patch_points, min_points, max_patches, 
     )
     vals = out[:n][np.isfinite(out[:n])]
     if len(vals) == 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, vals
     sigma = float(np.median(vals))
     supported = sigmas * sigma
     if supported > 0:
         digits = 1 - int(np.floor(np.log10(supported)))
         supported = float(np.ceil(supported * 10.0**digits) / 10.0**digits)
-    return sigma, supported
+    return sigma, supported, vals

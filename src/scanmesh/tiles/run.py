@@ -98,6 +98,11 @@ def _client(scheduler, workers, processes):
 
     if scheduler:
         return Client(scheduler), None
+    # workers stopped by Ctrl-C or SIGTERM leave semaphores that multiprocessing's resource tracker (a
+    # process of its own, started now, reading this environment) removes, and warns of on our stderr
+    quiet = "ignore:resource_tracker:UserWarning"
+    if quiet not in os.environ.get("PYTHONWARNINGS", ""):
+        os.environ["PYTHONWARNINGS"] = ",".join(w for w in (os.environ.get("PYTHONWARNINGS"), quiet) if w)
     # the memory budget is kept by the tile sizes: Dask's own limit would restart a busy worker
     cluster = LocalCluster(
         n_workers=workers,
