@@ -107,3 +107,20 @@ def test_the_compiled_constants_are_the_python_ones():
         assert len(pairs) > 5
         for name, value in pairs:
             assert getattr(mod, name) == int(value, 0), name
+
+
+def test_importing_scanmesh_leaves_numpys_test_packages_unloaded_until_used():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, importlib.util, scanmesh\n"
+        "names = ('numpy.f2py', 'numpy.testing')\n"
+        "lazy = [n for n in names if isinstance(sys.modules[n], importlib.util._LazyModule)]\n"
+        "import numpy as np\n"
+        "np.testing.assert_allclose(1.0, 1.0)\n"
+        "print(','.join(lazy), type(sys.modules['numpy.testing']).__name__)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["numpy.f2py,numpy.testing", "module"]

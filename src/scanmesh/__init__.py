@@ -13,6 +13,7 @@ True
 import importlib as _importlib
 import sys as _sys
 
+from . import _startup  # noqa: F401  first: numpy's test packages deferred before scipy is imported
 from ._kernels import warn_if_unbuilt as _warn_if_unbuilt
 from .api import Triangulation, triangulate
 from .errors import InputError, ParameterError, ScanmeshError
