@@ -137,3 +137,39 @@ def regions(neighbours, member):
     graph = coo_matrix((np.ones(keep.sum()), (t[keep], n[keep])), shape=(len(member), len(member)))
     _, label = connected_components(graph, directed=False)
     return np.where(member, label, -1)
+
+
+def hinge_coo(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
+    """The hinge rows as the COO of (d, a, b, c) entries per side, side 0 of every triangle first
+    (the NumPy form lsq.hinge_rows had before its kernel): (rows, cols, vals, shape) or None."""
+    rows, cols, vals = [], [], []
+    e = 0
+    in_tris = np.zeros(len(live), bool)
+    in_tris[tris] = True
+    for k in range(3):
+        t = tris
+        n = tn[t, k].astype(np.int64)
+        ok = n >= 0
+        nk = n[ok]
+        ok[ok] = live[nk] & ((nk > t[ok]) | ~in_tris[nk])
+        t, n = t[ok], n[ok]
+        a, b, c = (tv[t, (k + j) % 3].astype(np.int64) for j in range(3))
+        d = np.full(len(t), -1, np.int64)
+        for j in range(3):
+            hit = (tv[n, j] == b) & (tv[n, (j + 1) % 3] == a)
+            d[hit] = tv[n[hit], (j + 2) % 3]
+        x0, y0, x1, y1, x2, y2 = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+        den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        l1 = ((vx[d] - x0) * (y2 - y0) - (x2 - x0) * (vy[d] - y0)) / den
+        l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
+        r = e + np.arange(len(t))
+        rows += [r, r, r, r]
+        cols += [d, a, b, c]
+        vals += [np.ones(len(t)), -(1.0 - l1 - l2), -l1, -l2]
+        e += len(t)
+    if e == 0:
+        return None
+    col = np.concatenate(cols)
+    if cols_of is not None:
+        col = cols_of[col]
+    return np.concatenate(rows), col, np.concatenate(vals), (e, len(vx) if ncols is None else ncols)

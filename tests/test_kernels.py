@@ -389,3 +389,76 @@ def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
     assert lu.L.nnz + lu.U.nnz < 20 * mat.nnz
     x = lu.solve(np.ones(mat.shape[0]))
     assert np.allclose(mat @ x, 1.0, atol=1e-8)
+
+
+def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():
+    # the kernel's CSR against SciPy's conversion of the NumPy COO: the same arrays, bit for bit,
+    # and the same hinge product (the heights' reference bytes rest on it)
+    import scipy.sparse
+
+    from scanmesh import pipeline
+    from scanmesh.core.layout import FILTERED
+    from scanmesh.options import Options
+    from scanmesh.tools.samples import sample
+
+    s = pipeline.run(sample("first", 20000, seed=2), 0, Options(precision=0.005), until="subdivide")
+    mesh = s.mesh
+    nt, nv = mesh.nt, mesh.nv
+    live = (mesh.tflag[:nt] & FILTERED) == 0
+    region, renum, n_loc = _region(mesh, live, 0.2, 0)
+    for tris, renum_of, n in ((np.flatnonzero(live), None, None), (region, renum, n_loc)):  # whole, local
+        args = (mesh.tv[:nt], mesh.tn[:nt], tris, live, mesh.vx[:nv], mesh.vy[:nv], renum_of, n)
+        got = lsq.hinge_rows(*args)
+        r, c, v, shape = naive.hinge_coo(*args)
+        want = scipy.sparse.coo_matrix((v, (r, c)), shape=shape).tocsr()
+        assert got.shape == want.shape
+        assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data.view(np.int64), want.data.view(np.int64))
+        g, w = got.T @ got, want.T @ want
+        assert np.array_equal(g.data.view(np.int64), w.data.view(np.int64)) and np.array_equal(g.indices, w.indices)
+
+
+def _region(mesh, live, share, seed):
+    """A local solve's pieces: some live triangles, their vertices renumbered as _local_heights does."""
+    nt, nv = mesh.nt, mesh.nv
+    tris = np.sort(np.random.default_rng(seed).choice(np.flatnonzero(live), max(1, int(share * nt)), replace=False))
+    used = np.zeros(nv, bool)
+    used[mesh.tv[tris].ravel()] = True
+    used[mesh.tv[mesh.tn[tris][mesh.tn[tris] >= 0]].ravel()] = True
+    loc = np.flatnonzero(used)
+    renum = np.zeros(nv, np.int64)
+    renum[loc] = np.arange(len(loc))
+    return tris, renum, len(loc)
+
+
+def test_the_local_system_is_scipys_to_the_bit():
+    # the normal matrix without its COO (std::sort's order replayed), and the free rows of
+    # D + eps H'H + diag without SciPy's sparse algebra: every value, index and right side the same
+    from scanmesh import pipeline
+    from scanmesh.core.layout import FILTERED
+    from scanmesh.options import Options
+    from scanmesh.tools.samples import sample
+
+    s = pipeline.run(sample("first", 20000, seed=2), 0, Options(precision=0.005), until="subdivide")
+    mesh = s.mesh
+    nt, nv = mesh.nt, mesh.nv
+    live = (mesh.tflag[:nt] & FILTERED) == 0
+    rng = np.random.default_rng(1)
+    for share, seed in ((1.0, 0), (0.2, 1), (0.02, 2)):
+        tris, renum, n = _region(mesh, live, share, seed)
+        mat, rhs, tri = lsq._data_equations(mesh, tris, renum, n)
+        m = np.zeros((len(tris), 6))
+        lsq.local_normal_equations(mesh.arrays(), tris, m, np.zeros((len(tris), 3)))
+        want = lsq._coo_normal(renum[mesh.tv[tris].astype(np.int64)], m, n)
+        assert np.array_equal(mat.indptr, want.indptr) and np.array_equal(mat.indices, want.indices)
+        assert np.array_equal(mat.data.view(np.int64), want.data.view(np.int64))
+        hinge = lsq.hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live, mesh.vx[:nv], mesh.vy[:nv], renum, n)
+        dg = np.where(rng.random(n) < 0.9, 1e-12, 1.0)
+        fixed = rng.random(n) < 0.3
+        free, kept = np.flatnonzero(~fixed), np.flatnonzero(fixed)
+        zk = rng.normal(size=len(kept))
+        got_m, got_r = lsq._system_of(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
+        want_m, want_r = lsq._scipy_system(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
+        assert np.array_equal(got_m.indptr, want_m.indptr) and np.array_equal(got_m.indices, want_m.indices)
+        assert np.array_equal(got_m.data.view(np.int64), want_m.data.view(np.int64))
+        assert np.array_equal(got_r.view(np.int64), want_r.view(np.int64))
