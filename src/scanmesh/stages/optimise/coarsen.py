@@ -384,7 +384,8 @@ def coarsen_pass(
         if has_ahead and not outline and ahead.u[j] != NOT_AHEAD and ahead.stamp[v] != ahead.batch:
             # worked out on the cores against this same star: no collapse since has touched it
             best_u = ahead.u[j]
-            owner = ahead.owner[ahead.off[j] : ahead.off[j] + total]
+            if best_u >= 0:
+                owner = ahead.owner[ahead.off[j] : ahead.off[j] + total]
         else:
             best_u = _best(M, vz, star, ns, v, cand, nc, prm, bound, own, spare)
             owner = own
@@ -475,11 +476,16 @@ def _per_thread(*shape_dtype):
     return [np.empty((cores(), n), dt) for n, dt in shape_dtype]
 
 
-def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
+def think_ahead(M, vz, prm, vt, order, marks, u, off, owner, lower=None, stamp=None):
     """_best_candidate for each marked interior vertex of ``order``, on the cores, against the mesh as
     it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
     owner[off[j]:]. Only reads the mesh (the scratch is per thread), so the answers do not depend
-    on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass."""
+    on the number of threads; the vertices past COARSEN_BATCH_POINTS points are left to the pass.
+    ``lower``: collapse_bounds of ``order`` at the pass's start, ``stamp`` the pass's vertex stamps:
+    a vertex whose bound passes the precision everywhere and whose star no collapse has touched
+    since gets no collapse (-1) without its scan (_best's own first step, which would find the same)."""
+    if lower is None:
+        lower, stamp = np.zeros(len(order)), np.full(1, -1, np.int64)
     _think_ahead(
         M,
         vz,
@@ -490,6 +496,9 @@ def think_ahead(M, vz, prm, vt, order, marks, u, off, owner):
         u,
         off,
         owner,
+        np.ascontiguousarray(lower, np.float64),
+        stamp,
+        len(stamp) == len(vt),
         COARSEN_MAX_POINTS,
         *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.float64)),
     )
@@ -506,6 +515,9 @@ def _think_ahead(
     u: cython.longlong[::1],
     off: cython.longlong[::1],
     owner: cython.schar[::1],
+    lower: cython.double[::1],
+    stamp: cython.longlong[::1],
+    use_lower: cython.bint,
     max_points: cython.Py_ssize_t,
     star: cython.longlong[:, ::1],
     cand: cython.longlong[:, ::1],
@@ -518,6 +530,9 @@ def _think_ahead(
     for j in prange(n, nogil=True, schedule="dynamic"):
         u[j] = NOT_AHEAD
         total[j] = _star_total(M, vt, order[j], marks, star[threadid()], max_points)
+        if use_lower and total[j] > 0 and lower[j] == INFINITY and stamp[order[j]] < 0:
+            u[j] = -1  # every candidate's bound passes the precision, on the star collapse_bounds saw
+            total[j] = 0
     s: cython.Py_ssize_t = 0
     room: cython.Py_ssize_t = owner.shape[0]
     for j in range(n):  # room for the answer's owners and the candidate scans' spare
@@ -613,7 +628,9 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         # fewer triangles and a smaller spread over Nseg than any order tried (docs/decisions.md)
         order = np.argsort(star_points(mesh, live), kind="stable")
         order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm)[order]]
-        order = order[np.argsort(collapse_bounds(mesh.arrays(), vz, prm, vt, order), kind="stable")]
+        lower = collapse_bounds(mesh.arrays(), vz, prm, vt, order)
+        by = np.argsort(lower, kind="stable")
+        order, lower = order[by], lower[by]
         made, j = 0, 0
         u = np.empty(COARSEN_BATCH, np.int64)
         off = np.empty(COARSEN_BATCH, np.int64)
@@ -627,7 +644,7 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
             if on_cores:  # the next batch's collapses worked out on the cores, then made in order
                 part = order[j : j + COARSEN_BATCH]
                 batch += 1
-                think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner)
+                think_ahead(mesh.arrays(), vz, prm, vt, part, marks, u, off, owner, lower[j : j + COARSEN_BATCH], stamp)
                 ahead = Ahead(u, off, owner, stamp, batch)
             m, stop = coarsen_pass(mesh.arrays(), vz, prm, vt, deg, part, marks, ol, scratch, ahead)
             made, j = made + m, j + stop
