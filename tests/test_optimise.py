@@ -391,8 +391,8 @@ def test_collapses_worked_out_ahead_on_the_cores_give_the_serial_pass(monkeypatc
     answered = []
     think = coarsening.think_ahead
 
-    def counting(M, vz, prm, vt, order, marks, u, off, owner):
-        think(M, vz, prm, vt, order, marks, u, off, owner)
+    def counting(M, vz, prm, vt, order, marks, u, off, owner, *bounds):
+        think(M, vz, prm, vt, order, marks, u, off, owner, *bounds)
         answered.append(int((u[: len(order)] >= 0).sum()))  # collapses it found
 
     monkeypatch.setattr(coarsening, "think_ahead", counting)
