@@ -462,3 +462,22 @@ def test_the_local_system_is_scipys_to_the_bit():
         assert np.array_equal(got_m.indptr, want_m.indptr) and np.array_equal(got_m.indices, want_m.indices)
         assert np.array_equal(got_m.data.view(np.int64), want_m.data.view(np.int64))
         assert np.array_equal(got_r.view(np.int64), want_r.view(np.int64))
+
+
+@pytest.mark.parametrize("fan", [5, 17, 60, 400])
+def test_the_normal_matrix_replays_std_sort_on_long_rows(fan):
+    # a vertex in ``fan`` triangles makes a row of 3 fan entries: one insertion sort, then one,
+    # two and many introsort partitions; ties (its diagonal) summed in std::sort's order
+    rng = np.random.default_rng(fan)
+    ring = rng.permutation(np.arange(1, fan + 2))
+    at = np.ascontiguousarray(np.c_[np.zeros(fan, np.int64), ring[:-1], ring[1:]].astype(np.int64))
+    m = rng.normal(size=(fan, 6)) * 10.0 ** rng.integers(-8, 8, size=(fan, 1))
+    n = fan + 2
+    indptr = np.zeros(n + 1, np.int64)
+    indices = np.empty(9 * fan, np.int64)
+    data = np.empty(9 * fan)
+    assert lsq._normal_csr(at, m, indptr, indices, data)
+    want = lsq._coo_normal(at, m, n)
+    nnz = int(indptr[n])
+    assert np.array_equal(indptr, want.indptr) and np.array_equal(indices[:nnz], want.indices)
+    assert np.array_equal(data[:nnz].view(np.int64), want.data.view(np.int64))
