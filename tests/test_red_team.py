@@ -720,6 +720,25 @@ def test_28_a_local_cluster_that_dies_leaves_no_library_warning():
     assert done.returncode == 130 and done.stderr.strip() == "", done.stderr
 
 
+def test_18_the_reported_7000_by_8000_zero_png_is_two_triangles(tmp_path):
+    # the red team's 109 KB PNG (618 s and 6.5 GB before): now about 15 s, most of it reading 56 M pixels
+    from PIL import Image
+
+    Image.fromarray(np.zeros((8000, 7000), np.uint16)).save(tmp_path / "zeros.png")
+    argv = ["triangulate", str(tmp_path / "zeros.png"), "-o", str(tmp_path / "o.stl"), "--precision", "0.1"]
+    assert main([*argv, "--json", str(tmp_path / "o.json"), "--quiet"]) == 0
+    stats = json.loads((tmp_path / "o.json").read_text())
+    assert stats["triangles"] == 2 and stats["points"] == 56_000_000 and stats["error"] == 0.0
+
+
+def test_21_the_reported_million_points_of_white_noise_are_refused_before_meshing(tmp_path, capsys):
+    np.save(tmp_path / "noise.npy", _white_noise(1_000_000))
+    argv = ["triangulate", str(tmp_path / "noise.npy"), "-o", str(tmp_path / "o.stl"), "--precision", "0.01"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "far below the noise" in err and "--below-noise" in err, err
+
+
 # hypothesis over the new options and the new readers' headers: exit 0, 1 or 2, never a traceback
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
