@@ -141,7 +141,7 @@ def regions(neighbours, member):
 
 def hinge_coo(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
     """The hinge rows as the COO of (d, a, b, c) entries per side, side 0 of every triangle first
-    (the NumPy form lsq.hinge_rows had before its kernel): (rows, cols, vals, shape) or None."""
+    (the NumPy form lsq_system.hinge_rows had before its kernel): (rows, cols, vals, shape) or None."""
     rows, cols, vals = [], [], []
     e = 0
     in_tris = np.zeros(len(live), bool)

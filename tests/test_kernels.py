@@ -8,7 +8,7 @@ import scanmesh
 from scanmesh.core import layout, predicates, tolerances
 from scanmesh.core.layout import FILTERED, FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
 from scanmesh.core.mesh import Mesh
-from scanmesh.stages import fit, lsq
+from scanmesh.stages import fit, lsq, lsq_system
 from scanmesh.stages.moves import base as moves
 from scanmesh.stages.moves import flip
 
@@ -408,7 +408,7 @@ def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():
     region, renum, n_loc = _region(mesh, live, 0.2, 0)
     for tris, renum_of, n in ((np.flatnonzero(live), None, None), (region, renum, n_loc)):  # whole, local
         args = (mesh.tv[:nt], mesh.tn[:nt], tris, live, mesh.vx[:nv], mesh.vy[:nv], renum_of, n)
-        got = lsq.hinge_rows(*args)
+        got = lsq_system.hinge_rows(*args)
         r, c, v, shape = naive.hinge_coo(*args)
         want = scipy.sparse.coo_matrix((v, (r, c)), shape=shape).tocsr()
         assert got.shape == want.shape
@@ -449,16 +449,16 @@ def test_the_local_system_is_scipys_to_the_bit():
         mat, rhs, tri = lsq._data_equations(mesh, tris, renum, n)
         m = np.zeros((len(tris), 6))
         lsq.local_normal_equations(mesh.arrays(), tris, m, np.zeros((len(tris), 3)))
-        want = lsq._coo_normal(renum[mesh.tv[tris].astype(np.int64)], m, n)
+        want = lsq_system.coo_normal(renum[mesh.tv[tris].astype(np.int64)], m, n)
         assert np.array_equal(mat.indptr, want.indptr) and np.array_equal(mat.indices, want.indices)
         assert np.array_equal(mat.data.view(np.int64), want.data.view(np.int64))
-        hinge = lsq.hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live, mesh.vx[:nv], mesh.vy[:nv], renum, n)
+        hinge = lsq_system.hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live, mesh.vx[:nv], mesh.vy[:nv], renum, n)
         dg = np.where(rng.random(n) < 0.9, 1e-12, 1.0)
         fixed = rng.random(n) < 0.3
         free, kept = np.flatnonzero(~fixed), np.flatnonzero(fixed)
         zk = rng.normal(size=len(kept))
-        got_m, got_r = lsq._system_of(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
-        want_m, want_r = lsq._scipy_system(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
+        got_m, got_r = lsq_system.free_system(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
+        want_m, want_r = lsq_system.scipy_free_system(mat, hinge, 2.5e-3, dg, rhs, free, kept, zk)
         assert np.array_equal(got_m.indptr, want_m.indptr) and np.array_equal(got_m.indices, want_m.indices)
         assert np.array_equal(got_m.data.view(np.int64), want_m.data.view(np.int64))
         assert np.array_equal(got_r.view(np.int64), want_r.view(np.int64))
@@ -476,8 +476,8 @@ def test_the_normal_matrix_replays_std_sort_on_long_rows(fan):
     indptr = np.zeros(n + 1, np.int64)
     indices = np.empty(9 * fan, np.int64)
     data = np.empty(9 * fan)
-    assert lsq._normal_csr(at, m, indptr, indices, data)
-    want = lsq._coo_normal(at, m, n)
+    assert lsq_system.normal_csr(at, m, indptr, indices, data)
+    want = lsq_system.coo_normal(at, m, n)
     nnz = int(indptr[n])
     assert np.array_equal(indptr, want.indptr) and np.array_equal(indices[:nnz], want.indices)
     assert np.array_equal(data[:nnz].view(np.int64), want.data.view(np.int64))

@@ -1,0 +1,494 @@
+"""The least-squares system's sparse matrices, made as SciPy makes them, value for value.
+
+``lsq`` solves the heights with SciPy (conjugate gradients, SuperLU); building its matrices with
+SciPy's sparse algebra (a COO turned CSR, the hinge product H'H, sums, slices) cost more than the
+solve. These kernels make the same CSR arrays directly: every index, and every value summed in
+the order SciPy's own C++ sums it (``std::sort``'s for a row's duplicates, ``csr_matmat``'s,
+``csr_binop_csr``'s, ``csr_matvec``'s), so the heights, and the reference meshes, keep their bits
+(tests/test_kernels.py compares them with SciPy's)."""
+
+import cython
+import numpy as np
+import scipy.sparse
+
+
+def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
+    """Sparse rows (E, V) of the hinge residuals of the sides of ``tris`` with a live triangle across.
+
+    For side a -> b of t = (a, b, c) with the live neighbour (b, a, d), the
+    residual is z_d minus the plane of t at d: zero for any plane, so a prior
+    on it bends the mesh as little as it can without biasing planar data.
+    Each side is taken once (from its lower-numbered triangle when both are in ``tris``).
+    ``cols_of``: a renumbering of the vertices (``ncols`` of them) for the columns.
+    The rows go side 0 of every triangle of ``tris`` first, then side 1, then side 2, each row's
+    entries by column: the matrix a COO of (d, a, b, c) entries would make, to the bit.
+    """
+    tris = np.asarray(tris, np.int64)
+    in_tris = np.zeros(len(live), np.uint8)
+    in_tris[tris] = 1
+    live8 = np.ascontiguousarray(live, np.uint8)
+    cols = np.arange(len(vx), dtype=np.int64) if cols_of is None else np.asarray(cols_of, np.int64)
+    most = 3 * len(tris)
+    indptr = np.zeros(most + 1, np.int64)
+    indices = np.empty(4 * most, np.int64)
+    data = np.empty(4 * most)
+    e = _hinge_fill(tv, tn, tris, live8, in_tris, vx, vy, cols, indptr, indices, data)
+    if e == 0:
+        return None
+    nnz = int(indptr[e])
+    shape = (e, len(vx) if ncols is None else ncols)
+    idx = np.int32 if max(nnz, shape[0], shape[1]) < 2**31 - 1 else np.int64
+    return scipy.sparse.csr_matrix((data[:nnz], indices[:nnz].astype(idx), indptr[: e + 1].astype(idx)), shape=shape)
+
+
+@cython.ccall
+def _hinge_fill(
+    tv: cython.int[:, ::1],
+    tn: cython.int[:, ::1],
+    tris: cython.longlong[::1],
+    live: cython.uchar[::1],
+    in_tris: cython.uchar[::1],
+    vx: cython.double[::1],
+    vy: cython.double[::1],
+    cols: cython.longlong[::1],
+    indptr: cython.longlong[::1],
+    indices: cython.longlong[::1],
+    data: cython.double[::1],
+) -> cython.Py_ssize_t:
+    """hinge_rows' CSR arrays; returns the number of rows."""
+    col = cython.declare(cython.longlong[4])
+    val = cython.declare(cython.double[4])
+    e: cython.Py_ssize_t = 0
+    nnz: cython.Py_ssize_t = 0
+    k: cython.int
+    j: cython.int
+    q: cython.int
+    r: cython.int
+    i: cython.Py_ssize_t
+    for k in range(3):
+        for i in range(tris.shape[0]):
+            t = tris[i]
+            n = tn[t, k]
+            if n < 0 or not live[n] or not (n > t or not in_tris[n]):
+                continue
+            a = tv[t, k]
+            b = tv[t, (k + 1) % 3]
+            c = tv[t, (k + 2) % 3]
+            d: cython.longlong = -1
+            for j in range(3):  # the neighbour's corner across a -> b (the last match, as numpy's)
+                if tv[n, j] == b and tv[n, (j + 1) % 3] == a:
+                    d = tv[n, (j + 2) % 3]
+            if d < 0:
+                d = vx.shape[0] - 1  # numpy's index -1
+            x0, y0, x1, y1, x2, y2 = vx[a], vy[a], vx[b], vy[b], vx[c], vy[c]
+            den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+            l1 = ((vx[d] - x0) * (y2 - y0) - (x2 - x0) * (vy[d] - y0)) / den
+            l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
+            col[0], col[1], col[2], col[3] = cols[d], cols[a], cols[b], cols[c]
+            val[0], val[1], val[2], val[3] = 1.0, -(1.0 - l1 - l2), -l1, -l2
+            for q in range(1, 4):  # by column, stably (as CSR's sort of four entries)
+                r = q
+                while r > 0 and col[r] < col[r - 1]:
+                    col[r], col[r - 1] = col[r - 1], col[r]
+                    val[r], val[r - 1] = val[r - 1], val[r]
+                    r -= 1
+            q = 0
+            while q < 4:  # repeated columns summed in order (none in a valid mesh)
+                x = val[q]
+                r = q + 1
+                while r < 4 and col[r] == col[q]:
+                    x += val[r]
+                    r += 1
+                indices[nnz] = col[q]
+                data[nnz] = x
+                nnz += 1
+                q = r
+            e += 1
+            indptr[e] = nnz
+    return e
+
+
+def coo_normal(at, m, n):
+    """The normal matrix as SciPy makes it from the COO of every triangle's nine entries."""
+    a, b = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2])
+    upper = a != b
+    rows = np.concatenate([at[:, a].ravel(), at[:, b[upper]].ravel()])
+    cols = np.concatenate([at[:, b].ravel(), at[:, a[upper]].ravel()])
+    data = np.concatenate([m.ravel(), m[:, upper].ravel()])
+    return scipy.sparse.coo_matrix((data, (rows, cols)), shape=(n, n)).tocsr()
+
+
+# coo_normal, to the bit, without its COO: SciPy's conversion puts each row's entries in input
+# order (the six upper entries of every triangle, then the three lower ones of every triangle),
+# sorts every row with libstdc++'s std::sort by column unless all rows are already sorted, and
+# sums each column's run left to right. std::sort is not stable: the order of a diagonal's terms,
+# and so its last bit, is its introsort's, replayed here step by step.
+
+
+@cython.ccall
+def normal_csr(
+    at: cython.longlong[:, ::1],
+    m: cython.double[:, ::1],
+    indptr: cython.longlong[::1],
+    indices: cython.longlong[::1],
+    data: cython.double[::1],
+) -> cython.bint:
+    """coo_normal's CSR arrays (indptr of n + 1 zeros in); False if a row would need a heap sort."""
+    ra = cython.declare(cython.int[9], [0, 0, 0, 1, 1, 2, 1, 2, 2])
+    cb = cython.declare(cython.int[9], [0, 1, 2, 1, 2, 2, 0, 0, 1])
+    mk = cython.declare(cython.int[9], [0, 1, 2, 3, 4, 5, 1, 2, 4])
+    nt: cython.Py_ssize_t = at.shape[0]
+    n: cython.Py_ssize_t = indptr.shape[0] - 1
+    j: cython.Py_ssize_t
+    q: cython.int
+    i: cython.Py_ssize_t
+    for j in range(nt):
+        for q in range(3):
+            indptr[at[j, q] + 1] += 3
+    for i in range(n):
+        indptr[i + 1] += indptr[i]
+    fill_ = np.asarray(indptr[:n]).copy()
+    fill: cython.longlong[::1] = fill_
+    for part in range(2):  # the six upper entries of every triangle, then the three lower ones
+        for j in range(nt):
+            for q in range(6 * part, 6 + 3 * part):
+                row = at[j, ra[q]]
+                dest = fill[row]
+                indices[dest] = at[j, cb[q]]
+                data[dest] = m[j, mk[q]]
+                fill[row] = dest + 1
+    is_sorted: cython.bint = True
+    for i in range(n):
+        for dest in range(indptr[i], indptr[i + 1] - 1):
+            if indices[dest] > indices[dest + 1]:
+                is_sorted = False
+                break
+        if not is_sorted:
+            break
+    if not is_sorted:
+        for i in range(n):
+            if not _std_sort(indices, data, indptr[i], indptr[i + 1]):
+                return False
+    nnz: cython.Py_ssize_t = 0
+    end: cython.Py_ssize_t = 0
+    for i in range(n):  # csr_sum_duplicates
+        jj: cython.Py_ssize_t = end
+        end = indptr[i + 1]
+        while jj < end:
+            col = indices[jj]
+            x: cython.double = data[jj]
+            jj += 1
+            while jj < end and indices[jj] == col:
+                x += data[jj]
+                jj += 1
+            indices[nnz] = col
+            data[nnz] = x
+            nnz += 1
+        indptr[i + 1] = nnz
+    return True
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _std_sort(
+    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t
+) -> cython.bint:
+    """libstdc++'s std::sort of (key, val) pairs in [lo, hi) by key: its introsort loop (median of
+    three, unguarded partition) then its final insertion sort; False where it would heap-sort."""
+    if hi - lo < 2:
+        return True
+    depth: cython.int = 0
+    w: cython.Py_ssize_t = hi - lo
+    while w > 1:  # 2 * floor(log2(n))
+        w >>= 1
+        depth += 1
+    if not _introsort_loop(key, val, lo, hi, 2 * depth):
+        return False
+    if hi - lo > 16:
+        _insertion_sort(key, val, lo, lo + 16)
+        for i in range(lo + 16, hi):
+            _linear_insert(key, val, i)
+    else:
+        _insertion_sort(key, val, lo, hi)
+    return True
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _introsort_loop(
+    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t, depth: cython.int
+) -> cython.bint:
+    while hi - lo > 16:
+        if depth == 0:
+            return False
+        depth -= 1
+        # __unguarded_partition_pivot: the median of (lo + 1, mid, hi - 1) moved to lo
+        a: cython.Py_ssize_t = lo + 1
+        b: cython.Py_ssize_t = lo + (hi - lo) // 2
+        c: cython.Py_ssize_t = hi - 1
+        if key[a] < key[b]:
+            if key[b] < key[c]:
+                _swap(key, val, lo, b)
+            elif key[a] < key[c]:
+                _swap(key, val, lo, c)
+            else:
+                _swap(key, val, lo, a)
+        elif key[a] < key[c]:
+            _swap(key, val, lo, a)
+        elif key[b] < key[c]:
+            _swap(key, val, lo, c)
+        else:
+            _swap(key, val, lo, b)
+        first: cython.Py_ssize_t = lo + 1
+        last: cython.Py_ssize_t = hi
+        while True:  # __unguarded_partition around key[lo]
+            while key[first] < key[lo]:
+                first += 1
+            last -= 1
+            while key[lo] < key[last]:
+                last -= 1
+            if not (first < last):
+                break
+            _swap(key, val, first, last)
+            first += 1
+        if not _introsort_loop(key, val, first, hi, depth):
+            return False
+        hi = first
+    return True
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _swap(
+    key: cython.longlong[::1], val: cython.double[::1], i: cython.Py_ssize_t, j: cython.Py_ssize_t
+) -> cython.void:
+    key[i], key[j] = key[j], key[i]
+    val[i], val[j] = val[j], val[i]
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _insertion_sort(
+    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t
+) -> cython.void:
+    i: cython.Py_ssize_t
+    for i in range(lo + 1, hi):
+        if key[i] < key[lo]:  # to the front: everything before moves one up
+            k = key[i]
+            v = val[i]
+            j: cython.Py_ssize_t = i
+            while j > lo:
+                key[j] = key[j - 1]
+                val[j] = val[j - 1]
+                j -= 1
+            key[lo] = k
+            val[lo] = v
+        else:
+            _linear_insert(key, val, i)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _linear_insert(key: cython.longlong[::1], val: cython.double[::1], i: cython.Py_ssize_t) -> cython.void:
+    k = key[i]
+    v = val[i]
+    j: cython.Py_ssize_t = i
+    while k < key[j - 1]:
+        key[j] = key[j - 1]
+        val[j] = val[j - 1]
+        j -= 1
+    key[j] = k
+    val[j] = v
+
+
+def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
+    """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra."""
+    if hinge is not None:
+        mat = mat + eps * (hinge.T @ hinge)
+    mat = (mat + scipy.sparse.diags(dg)).tocsr()
+    sub = mat[free]
+    return sub[:, free].tocsr(), rhs[free] - sub[:, kept] @ zk
+
+
+def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
+    """scipy_free_system's matrix and right side from ``_free_rows``, value for value."""
+    n = mat.shape[0]
+    slot = np.empty(n, np.int64)
+    slot[free] = np.arange(len(free))
+    slot[kept] = -1 - np.arange(len(kept))
+    if hinge is None:
+        hp, hj, hx = np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    else:
+        hp, hj, hx = hinge.indptr.astype(np.int64), hinge.indices.astype(np.int64), hinge.data
+    most = len(mat.data) + 16 * (len(hp) - 1) + n  # a hinge row's four entries reach 16 products
+    ap = np.zeros(len(free) + 1, np.int64)
+    aj = np.empty(most, np.int64)
+    ax = np.empty(most)
+    rhs_free = np.empty(len(free))
+    nnz = _free_rows(
+        mat.indptr.astype(np.int64),
+        mat.indices.astype(np.int64),
+        mat.data,
+        hp,
+        hj,
+        hx,
+        n,
+        eps,
+        dg,
+        free.astype(np.int64),
+        slot,
+        np.ascontiguousarray(zk),
+        rhs,
+        ap,
+        aj,
+        ax,
+        rhs_free,
+    )
+    if nnz < 0:  # more entries than the room guessed: SciPy's way
+        return scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk)
+    idx = np.int32 if max(nnz, n) < 2**31 - 1 else np.int64
+    shape = (len(free), len(free))
+    return scipy.sparse.csr_matrix((ax[:nnz], aj[:nnz].astype(idx), ap.astype(idx)), shape=shape), rhs_free
+
+
+@cython.ccall
+def _free_rows(
+    dp: cython.longlong[::1],
+    dj: cython.longlong[::1],
+    dx: cython.double[::1],
+    hp: cython.longlong[::1],
+    hj: cython.longlong[::1],
+    hx: cython.double[::1],
+    n: cython.Py_ssize_t,
+    eps: cython.double,
+    dg: cython.double[::1],
+    free: cython.longlong[::1],
+    slot: cython.longlong[::1],
+    zk: cython.double[::1],
+    rhs: cython.double[::1],
+    ap: cython.longlong[::1],
+    aj: cython.longlong[::1],
+    ax: cython.double[::1],
+    rhs_free: cython.double[::1],
+) -> cython.Py_ssize_t:
+    """The free rows of D + eps H'H + diag(dg) (D: the data's canonical CSR, H: the hinge rows),
+    their free columns as CSR (ap, aj, ax) and rhs - (their kept columns) zk; returns the entries
+    made (-1: more than aj holds). Each value as SciPy's chain makes it: H'H's entry summed from
+    0 over the hinges in increasing order (csr_matmat), the three matrices added entry by entry
+    with exact zeros dropped (csr_binop_csr), the kept part summed from 0 in column order
+    (csr_matvec)."""
+    ne: cython.Py_ssize_t = hp.shape[0] - 1
+    tp_ = np.zeros(n + 1, np.int64)  # H transposed: each vertex's hinges, in increasing order
+    tp: cython.longlong[::1] = tp_
+    e: cython.Py_ssize_t
+    jj: cython.Py_ssize_t
+    kk: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    for jj in range(hj.shape[0]):
+        tp[hj[jj] + 1] += 1
+    for i in range(n):
+        tp[i + 1] += tp[i]
+    ti_ = np.empty(hj.shape[0], np.int64)
+    tx_ = np.empty(hj.shape[0])
+    at_ = tp_[:n].copy()
+    ti: cython.longlong[::1] = ti_
+    tx: cython.double[::1] = tx_
+    at: cython.longlong[::1] = at_
+    for e in range(ne):
+        for jj in range(hp[e], hp[e + 1]):
+            i = hj[jj]
+            ti[at[i]] = e
+            tx[at[i]] = hx[jj]
+            at[i] += 1
+    sums_ = np.zeros(n)
+    nxt_ = np.full(n, -1, np.int64)
+    sums: cython.double[::1] = sums_
+    nxt: cython.longlong[::1] = nxt_
+    row_k_ = np.empty(n, np.int64)  # the hinge product's row, then the merged row
+    row_v_ = np.empty(n)
+    row_k: cython.longlong[::1] = row_k_
+    row_v: cython.double[::1] = row_v_
+    out: cython.Py_ssize_t = 0
+    f: cython.Py_ssize_t
+    for f in range(free.shape[0]):
+        i = free[f]
+        head: cython.longlong = -2
+        length: cython.Py_ssize_t = 0
+        for jj in range(tp[i], tp[i + 1]):  # csr_matmat's row i of H'H
+            e = ti[jj]
+            v = tx[jj]
+            for kk in range(hp[e], hp[e + 1]):
+                k = hj[kk]
+                sums[k] += v * hx[kk]
+                if nxt[k] == -1:
+                    nxt[k] = head
+                    head = k
+                    length += 1
+        m: cython.Py_ssize_t = 0
+        for _ in range(length):
+            if sums[head] != 0.0:
+                row_k[m] = head
+                row_v[m] = sums[head] * eps
+                m += 1
+            k = head
+            head = nxt[k]
+            nxt[k] = -1
+            sums[k] = 0.0
+        for jj in range(1, m):  # by column (distinct)
+            kk = jj
+            while kk > 0 and row_k[kk] < row_k[kk - 1]:
+                row_k[kk], row_k[kk - 1] = row_k[kk - 1], row_k[kk]
+                row_v[kk], row_v[kk - 1] = row_v[kk - 1], row_v[kk]
+                kk -= 1
+        # D + eps H'H, then + diag(dg), each merge dropping exact zeros; the free part out
+        a_pos: cython.Py_ssize_t = dp[i]
+        b_pos: cython.Py_ssize_t = 0
+        diag_left: cython.bint = True
+        kept_sum: cython.double = 0.0
+        while True:
+            ka = dj[a_pos] if a_pos < dp[i + 1] else n
+            kb = row_k[b_pos] if b_pos < m else n
+            k = min(ka, kb)
+            if diag_left and i < k:
+                k = i
+            if k >= n:
+                break
+            s_has: cython.bint = True
+            if ka == k and kb == k:
+                sv = dx[a_pos] + row_v[b_pos]
+                a_pos += 1
+                b_pos += 1
+            elif ka == k:
+                sv = dx[a_pos] + 0.0
+                a_pos += 1
+            elif kb == k:
+                sv = 0.0 + row_v[b_pos]
+                b_pos += 1
+            else:  # the diagonal, absent from both
+                s_has = False
+                sv = 0.0
+            s_has = s_has and sv != 0.0
+            if k == i:
+                diag_left = False
+                sv = (sv + dg[i]) if s_has else (0.0 + dg[i])
+            else:
+                sv = sv + 0.0
+            if sv == 0.0 or (k != i and not s_has):
+                continue
+            c = slot[k]
+            if c >= 0:
+                if out >= aj.shape[0]:
+                    return -1
+                aj[out] = c
+                ax[out] = sv
+                out += 1
+            else:
+                kept_sum += sv * zk[-1 - c]
+        rhs_free[f] = rhs[i] - kept_sum
+        ap[f + 1] = out
+    return out
