@@ -23,7 +23,6 @@ from . import stats
 from .core.mesh import Mesh
 from .core.tolerances import (
     CLOSE_MIN_SPACINGS,
-    MIN_HOLE_SPACINGS,
     NOISE_MAX_PATCHES,
     NOISE_MIN_POINTS,
     NOISE_PATCH_POINTS,
@@ -41,7 +40,7 @@ from .stages.fit import Heights, regular_heights
 from .stages.grid import initial_mesh
 from .stages.pins import Named, NamedReport, holding_named, measure_named
 from .stages.quality import filter_boundary
-from .survey import Survey, bucket_cells, default_cells, robust_relief, same_xy_radius, survey
+from .survey import Survey, bucket_cells, default_cells, min_hole_width, robust_relief, same_xy_radius, survey
 
 
 @dataclass
@@ -96,7 +95,7 @@ def cells_stage(s):
 def grid_stage(s):
     """The regular grid (3.3), every point assigned to its triangle, and the kernels' parameters."""
     sv = s.survey
-    s.min_hole = MIN_HOLE_SPACINGS * sv.spacing if s.o.min_hole is None else float(s.o.min_hole)
+    s.min_hole = min_hole_width(s.o, sv.spacing)
     # an empty corner whose nearest point is under half a min-hole cannot hold a hole that opens: no cut
     min_close = max(CLOSE_MIN_SPACINGS * sv.spacing, 0.5 * s.min_hole)
     s.mesh = initial_mesh(s.cloud, sv.frame, sv.gx, sv.gy)

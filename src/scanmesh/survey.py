@@ -249,6 +249,11 @@ def plane_max_residual(cloud, centre, limit):
     return worst
 
 
+def min_hole_width(o, spacing):
+    """The narrowest enclosed empty region that opens as a hole: ``--min-hole``, or MIN_HOLE_SPACINGS spacings."""
+    return MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole)
+
+
 def planar_start(cloud, fr, o, meth, nsx, nsy, spacing):
     """Ours starts from one rectangle (two triangles) when one plane holds every point within half
     the precision and the points leave no empty place a hole or a notch could open in: every
@@ -261,7 +266,7 @@ def planar_start(cloud, fr, o, meth, nsx, nsy, spacing):
     limit = PLANAR_START_REL * o.precision
     if plane_max_residual(cloud, fr.centre, limit) > limit:
         return False
-    side = 0.5 * (MIN_HOLE_SPACINGS * spacing if o.min_hole is None else float(o.min_hole))
+    side = 0.5 * min_hole_width(o, spacing)
     mx, my = (max(1, math.ceil(float(e) / side)) for e in fr.extent[:2])
     if mx * my > PLANAR_MAX_SQUARES_PER_POINT * len(cloud):  # finer than the points: there are empty squares
         return False

@@ -13,7 +13,7 @@ import scipy.sparse.linalg
 from cython.parallel import prange
 
 from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_OPTIONS, LU_ORDER
-from .lsq_system import coo_normal, free_system, hinge_rows, normal_csr
+from .lsq_system import coo_normal, csr, free_system, hinge_rows, normal_csr
 
 if cython.compiled:
     from cython.cimports.scanmesh.core.layout import C_NT, FILTERED
@@ -194,8 +194,7 @@ def _data_equations(mesh, tris, rows_of=None, n=None):
     data = np.empty(9 * len(tris))
     if normal_csr(at, m, indptr, indices, data):
         nnz = int(indptr[n])
-        idx = np.int32 if max(nnz, n) < 2**31 - 1 else np.int64
-        mat = scipy.sparse.csr_matrix((data[:nnz], indices[:nnz].astype(idx), indptr.astype(idx)), shape=(n, n))
+        mat = csr(data[:nnz], indices[:nnz], indptr, (n, n))
     else:  # a row std::sort would heap-sort (never seen): SciPy's own conversion, whatever its order
         mat = coo_normal(at, m, n)
     rhs = np.bincount(at.ravel(), weights=r.ravel(), minlength=n)

@@ -12,6 +12,12 @@ import numpy as np
 import scipy.sparse
 
 
+def csr(data, indices, indptr, shape):
+    """A SciPy CSR matrix of these arrays, its indices 32-bit where they fit (as SciPy picks them)."""
+    idx = np.int32 if max(len(data), *shape) < 2**31 - 1 else np.int64
+    return scipy.sparse.csr_matrix((data, indices.astype(idx), indptr.astype(idx)), shape=shape)
+
+
 def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
     """Sparse rows (E, V) of the hinge residuals of the sides of ``tris`` with a live triangle across.
 
@@ -36,9 +42,7 @@ def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
     if e == 0:
         return None
     nnz = int(indptr[e])
-    shape = (e, len(vx) if ncols is None else ncols)
-    idx = np.int32 if max(nnz, shape[0], shape[1]) < 2**31 - 1 else np.int64
-    return scipy.sparse.csr_matrix((data[:nnz], indices[:nnz].astype(idx), indptr[: e + 1].astype(idx)), shape=shape)
+    return csr(data[:nnz], indices[:nnz], indptr[: e + 1], (e, len(vx) if ncols is None else ncols))
 
 
 @cython.ccall
@@ -56,14 +60,10 @@ def _hinge_fill(
     data: cython.double[::1],
 ) -> cython.Py_ssize_t:
     """hinge_rows' CSR arrays; returns the number of rows."""
-    col = cython.declare(cython.longlong[4])
-    val = cython.declare(cython.double[4])
     e: cython.Py_ssize_t = 0
     nnz: cython.Py_ssize_t = 0
     k: cython.int
     j: cython.int
-    q: cython.int
-    r: cython.int
     i: cython.Py_ssize_t
     for k in range(3):
         for i in range(tris.shape[0]):
@@ -84,25 +84,10 @@ def _hinge_fill(
             den = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
             l1 = ((vx[d] - x0) * (y2 - y0) - (x2 - x0) * (vy[d] - y0)) / den
             l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
-            col[0], col[1], col[2], col[3] = cols[d], cols[a], cols[b], cols[c]
-            val[0], val[1], val[2], val[3] = 1.0, -(1.0 - l1 - l2), -l1, -l2
-            for q in range(1, 4):  # by column, stably (as CSR's sort of four entries)
-                r = q
-                while r > 0 and col[r] < col[r - 1]:
-                    col[r], col[r - 1] = col[r - 1], col[r]
-                    val[r], val[r - 1] = val[r - 1], val[r]
-                    r -= 1
-            q = 0
-            while q < 4:  # repeated columns summed in order (none in a valid mesh)
-                x = val[q]
-                r = q + 1
-                while r < 4 and col[r] == col[q]:
-                    x += val[r]
-                    r += 1
-                indices[nnz] = col[q]
-                data[nnz] = x
-                nnz += 1
-                q = r
+            indices[nnz], indices[nnz + 1], indices[nnz + 2], indices[nnz + 3] = cols[d], cols[a], cols[b], cols[c]
+            data[nnz], data[nnz + 1], data[nnz + 2], data[nnz + 3] = 1.0, -(1.0 - l1 - l2), -l1, -l2
+            _insertion_sort(indices, data, nnz, nnz + 4)  # by column, stably, as CSR sorts four entries
+            nnz = _sum_runs(indices, data, nnz, nnz + 4, nnz)  # a repeated column summed (none in a valid mesh)
             e += 1
             indptr[e] = nnz
     return e
@@ -172,20 +157,37 @@ def normal_csr(
     nnz: cython.Py_ssize_t = 0
     end: cython.Py_ssize_t = 0
     for i in range(n):  # csr_sum_duplicates
-        jj: cython.Py_ssize_t = end
+        start: cython.Py_ssize_t = end
         end = indptr[i + 1]
-        while jj < end:
-            col = indices[jj]
-            x: cython.double = data[jj]
-            jj += 1
-            while jj < end and indices[jj] == col:
-                x += data[jj]
-                jj += 1
-            indices[nnz] = col
-            data[nnz] = x
-            nnz += 1
+        nnz = _sum_runs(indices, data, start, end, nnz)
         indptr[i + 1] = nnz
     return True
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _sum_runs(
+    key: cython.longlong[::1],
+    val: cython.double[::1],
+    lo: cython.Py_ssize_t,
+    hi: cython.Py_ssize_t,
+    out: cython.Py_ssize_t,
+) -> cython.Py_ssize_t:
+    """The sorted pairs [lo, hi) with each run of one key summed left to right, written from ``out``
+    (at most lo: in place); returns where they end."""
+    jj: cython.Py_ssize_t = lo
+    while jj < hi:
+        k = key[jj]
+        x: cython.double = val[jj]
+        jj += 1
+        while jj < hi and key[jj] == k:
+            x += val[jj]
+            jj += 1
+        key[out] = k
+        val[out] = x
+        out += 1
+    return out
 
 
 @cython.cfunc
@@ -351,9 +353,7 @@ def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
     )
     if nnz < 0:  # more entries than the room guessed: SciPy's way
         return scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk)
-    idx = np.int32 if max(nnz, n) < 2**31 - 1 else np.int64
-    shape = (len(free), len(free))
-    return scipy.sparse.csr_matrix((ax[:nnz], aj[:nnz].astype(idx), ap.astype(idx)), shape=shape), rhs_free
+    return csr(ax[:nnz], aj[:nnz], ap, (len(free), len(free))), rhs_free
 
 
 @cython.ccall
@@ -439,12 +439,7 @@ def _free_rows(
             head = nxt[k]
             nxt[k] = -1
             sums[k] = 0.0
-        for jj in range(1, m):  # by column (distinct)
-            kk = jj
-            while kk > 0 and row_k[kk] < row_k[kk - 1]:
-                row_k[kk], row_k[kk - 1] = row_k[kk - 1], row_k[kk]
-                row_v[kk], row_v[kk - 1] = row_v[kk - 1], row_v[kk]
-                kk -= 1
+        _insertion_sort(row_k, row_v, 0, m)  # by column (distinct)
         # D + eps H'H, then + diag(dg), each merge dropping exact zeros; the free part out
         a_pos: cython.Py_ssize_t = dp[i]
         b_pos: cython.Py_ssize_t = 0
@@ -458,27 +453,24 @@ def _free_rows(
                 k = i
             if k >= n:
                 break
-            s_has: cython.bint = True
+            # an entry in one matrix only is x + 0 = x; a sum that is exactly zero (+-0) is dropped by
+            # the first merge, and the diagonal's 0 + dg equals it + dg
             if ka == k and kb == k:
                 sv = dx[a_pos] + row_v[b_pos]
                 a_pos += 1
                 b_pos += 1
             elif ka == k:
-                sv = dx[a_pos] + 0.0
+                sv = dx[a_pos]
                 a_pos += 1
             elif kb == k:
-                sv = 0.0 + row_v[b_pos]
+                sv = row_v[b_pos]
                 b_pos += 1
             else:  # the diagonal, absent from both
-                s_has = False
                 sv = 0.0
-            s_has = s_has and sv != 0.0
             if k == i:
                 diag_left = False
-                sv = (sv + dg[i]) if s_has else (0.0 + dg[i])
-            else:
-                sv = sv + 0.0
-            if sv == 0.0 or (k != i and not s_has):
+                sv = sv + dg[i]
+            if sv == 0.0:
                 continue
             c = slot[k]
             if c >= 0:

@@ -476,7 +476,7 @@ def _per_thread(*shape_dtype):
     return [np.empty((cores(), n), dt) for n, dt in shape_dtype]
 
 
-def think_ahead(M, vz, prm, vt, order, marks, u, off, owner, lower=None, stamp=None):
+def think_ahead(M, vz, prm, vt, order, marks, u, off, owner, lower, stamp):
     """_best_candidate for each marked interior vertex of ``order``, on the cores, against the mesh as
     it is: u[j] the answer for order[j] (NOT_AHEAD: left to the pass), its points' new triangles in
     owner[off[j]:]. Only reads the mesh (the scratch is per thread), so the answers do not depend
@@ -484,8 +484,6 @@ def think_ahead(M, vz, prm, vt, order, marks, u, off, owner, lower=None, stamp=N
     ``lower``: collapse_bounds of ``order`` at the pass's start, ``stamp`` the pass's vertex stamps:
     a vertex whose bound passes the precision everywhere and whose star no collapse has touched
     since gets no collapse (-1) without its scan (_best's own first step, which would find the same)."""
-    if lower is None:
-        lower, stamp = np.zeros(len(order)), np.full(1, -1, np.int64)
     _think_ahead(
         M,
         vz,
@@ -496,9 +494,8 @@ def think_ahead(M, vz, prm, vt, order, marks, u, off, owner, lower=None, stamp=N
         u,
         off,
         owner,
-        np.ascontiguousarray(lower, np.float64),
+        lower,
         stamp,
-        len(stamp) == len(vt),
         COARSEN_MAX_POINTS,
         *_per_thread((COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.int64), (COARSEN_MAX_STAR, np.float64)),
     )
@@ -517,7 +514,6 @@ def _think_ahead(
     owner: cython.schar[::1],
     lower: cython.double[::1],
     stamp: cython.longlong[::1],
-    use_lower: cython.bint,
     max_points: cython.Py_ssize_t,
     star: cython.longlong[:, ::1],
     cand: cython.longlong[:, ::1],
@@ -530,7 +526,7 @@ def _think_ahead(
     for j in prange(n, nogil=True, schedule="dynamic"):
         u[j] = NOT_AHEAD
         total[j] = _star_total(M, vt, order[j], marks, star[threadid()], max_points)
-        if use_lower and total[j] > 0 and lower[j] == INFINITY and stamp[order[j]] < 0:
+        if total[j] > 0 and lower[j] == INFINITY and stamp[order[j]] < 0:
             u[j] = -1  # every candidate's bound passes the precision, on the star collapse_bounds saw
             total[j] = 0
     s: cython.Py_ssize_t = 0
