@@ -481,3 +481,37 @@ def test_the_normal_matrix_replays_std_sort_on_long_rows(fan):
     nnz = int(indptr[n])
     assert np.array_equal(indptr, want.indptr) and np.array_equal(indices[:nnz], want.indices)
     assert np.array_equal(data[:nnz].view(np.int64), want.data.view(np.int64))
+
+
+def _clouds():
+    rng = np.random.default_rng(5)
+    grid = np.stack(np.meshgrid(np.arange(120.0), np.arange(80.0)), -1).reshape(-1, 2) * 30 + 1e5
+    clumps = np.vstack([rng.normal(0, 0.01, (3000, 2)), rng.normal(50, 1, (200, 2))])
+    t = np.linspace(0, 1, 2000)
+    return {
+        "random": rng.uniform(0, 100, (20000, 2)),
+        "raster (ties)": grid,
+        "a line": np.column_stack([t, 2 * t]),
+        "clumps far apart": clumps,
+        "piled on one XY": np.repeat(rng.uniform(0, 1, (30, 2)), 40, axis=0),
+        "one place": np.zeros((20, 2)),
+    }
+
+
+@pytest.mark.parametrize("name", list(_clouds()))
+def test_nearest_gives_the_k_d_trees_distances_to_the_bit(name):
+    from scipy.spatial import cKDTree
+
+    from scanmesh.stages.near import nearest
+
+    pts = _clouds()[name]
+    rng = np.random.default_rng(6)
+    q = np.vstack([pts[rng.choice(len(pts), min(500, len(pts)), replace=False)], pts[:3] + 1e3])
+    dist, nbr = nearest(pts[:, 0], pts[:, 1], q[:, 0], q[:, 1], 13)
+    ref_d, ref_i = cKDTree(pts).query(q, k=13)
+    assert np.array_equal(dist, ref_d)  # the same distances, nearest first
+    # each index is a point at its distance (ties may come in another order, as the tree's own)
+    assert np.array_equal(np.sqrt(((pts[nbr] - q[:, None, :]) ** 2).sum(axis=2)), dist)
+    assert all(len(set(row)) == 13 for row in nbr)
+    if name == "random":  # no ties: the same points in the same order
+        assert np.array_equal(nbr, ref_i)

@@ -29,6 +29,7 @@ KERNELS = (
     "stages/optimise/heights",
     "core/threads",
     "stages/cells",
+    "stages/near",
     "stages/grid",
     "io/text_parse",
     "io/las",

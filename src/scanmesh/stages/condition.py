@@ -177,16 +177,14 @@ def name_points(cand, cand_index, local, local_index, precision, r_same_xy, r_pi
     (closer than any two vertices may be, so one vertex serves them all),
     its own z when it is alone there.
     """
-    from scipy.spatial import cKDTree
+    from .near import nearest
 
     kind = np.zeros(len(cand), np.int8)
     pin_z = cand[:, 2].copy()
     if len(cand) == 0 or len(local) < 2:
         return kind, pin_z
     kk = min(k + 1, len(local))
-    dist, nbr = cKDTree(local[:, :2]).query(cand[:, :2], k=kk)
-    nbr = nbr.reshape(len(cand), kk)
-    dist = dist.reshape(len(cand), kk)
+    dist, nbr = nearest(local[:, 0], local[:, 1], cand[:, 0], cand[:, 1], kk)
     other = local_index[nbr] != cand_index[:, None]
     dz = np.abs(local[nbr, 2] - cand[:, 2:3])
     same = other & (dist <= r_same_xy)
