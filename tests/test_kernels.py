@@ -515,3 +515,22 @@ def test_nearest_gives_the_k_d_trees_distances_to_the_bit(name):
     assert all(len(set(row)) == 13 for row in nbr)
     if name == "random":  # no ties: the same points in the same order
         assert np.array_equal(nbr, ref_i)
+
+
+def test_each_rounds_guess_looks_only_where_the_new_vertices_are(monkeypatch):
+    """refine's start heights from the triangles around what changed are those of the whole mesh."""
+    from scanmesh.stages import refine
+    from scanmesh.tools.samples import sample
+
+    rounds = []
+
+    def both(mesh, vz, tris):
+        local = lsq.extend_heights(mesh, vz, tris)
+        whole = lsq.extend_heights(mesh, vz)
+        rounds.append((len(tris), mesh.nt, np.array_equal(local, whole)))
+        return local
+
+    monkeypatch.setattr(refine, "extend_heights", both)
+    scanmesh.triangulate(sample("mask", 30000, seed=3), precision=0.05)
+    assert len(rounds) > 5 and all(same for _, _, same in rounds)
+    assert any(n < nt for n, nt, _ in rounds)  # some rounds looked at part of the mesh

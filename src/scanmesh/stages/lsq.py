@@ -16,11 +16,11 @@ from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_
 from .lsq_system import coo_normal, csr, free_system, hinge_rows, normal_csr
 
 if cython.compiled:
-    from cython.cimports.scanmesh.core.layout import C_NT, FILTERED
+    from cython.cimports.scanmesh.core.layout import FILTERED
     from cython.cimports.scanmesh.core.predicates import snap
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
-    from ..core.layout import C_NT, FILTERED
+    from ..core.layout import FILTERED
     from ..core.predicates import snap
     from ..core.views import MeshArrays
 
@@ -259,19 +259,22 @@ def _with_prior(mesh, mat, tri, tris, live_mask, eps):
 
 
 @cython.ccall
-def _extend(M: MeshArrays, z: cython.double[::1], known: cython.uchar[::1]) -> cython.void:
-    """Fill the unknown heights of z from the mean of the known vertices of their triangles, twice."""
+def _extend(M: MeshArrays, z: cython.double[::1], known: cython.uchar[::1], tris: cython.longlong[::1]) -> cython.void:
+    """Fill the unknown heights of z from the mean of the known vertices of their triangles, twice.
+    Only the triangles ``tris`` (increasing) are looked at: they must hold every unknown vertex's
+    triangles, and the sums run in the same order as over the whole mesh."""
     tv, tflag = M.tv, M.tflag
-    nt: cython.Py_ssize_t = M.ctr[C_NT]
     acc: cython.double[::1] = np.zeros(z.shape[0])
     cnt: cython.double[::1] = np.zeros(z.shape[0])
+    q: cython.Py_ssize_t
     t: cython.Py_ssize_t
     j: cython.int
     v: cython.Py_ssize_t
     for _ in range(2):
         acc[:] = 0.0
         cnt[:] = 0.0
-        for t in range(nt):
+        for q in range(tris.shape[0]):
+            t = tris[q]
             if tflag[t] & FILTERED:
                 continue
             s: float = 0.0
@@ -296,12 +299,13 @@ def _extend(M: MeshArrays, z: cython.double[::1], known: cython.uchar[::1]) -> c
                 known[v] = True
 
 
-def extend_heights(mesh, vz):
+def extend_heights(mesh, vz, tris=None):
     """A guess of every vertex height from ``vz`` of the vertices that existed then.
 
     New vertices take their pin, or the mean of their known neighbours' heights
     (twice over, for vertices two steps from a known one): the start of the
-    next least-squares solve.
+    next least-squares solve. ``tris``: the live triangles (increasing) that hold
+    every new vertex (refine's round: those touching what changed), else all.
     """
     nv = mesh.nv
     z = np.zeros(nv)
@@ -313,5 +317,6 @@ def extend_heights(mesh, vz):
     z[pinned] = mesh.vpin[:nv][pinned]
     known |= pinned
     if not known.all():
-        _extend(mesh.arrays(), z, known)
+        tris = np.arange(mesh.nt, dtype=np.int64) if tris is None else np.ascontiguousarray(tris, np.int64)
+        _extend(mesh.arrays(), z, known, tris)
     return z

@@ -226,11 +226,15 @@ def pin_or_name(mesh, S, prm, tris, vz, named, r_same_xy, relief):
     around = local_triangles(mesh, tris)
     near = points_of(mesh, around)
     cand = np.column_stack([mesh.px[idx], mesh.py[idx], mesh.pz[idx]])
-    local = np.column_stack([mesh.px[near], mesh.py[near], mesh.pz[near]])
     # the pinned vertices around stand for the points they were pinned at (indices -1 - v: no point's)
-    pv = np.unique(mesh.tv[around].ravel())
+    seen = np.zeros(mesh.nv, bool)
+    seen[mesh.tv[around].ravel()] = True
+    pv = np.flatnonzero(seen)
     pv = pv[~np.isnan(mesh.vpin[pv])]
-    local = np.vstack([local, np.column_stack([mesh.vx[pv], mesh.vy[pv], mesh.vpin[pv]])])
+    local = np.empty((len(near) + len(pv), 3))
+    for c, (points, vertices) in enumerate(((mesh.px, mesh.vx), (mesh.py, mesh.vy), (mesh.pz, mesh.vpin))):
+        local[: len(near), c] = points[near]
+        local[len(near) :, c] = vertices[pv]
     near = np.concatenate([near, -1 - pv])
     r_pin = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)  # insert_point's own resolution
     # float32 resolves a written coordinate to its own magnitude: a stray point far away coarsens only itself

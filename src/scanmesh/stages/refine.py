@@ -126,7 +126,7 @@ def reunify(mesh, zshift, method, h):
     """
     nt = mesh.nt
     free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS)
-    guess = None if h is None else extend_heights(mesh, h.vz)
+    guess = None if h is None else extend_heights(mesh, h.vz, touch)  # new vertices lie in touch
     if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
         return unify(mesh, zshift, method.rules, method.max_leverage, guess)
     # the touching triangles' vertices outside the rings stay as they are
