@@ -215,15 +215,10 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
     nt, nv = mesh.nt, mesh.nv
     eps = mesh.lsq_eps
     tv, tn = mesh.tv[:nt], mesh.tn[:nt]
-    used = np.zeros(nv, bool)
-    used[tv[tris].ravel()] = True
-    sides = tn[tris].ravel()
-    sides = sides[sides >= 0]
-    used[tv[sides].ravel()] = True  # the hinges reach the far corner of each neighbour
-    loc = np.flatnonzero(used)
-    n = len(loc)
     renum = np.zeros(nv, np.int64)
-    renum[loc] = np.arange(n)
+    loc = np.empty(nv, np.int64)
+    n = _region(mesh.arrays(), tris, renum, loc)
+    loc = loc[:n]
     mat, rhs, tri = _data_equations(mesh, tris, renum, n)
     hinge = hinge_rows(tv, tn, tris, live_mask, mesh.vx[:nv], mesh.vy[:nv], renum, n)
     in_mesh = np.zeros(n, bool)
@@ -242,6 +237,33 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
     snap_all(z, zshift)
     z[held[:nv]] = guess[:nv][held[:nv]]
     return z
+
+
+@cython.ccall
+def _region(
+    M: MeshArrays, tris: cython.longlong[::1], renum: cython.longlong[::1], loc: cython.longlong[::1]
+) -> cython.Py_ssize_t:
+    """The vertices of ``tris`` and of their neighbours (the hinges reach each neighbour's far
+    corner), in increasing order: loc[:n] (returns n), and renum[v] each one's place there."""
+    j: cython.Py_ssize_t
+    k: cython.int
+    c: cython.int
+    s: cython.Py_ssize_t
+    v: cython.Py_ssize_t
+    for j in range(tris.shape[0]):  # renum as the marks first
+        for k in range(3):
+            renum[M.tv[tris[j], k]] = 1
+            s = M.tn[tris[j], k]
+            if s >= 0:
+                for c in range(3):
+                    renum[M.tv[s, c]] = 1
+    n: cython.Py_ssize_t = 0
+    for v in range(renum.shape[0]):
+        if renum[v]:
+            renum[v] = n
+            loc[n] = v
+            n += 1
+    return n
 
 
 def _with_prior(mesh, mat, tri, tris, live_mask, eps):
