@@ -534,3 +534,24 @@ def test_each_rounds_guess_looks_only_where_the_new_vertices_are(monkeypatch):
     scanmesh.triangulate(sample("mask", 30000, seed=3), precision=0.05)
     assert len(rounds) > 5 and all(same for _, _, same in rounds)
     assert any(n < nt for n, nt, _ in rounds)  # some rounds looked at part of the mesh
+
+
+def test_the_local_solves_region_is_its_triangles_and_their_neighbours_vertices(monkeypatch):
+    """lsq._region (one kernel pass) against the same vertices found with NumPy, each round."""
+    from scanmesh.tools.samples import sample
+
+    solve = lsq._local_heights
+    checked = []
+
+    def compare(mesh, zshift, tris, held, guess, live_mask):
+        tv, tn = mesh.tv[: mesh.nt], mesh.tn[: mesh.nt]
+        sides = tn[tris].ravel()
+        want = np.unique(np.concatenate([tv[tris].ravel(), tv[sides[sides >= 0]].ravel()]))
+        renum, loc = np.zeros(mesh.nv, np.int64), np.empty(mesh.nv, np.int64)
+        n = lsq._region(mesh.arrays(), tris, renum, loc)
+        checked.append(np.array_equal(loc[:n], want) and np.array_equal(renum[want], np.arange(len(want))))
+        return solve(mesh, zshift, tris, held, guess, live_mask)
+
+    monkeypatch.setattr(lsq, "_local_heights", compare)
+    scanmesh.triangulate(sample("mask", 30000, seed=3), precision=0.05)
+    assert len(checked) > 5 and all(checked)
