@@ -1,13 +1,16 @@
 """The k nearest points in XY, by buckets: what ``condition.name_points`` asks of each point
 refinement would pin next. The same distances as a k-d tree's query, bit for bit (the square root
 of dx * dx + dy * dy), nearest first, ties in any order (a k-d tree's order among ties is its
-own too). The points are counted into square buckets once, about one a bucket, and each query
-looks at rings of buckets around its own: a round pays for the points it looks at, not for a
-tree over every point around (docs/decisions.md). Points so clumped that a bucket holds more than
-BUCKET_MAX (piled on one XY, or dense patches far apart) go to SciPy's k-d tree."""
+own too). The points are counted into square buckets once (``cells.sort_plan``), about one a
+bucket, and each query looks at rings of buckets around its own: a round pays for the points it
+looks at, not for a tree over every point around (docs/decisions.md). Points so clumped that a
+bucket holds more than BUCKET_MAX (piled on one XY, or dense patches far apart) go to SciPy's
+k-d tree."""
 
 import cython
 import numpy as np
+
+from .cells import sort_plan
 
 if cython.compiled:
     from cython.cimports.libc.math import INFINITY, sqrt
@@ -31,18 +34,16 @@ def nearest(px, py, qx, qy, k):
     nx, ny = int(wx / h) + 1, int(wy / h) + 1
     col = np.minimum(((px - x0) / h).astype(np.int64), nx - 1)
     cell = np.minimum(((py - y0) / h).astype(np.int64), ny - 1) * nx + col
-    counts = np.bincount(cell, minlength=nx * ny)
-    if counts.max() > BUCKET_MAX:
+    start, at = sort_plan(cell, nx * ny, 1)  # the buckets' counting sort: where each one's points go
+    if np.diff(start).max() > BUCKET_MAX:
         from scipy.spatial import cKDTree
 
         dist, nbr = cKDTree(np.column_stack([px, py])).query(np.column_stack([qx, qy]), k=k)
         return dist.reshape(len(qx), k), nbr.reshape(len(qx), k).astype(np.int64)
-    start = np.zeros(nx * ny + 1, np.int64)
-    np.cumsum(counts, out=start[1:])
     order = np.empty(len(px), np.int64)
     dist = np.empty((len(qx), k))
     nbr = np.empty((len(qx), k), np.int64)
-    _nearest(px, py, qx, qy, cell, start, order, x0, y0, h, nx, ny, RING_MAX, dist, nbr)
+    _nearest(px, py, qx, qy, cell, start, at[0], order, x0, y0, h, nx, ny, RING_MAX, dist, nbr)
     return dist, nbr
 
 
@@ -56,6 +57,7 @@ def _nearest(
     qy: cython.double[::1],
     cell: cython.longlong[::1],
     start: cython.longlong[::1],
+    at: cython.longlong[::1],
     order: cython.longlong[::1],
     x0: cython.double,
     y0: cython.double,
@@ -66,17 +68,15 @@ def _nearest(
     dist: cython.double[:, ::1],
     nbr: cython.longlong[:, ::1],
 ) -> cython.void:
-    """The points counted into their buckets (order), then each query's rings."""
+    """The points into their buckets (order, from each bucket's first place ``at``), then each
+    query's rings."""
     k: cython.Py_ssize_t = dist.shape[1]
     q: cython.Py_ssize_t
     j: cython.Py_ssize_t
     with cython.nogil:
-        for j in range(px.shape[0]):  # start[b] runs over bucket b's places as it fills
-            order[start[cell[j]]] = j
-            start[cell[j]] += 1
-        for j in range(start.shape[0] - 1, 0, -1):  # back to each bucket's first place
-            start[j] = start[j - 1]
-        start[0] = 0
+        for j in range(px.shape[0]):
+            order[at[cell[j]]] = j
+            at[cell[j]] += 1
         for q in range(qx.shape[0]):
             if not _rings(px, py, qx[q], qy[q], order, start, x0, y0, h, nx, ny, ring_max, k, dist[q], nbr[q]):
                 _every(px, py, qx[q], qy[q], k, dist[q], nbr[q])
