@@ -62,6 +62,7 @@ def grid_topology(nsx, nsy):
 
 
 @cython.cfunc
+@cython.inline
 @cython.nogil
 @cython.exceptval(check=False)
 def slab(v: cython.double, lines: cython.const[cython.double][::1]) -> cython.Py_ssize_t:

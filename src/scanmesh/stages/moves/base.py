@@ -146,12 +146,21 @@ def partition(
     mid: cython.Py_ssize_t = s
     hi: cython.Py_ssize_t = s + c - 1
     r: cython.int
+    # orient(a, b, point) of each line, its sums written out: another module's function is a call
+    # per point, never inlined
+    ax1, ay1, ex1, ey1 = l1[0], l1[1], l1[2] - l1[0], l1[3] - l1[1]
+    ax2: cython.double = 0.0
+    ay2: cython.double = 0.0
+    ex2: cython.double = 0.0
+    ey2: cython.double = 0.0
+    if has_l2:
+        ax2, ay2, ex2, ey2 = l2[0], l2[1], l2[2] - l2[0], l2[3] - l2[1]
     while mid <= hi:
         x = px[mid]
         y = py[mid]
-        if orient(l1[0], l1[1], l1[2], l1[3], x, y) >= 0.0:
+        if ex1 * (y - ay1) - ey1 * (x - ax1) >= 0.0:
             r = 0
-        elif (not has_l2) or orient(l2[0], l2[1], l2[2], l2[3], x, y) >= 0.0:
+        elif (not has_l2) or ex2 * (y - ay2) - ey2 * (x - ax2) >= 0.0:
             r = 1
         else:
             r = 2

@@ -77,8 +77,10 @@ def _collapse_error(
     place in star), in the order of the star's point ranges, for _commit."""
     # the new triangles: those of the star without u, with v replaced by u; they must stay fine.
     # Their corners and planes are worked out once here, not once per point.
-    nx = cython.declare(cython.double[COARSEN_STAR3])
+    nx = cython.declare(cython.double[COARSEN_STAR3])  # corner k of new triangle q at 3 * q + k
     ny = cython.declare(cython.double[COARSEN_STAR3])
+    ex = cython.declare(cython.double[COARSEN_STAR3])  # its side k as a vector: corner k + 1 minus corner k
+    ey = cython.declare(cython.double[COARSEN_STAR3])
     pl = cython.declare(cython.double[COARSEN_STAR3])
     place = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # new triangle -> its place in star
     base = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # where each star triangle's points start in own
@@ -105,6 +107,8 @@ def _collapse_error(
             return INFINITY
         nx[3 * m], nx[3 * m + 1], nx[3 * m + 2] = M.vx[a], M.vx[b], M.vx[c]
         ny[3 * m], ny[3 * m + 1], ny[3 * m + 2] = M.vy[a], M.vy[b], M.vy[c]
+        ex[3 * m], ex[3 * m + 1], ex[3 * m + 2] = M.vx[b] - M.vx[a], M.vx[c] - M.vx[b], M.vx[a] - M.vx[c]
+        ey[3 * m], ey[3 * m + 1], ey[3 * m + 2] = M.vy[b] - M.vy[a], M.vy[c] - M.vy[b], M.vy[a] - M.vy[c]
         pl[3 * m], pl[3 * m + 1], pl[3 * m + 2] = facet_plane(
             M.vx[a], M.vy[a], vz[a], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c]
         )
@@ -121,13 +125,14 @@ def _collapse_error(
             x, y = M.px[i], M.py[i]
             found: cython.Py_ssize_t = -1
             for r in range(m):
-                q = (last + r) % m
+                q = 3 * ((last + r) % m)
+                # orient(corner k, corner k + 1, the point) >= 0 for k = 0, 1, 2, its sums as orient's
                 if (
-                    orient(nx[3 * q], ny[3 * q], nx[3 * q + 1], ny[3 * q + 1], x, y) >= 0.0
-                    and orient(nx[3 * q + 1], ny[3 * q + 1], nx[3 * q + 2], ny[3 * q + 2], x, y) >= 0.0
-                    and orient(nx[3 * q + 2], ny[3 * q + 2], nx[3 * q], ny[3 * q], x, y) >= 0.0
+                    ex[q] * (y - ny[q]) - ey[q] * (x - nx[q]) >= 0.0
+                    and ex[q + 1] * (y - ny[q + 1]) - ey[q + 1] * (x - nx[q + 1]) >= 0.0
+                    and ex[q + 2] * (y - ny[q + 2]) - ey[q + 2] * (x - nx[q + 2]) >= 0.0
                 ):
-                    found = q
+                    found = q // 3
                     break
             if found < 0:
                 return INFINITY

@@ -20,7 +20,7 @@ if cython.compiled:
         MARK_FLIP_NEXT,
         MARK_HEIGHT,
     )
-    from cython.cimports.scanmesh.core.predicates import facet_plane, fine, orient
+    from cython.cimports.scanmesh.core.predicates import facet_plane, fine
     from cython.cimports.scanmesh.core.tolerances import CORE_POINTS
     from cython.cimports.scanmesh.core.views import MeshArrays
     from cython.cimports.scanmesh.stages.fit import triangle_error
@@ -31,7 +31,7 @@ else:
     from math import inf as INFINITY
 
     from ...core.layout import C_NT, C_PEND, FILTERED, MARK_ALL, MARK_COARSEN, MARK_FLIP, MARK_FLIP_NEXT, MARK_HEIGHT
-    from ...core.predicates import facet_plane, fine, orient
+    from ...core.predicates import facet_plane, fine
     from ...core.tolerances import CORE_POINTS
     from ...core.views import MeshArrays
     from ..fit import triangle_error
@@ -64,11 +64,15 @@ def _pair_error(
     worst: cython.double = 0.0
     i: cython.Py_ssize_t
     r: cython.int
+    dx: cython.double = M.vx[d]
+    dy: cython.double = M.vy[d]
+    ex: cython.double = M.vx[c] - dx  # orient(d, c, point), its sums written out: another module's
+    ey: cython.double = M.vy[c] - dy  # function is a call per point, never inlined
     for r in range(4):  # the worst points of each (at the front of its range) first
         s, n = (i0, n0) if r % 2 == 0 else (i1, n1)
         lo, hi = (s, s + min(n, CORE_POINTS)) if r < 2 else (s + min(n, CORE_POINTS), s + n)
         for i in range(lo, hi):
-            if orient(M.vx[d], M.vy[d], M.vx[c], M.vy[c], M.px[i], M.py[i]) >= 0.0:
+            if ex * (M.py[i] - dy) - ey * (M.px[i] - dx) >= 0.0:
                 e = fabs(M.pz[i] - (p00 * M.px[i] + p01 * M.py[i] + p02))
             else:
                 e = fabs(M.pz[i] - (p10 * M.px[i] + p11 * M.py[i] + p12))
