@@ -142,10 +142,8 @@ def flip_pass(
             if ctr[C_PEND] + tc[t] + tc[s] > px.shape[0]:
                 return made, t
             flip_side(M, t, k, s, d)
-            worst_first(M, vz, t)
-            worst_first(M, vz, s)
-            err_t[t] = triangle_error(M, vz, t)
-            err_t[s] = triangle_error(M, vz, s)
+            err_t[t] = worst_first(M, vz, t)  # the largest, or -1: measured when next needed
+            err_t[s] = worst_first(M, vz, s)
             marks[a] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
             marks[b] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT
             marks[c] |= MARK_COARSEN | MARK_HEIGHT | MARK_FLIP_NEXT

@@ -143,18 +143,20 @@ def mark_corners(
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
-def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> cython.void:
+def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> cython.double:
     """Put t's CORE_POINTS largest |z - mesh| points at the front of its range (ties may add more), in
-    place: the passes test those first, and the heights are solved on them."""
+    place: the passes test those first, and the heights are solved on them. Returns the largest,
+    t's mesh error (fit.triangle_error's number: the same plane and sums), or -1 when t holds no
+    more than CORE_POINTS points (all of them lead: nothing is measured)."""
     s: cython.Py_ssize_t = M.ts[t]
     n: cython.Py_ssize_t = M.tc[t]
     if n <= CORE_POINTS:
-        return
+        return -1.0
     a, b, c = M.tv[t, 0], M.tv[t, 1], M.tv[t, 2]
     p0, p1, p2 = facet_plane(M.vx[a], M.vy[a], vz[a], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c])
-    top = cython.declare(cython.double[CORE_POINTS])  # the CORE_POINTS largest so far, smallest at top[0]
     i: cython.Py_ssize_t
     k: cython.int
+    top = cython.declare(cython.double[CORE_POINTS])  # the CORE_POINTS largest so far, smallest at top[0]
     for k in range(CORE_POINTS):
         top[k] = -1.0
     for i in range(s, s + n):
@@ -172,6 +174,7 @@ def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> 
             M.py[lo], M.py[i] = M.py[i], M.py[lo]
             M.pz[lo], M.pz[i] = M.pz[i], M.pz[lo]
             lo += 1
+    return top[CORE_POINTS - 1]
 
 
 @cython.ccall
