@@ -5,6 +5,8 @@
                                           # README's example (first and second run) and a first `check`
     python benchmarks/speed.py --scale    # also: `first` 13.9 M from .npy against the load-and-bucket floor,
                                           # and from .xyz and .laz against the .npy run
+    python benchmarks/speed.py --tables   # also: every case of the paper's Tables 3, 7 and 9 at its size
+                                          # (13.9 M, 18.7 M, 25.6 M points), in process as run.py times them
 
 Each pair runs alternated (ours, the peer, ours, the peer, ...), three of each, and takes the medians of
 the whole process's wall time and peak memory (the peer: ``python benchmarks/speed.py delatin``, a
@@ -115,7 +117,7 @@ def pair(name, ours, peer, runs=3):
     ratio = statistics.median(x[0] / y[0] for x, y in zip(a, b, strict=True))
     row = dict(name=name, ours_s=med(a, 0), peer_s=med(b, 0), ratio=ratio, ours_mb=med(a, 1), peer_mb=med(b, 1))
     row["exit"] = [r[2] for r in a]
-    log(f"{name}: ours {row['ours_s']:.2f} s, pydelatin {row['peer_s']:.2f} s, ratio {ratio:.2f}")
+    log(f"{name}: {row['ours_s']:.2f} s against {row['peer_s']:.2f} s, ratio {ratio:.2f}")
     return row
 
 
@@ -178,6 +180,49 @@ def scale_rows(tmp):
     return rows
 
 
+TABLE_POINTS = {"first": 13_936_807, "second": 18_743_100, "mask": 25_618_568}
+
+
+def tables(name):
+    """One surface's cases of the paper's table, in this process (the cloud loaded first, as
+    run.py times them): a JSON line per case, its seconds, triangles and `check`'s max error."""
+    import scanmesh
+    from paper import PAPER
+    from scanmesh.referee.check import check_mesh
+
+    cloud = np.load(cloud_path(name))
+    spec = PAPER[name]
+    for p in spec["precisions"]:
+        for case in spec["cases"]:
+            t = time.perf_counter()
+            r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
+            sec = time.perf_counter() - t
+            c = check_mesh(r.facets(), cloud, precision=p)
+            row = dict(surface=name, precision=p, nseg=list(case), seconds=sec, triangles=c["triangles"])
+            print(json.dumps(dict(row, max_error=c["max_error"])), flush=True)
+
+
+def cloud_path(name):
+    from scanmesh.tools.samples import sample
+
+    path = os.path.join(CACHE, f"{name}-{TABLE_POINTS[name]}.npy")
+    if not os.path.exists(path):  # the clouds run.py makes (the same seed), cached beside them
+        os.makedirs(CACHE, exist_ok=True)
+        np.save(path, sample(name, TABLE_POINTS[name], seed=0))
+    return path
+
+
+def table_rows():
+    """Every case of Tables 3, 7 and 9, one process per surface (each on a cold start)."""
+    rows = []
+    for name in TABLE_POINTS:
+        cloud_path(name)
+        out = subprocess.run([sys.executable, __file__, "tables", name], capture_output=True, text=True, check=True)
+        rows += [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+        log(f"{name}: slowest case {max(r['seconds'] for r in rows if r['surface'] == name):.2f} s")
+    return rows
+
+
 def fresh_rows(tmp):
     """A clone of HEAD in a fresh venv (no pip cache): the install, then the README's example twice
     and a first ``check``, each a whole process."""
@@ -211,7 +256,8 @@ def fresh_rows(tmp):
 
 
 def report(res):
-    lines = ["# Speed (issue 25)", "", "`python benchmarks/speed.py" + (" --fresh" if "fresh" in res else "") + "`,"]
+    flags = "".join(f" --{k}" for k in ("scale", "tables", "fresh") if k in res)
+    lines = ["# Speed (issue 25)", "", f"`python benchmarks/speed.py{flags}`,"]
     lines += [f"{res['when']}, {res['machine']}.", ""]
     lines += ["| raster, precision | ours (s) | pydelatin (s) | ratio | ours / peer triangles | ours max error |"]
     lines += ["|---|---|---|---|---|---|"]
@@ -232,6 +278,29 @@ def report(res):
         ]
         for r in res["scale"]:
             lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
+    if "tables" in res:
+        rows = res["tables"]
+        slow = max(rows, key=lambda r: r["seconds"])
+        over = [r for r in rows if r["seconds"] > 10.0]
+        missed = [r for r in rows if r["max_error"] > r["precision"]]
+        lines += [
+            "",
+            f"The paper's Tables 3, 7 and 9 ({len(rows)} cases at the paper's point counts, in process, "
+            f"each checked): slowest {slow['seconds']:.2f} s ({slow['surface']}, Nseg "
+            f"{slow['nseg'][0]}x{slow['nseg'][1]}, precision {slow['precision']:g}); "
+            f"{len(over)} over 10 s; precision missed in {len(missed)}.",
+            "",
+            "| surface | precision | " + " | ".join(f"case {k + 1}" for k in range(4)) + " |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name in TABLE_POINTS:
+            for p in sorted({r["precision"] for r in rows if r["surface"] == name}, reverse=True):
+                cells = [
+                    f"{r['seconds']:.2f} s, {r['triangles']:,} (Nseg {r['nseg'][0]}x{r['nseg'][1]})"
+                    for r in rows
+                    if r["surface"] == name and r["precision"] == p
+                ]
+                lines.append(f"| {name} | {p:g} | " + " | ".join(cells) + " |")
     if "fresh" in res:
         f = res["fresh"]
         lines += [
@@ -250,9 +319,12 @@ def main():
         return delatin(raster, float(err), float(pixel), out)
     if len(sys.argv) > 1 and sys.argv[1] == "floor":
         return floor(sys.argv[2])
+    if len(sys.argv) > 1 and sys.argv[1] == "tables":
+        return tables(sys.argv[2])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fresh", action="store_true", help="also time a fresh install and the README's example")
     ap.add_argument("--scale", action="store_true", help="also `first` 13.9 M: .npy against its floor, .xyz and .laz")
+    ap.add_argument("--tables", action="store_true", help="also every case of the paper's Tables 3, 7 and 9")
     ap.add_argument("--only-extra", action="store_true", help="skip the DEM rows (keep the last ones)")
     args = ap.parse_args()
     import platform
@@ -264,11 +336,13 @@ def main():
         if args.only_extra and os.path.exists(os.path.join(OUT, "results.json")):
             with open(os.path.join(OUT, "results.json")) as fh:
                 last = json.load(fh)
-            res.update({k: v for k, v in last.items() if k in ("dem", "fresh", "scale")})
+            res.update({k: v for k, v in last.items() if k in ("dem", "fresh", "scale", "tables")})
         else:
             res["dem"] = dem_rows(tmp)
         if args.scale:
             res["scale"] = scale_rows(tmp)
+        if args.tables:
+            res["tables"] = table_rows()
         if args.fresh:
             res["fresh"] = fresh_rows(tmp)
     os.makedirs(OUT, exist_ok=True)
