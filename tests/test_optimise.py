@@ -13,8 +13,10 @@ from helpers import referee
 from scanmesh import methods, pipeline
 from scanmesh.core import tolerances
 from scanmesh.core.layout import FILTERED
+from scanmesh.core.tolerances import CORE_POINTS
 from scanmesh.referee import locate
 from scanmesh.stages import optimise
+from scanmesh.stages.fit import triangle_error
 from scanmesh.stages.optimise import coarsen as coarsening
 from scanmesh.stages.optimise import flip as flipping
 from scanmesh.stages.optimise import heights, stars
@@ -173,6 +175,27 @@ def test_flip_error_equals_a_brute_force_recomputation_and_never_rises():
     assert flips > 0 and n_after == n  # no point lost or doubled
     assert after <= before + 1e-12
     _assert_consistent(mesh)
+
+
+def test_worst_first_puts_the_worst_points_first_and_returns_the_triangles_error():
+    mesh, vz, _ = _refined(seed=4, n=20000, nseg=(3, 3))  # some triangles hold many points, some few
+    vxyz = np.column_stack([mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], vz[: mesh.nv]])
+    many = few = 0
+    for t in mesh.live():
+        before = _points_of(mesh, t)
+        got = stars.worst_first(mesh.arrays(), vz, t)
+        after = _points_of(mesh, t)
+        assert sorted(map(tuple, after)) == sorted(map(tuple, before))  # reordered in place, nothing else
+        if len(after) <= CORE_POINTS:
+            assert got == -1.0 and np.array_equal(after, before)  # nothing measured, nothing moved
+            few += 1
+            continue
+        assert got == triangle_error(mesh.arrays(), vz, t)  # the number flip keeps, to the bit
+        corners = vxyz[mesh.tv[t]]
+        r = np.abs(after[:, 2] - naive.barycentric(corners[:, :2], after[:, :2]) @ corners[:, 2])
+        assert r[:CORE_POINTS].min() >= np.sort(r)[-CORE_POINTS] - 1e-12  # the CORE_POINTS worst lead
+        many += 1
+    assert many > 3 and few > 3
 
 
 @pytest.mark.parametrize("seed", range(6))
