@@ -431,9 +431,13 @@ def _region(mesh, live, share, seed):
     return tris, renum, len(loc)
 
 
-def test_the_local_system_is_scipys_to_the_bit():
+@pytest.mark.parametrize("part_rows", [4096, 300, 1])  # the free rows in one part, in several, one a part
+def test_the_local_system_is_scipys_to_the_bit(part_rows, monkeypatch):
     # the normal matrix without its COO (std::sort's order replayed), and the free rows of
-    # D + eps H'H + diag without SciPy's sparse algebra: every value, index and right side the same
+    # D + eps H'H + diag without SciPy's sparse algebra, in parts on the cores: every value, index
+    # and right side the same
+    monkeypatch.setattr(lsq_system, "FREE_ROWS_PART", part_rows)
+    monkeypatch.setattr(lsq_system, "cores", lambda: 3)  # more parts than this machine's cores
     from scanmesh import pipeline
     from scanmesh.core.layout import FILTERED
     from scanmesh.options import Options

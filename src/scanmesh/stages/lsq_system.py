@@ -10,6 +10,9 @@ the order SciPy's own C++ sums it (``std::sort``'s for a row's duplicates, ``csr
 import cython
 import numpy as np
 import scipy.sparse
+from cython.parallel import prange
+
+from ..core.threads import cores
 
 
 def csr(data, indices, indptr, shape):
@@ -327,33 +330,19 @@ def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
         hp, hj, hx = np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0)
     else:
         hp, hj, hx = hinge.indptr.astype(np.int64), hinge.indices.astype(np.int64), hinge.data
-    most = len(mat.data) + 16 * (len(hp) - 1) + n  # a hinge row's four entries reach 16 products
+    dp = mat.indptr.astype(np.int64)
+    # the free rows in a few contiguous parts, one per core (each row's values do not depend on the part)
+    parts = int(max(1, min(cores(), len(free) // FREE_ROWS_PART)))
     ap = np.zeros(len(free) + 1, np.int64)
-    aj = np.empty(most, np.int64)
-    ax = np.empty(most)
     rhs_free = np.empty(len(free))
-    nnz = _free_rows(
-        mat.indptr.astype(np.int64),
-        mat.indices.astype(np.int64),
-        mat.data,
-        hp,
-        hj,
-        hx,
-        n,
-        eps,
-        dg,
-        free.astype(np.int64),
-        slot,
-        np.ascontiguousarray(zk),
-        rhs,
-        ap,
-        aj,
-        ax,
-        rhs_free,
-    )
-    if nnz < 0:  # more entries than the room guessed: SciPy's way
-        return scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk)
-    return csr(ax[:nnz], aj[:nnz], ap, (len(free), len(free))), rhs_free
+    aj, ax = _free_rows(
+        dp, mat.indices.astype(np.int64), mat.data, hp, hj, hx, n, eps, dg, free.astype(np.int64), slot,
+        np.ascontiguousarray(zk), rhs, parts, ap, rhs_free,
+    )  # fmt: skip
+    return csr(ax, aj, ap, (len(free), len(free))), rhs_free
+
+
+FREE_ROWS_PART = 4096  # free rows a core's part of _free_rows holds at least
 
 
 @cython.ccall
@@ -371,24 +360,25 @@ def _free_rows(
     slot: cython.longlong[::1],
     zk: cython.double[::1],
     rhs: cython.double[::1],
+    parts: cython.Py_ssize_t,
     ap: cython.longlong[::1],
-    aj: cython.longlong[::1],
-    ax: cython.double[::1],
     rhs_free: cython.double[::1],
-) -> cython.Py_ssize_t:
+):
     """The free rows of D + eps H'H + diag(dg) (D: the data's canonical CSR, H: the hinge rows),
-    their free columns as CSR (ap, aj, ax) and rhs - (their kept columns) zk; returns the entries
-    made (-1: more than aj holds). Each value as SciPy's chain makes it: H'H's entry summed from
-    0 over the hinges in increasing order (csr_matmat), the three matrices added entry by entry
-    with exact zeros dropped (csr_binop_csr), the kept part summed from 0 in column order
-    (csr_matvec)."""
+    their free columns as CSR (ap, and the returned column and value arrays) and rhs - (their kept
+    columns) zk, the rows in ``parts`` contiguous parts on the cores. Each value as SciPy's chain
+    makes it: H'H's entry summed from 0 over the hinges in increasing order (csr_matmat), the three
+    matrices added entry by entry with exact zeros dropped (csr_binop_csr), the kept part summed from
+    0 in column order (csr_matvec)."""
     ne: cython.Py_ssize_t = hp.shape[0] - 1
+    nf: cython.Py_ssize_t = free.shape[0]
     tp_ = np.zeros(n + 1, np.int64)  # H transposed: each vertex's hinges, in increasing order
     tp: cython.longlong[::1] = tp_
     e: cython.Py_ssize_t
     jj: cython.Py_ssize_t
-    kk: cython.Py_ssize_t
     i: cython.Py_ssize_t
+    f: cython.Py_ssize_t
+    q: cython.Py_ssize_t
     for jj in range(hj.shape[0]):
         tp[hj[jj] + 1] += 1
     for i in range(n):
@@ -405,82 +395,144 @@ def _free_rows(
             ti[at[i]] = e
             tx[at[i]] = hx[jj]
             at[i] += 1
-    sums_ = np.zeros(n)
-    nxt_ = np.full(n, -1, np.int64)
-    sums: cython.double[::1] = sums_
-    nxt: cython.longlong[::1] = nxt_
-    row_k_ = np.empty(n, np.int64)  # the hinge product's row, then the merged row
-    row_v_ = np.empty(n)
-    row_k: cython.longlong[::1] = row_k_
-    row_v: cython.double[::1] = row_v_
-    out: cython.Py_ssize_t = 0
-    f: cython.Py_ssize_t
-    for f in range(free.shape[0]):
+    # each row's room: its data entries, four products per hinge at it (a hinge row holds four), the
+    # diagonal; the rows written at their room's start, then closed up
+    room_ = np.zeros(nf + 1, np.int64)
+    room: cython.longlong[::1] = room_
+    for f in range(nf):
         i = free[f]
-        head: cython.longlong = -2
-        length: cython.Py_ssize_t = 0
-        for jj in range(tp[i], tp[i + 1]):  # csr_matmat's row i of H'H
-            e = ti[jj]
-            v = tx[jj]
-            for kk in range(hp[e], hp[e + 1]):
-                k = hj[kk]
-                sums[k] += v * hx[kk]
-                if nxt[k] == -1:
-                    nxt[k] = head
-                    head = k
-                    length += 1
-        m: cython.Py_ssize_t = 0
-        for _ in range(length):
-            if sums[head] != 0.0:
-                row_k[m] = head
-                row_v[m] = sums[head] * eps
-                m += 1
-            k = head
-            head = nxt[k]
-            nxt[k] = -1
-            sums[k] = 0.0
-        _insertion_sort(row_k, row_v, 0, m)  # by column (distinct)
-        # D + eps H'H, then + diag(dg), each merge dropping exact zeros; the free part out
-        a_pos: cython.Py_ssize_t = dp[i]
-        b_pos: cython.Py_ssize_t = 0
-        diag_left: cython.bint = True
-        kept_sum: cython.double = 0.0
-        while True:
-            ka = dj[a_pos] if a_pos < dp[i + 1] else n
-            kb = row_k[b_pos] if b_pos < m else n
-            k = min(ka, kb)
-            if diag_left and i < k:
-                k = i
-            if k >= n:
-                break
-            # an entry in one matrix only is x + 0 = x; a sum that is exactly zero (+-0) is dropped by
-            # the first merge, and the diagonal's 0 + dg equals it + dg
-            if ka == k and kb == k:
-                sv = dx[a_pos] + row_v[b_pos]
-                a_pos += 1
-                b_pos += 1
-            elif ka == k:
-                sv = dx[a_pos]
-                a_pos += 1
-            elif kb == k:
-                sv = row_v[b_pos]
-                b_pos += 1
-            else:  # the diagonal, absent from both
-                sv = 0.0
-            if k == i:
-                diag_left = False
-                sv = sv + dg[i]
-            if sv == 0.0:
-                continue
-            c = slot[k]
-            if c >= 0:
-                if out >= aj.shape[0]:
-                    return -1
-                aj[out] = c
-                ax[out] = sv
-                out += 1
-            else:
-                kept_sum += sv * zk[-1 - c]
-        rhs_free[f] = rhs[i] - kept_sum
-        ap[f + 1] = out
+        room[f + 1] = room[f] + (dp[i + 1] - dp[i]) + 4 * (tp[i + 1] - tp[i]) + 1
+    aj_ = np.empty(room[nf], np.int64)
+    ax_ = np.empty(room[nf])
+    aj: cython.longlong[::1] = aj_
+    ax: cython.double[::1] = ax_
+    sums: cython.double[:, ::1] = np.zeros((parts, n))  # one row of scratch per part
+    nxt_ = np.full((parts, n), -1, np.int64)
+    nxt: cython.longlong[:, ::1] = nxt_
+    row_k: cython.longlong[:, ::1] = np.empty((parts, n), np.int64)
+    row_v: cython.double[:, ::1] = np.empty((parts, n))
+    end_ = np.zeros(parts, np.int64)
+    end: cython.longlong[::1] = end_
+    part: cython.Py_ssize_t
+    for part in prange(parts, nogil=True, schedule="static"):
+        q = room[part * nf // parts]
+        for f in range((part * nf) // parts, ((part + 1) * nf) // parts):
+            q = _free_row(
+                dp, dj, dx, hp, hj, hx, tp, ti, tx, n, eps, dg, free[f], slot, zk, rhs, f, q, aj, ax, rhs_free,
+                sums[part], nxt[part], row_k[part], row_v[part],
+            )  # fmt: skip
+            ap[f + 1] = q
+        end[part] = q
+    out: cython.Py_ssize_t = 0
+    for part in range(parts):  # close up: each part's entries follow the one before (never later)
+        lo = (part * nf) // parts
+        hi = ((part + 1) * nf) // parts
+        shift = room[lo] - out
+        for jj in range(room[lo], end[part]):
+            aj[jj - shift] = aj[jj]
+            ax[jj - shift] = ax[jj]
+        for f in range(lo, hi):
+            ap[f + 1] -= shift
+        out = end[part] - shift
+    return aj_[:out], ax_[:out]
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _free_row(
+    dp: cython.longlong[::1],
+    dj: cython.longlong[::1],
+    dx: cython.double[::1],
+    hp: cython.longlong[::1],
+    hj: cython.longlong[::1],
+    hx: cython.double[::1],
+    tp: cython.longlong[::1],
+    ti: cython.longlong[::1],
+    tx: cython.double[::1],
+    n: cython.Py_ssize_t,
+    eps: cython.double,
+    dg: cython.double[::1],
+    i: cython.Py_ssize_t,
+    slot: cython.longlong[::1],
+    zk: cython.double[::1],
+    rhs: cython.double[::1],
+    f: cython.Py_ssize_t,
+    out: cython.Py_ssize_t,
+    aj: cython.longlong[::1],
+    ax: cython.double[::1],
+    rhs_free: cython.double[::1],
+    sums: cython.double[::1],
+    nxt: cython.longlong[::1],
+    row_k: cython.longlong[::1],
+    row_v: cython.double[::1],
+) -> cython.Py_ssize_t:
+    """_free_rows' row i (the f-th free one), written from ``out``; returns where it ends."""
+    jj: cython.Py_ssize_t
+    kk: cython.Py_ssize_t
+    e: cython.Py_ssize_t
+    k: cython.Py_ssize_t
+    head: cython.longlong = -2
+    length: cython.Py_ssize_t = 0
+    for jj in range(tp[i], tp[i + 1]):  # csr_matmat's row i of H'H
+        e = ti[jj]
+        v = tx[jj]
+        for kk in range(hp[e], hp[e + 1]):
+            k = hj[kk]
+            sums[k] += v * hx[kk]
+            if nxt[k] == -1:
+                nxt[k] = head
+                head = k
+                length += 1
+    m: cython.Py_ssize_t = 0
+    for _ in range(length):
+        if sums[head] != 0.0:
+            row_k[m] = head
+            row_v[m] = sums[head] * eps
+            m += 1
+        k = head
+        head = nxt[k]
+        nxt[k] = -1
+        sums[k] = 0.0
+    _insertion_sort(row_k, row_v, 0, m)  # by column (distinct)
+    # D + eps H'H, then + diag(dg), each merge dropping exact zeros; the free part out
+    a_pos: cython.Py_ssize_t = dp[i]
+    b_pos: cython.Py_ssize_t = 0
+    diag_left: cython.bint = True
+    kept_sum: cython.double = 0.0
+    while True:
+        ka = dj[a_pos] if a_pos < dp[i + 1] else n
+        kb = row_k[b_pos] if b_pos < m else n
+        k = min(ka, kb)
+        if diag_left and i < k:
+            k = i
+        if k >= n:
+            break
+        # an entry in one matrix only is x + 0 = x; a sum that is exactly zero (+-0) is dropped by
+        # the first merge, and the diagonal's 0 + dg equals it + dg
+        if ka == k and kb == k:
+            sv = dx[a_pos] + row_v[b_pos]
+            a_pos += 1
+            b_pos += 1
+        elif ka == k:
+            sv = dx[a_pos]
+            a_pos += 1
+        elif kb == k:
+            sv = row_v[b_pos]
+            b_pos += 1
+        else:  # the diagonal, absent from both
+            sv = 0.0
+        if k == i:
+            diag_left = False
+            sv = sv + dg[i]
+        if sv == 0.0:
+            continue
+        c = slot[k]
+        if c >= 0:
+            aj[out] = c
+            ax[out] = sv
+            out += 1
+        else:
+            kept_sum += sv * zk[-1 - c]
+    rhs_free[f] = rhs[i] - kept_sum
     return out
