@@ -209,9 +209,9 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
     row keeps its entries in the same order and every sum (duplicates, the
     hinge product, the fixed part of the right side) is taken in the same
     order; the solve then gives the same heights, at a cost that follows the
-    region, not the mesh. ``_free_rows`` builds the free vertices' rows in
-    one pass, each value as SciPy's chain of sparse products, sums and slices
-    made it (``scipy_free_system``, the chain itself, where a row needs a heap sort)."""
+    region, not the mesh. ``_free_rows`` builds the free vertices' rows on the
+    cores, each value as SciPy's chain of sparse products, sums and slices
+    made it (``scipy_free_system``, the chain itself, which the tests hold it to)."""
     nt, nv = mesh.nt, mesh.nv
     eps = mesh.lsq_eps
     tv, tn = mesh.tv[:nt], mesh.tn[:nt]

@@ -312,7 +312,8 @@ def _linear_insert(key: cython.longlong[::1], val: cython.double[::1], i: cython
 
 
 def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
-    """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra."""
+    """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra (what
+    ``free_system`` makes, value for value: tests/test_kernels.py)."""
     if hinge is not None:
         mat = mat + eps * (hinge.T @ hinge)
     mat = (mat + scipy.sparse.diags(dg)).tocsr()
