@@ -52,6 +52,74 @@ GOLDEN = {
 }
 
 
+def test_blas_runs_on_one_thread_while_a_run_meshes_and_as_before_after(first_200k, monkeypatch):
+    # the least-squares solves' dot products on one BLAS thread on any machine; the caller's setting back
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from scanmesh import pipeline
+
+    def blas_threads():
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    seen = []
+    stages = [(name, timer, stage) for name, timer, stage in pipeline.STAGES]
+    name, timer, stage = stages[-1]
+    stages[-1] = (name, timer, lambda s: (seen.append(blas_threads()), stage(s))[1])
+    monkeypatch.setattr(pipeline, "STAGES", stages)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        scanmesh.triangulate(first_200k[::20], precision=0.05)
+        after = blas_threads()
+    assert before and set(before.values()) == {2}  # numpy's and SciPy's OpenBLAS, as the caller set them
+    assert seen and set(seen[0].values()) == {1}
+    assert after == before
+
+
+@pytest.mark.parametrize("first_ends", ["last", "first"])
+def test_runs_at_once_in_threads_run_under_the_first_ones_blas_limit(first_ends):
+    import threading
+
+    from threadpoolctl import threadpool_info
+
+    from scanmesh.core.threads import one_blas_thread
+
+    def blas_threads():
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    before = blas_threads()
+    if before == {1}:
+        pytest.skip("BLAS runs one thread here already")
+    first_in, second_in, first_out, second_out = (threading.Event() for _ in range(4))
+    seen = {}
+
+    def first():
+        with one_blas_thread():
+            first_in.set()
+            second_in.wait(5)
+            if first_ends == "last":
+                second_out.wait(5)
+        first_out.set()
+
+    def second():
+        first_in.wait(5)
+        with one_blas_thread():
+            seen["second in"] = blas_threads()
+            second_in.set()
+            if first_ends == "first":
+                first_out.wait(5)
+                seen["second, the first gone"] = blas_threads()  # the first's limit lifted
+        second_out.set()
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert seen["second in"] == {1}
+    assert seen.get("second, the first gone", before) == before
+    assert blas_threads() == before  # whichever ends last: as before, none left on one thread
+
+
 def test_output_does_not_depend_on_the_number_of_threads(first_200k, tmp_path):
     import subprocess
     import sys

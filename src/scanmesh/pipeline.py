@@ -21,6 +21,7 @@ import numpy as np
 
 from . import stats
 from .core.mesh import Mesh
+from .core.threads import one_blas_thread
 from .core.tolerances import (
     CLOSE_MIN_SPACINGS,
     NOISE_MAX_PATCHES,
@@ -184,12 +185,13 @@ def run(cloud, dropped, o, progress=None, part=None, seams=None, method=None, un
     stage's name) the State after that stage."""
     clock = Clock()
     s = State(cloud, o, METHODS[o.method] if method is None else method, progress, part, seams)
-    for name, timer, stage in STAGES:
-        with clock(timer):
-            stage(s)
-        if name == until:
-            return s
-    return output(s, dropped, clock)
+    with one_blas_thread():
+        for name, timer, stage in STAGES:
+            with clock(timer):
+                stage(s)
+            if name == until:
+                return s
+        return output(s, dropped, clock)
 
 
 def output(s, dropped, clock):
