@@ -184,39 +184,24 @@ TABLE_POINTS = {"first": 13_936_807, "second": 18_743_100, "mask": 25_618_568}
 
 
 def tables(name):
-    """One surface's cases of the paper's table, in this process (the cloud loaded first, as
-    run.py times them): a JSON line per case, its seconds, triangles and `check`'s max error."""
-    import scanmesh
+    """One surface's cases of the paper's table in this process, timed and checked as run.py times
+    and checks them (its clouds, its ``measure``): a JSON line per case."""
     from paper import PAPER
-    from scanmesh.referee.check import check_mesh
+    from run import cloud_for, measure
 
-    cloud = np.load(cloud_path(name))
+    _, cloud = cloud_for(name, TABLE_POINTS[name], CACHE)
     spec = PAPER[name]
     for p in spec["precisions"]:
         for case in spec["cases"]:
-            t = time.perf_counter()
-            r = scanmesh.triangulate(cloud, precision=p, nseg=case, **spec["params"])
-            sec = time.perf_counter() - t
-            c = check_mesh(r.facets(), cloud, precision=p)
-            row = dict(surface=name, precision=p, nseg=list(case), seconds=sec, triangles=c["triangles"])
-            print(json.dumps(dict(row, max_error=c["max_error"])), flush=True)
-
-
-def cloud_path(name):
-    from scanmesh.tools.samples import sample
-
-    path = os.path.join(CACHE, f"{name}-{TABLE_POINTS[name]}.npy")
-    if not os.path.exists(path):  # the clouds run.py makes (the same seed), cached beside them
-        os.makedirs(CACHE, exist_ok=True)
-        np.save(path, sample(name, TABLE_POINTS[name], seed=0))
-    return path
+            m = measure(cloud, p, nseg=case, **spec["params"])
+            row = dict(surface=name, precision=p, nseg=list(case), seconds=m["seconds"], triangles=m["triangles"])
+            print(json.dumps(dict(row, max_error=m["error"])), flush=True)
 
 
 def table_rows():
     """Every case of Tables 3, 7 and 9, one process per surface (each on a cold start)."""
     rows = []
     for name in TABLE_POINTS:
-        cloud_path(name)
         out = subprocess.run([sys.executable, __file__, "tables", name], capture_output=True, text=True, check=True)
         rows += [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
         log(f"{name}: slowest case {max(r['seconds'] for r in rows if r['surface'] == name):.2f} s")
