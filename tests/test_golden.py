@@ -120,6 +120,52 @@ def test_runs_at_once_in_threads_run_under_the_first_ones_blas_limit(first_ends)
     assert blas_threads() == before  # whichever ends last: as before, none left on one thread
 
 
+def _cores_seen_per_stage(monkeypatch):
+    """pipeline.STAGES wrapped so each stage records the kernels' thread count as it starts."""
+    from scanmesh import pipeline
+    from scanmesh.core.threads import cores
+
+    seen = []
+    stages = [(n, t, lambda s, f=f, n=n: (seen.append((n, cores())), f(s))[1]) for n, t, f in pipeline.STAGES]
+    monkeypatch.setattr(pipeline, "STAGES", stages)
+    return seen
+
+
+def test_a_run_takes_only_the_cores_other_programs_leave_free_and_gives_them_back(first_200k, monkeypatch):
+    from scanmesh.core import threads
+
+    if threads.cores() < 2:
+        pytest.skip("the kernels run on one thread here")
+    before = threads.cores()
+    seen = _cores_seen_per_stage(monkeypatch)
+    monkeypatch.setattr(threads, "others_running", lambda: os.cpu_count() - 1)  # every other core busy
+    scanmesh.triangulate(first_200k[::20], precision=0.05)
+    assert seen and {c for _, c in seen} == {1}
+    assert threads.cores() == before
+    seen.clear()
+    monkeypatch.setattr(threads, "others_running", lambda: 0)  # an idle machine: the caller's setting
+    scanmesh.triangulate(first_200k[::20], precision=0.05)
+    assert {c for _, c in seen} == {before}
+    assert threads.cores() == before
+
+
+def test_output_is_the_same_when_the_free_cores_change_during_a_run(first_200k, monkeypatch):
+    # the cores looked at before every stage, round and coarsening batch, busy and free by turns
+    from scanmesh.core import threads
+
+    if threads.cores() < 2:
+        pytest.skip("the kernels run on one thread here")
+    cloud = first_200k[::4]
+    plain = scanmesh.triangulate(cloud, precision=0.02)
+    looks = []
+    monkeypatch.setattr(threads, "FREE_CORES_EVERY", 0.0)
+    monkeypatch.setattr(threads, "others_running", lambda: looks.append(1) or (os.cpu_count() - 1) * (len(looks) % 2))
+    seen = _cores_seen_per_stage(monkeypatch)
+    turned = scanmesh.triangulate(cloud, precision=0.02)
+    assert len(looks) > 50 and len({c for _, c in seen}) == 2
+    assert np.array_equal(turned.vertices, plain.vertices) and np.array_equal(turned.triangles, plain.triangles)
+
+
 def test_output_does_not_depend_on_the_number_of_threads(first_200k, tmp_path):
     import subprocess
     import sys

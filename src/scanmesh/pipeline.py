@@ -21,7 +21,7 @@ import numpy as np
 
 from . import stats
 from .core.mesh import Mesh
-from .core.threads import one_blas_thread
+from .core.threads import adapt, free_cores, one_blas_thread
 from .core.tolerances import (
     CLOSE_MIN_SPACINGS,
     NOISE_MAX_PATCHES,
@@ -185,8 +185,9 @@ def run(cloud, dropped, o, progress=None, part=None, seams=None, method=None, un
     stage's name) the State after that stage."""
     clock = Clock()
     s = State(cloud, o, METHODS[o.method] if method is None else method, progress, part, seams)
-    with one_blas_thread():
+    with free_cores(), one_blas_thread():
         for name, timer, stage in STAGES:
+            adapt()
             with clock(timer):
                 stage(s)
             if name == until:

@@ -19,6 +19,7 @@ import re
 import sys
 import warnings
 
+from ..core.threads import free_cores
 from ..errors import ScanmeshError
 from .args import add_check, add_render, add_sample, add_toolpath, add_triangulate
 from .check import cmd_check
@@ -61,7 +62,8 @@ def main(argv=None):
         commands = dict(
             triangulate=cmd_triangulate, check=cmd_check, render=cmd_render, toolpath=cmd_toolpath, sample=cmd_sample
         )
-        return commands[args.command](args)
+        with free_cores():
+            return commands[args.command](args)
     except ScanmeshError as exc:
         msg = " ".join(str(exc).split())  # libraries' messages may span lines: one line, always
         # a very long path is shortened in the middle, so the reason after it is never cut off

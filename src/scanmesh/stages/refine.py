@@ -24,6 +24,7 @@ from typing import NamedTuple
 import cython
 import numpy as np
 
+from ..core.threads import adapt
 from ..core.tolerances import (
     LOCAL_MAX_FRACTION,
     LOCAL_RINGS,
@@ -146,6 +147,7 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     round_no = 0
     h = None
     while True:
+        adapt()
         capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
         h = reunify(mesh, zshift, method, h)
         live = mesh.live()

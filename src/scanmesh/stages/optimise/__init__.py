@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.layout import MARK_ALL
+from ...core.threads import adapt
 from ...core.tolerances import OPTIMISE_ROUNDS
 from ..fit import Heights
 from . import coarsen, flip, heights
@@ -36,6 +37,7 @@ def optimise(mesh, vz, prm, passes=("coarsen", "flip", "heights"), tune=TUNING):
     worst_first_all(mesh.arrays(), vz)
     done = dict.fromkeys(PASSES, 0)
     for _ in range(OPTIMISE_ROUNDS):
+        adapt()
         step = {name: PASSES[name](mesh, vz, prm, marks, tune) for name in passes}
         for name, n in step.items():
             done[name] += n

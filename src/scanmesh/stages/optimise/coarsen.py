@@ -9,7 +9,7 @@ import cython
 import numpy as np
 from cython.parallel import prange, threadid
 
-from ...core.threads import cores
+from ...core.threads import adapt, cores
 from ...core.tolerances import (
     COARSEN_BATCH,
     COARSEN_BATCH_POINTS,
@@ -637,9 +637,10 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         off = np.empty(COARSEN_BATCH, np.int64)
         owner = np.empty(COARSEN_BATCH_POINTS, np.int8)  # places in a star, as coarsen_pass's own
         stamp = np.full(nv, -1, np.int64)
-        batch = 0
-        on_cores = _use_cores()
+        batch, on_cores = 0, True
         while j < len(order):
+            adapt()  # batches on the cores while they are free; once on one thread, so is the rest of
+            on_cores = on_cores and _use_cores()  # the pass (only the batches keep the stamps)
             ahead = None
             part = order[j:]
             if on_cores:  # the next batch's collapses worked out on the cores, then made in order
