@@ -7,6 +7,8 @@
                                           # and from .xyz and .laz against the .npy run
     python benchmarks/speed.py --tables   # also: every case of the paper's Tables 3, 7 and 9 at its size
                                           # (13.9 M, 18.7 M, 25.6 M points), in process as run.py times them
+    python benchmarks/speed.py --busy     # also: with one core held by another program, ours as it runs
+                                          # against ours on one thread (the README's example, Fuji at 5 m)
 
 Each pair runs alternated (ours, the peer, ours, the peer, ...), three of each, and takes the medians of
 the whole process's wall time and peak memory (the peer: ``python benchmarks/speed.py delatin``, a
@@ -240,8 +242,31 @@ def fresh_rows(tmp):
     return rows
 
 
+def busy_rows(tmp):
+    """With one core held by a busy loop throughout: each command as it runs (its threads on the
+    cores left free) against the same on one thread (``OMP_NUM_THREADS=1``), alternated."""
+    stl = os.path.join(tmp, "b.stl")
+    example = os.path.join(ROOT, "examples", "first-100k.xyz")
+    cases = [("README example", [example, "--precision", "0.1"])]
+    if os.path.exists(FUJI):
+        cases.append(("fuji 30 m at 5", [FUJI, "--precision", "5", "--pixel-size", "30"]))
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        rows = []
+        for name, args in cases:
+            cmd = [*SCANMESH, "triangulate", *args, "-o", stl, "--quiet"]
+            rows.append(
+                pair(f"{name}, one core busy: as it runs / on one thread", cmd, ["env", "OMP_NUM_THREADS=1", *cmd])
+            )
+    finally:
+        hog.kill()
+        hog.wait()
+    return rows
+
+
 def report(res):
-    flags = "".join(f" --{k}" for k in ("scale", "tables", "fresh") if k in res)
+    flags = "".join(f" --{k}" for k in ("scale", "tables", "busy", "fresh") if k in res)
     lines = ["# Speed (issue 25)", "", f"`python benchmarks/speed.py{flags}`,"]
     lines += [f"{res['when']}, {res['machine']}.", ""]
     lines += ["| raster, precision | ours (s) | pydelatin (s) | ratio | ours / peer triangles | ours max error |"]
@@ -262,6 +287,14 @@ def report(res):
             "|---|---|---|---|",
         ]
         for r in res["scale"]:
+            lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
+    if "busy" in res:
+        lines += [
+            "",
+            "| one core busy (whole commands, alternated, medians of 3) | as it runs (s) | one thread (s) | ratio |",
+            "|---|---|---|---|",
+        ]
+        for r in res["busy"]:
             lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
     if "tables" in res:
         rows = res["tables"]
@@ -310,6 +343,7 @@ def main():
     ap.add_argument("--fresh", action="store_true", help="also time a fresh install and the README's example")
     ap.add_argument("--scale", action="store_true", help="also `first` 13.9 M: .npy against its floor, .xyz and .laz")
     ap.add_argument("--tables", action="store_true", help="also every case of the paper's Tables 3, 7 and 9")
+    ap.add_argument("--busy", action="store_true", help="also with one core busy: as it runs against one thread")
     ap.add_argument("--only-extra", action="store_true", help="skip the DEM rows (keep the last ones)")
     args = ap.parse_args()
     import platform
@@ -321,13 +355,15 @@ def main():
         if args.only_extra and os.path.exists(os.path.join(OUT, "results.json")):
             with open(os.path.join(OUT, "results.json")) as fh:
                 last = json.load(fh)
-            res.update({k: v for k, v in last.items() if k in ("dem", "fresh", "scale", "tables")})
+            res.update({k: v for k, v in last.items() if k in ("dem", "fresh", "scale", "tables", "busy")})
         else:
             res["dem"] = dem_rows(tmp)
         if args.scale:
             res["scale"] = scale_rows(tmp)
         if args.tables:
             res["tables"] = table_rows()
+        if args.busy:
+            res["busy"] = busy_rows(tmp)
         if args.fresh:
             res["fresh"] = fresh_rows(tmp)
     os.makedirs(OUT, exist_ok=True)
