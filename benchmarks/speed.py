@@ -280,22 +280,18 @@ def report(res):
             f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.1f}x | "
             f"{r['ours_triangles']:,} / {r['peer_triangles']:,} | {r['max_error']:.4g} ({met}){mem} |"
         )
-    if "scale" in res:
-        lines += [
-            "",
-            "| pair (whole commands, alternated, medians of 3) | first (s) | second (s) | ratio |",
-            "|---|---|---|---|",
-        ]
-        for r in res["scale"]:
-            lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
-    if "busy" in res:
-        lines += [
-            "",
-            "| one core busy (whole commands, alternated, medians of 3) | as it runs (s) | one thread (s) | ratio |",
-            "|---|---|---|---|",
-        ]
-        for r in res["busy"]:
-            lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
+    for key, title, first, second in (
+        ("scale", "pair", "first", "second"),
+        ("busy", "one core busy", "as it runs", "one thread"),
+    ):
+        if key in res:
+            lines += [
+                "",
+                f"| {title} (whole commands, alternated, medians of 3) | {first} (s) | {second} (s) | ratio |",
+            ]
+            lines += ["|---|---|---|---|"]
+            for r in res[key]:
+                lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
     if "tables" in res:
         rows = res["tables"]
         slow = max(rows, key=lambda r: r["seconds"])
