@@ -149,6 +149,30 @@ def test_a_run_takes_only_the_cores_other_programs_leave_free_and_gives_them_bac
     assert threads.cores() == before
 
 
+def test_another_programs_busy_thread_is_seen_and_ours_are_not():
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    from scanmesh.core import threads
+
+    if threads.others_running() is None:
+        pytest.skip("no Linux run queue here")
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)
+        busy = [threads.others_running() for _ in range(20)]
+    finally:
+        hog.kill()
+        hog.wait()
+    time.sleep(0.3)
+    idle = [threads.others_running() for _ in range(20)]
+    assert max(busy) >= 1  # the busy loop is seen ...
+    assert min(idle) < max(busy)  # ... and gone once it ends
+    assert str(threading.get_native_id()) in threads._running_threads()  # this thread, reading, is ours
+
+
 def test_output_is_the_same_when_the_free_cores_change_during_a_run(first_200k, monkeypatch):
     # the cores looked at before every stage, round and coarsening batch, busy and free by turns
     from scanmesh.core import threads
