@@ -468,6 +468,30 @@ def test_the_local_system_is_scipys_to_the_bit(part_rows, monkeypatch):
         assert np.array_equal(got_r.view(np.int64), want_r.view(np.int64))
 
 
+@pytest.mark.parametrize("asked", ["some rows", "one sorted row", "none"])
+def test_the_normal_matrix_makes_the_rows_asked_for_as_the_whole_one_makes_them(asked):
+    # a local solve asks for its free rows only: each one as in the whole matrix, the others empty;
+    # asked only for rows that come out sorted (SciPy would still sort the rest), it makes them all
+    rng = np.random.default_rng(3)
+    n, nt = 60, 200
+    tris = [rng.choice(np.arange(1, n), 3, replace=False) for _ in range(nt - 1)]
+    at = np.ascontiguousarray(np.array([[0, 1, 2], *tris], np.int64))  # row 0: 0, 1, 2 as filled
+    m = rng.normal(size=(nt, 6)) * 10.0 ** rng.integers(-8, 8, size=(nt, 1))
+    whole = lsq_system.coo_normal(at, m, n)
+    rows = {"some rows": rng.random(n) < 0.4, "one sorted row": np.arange(n) == 0, "none": np.zeros(n, bool)}[asked]
+    indptr = np.zeros(n + 1, np.int64)
+    indices = np.empty(9 * nt, np.int64)
+    data = np.empty(9 * nt)
+    assert lsq_system.normal_csr(at, m, indptr, indices, data, rows)
+    made = rows if asked == "some rows" else np.ones(n, bool)
+    got, sizes = np.diff(indptr), np.diff(whole.indptr)
+    assert np.array_equal(got[made], sizes[made]) and not got[~made].any()
+    for i in np.flatnonzero(made):
+        a, b = whole.indptr[i], whole.indptr[i + 1]
+        assert np.array_equal(indices[indptr[i] : indptr[i + 1]], whole.indices[a:b])
+        assert np.array_equal(data[indptr[i] : indptr[i + 1]].view(np.int64), whole.data[a:b].view(np.int64))
+
+
 @pytest.mark.parametrize("fan", [5, 17, 60, 400])
 def test_the_normal_matrix_replays_std_sort_on_long_rows(fan):
     # a vertex in ``fan`` triangles makes a row of 3 fan entries: one insertion sort, then one,

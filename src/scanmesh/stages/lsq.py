@@ -180,9 +180,10 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
     return z
 
 
-def _data_equations(mesh, tris, rows_of=None, n=None):
+def _data_equations(mesh, tris, rows_of=None, n=None, rows=None):
     """The normal equations of the points of ``tris`` (V x V, CSR), their right side, the corners.
-    ``rows_of``: a renumbering of the vertices (``n`` of them) for the rows and columns."""
+    ``rows_of``: a renumbering of the vertices (``n`` of them) for the rows and columns; ``rows``:
+    a mask of the rows to make (normal_csr), the others empty."""
     n = mesh.nv if n is None else n
     m = np.zeros((len(tris), 6))
     r = np.zeros((len(tris), 3))
@@ -192,11 +193,11 @@ def _data_equations(mesh, tris, rows_of=None, n=None):
     indptr = np.zeros(n + 1, np.int64)
     indices = np.empty(9 * len(tris), np.int64)
     data = np.empty(9 * len(tris))
-    if normal_csr(at, m, indptr, indices, data):
+    if normal_csr(at, m, indptr, indices, data, rows):
         nnz = int(indptr[n])
         mat = csr(data[:nnz], indices[:nnz], indptr, (n, n))
     else:  # a row std::sort would heap-sort (never seen): SciPy's own conversion, whatever its order
-        mat = coo_normal(at, m, n)
+        mat = coo_normal(at, m, n)  # (every row: the caller reads the ones it asked for)
     rhs = np.bincount(at.ravel(), weights=r.ravel(), minlength=n)
     return mat, rhs, tri
 
@@ -219,10 +220,9 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
     loc = np.empty(nv, np.int64)
     n = _region(mesh.arrays(), tris, renum, loc)
     loc = loc[:n]
-    mat, rhs, tri = _data_equations(mesh, tris, renum, n)
     hinge = hinge_rows(tv, tn, tris, live_mask, mesh.vx[:nv], mesh.vy[:nv], renum, n)
     in_mesh = np.zeros(n, bool)
-    in_mesh[renum[tri.ravel()]] = True
+    in_mesh[renum[mesh.tv[tris].ravel()]] = True
     if hinge is not None:
         in_mesh[hinge.indices] = True
     pinned = ~np.isnan(mesh.vpin[:nv])
@@ -231,6 +231,7 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
     fixed = pinned[loc] | ~in_mesh | held[:nv][loc]
     free, kept = np.flatnonzero(~fixed), np.flatnonzero(fixed)
     if len(free):
+        mat, rhs, _ = _data_equations(mesh, tris, renum, n, rows=~fixed)  # only the free rows are read
         dg = np.where(in_mesh, eps * 1e-9, 1.0)
         sub, rhs_free = free_system(mat, hinge, eps, dg, rhs, free, kept, z[loc[kept]])
         z[loc[free]] = solve_spd(sub, rhs_free, guess[loc[free]])

@@ -113,15 +113,37 @@ def coo_normal(at, m, n):
 # and so its last bit, is its introsort's, replayed here step by step.
 
 
+def normal_csr(at, m, indptr, indices, data, rows=None):
+    """coo_normal's CSR arrays (indptr of n + 1 zeros in); False if a row would need a heap sort.
+    ``rows`` (a mask of the n rows): only those rows made, the others left empty, each made row
+    to the bit as in the whole matrix (a local solve reads only its free vertices' rows: two
+    thirds of a region's rows on Fuji at 2 m are the held ones around it). SciPy sorts every row
+    unless all are sorted already, so when every row asked for is sorted, all rows are made."""
+    n = indptr.shape[0] - 1
+    if rows is not None:
+        want = np.ascontiguousarray(rows, np.uint8)
+        got = _normal_rows(at, m, indptr, indices, data, want, True)
+        if got != ALL_SORTED:
+            return bool(got)
+        indptr[:] = 0
+    return bool(_normal_rows(at, m, indptr, indices, data, np.ones(n, np.uint8), False))
+
+
+ALL_SORTED = 2  # _normal_rows' answer when the rows it was asked for are all sorted and it stopped
+
+
 @cython.ccall
-def normal_csr(
+def _normal_rows(
     at: cython.longlong[:, ::1],
     m: cython.double[:, ::1],
     indptr: cython.longlong[::1],
     indices: cython.longlong[::1],
     data: cython.double[::1],
-) -> cython.bint:
-    """coo_normal's CSR arrays (indptr of n + 1 zeros in); False if a row would need a heap sort."""
+    want: cython.uchar[::1],
+    stop_if_sorted: cython.bint,
+) -> cython.int:
+    """normal_csr's rows ``want``: 1 made, 0 if a row would need a heap sort, or ALL_SORTED (with
+    ``stop_if_sorted``) when every wanted row came out sorted, before any is sorted or summed."""
     ra = cython.declare(cython.int[9], [0, 0, 0, 1, 1, 2, 1, 2, 2])
     cb = cython.declare(cython.int[9], [0, 1, 2, 1, 2, 2, 0, 0, 1])
     mk = cython.declare(cython.int[9], [0, 1, 2, 3, 4, 5, 1, 2, 4])
@@ -132,7 +154,8 @@ def normal_csr(
     i: cython.Py_ssize_t
     for j in range(nt):
         for q in range(3):
-            indptr[at[j, q] + 1] += 3
+            if want[at[j, q]]:
+                indptr[at[j, q] + 1] += 3
     for i in range(n):
         indptr[i + 1] += indptr[i]
     fill_ = np.asarray(indptr[:n]).copy()
@@ -141,6 +164,8 @@ def normal_csr(
         for j in range(nt):
             for q in range(6 * part, 6 + 3 * part):
                 row = at[j, ra[q]]
+                if not want[row]:
+                    continue
                 dest = fill[row]
                 indices[dest] = at[j, cb[q]]
                 data[dest] = m[j, mk[q]]
@@ -153,10 +178,12 @@ def normal_csr(
                 break
         if not is_sorted:
             break
+    if is_sorted and stop_if_sorted:
+        return ALL_SORTED
     if not is_sorted:
         for i in range(n):
             if not _std_sort(indices, data, indptr[i], indptr[i + 1]):
-                return False
+                return 0
     nnz: cython.Py_ssize_t = 0
     end: cython.Py_ssize_t = 0
     for i in range(n):  # csr_sum_duplicates
@@ -164,7 +191,7 @@ def normal_csr(
         end = indptr[i + 1]
         nnz = _sum_runs(indices, data, start, end, nnz)
         indptr[i + 1] = nnz
-    return True
+    return 1
 
 
 @cython.cfunc
