@@ -627,8 +627,10 @@ def coarsen(mesh, vz, prm, marks=None, tune=None):
         # the collapses that look cheapest go first: by the least bound of the error each vertex's
         # collapse leaves (outline vertices first), then by the points of its star (fewest first):
         # fewer triangles and a smaller spread over Nseg than any order tried (docs/decisions.md)
-        order = np.argsort(star_points(mesh, live), kind="stable")
-        order = order[(vt[order] >= 0) & ((marks[order] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm)[order]]
+        # (the marked vertices sorted alone: the same order as all sorted then picked, at the cost of
+        # the few a later pass looks at)
+        order = np.flatnonzero((vt >= 0) & ((marks[:nv] & MARK_COARSEN) != 0) & ~seam_vertices(mesh, prm))
+        order = order[np.argsort(star_points(mesh, live)[order], kind="stable")]
         lower = collapse_bounds(mesh.arrays(), vz, prm, vt, order)
         by = np.argsort(lower, kind="stable")
         order, lower = order[by], lower[by]
