@@ -57,7 +57,7 @@ def free_cores():
 
 def adapt():
     """Between a run's steps (stages, rounds, batches): its loops on min(its setting, the cores
-    no other program is running on) threads, at least one; a look costs about 0.15 ms and is
+    no other program is running on) threads, at least one; a look costs about 0.3 ms and is
     taken at most every FREE_CORES_EVERY seconds. Outside ``free_cores()``, nothing."""
     wanted = getattr(_run, "wanted", None)
     if wanted is None or wanted <= 1:

@@ -113,6 +113,9 @@ def coo_normal(at, m, n):
 # and so its last bit, is its introsort's, replayed here step by step.
 
 
+ALL_SORTED = 2  # _normal_rows' answer when the rows it was asked for are all sorted and it stopped
+
+
 def normal_csr(at, m, indptr, indices, data, rows=None):
     """coo_normal's CSR arrays (indptr of n + 1 zeros in); False if a row would need a heap sort.
     ``rows`` (a mask of the n rows): only those rows made, the others left empty, each made row
@@ -127,9 +130,6 @@ def normal_csr(at, m, indptr, indices, data, rows=None):
             return bool(got)
         indptr[:] = 0
     return bool(_normal_rows(at, m, indptr, indices, data, np.ones(n, np.uint8), False))
-
-
-ALL_SORTED = 2  # _normal_rows' answer when the rows it was asked for are all sorted and it stopped
 
 
 @cython.ccall
