@@ -52,24 +52,29 @@ GOLDEN = {
 }
 
 
+def _seen_per_stage(monkeypatch, look):
+    """pipeline.STAGES wrapped so each stage records (its name, look()) as it starts."""
+    from scanmesh import pipeline
+
+    seen = []
+    stages = [(n, t, lambda s, f=f, n=n: (seen.append((n, look())), f(s))[1]) for n, t, f in pipeline.STAGES]
+    monkeypatch.setattr(pipeline, "STAGES", stages)
+    return seen
+
+
 def test_blas_runs_on_one_thread_while_a_run_meshes_and_as_before_after(first_200k, monkeypatch):
     # the least-squares solves' dot products on one BLAS thread on any machine; the caller's setting back
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from scanmesh import pipeline
-
     def blas_threads():
         return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
 
-    seen = []
-    stages = [(name, timer, stage) for name, timer, stage in pipeline.STAGES]
-    name, timer, stage = stages[-1]
-    stages[-1] = (name, timer, lambda s: (seen.append(blas_threads()), stage(s))[1])
-    monkeypatch.setattr(pipeline, "STAGES", stages)
+    looks = _seen_per_stage(monkeypatch, blas_threads)
     with threadpool_limits(limits=2, user_api="blas"):
         before = blas_threads()
         scanmesh.triangulate(first_200k[::20], precision=0.05)
         after = blas_threads()
+    seen = [threads for _, threads in looks]
     assert before and set(before.values()) == {2}  # numpy's and SciPy's OpenBLAS, as the caller set them
     assert seen and set(seen[0].values()) == {1}
     assert after == before
@@ -122,13 +127,9 @@ def test_runs_at_once_in_threads_run_under_the_first_ones_blas_limit(first_ends)
 
 def _cores_seen_per_stage(monkeypatch):
     """pipeline.STAGES wrapped so each stage records the kernels' thread count as it starts."""
-    from scanmesh import pipeline
     from scanmesh.core.threads import cores
 
-    seen = []
-    stages = [(n, t, lambda s, f=f, n=n: (seen.append((n, cores())), f(s))[1]) for n, t, f in pipeline.STAGES]
-    monkeypatch.setattr(pipeline, "STAGES", stages)
-    return seen
+    return _seen_per_stage(monkeypatch, cores)
 
 
 def test_a_run_takes_only_the_cores_other_programs_leave_free_and_gives_them_back(first_200k, monkeypatch):
