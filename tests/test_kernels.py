@@ -391,6 +391,36 @@ def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
     assert np.allclose(mat @ x, 1.0, atol=1e-8)
 
 
+def test_our_conjugate_gradients_are_scipys_to_the_bit(monkeypatch):
+    """cg_jacobi against SciPy's cg with the same Jacobi preconditioner, on the systems a run's
+    later rounds solve (from their guesses): the same heights to the bit, converged or not."""
+    import scipy.sparse.linalg
+
+    systems = []
+    solve = lsq.solve_spd
+    monkeypatch.setattr(
+        lsq, "solve_spd", lambda mat, rhs, guess=None: systems.append((mat, rhs, guess)) or solve(mat, rhs, guess)
+    )
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(0, 89, (20_000, 2)) * [1, 40 / 89]
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) * np.cos(xy[:, 1] / 7) + 0.01 * rng.standard_normal(20_000)])
+    scanmesh.triangulate(cloud, precision=0.02)
+    guessed = [s for s in systems if s[2] is not None]
+    assert len(guessed) >= 5
+    for mat, rhs, guess in guessed[:: max(1, len(guessed) // 12)]:
+        inv = 1.0 / mat.diagonal()
+        pre = scipy.sparse.linalg.LinearOperator(mat.shape, matvec=lambda v, inv=inv: inv * v, dtype=np.float64)
+        for maxiter in (tolerances.LSQ_CG_MAXITER, 3):
+            want, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=tolerances.LSQ_CG_RTOL, maxiter=maxiter, M=pre)
+            x = np.array(guess, dtype=np.float64)
+            ok = lsq.cg_jacobi(
+                mat.indptr.astype(np.int64), mat.indices.astype(np.int64), mat.data, inv, rhs, x,
+                tolerances.LSQ_CG_RTOL, maxiter,
+            )  # fmt: skip
+            assert ok == (info == 0)
+            assert np.array_equal(x, want)
+
+
 def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():
     # the kernel's CSR against SciPy's conversion of the NumPy COO: the same arrays, bit for bit,
     # and the same hinge product (the heights' reference bytes rest on it)

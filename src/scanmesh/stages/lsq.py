@@ -111,16 +111,19 @@ def solve_spd(mat, rhs, guess=None):
     """Solve the symmetric positive definite ``mat`` x = ``rhs``.
 
     With a guess (the previous round's heights), conjugate gradients with a
-    Jacobi preconditioner, which converges in a few dozen steps when a round
-    changed the mesh only locally; else, or when they do not converge, a
-    sparse LU factorisation in symmetric mode.  The mesh error is measured
-    afterwards on the heights found, so the tolerance only costs optimality.
+    Jacobi preconditioner (``cg_jacobi``), which converges in a few dozen steps
+    when a round changed the mesh only locally; else, or when they do not
+    converge, a sparse LU factorisation in symmetric mode.  The mesh error is
+    measured afterwards on the heights found, so the tolerance only costs
+    optimality.
     """
     if guess is not None:
-        inv_diag = 1.0 / mat.diagonal()
-        pre = scipy.sparse.linalg.LinearOperator(mat.shape, matvec=lambda v: inv_diag * v, dtype=np.float64)
-        x, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=LSQ_CG_RTOL, maxiter=LSQ_CG_MAXITER, M=pre)
-        if info == 0:
+        x = np.array(guess, dtype=np.float64)
+        ok = cg_jacobi(
+            mat.indptr.astype(np.int64), mat.indices.astype(np.int64), mat.data, 1.0 / mat.diagonal(),
+            np.ascontiguousarray(rhs, np.float64), x, LSQ_CG_RTOL, LSQ_CG_MAXITER,
+        )  # fmt: skip
+        if ok:
             return x
     try:
         lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
@@ -129,6 +132,91 @@ def solve_spd(mat, rhs, guess=None):
             raise MemoryError(str(exc)) from None
         raise
     return lu.solve(rhs)
+
+
+@cython.ccall
+def cg_jacobi(
+    ap: cython.longlong[::1],
+    aj: cython.longlong[::1],
+    ax: cython.double[::1],
+    inv_diag: cython.double[::1],
+    b,
+    x,
+    rtol: cython.double,
+    maxiter: cython.Py_ssize_t,
+) -> cython.bint:
+    """Conjugate gradients on the CSR matrix (ap, aj, ax) from ``x`` (in place), Jacobi-preconditioned;
+    True when the residual's norm fell below rtol |b| within maxiter steps.
+
+    SciPy's ``cg`` step for step (1.12 and later, M = diag(inv_diag)): the same products in
+    the same order, its dot products and norms by numpy's BLAS as it takes them, so the same
+    heights to the bit, without a linear-operator call chain per product (a later round's
+    solve of a few hundred rows spent 90% of its time there)."""
+    n: cython.Py_ssize_t = ap.shape[0] - 1
+    r_, z_, p_, q_ = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    bv: cython.double[::1] = b
+    xv: cython.double[::1] = x
+    r: cython.double[::1] = r_
+    z: cython.double[::1] = z_
+    p: cython.double[::1] = p_
+    q: cython.double[::1] = q_
+    dot = np.dot
+    bnrm2: cython.double = np.sqrt(dot(b, b))
+    atol: cython.double = max(0.0, rtol * bnrm2)
+    if bnrm2 == 0.0:
+        xv[:] = bv  # as SciPy, which returns b itself
+        return True
+    i: cython.Py_ssize_t
+    if np.any(x):
+        _csr_matvec(ap, aj, ax, xv, q)
+        for i in range(n):
+            r[i] = bv[i] - q[i]
+    else:
+        r[:] = bv
+    rho_prev: cython.double = 0.0
+    rho: cython.double
+    alpha: cython.double
+    beta: cython.double
+    it: cython.Py_ssize_t
+    for it in range(maxiter):
+        if np.sqrt(dot(r_, r_)) < atol:
+            return True
+        for i in range(n):
+            z[i] = inv_diag[i] * r[i]
+        rho = dot(r_, z_)
+        if it > 0:
+            beta = rho / rho_prev
+            for i in range(n):
+                p[i] = p[i] * beta
+            for i in range(n):
+                p[i] = p[i] + z[i]
+        else:
+            p[:] = z
+        _csr_matvec(ap, aj, ax, p, q)
+        alpha = rho / dot(p_, q_)
+        for i in range(n):
+            xv[i] = xv[i] + alpha * p[i]
+        for i in range(n):
+            r[i] = r[i] - alpha * q[i]
+        rho_prev = rho
+    return False
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _csr_matvec(
+    ap: cython.longlong[::1], aj: cython.longlong[::1], ax: cython.double[::1], v: cython.double[::1],
+    out: cython.double[::1],
+) -> cython.void:  # fmt: skip
+    """out = A v, each row summed from 0 in its stored order (SciPy's csr_matvec)."""
+    i: cython.Py_ssize_t
+    k: cython.Py_ssize_t
+    for i in range(out.shape[0]):
+        s: cython.double = 0.0
+        for k in range(ap[i], ap[i + 1]):
+            s += ax[k] * v[aj[k]]
+        out[i] = s
 
 
 def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR_WEIGHT):
