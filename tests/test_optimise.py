@@ -198,6 +198,42 @@ def test_worst_first_puts_the_worst_points_first_and_returns_the_triangles_error
     assert many > 3 and few > 3
 
 
+@pytest.mark.parametrize("rising", [False, True])
+def test_worst_first_moves_the_points_as_a_second_scan_would(rising):
+    """The order worst_first leaves is the two-scan order, point for point: the CORE_POINTS-th
+    largest error found first, then every point at or above it swapped forward in range order
+    (what the reference meshes' bytes were made with). ``rising``: each range sorted by rising
+    error first, so more points pass the running threshold than it keeps (its second scan)."""
+    from scanmesh.core.predicates import facet_plane
+
+    mesh, vz, _ = _refined(seed=4, n=30000, precision=0.3, nseg=(3, 3))  # ranges of 17 to 840 points
+    checked = 0
+    for t in mesh.live():
+        s, n = int(mesh.ts[t]), int(mesh.tc[t])
+        if n <= CORE_POINTS:
+            continue
+        a, b, c = (int(v) for v in mesh.tv[t])
+        x, y = mesh.vx, mesh.vy
+        p0, p1, p2 = facet_plane(x[a], y[a], vz[a], x[b], y[b], vz[b], x[c], y[c], vz[c])
+        pts = np.column_stack([mesh.px[s : s + n], mesh.py[s : s + n], mesh.pz[s : s + n]])
+        e = np.abs(pts[:, 2] - (p0 * pts[:, 0] + p1 * pts[:, 1] + p2))
+        if rising:
+            up = np.argsort(e, kind="stable")
+            pts, e = pts[up], e[up]
+            mesh.px[s : s + n], mesh.py[s : s + n], mesh.pz[s : s + n] = pts.T
+        threshold = np.sort(e)[-CORE_POINTS]
+        idx, lo = np.arange(n), 0
+        for i in range(n):  # each place still holds its own point when it is reached
+            if e[i] >= threshold:
+                idx[lo], idx[i] = idx[i], idx[lo]
+                lo += 1
+        stars.worst_first(mesh.arrays(), vz, t)
+        got = np.column_stack([mesh.px[s : s + n], mesh.py[s : s + n], mesh.pz[s : s + n]])
+        assert np.array_equal(got, pts[idx])
+        checked += n > tolerances.WORST_CANDIDATES
+    assert checked >= 10
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_minimax_height_matches_a_linear_program(seed):
     rng = np.random.default_rng(seed)

@@ -63,6 +63,7 @@ COARSEN_MAX_POINTS = 100000  # the most points one collapse or flip may move
 COARSEN_BATCH = 64  # vertices whose best collapses are worked out together on the cores
 COARSEN_BATCH_POINTS = 2_000_000  # ... and the point-owner room their answers keep
 CORE_POINTS = 16  # each triangle keeps its worst this many points at the front of its range
+WORST_CANDIDATES = 256  # ... found in one scan when at most this many could be among them, else two
 EAR_HEIGHT_REL = 2.0  # a reflex outline merge stays within this many closeness floors (summed along the outline)
 EAR_MAX_OUTLINE = 20000  # reflex merges scan the outline: off past this many outline edges
 HOLE_MARGIN_REL = 1e-6  # a hole a merge shrinks stays this much wider than --min-hole

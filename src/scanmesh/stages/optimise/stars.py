@@ -13,14 +13,14 @@ if cython.compiled:
     from cython.cimports.libc.math import fabs
     from cython.cimports.scanmesh.core.layout import C_NT, FILTERED
     from cython.cimports.scanmesh.core.predicates import facet_plane
-    from cython.cimports.scanmesh.core.tolerances import CORE_POINTS
+    from cython.cimports.scanmesh.core.tolerances import CORE_POINTS, WORST_CANDIDATES
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
     from math import fabs
 
     from ...core.layout import C_NT, FILTERED
     from ...core.predicates import facet_plane
-    from ...core.tolerances import CORE_POINTS
+    from ...core.tolerances import CORE_POINTS, WORST_CANDIDATES
     from ...core.views import MeshArrays
 
 
@@ -156,19 +156,41 @@ def worst_first(M: MeshArrays, vz: cython.double[::1], t: cython.Py_ssize_t) -> 
     p0, p1, p2 = facet_plane(M.vx[a], M.vy[a], vz[a], M.vx[b], M.vy[b], vz[b], M.vx[c], M.vy[c], vz[c])
     i: cython.Py_ssize_t
     k: cython.int
+    j: cython.Py_ssize_t
     top = cython.declare(cython.double[CORE_POINTS])  # the CORE_POINTS largest so far, smallest at top[0]
+    # every point whose error reached top[0] as it was scanned (the final top[0] is no lower, so the
+    # points that lead are among them): the swaps below visit only these, in the same order
+    cand = cython.declare(cython.longlong[WORST_CANDIDATES])
+    cerr = cython.declare(cython.double[WORST_CANDIDATES])
+    nc: cython.Py_ssize_t = 0
     for k in range(CORE_POINTS):
         top[k] = -1.0
     for i in range(s, s + n):
         e = fabs(M.pz[i] - (p0 * M.px[i] + p1 * M.py[i] + p2))
-        if e > top[0]:
-            k = 0
-            while k + 1 < CORE_POINTS and top[k + 1] < e:
-                top[k] = top[k + 1]
-                k += 1
-            top[k] = e
+        if e >= top[0]:
+            if nc < WORST_CANDIDATES:
+                cand[nc] = i
+                cerr[nc] = e
+            nc += 1
+            if e > top[0]:
+                k = 0
+                while k + 1 < CORE_POINTS and top[k + 1] < e:
+                    top[k] = top[k + 1]
+                    k += 1
+                top[k] = e
     lo: cython.Py_ssize_t = s
-    for i in range(s, s + n):  # the few with |r| >= top[0] swap forward; the rest stay put
+    # the few with |r| >= top[0] swap forward, the rest stay put: a swap moves only places already
+    # passed, so each place holds its own point when it is reached
+    if nc <= WORST_CANDIDATES:
+        for j in range(nc):
+            if cerr[j] >= top[0]:
+                i = cand[j]
+                M.px[lo], M.px[i] = M.px[i], M.px[lo]
+                M.py[lo], M.py[i] = M.py[i], M.py[lo]
+                M.pz[lo], M.pz[i] = M.pz[i], M.pz[lo]
+                lo += 1
+        return top[CORE_POINTS - 1]
+    for i in range(s, s + n):  # too many candidates to keep (errors rising along the range): scan again
         if fabs(M.pz[i] - (p0 * M.px[i] + p1 * M.py[i] + p2)) >= top[0]:
             M.px[lo], M.px[i] = M.px[i], M.px[lo]
             M.py[lo], M.py[i] = M.py[i], M.py[lo]
