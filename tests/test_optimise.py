@@ -272,6 +272,30 @@ def test_height_moves_never_break_the_bound_and_lower_each_star():
             assert naive.c0_error(vxyz1, tri[live == t], p) <= prm.precision
 
 
+def test_collapses_keep_every_point_once_in_its_own_triangles_range():
+    """After coarsening, the live triangles' ranges are disjoint and before the end, they hold every
+    point once, each inside its triangle: the points a collapse moves go back into the ranges it
+    frees where they fit and after the end otherwise (both happen here)."""
+    from scanmesh.core.layout import C_PEND, DIRTY
+
+    mesh, vz, prm = _refined(seed=5, n=20000, precision=0.05, nseg=(8, 8))
+    mesh.tflag[: mesh.nt] &= np.uint8(0xFF ^ DIRTY)  # a collapse marks the triangles it rewrites
+    live = mesh.live()
+    before = np.sort(np.concatenate([_points_of(mesh, t) for t in live]).view("f8,f8,f8"), axis=0)
+    end0 = int(mesh.ctr[C_PEND])
+    assert coarsening.coarsen(mesh, vz, prm) > 0
+    live = mesh.live()
+    ts, tc = mesh.ts[live], mesh.tc[live]
+    order = np.argsort(ts, kind="stable")
+    starts, ends = ts[order], ts[order] + tc[order]
+    assert (starts[1:] >= ends[:-1]).all() and ends.max() <= mesh.ctr[C_PEND]  # disjoint, before the end
+    moved = ((mesh.tflag[live] & DIRTY) != 0) & (tc > 0)
+    assert (ts[moved] >= end0).any() and (ts[moved] < end0).any()  # after the end, and back in place
+    after = np.sort(np.concatenate([_points_of(mesh, t) for t in live]).view("f8,f8,f8"), axis=0)
+    assert np.array_equal(after, before)
+    _assert_consistent(mesh)
+
+
 def test_coarsen_flip_heights_keep_the_referees_view():
     rng = np.random.default_rng(21)
     xy = rng.uniform(0, 30, (20000, 2))

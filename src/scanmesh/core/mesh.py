@@ -223,38 +223,20 @@ def _partition(
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def settle_ptr(
-    px: cython.double[::1],
-    py: cython.double[::1],
-    pz: cython.double[::1],
-    ts: cython.longlong[::1],
-    tc: cython.longlong[::1],
-    tris: cython.p_longlong,
-    n: cython.Py_ssize_t,
-    s0: cython.p_longlong,
-    c0: cython.p_longlong,
-    count: cython.p_longlong,
-    end: cython.Py_ssize_t,
-    sx: cython.double[::1],
-    sy: cython.double[::1],
-    sz: cython.double[::1],
-) -> cython.Py_ssize_t:
-    """Triangles tris[:n] (n <= COARSEN_MAX_STAR) whose new points (count each) are one after another in
-    sx, sy, sz, their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
-    block of its own old range when it fits there, else into the first block with room left, else after
-    ``end``, closed up. Sets their ranges; returns the new end. Fewer points move to the end, so
-    the point arrays are compacted less often (each compaction moves every point).
-
-    s* may be the point arrays' own room from ``end`` on (px[end:], ...): the old ranges lie
-    before it, and each range closed up moves to a place no later than its own."""
+def settle_homes(
+    s0: cython.p_longlong, c0: cython.p_longlong, count: cython.p_longlong, n: cython.Py_ssize_t,
+    home: cython.p_longlong,
+) -> cython.void:  # fmt: skip
+    """Where settle_ptr puts each of n triangles' new points (count each) when their old ranges
+    [s0, s0 + c0) are free (merged where they touch): home[q], the start of its place in the free
+    block of its own old range when it fits there, else in the first block with room left; -1 when
+    none has room (it goes after the end)."""
     order = cython.declare(cython.longlong[COARSEN_MAX_STAR])
     pos = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # each block's first free place, and its room
     room = cython.declare(cython.longlong[COARSEN_MAX_STAR])
     block = cython.declare(cython.longlong[COARSEN_MAX_STAR])  # the block each old range is in
-    home = cython.declare(cython.longlong[COARSEN_MAX_STAR])
     k: cython.Py_ssize_t
     q: cython.Py_ssize_t
-    i: cython.Py_ssize_t
     # the old ranges merged where one ends at the next one's start: free blocks, in memory order
     argsort_small(s0, n, order)
     nb: cython.Py_ssize_t = -1
@@ -280,6 +262,39 @@ def settle_ptr(
             home[q] = pos[j]
             pos[j] += count[q]
             room[j] -= count[q]
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def settle_ptr(
+    px: cython.double[::1],
+    py: cython.double[::1],
+    pz: cython.double[::1],
+    ts: cython.longlong[::1],
+    tc: cython.longlong[::1],
+    tris: cython.p_longlong,
+    n: cython.Py_ssize_t,
+    s0: cython.p_longlong,
+    c0: cython.p_longlong,
+    count: cython.p_longlong,
+    end: cython.Py_ssize_t,
+    sx: cython.double[::1],
+    sy: cython.double[::1],
+    sz: cython.double[::1],
+) -> cython.Py_ssize_t:
+    """Triangles tris[:n] (n <= COARSEN_MAX_STAR) whose new points (count each) are one after another in
+    sx, sy, sz, their old ranges [s0, s0 + c0) now free (merged where they touch): each goes into the free
+    block of its own old range when it fits there, else into the first block with room left, else after
+    ``end``, closed up. Sets their ranges; returns the new end. Fewer points move to the end, so
+    the point arrays are compacted less often (each compaction moves every point).
+
+    s* may be the point arrays' own room from ``end`` on (px[end:], ...): the old ranges lie
+    before it, and each range closed up moves to a place no later than its own."""
+    home = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    settle_homes(s0, c0, count, n, home)
+    q: cython.Py_ssize_t
+    i: cython.Py_ssize_t
     src: cython.Py_ssize_t = 0
     for q in range(n):  # into the old ranges first: nothing after end is overwritten yet
         if home[q] >= 0:

@@ -32,7 +32,7 @@ if cython.compiled:
         MARK_COARSEN,
         NOT_AHEAD,
     )
-    from cython.cimports.scanmesh.core.mesh import settle_ptr
+    from cython.cimports.scanmesh.core.mesh import settle_homes
     from cython.cimports.scanmesh.core.predicates import facet_plane, fine, orient
     from cython.cimports.scanmesh.core.tolerances import COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
     from cython.cimports.scanmesh.core.views import MeshArrays, Params
@@ -44,7 +44,7 @@ else:
     from math import nan as NAN
 
     from ...core.layout import ALL_FLAGS, C_PEND, DIRTY, FILTERED, MARK_ALL, MARK_COARSEN, NOT_AHEAD
-    from ...core.mesh import settle_ptr
+    from ...core.mesh import settle_homes
     from ...core.predicates import facet_plane, fine, orient
     from ...core.tolerances import COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
     from ...core.views import MeshArrays, Params
@@ -219,8 +219,9 @@ def _commit(
     sz: cython.double[::1],
 ) -> cython.void:
     """Collapse v into u: drop the two triangles on v-u, rewrite the rest, move the points (owner:
-    each one's new triangle, as _collapse_error wrote it) by new triangle into sx, sy, sz, and from
-    there into place (mesh.settle)."""
+    each one's new triangle, as _collapse_error wrote it) into place by new triangle, as
+    mesh.settle_ptr places them (through the scratch sx, sy, sz only where they go back into the
+    freed ranges)."""
     tc = M.tc
     ts = M.ts
     pz = M.pz
@@ -274,25 +275,47 @@ def _commit(
             run, prev = 0, owner[n]
         run += 1
     count[prev] += run
+    # where each new triangle's points go (mesh.settle_homes): back into the freed ranges where they
+    # fit, else after the end, closed up, in star order. Those going back pass through the scratch
+    # arrays (their ranges may still hold points not yet read); the others go straight to their place
+    # after the end, room nothing reads
+    home = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    at = cython.declare(cython.longlong[COARSEN_MAX_STAR])
+    settle_homes(s0, c0, count, ns, home)
     f: cython.Py_ssize_t = 0
+    end: cython.Py_ssize_t = M.ctr[C_PEND]
     for q in range(ns):
-        fill[q] = f
-        f += count[q]
-    # into the scratch arrays by new triangle: a few cache-warm streams, where the free room at
-    # the end of the point arrays is cold memory
+        if home[q] >= 0:
+            fill[q] = f
+            f += count[q]
+        elif count[q] > 0:
+            at[q] = end
+            end += count[q]
     n = 0
     for j in range(ns):
         for i in range(s0[j], s0[j] + c0[j]):
             q = owner[n]
             n += 1
-            f = fill[q]
-            sx[f], sy[f], sz[f] = px[i], py[i], pz[i]
-            fill[q] = f + 1
-    # back into the old ranges where they fit (the two triangles on v-u hold no point now)
-    if cython.compiled:
-        k_out = settle_ptr(px, py, pz, ts, tc, cython.address(star[0]), ns, s0, c0, count, M.ctr[C_PEND], sx, sy, sz)
-    else:
-        k_out = settle_ptr(px, py, pz, ts, tc, star, ns, s0, c0, count, M.ctr[C_PEND], sx, sy, sz)
+            if home[q] >= 0:
+                f = fill[q]
+                sx[f], sy[f], sz[f] = px[i], py[i], pz[i]
+                fill[q] = f + 1
+            else:
+                f = at[q]
+                px[f], py[f], pz[f] = px[i], py[i], pz[i]
+                at[q] = f + 1
+    f = 0
+    for q in range(ns):
+        if home[q] >= 0:
+            for i in range(count[q]):
+                px[home[q] + i], py[home[q] + i], pz[home[q] + i] = sx[f + i], sy[f + i], sz[f + i]
+            f += count[q]
+            ts[star[q]] = home[q]
+        elif count[q] > 0:
+            ts[star[q]] = at[q] - count[q]
+        else:
+            ts[star[q]] = s0[q]
+        tc[star[q]] = count[q]
     for q in range(ns):
         t = star[q]
         if M.tv[t, 0] == u or M.tv[t, 1] == u or M.tv[t, 2] == u:
@@ -306,7 +329,7 @@ def _commit(
         vt[u] = t
         for kk in range(3):
             vt[M.tv[t, kk]] = t
-    M.ctr[C_PEND] = k_out
+    M.ctr[C_PEND] = end
     vt[v] = -1
 
 
