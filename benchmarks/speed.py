@@ -119,6 +119,9 @@ def pair(name, ours, peer, runs=3):
     ratio = statistics.median(x[0] / y[0] for x, y in zip(a, b, strict=True))
     row = dict(name=name, ours_s=med(a, 0), peer_s=med(b, 0), ratio=ratio, ours_mb=med(a, 1), peer_mb=med(b, 1))
     row["exit"] = [r[2] for r in a]
+    # every run, so a reader sees the spread the medians hide (this machine's speed drifts by a fifth)
+    row.update(ours_runs=[r[0] for r in a], peer_runs=[r[0] for r in b])
+    row["ratios"] = [x[0] / y[0] for x, y in zip(a, b, strict=True)]
     log(f"{name}: {row['ours_s']:.2f} s against {row['peer_s']:.2f} s, ratio {ratio:.2f}")
     return row
 
@@ -265,19 +268,26 @@ def busy_rows(tmp):
     return rows
 
 
+def _spread(r, digits):
+    """The pairs' ratios as a range after the median (rows from before they were kept: the median alone)."""
+    if "ratios" not in r:
+        return ""
+    return f" ({min(r['ratios']):.{digits}f}-{max(r['ratios']):.{digits}f})"
+
+
 def report(res):
     flags = "".join(f" --{k}" for k in ("scale", "tables", "busy", "fresh") if k in res)
     lines = ["# Speed (issue 25)", "", f"`python benchmarks/speed.py{flags}`,"]
     lines += [f"{res['when']}, {res['machine']}.", ""]
-    lines += ["| raster, precision | ours (s) | pydelatin (s) | ratio | ours / peer triangles | ours max error |"]
-    lines += ["|---|---|---|---|---|---|"]
+    head = "| raster, precision | ours (s) | pydelatin (s) | ratio (pairs) | ours / peer triangles | ours max error |"
+    lines += [head, "|---|---|---|---|---|---|"]
     for r in res["dem"]:
         met = "met" if r["met"] else "NOT met"
         mem = (
             f"; memory {r['ours_mb']:.0f} MB = {r['ours_mb'] / r['cloud_mb']:.2f}x the cloud" if "cloud_mb" in r else ""
         )
         lines.append(
-            f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.1f}x | "
+            f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.1f}x{_spread(r, 1)} | "
             f"{r['ours_triangles']:,} / {r['peer_triangles']:,} | {r['max_error']:.4g} ({met}){mem} |"
         )
     for key, title, first, second in (
@@ -287,11 +297,12 @@ def report(res):
         if key in res:
             lines += [
                 "",
-                f"| {title} (whole commands, alternated, medians of 3) | {first} (s) | {second} (s) | ratio |",
+                f"| {title} (whole commands, alternated, medians of 3) | {first} (s) | {second} (s) | ratio (pairs) |",
             ]
             lines += ["|---|---|---|---|"]
             for r in res[key]:
-                lines.append(f"| {r['name']} | {r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x |")
+                cells = f"{r['ours_s']:.2f} | {r['peer_s']:.2f} | {r['ratio']:.2f}x{_spread(r, 2)}"
+                lines.append(f"| {r['name']} | {cells} |")
     if "tables" in res:
         rows = res["tables"]
         slow = max(rows, key=lambda r: r["seconds"])
