@@ -116,12 +116,12 @@ def pair(name, ours, peer, runs=3):
         a.append(measure(ours))
         b.append(measure(peer))
     med = lambda rows, k: statistics.median(r[k] for r in rows)  # noqa: E731
-    ratio = statistics.median(x[0] / y[0] for x, y in zip(a, b, strict=True))
+    ratios = [x[0] / y[0] for x, y in zip(a, b, strict=True)]
+    ratio = statistics.median(ratios)
     row = dict(name=name, ours_s=med(a, 0), peer_s=med(b, 0), ratio=ratio, ours_mb=med(a, 1), peer_mb=med(b, 1))
     row["exit"] = [r[2] for r in a]
     # every run, so a reader sees the spread the medians hide (this machine's speed drifts by a fifth)
-    row.update(ours_runs=[r[0] for r in a], peer_runs=[r[0] for r in b])
-    row["ratios"] = [x[0] / y[0] for x, y in zip(a, b, strict=True)]
+    row.update(ours_runs=[r[0] for r in a], peer_runs=[r[0] for r in b], ratios=ratios)
     log(f"{name}: {row['ours_s']:.2f} s against {row['peer_s']:.2f} s, ratio {ratio:.2f}")
     return row
 
