@@ -383,7 +383,7 @@ def test_the_height_solve_keeps_its_factor_sparse(monkeypatch):
     xy = rng.uniform(0, 89, (1400, 2)) * [1, 40 / 89]
     cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) + 0.1 * xy[:, 1]])
     scanmesh.triangulate(cloud, precision=0.005, nseg=(100, 50), regular=True)
-    mat = systems[0].tocsc()
+    mat = systems[0].scipy().tocsc()
     assert mat.shape[0] > 5000
     lu = scipy.sparse.linalg.splu(mat, permc_spec=tolerances.LU_ORDER, options=tolerances.LU_OPTIONS)
     assert lu.L.nnz + lu.U.nnz < 20 * mat.nnz
@@ -407,7 +407,8 @@ def test_our_conjugate_gradients_are_scipys_to_the_bit(monkeypatch):
     scanmesh.triangulate(cloud, precision=0.02)
     guessed = [s for s in systems if s[2] is not None]
     assert len(guessed) >= 5
-    for mat, rhs, guess in guessed[:: max(1, len(guessed) // 12)]:
+    for ours, rhs, guess in guessed[:: max(1, len(guessed) // 12)]:
+        mat = ours.scipy()
         inv = 1.0 / mat.diagonal()
         pre = scipy.sparse.linalg.LinearOperator(mat.shape, matvec=lambda v, inv=inv: inv * v, dtype=np.float64)
         for maxiter in (tolerances.LSQ_CG_MAXITER, 3):
@@ -419,6 +420,61 @@ def test_our_conjugate_gradients_are_scipys_to_the_bit(monkeypatch):
             )  # fmt: skip
             assert ok == (info == 0)
             assert np.array_equal(x, want)
+
+
+def test_our_csr_reads_its_diagonal_and_columns_as_scipy_does():
+    # the CSR the solves hand around without SciPy: its diagonal and its compressed columns (what
+    # SuperLU factors) the same arrays as SciPy's csr_matrix gives, bit for bit, square or not
+    import scipy.sparse
+
+    rng = np.random.default_rng(8)
+    for shape, density in (((40, 40), 0.2), ((30, 55), 0.1), ((60, 25), 0.3), ((7, 7), 0.0)):
+        want = scipy.sparse.random(*shape, density=density, format="csr", random_state=rng)
+        want.data = rng.normal(size=want.nnz) * 10.0 ** rng.integers(-9, 9, size=want.nnz)
+        want.sort_indices()
+        ours = lsq_system.CSR(want.data, want.indices, want.indptr, shape)
+        assert np.array_equal(ours.diagonal().view(np.int64), want.diagonal().view(np.int64))
+        data, rows, colptr = ours.tocsc()
+        csc = want.tocsc()
+        assert np.array_equal(colptr, csc.indptr) and np.array_equal(rows, csc.indices)
+        assert np.array_equal(data.view(np.int64), csc.data.view(np.int64))
+
+
+def test_our_superlu_call_is_scipys_splu_to_the_bit(monkeypatch):
+    """lsq.splu calls SciPy's compiled SuperLU, loaded from its file alone, as splu calls it: on
+    the whole-mesh systems a run factors, the same heights as SciPy's own splu, to the bit."""
+    import scipy.sparse.linalg
+
+    systems = []
+    factor = lsq.splu
+    monkeypatch.setattr(lsq, "splu", lambda mat: systems.append(mat) or factor(mat))
+    rng = np.random.default_rng(6)
+    xy = rng.uniform(0, 89, (20_000, 2)) * [1, 40 / 89]
+    cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) * np.cos(xy[:, 1] / 7) + 0.01 * rng.standard_normal(20_000)])
+    scanmesh.triangulate(cloud, precision=0.02)
+    assert systems
+    for mat in systems[:3]:
+        rhs = rng.normal(size=mat.shape[0])
+        want = scipy.sparse.linalg.splu(
+            mat.scipy().tocsc(), permc_spec=tolerances.LU_ORDER, options=tolerances.LU_OPTIONS
+        )
+        assert np.array_equal(factor(mat).solve(rhs).view(np.int64), want.solve(rhs).view(np.int64))
+
+
+def test_a_run_imports_no_scipy_sparse():
+    # the reason for lsq.superlu and lsq_system.CSR: scipy.sparse and its package cost about
+    # 0.15 s of every command; a run that needs neither a k-d tree nor SciPy's algebra loads none
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, scanmesh\n"
+        "xy = np.random.default_rng(1).uniform(0, 50, (5000, 2))\n"
+        "scanmesh.triangulate(np.column_stack([xy, np.sin(xy[:, 0] / 7)]), precision=0.01)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('scipy')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == str([lsq.SUPERLU])
 
 
 def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():
@@ -444,7 +500,7 @@ def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():
         assert got.shape == want.shape
         assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
         assert np.array_equal(got.data.view(np.int64), want.data.view(np.int64))
-        g, w = got.T @ got, want.T @ want
+        g, w = got.scipy().T @ got.scipy(), want.T @ want
         assert np.array_equal(g.data.view(np.int64), w.data.view(np.int64)) and np.array_equal(g.indices, w.indices)
 
 

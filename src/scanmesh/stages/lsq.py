@@ -6,14 +6,17 @@ with its neighbours). A weak hinge prior (zero on any plane) keeps them
 definite where a vertex sees few points or none. ``fit.unify`` calls
 ``lsq_heights``; refine's later rounds solve only around what changed."""
 
+import importlib.machinery
+import importlib.util
+import os
+import sys
+
 import cython
 import numpy as np
-import scipy.sparse
-import scipy.sparse.linalg
 from cython.parallel import prange
 
 from ..core.tolerances import LSQ_CG_MAXITER, LSQ_CG_RTOL, LSQ_PRIOR_WEIGHT, LU_OPTIONS, LU_ORDER
-from .lsq_system import coo_normal, csr, free_system, hinge_rows, normal_csr
+from .lsq_system import CSR, coo_normal, free_system, hinge_rows, normal_csr
 
 if cython.compiled:
     from cython.cimports.scanmesh.core.layout import FILTERED
@@ -120,18 +123,68 @@ def solve_spd(mat, rhs, guess=None):
     if guess is not None:
         x = np.array(guess, dtype=np.float64)
         ok = cg_jacobi(
-            mat.indptr.astype(np.int64), mat.indices.astype(np.int64), mat.data, 1.0 / mat.diagonal(),
+            mat.indptr, mat.indices, mat.data, 1.0 / mat.diagonal(),
             np.ascontiguousarray(rhs, np.float64), x, LSQ_CG_RTOL, LSQ_CG_MAXITER,
         )  # fmt: skip
         if ok:
             return x
     try:
-        lu = scipy.sparse.linalg.splu(mat.tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
+        lu = splu(mat)
     except RuntimeError as exc:  # SuperLU's own allocation failure is a RuntimeError, not a MemoryError
         if "memory" in str(exc).lower() or "malloc" in str(exc).lower():
             raise MemoryError(str(exc)) from None
         raise
     return lu.solve(rhs)
+
+
+def splu(mat):
+    """SuperLU's factors of the CSR ``mat``: what ``scipy.sparse.linalg.splu(mat.tocsc(),
+    permc_spec=LU_ORDER, options=LU_OPTIONS)`` gives, the same call of SciPy's compiled module
+    with the same arrays and options, without importing scipy.sparse (``superlu``)."""
+    data, rows, colptr = mat.tocsc()
+    options = dict(DiagPivotThresh=None, ColPerm=LU_ORDER, PanelSize=None, Relax=None)  # splu's own
+    options.update(LU_OPTIONS)
+    return superlu().gstrf(
+        mat.shape[0], len(data), data, rows.astype(np.intc), colptr.astype(np.intc),
+        csc_construct_func=_csc_array, ilu=False, options=options,
+    )  # fmt: skip
+
+
+def _csc_array(*args, **kwargs):  # the factors' L and U, made only if asked for
+    import scipy.sparse
+
+    return scipy.sparse.csc_array(*args, **kwargs)
+
+
+SUPERLU = "scipy.sparse.linalg._dsolve._superlu"
+_SUPERLU = []
+
+
+def superlu():
+    """SciPy's SuperLU module, loaded from its file alone (or as imported already): importing it
+    the usual way runs scipy.sparse.linalg's package, with scipy.sparse, scipy.linalg and the
+    array-API layer, about 0.15 s of every command; the compiled module needs only numpy. Where
+    SciPy lays its files out otherwise, the usual import."""
+    if not _SUPERLU:
+        _SUPERLU.append(sys.modules.get(SUPERLU) or _superlu_alone() or importlib.import_module(SUPERLU))
+    return _SUPERLU[0]
+
+
+def _superlu_alone():
+    spec = importlib.util.find_spec("scipy")  # finds the package without running it
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    where = os.path.join(spec.submodule_search_locations[0], "sparse", "linalg", "_dsolve")
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = os.path.join(where, "_superlu" + suffix)
+        if os.path.exists(path):
+            loader = importlib.machinery.ExtensionFileLoader(SUPERLU, path)
+            module = importlib.util.module_from_spec(
+                importlib.util.spec_from_file_location(SUPERLU, path, loader=loader)
+            )
+            loader.exec_module(module)
+            return module
+    return None
 
 
 @cython.ccall
@@ -247,19 +300,24 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
         diag = mat.diagonal()
         has_points = diag > 0
         mesh.lsq_eps = weight * (float(np.median(diag[has_points])) if has_points.any() else 1.0)
-    mat, in_mesh = _with_prior(mesh, mat, tri, tris, live_mask, mesh.lsq_eps)
+    eps = mesh.lsq_eps
+    hinge = hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live_mask, mesh.vx[:nv], mesh.vy[:nv])
+    in_mesh = np.zeros(nv, bool)
+    in_mesh[tri.ravel()] = True
+    if hinge is not None:
+        in_mesh[hinge.indices] = True
     pinned = ~np.isnan(mesh.vpin[:nv])
     z = np.zeros(nv) if guess is None else guess[:nv].copy()
     z[pinned] = mesh.vpin[:nv][pinned]
     fixed = pinned | ~in_mesh
     if held is not None:
         fixed |= held[:nv]
-    free = np.flatnonzero(~fixed)
+    free, kept = np.flatnonzero(~fixed), np.flatnonzero(fixed)
     if len(free):
         g = None if guess is None else guess[free]
-        sub = mat[free]
-        rhs_free = rhs[free] - sub[:, np.flatnonzero(fixed)] @ z[fixed]
-        z[free] = solve_spd(sub[:, free].tocsr(), rhs_free, g)
+        dg = np.where(in_mesh, eps * 1e-9, 1.0)  # a tiny pull to 0 keeps a mesh without any data definite
+        sub, rhs_free = free_system(mat, hinge, eps, dg, rhs, free, kept, z[kept])
+        z[free] = solve_spd(sub, rhs_free, g)
     if held is None:
         z[~in_mesh] = 0.0
     snap_all(z, zshift)
@@ -283,9 +341,10 @@ def _data_equations(mesh, tris, rows_of=None, n=None, rows=None):
     data = np.empty(9 * len(tris))
     if normal_csr(at, m, indptr, indices, data, rows):
         nnz = int(indptr[n])
-        mat = csr(data[:nnz], indices[:nnz], indptr, (n, n))
+        mat = CSR(data[:nnz], indices[:nnz], indptr, (n, n))
     else:  # a row std::sort would heap-sort (never seen): SciPy's own conversion, whatever its order
-        mat = coo_normal(at, m, n)  # (every row: the caller reads the ones it asked for)
+        whole = coo_normal(at, m, n)  # (every row: the caller reads the ones it asked for)
+        mat = CSR(whole.data, whole.indices, whole.indptr, (n, n))
     rhs = np.bincount(at.ravel(), weights=r.ravel(), minlength=n)
     return mat, rhs, tri
 
@@ -353,20 +412,6 @@ def _region(
             loc[n] = v
             n += 1
     return n
-
-
-def _with_prior(mesh, mat, tri, tris, live_mask, eps):
-    """The equations with the hinge prior (weight eps) over the sides of ``tris``, and a tiny pull to 0
-    that keeps a mesh without any data definite; and which vertices they hold."""
-    nt, nv = mesh.nt, mesh.nv
-    hinge = hinge_rows(mesh.tv[:nt], mesh.tn[:nt], tris, live_mask, mesh.vx[:nv], mesh.vy[:nv])
-    if hinge is not None:
-        mat = mat + eps * (hinge.T @ hinge)
-    in_mesh = np.zeros(nv, bool)
-    in_mesh[tri.ravel()] = True
-    if hinge is not None:
-        in_mesh[np.unique(hinge.indices)] = True
-    return (mat + scipy.sparse.diags(np.where(in_mesh, eps * 1e-9, 1.0))).tocsr(), in_mesh
 
 
 @cython.ccall

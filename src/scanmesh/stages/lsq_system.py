@@ -9,16 +9,53 @@ the order SciPy's own C++ sums it (``std::sort``'s for a row's duplicates, ``csr
 
 import cython
 import numpy as np
-import scipy.sparse
 from cython.parallel import prange
 
 from ..core.threads import cores
 
 
-def csr(data, indices, indptr, shape):
-    """A SciPy CSR matrix of these arrays, its indices 32-bit where they fit (as SciPy picks them)."""
-    idx = np.int32 if max(len(data), *shape) < 2**31 - 1 else np.int64
-    return scipy.sparse.csr_matrix((data, indices.astype(idx), indptr.astype(idx)), shape=shape)
+class CSR:
+    """A sparse matrix's compressed rows as SciPy's canonical CSR holds them (each row's columns
+    increasing, none twice), without SciPy's sparse module: importing it (with the array-API layer
+    and scipy.linalg it pulls in) cost about 0.15 s of every command, more than a small mesh's
+    whole solve (docs/decisions.md). ``scipy()`` gives SciPy's matrix of the same arrays."""
+
+    __slots__ = ("data", "indices", "indptr", "shape")
+
+    def __init__(self, data, indices, indptr, shape):
+        self.data = data
+        self.indices = np.asarray(indices, np.int64)
+        self.indptr = np.asarray(indptr, np.int64)
+        self.shape = (int(shape[0]), int(shape[1]))
+
+    @property
+    def nnz(self):
+        return int(self.indptr[self.shape[0]])
+
+    def diagonal(self):
+        """The diagonal's values (0 where a row stores none), as SciPy's ``diagonal`` reads them."""
+        n = min(self.shape)
+        rows = np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+        on = (rows == self.indices[: len(rows)]) & (rows < n)
+        d = np.zeros(n)
+        d[rows[on]] = self.data[: len(rows)][on]
+        return d
+
+    def tocsc(self):
+        """The compressed columns (data, row indices, column pointers): SciPy's ``csr_tocsc``, which
+        lays each column's entries out in row order (a stable sort by column)."""
+        nnz = self.nnz
+        cols = self.indices[:nnz]
+        order = np.argsort(cols, kind="stable")
+        rows = np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+        colptr = np.zeros(self.shape[1] + 1, np.int64)
+        np.cumsum(np.bincount(cols, minlength=self.shape[1]), out=colptr[1:])
+        return self.data[:nnz][order], rows[order], colptr
+
+    def scipy(self):
+        import scipy.sparse
+
+        return scipy.sparse.csr_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
 
 def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
@@ -45,7 +82,7 @@ def hinge_rows(tv, tn, tris, live, vx, vy, cols_of=None, ncols=None):
     if e == 0:
         return None
     nnz = int(indptr[e])
-    return csr(data[:nnz], indices[:nnz], indptr[: e + 1], (e, len(vx) if ncols is None else ncols))
+    return CSR(data[:nnz], indices[:nnz], indptr[: e + 1], (e, len(vx) if ncols is None else ncols))
 
 
 @cython.ccall
@@ -103,6 +140,8 @@ def coo_normal(at, m, n):
     rows = np.concatenate([at[:, a].ravel(), at[:, b[upper]].ravel()])
     cols = np.concatenate([at[:, b].ravel(), at[:, a[upper]].ravel()])
     data = np.concatenate([m.ravel(), m[:, upper].ravel()])
+    import scipy.sparse  # the reference (tests) and the fallback for a row std::sort would heap-sort
+
     return scipy.sparse.coo_matrix((data, (rows, cols)), shape=(n, n)).tocsr()
 
 
@@ -341,7 +380,11 @@ def _linear_insert(key: cython.longlong[::1], val: cython.double[::1], i: cython
 def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
     """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra (what
     ``free_system`` makes, value for value: tests/test_kernels.py)."""
+    import scipy.sparse
+
+    mat = mat.scipy() if isinstance(mat, CSR) else mat
     if hinge is not None:
+        hinge = hinge.scipy() if isinstance(hinge, CSR) else hinge
         mat = mat + eps * (hinge.T @ hinge)
     mat = (mat + scipy.sparse.diags(dg)).tocsr()
     sub = mat[free]
@@ -357,17 +400,17 @@ def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
     if hinge is None:
         hp, hj, hx = np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0)
     else:
-        hp, hj, hx = hinge.indptr.astype(np.int64), hinge.indices.astype(np.int64), hinge.data
-    dp = mat.indptr.astype(np.int64)
+        hp, hj, hx = np.asarray(hinge.indptr, np.int64), np.asarray(hinge.indices, np.int64), hinge.data
+    dp = np.asarray(mat.indptr, np.int64)
     # the free rows in a few contiguous parts, one per core (each row's values do not depend on the part)
     parts = int(max(1, min(cores(), len(free) // FREE_ROWS_PART)))
     ap = np.zeros(len(free) + 1, np.int64)
     rhs_free = np.empty(len(free))
     aj, ax = _free_rows(
-        dp, mat.indices.astype(np.int64), mat.data, hp, hj, hx, n, eps, dg, free.astype(np.int64), slot,
+        dp, np.asarray(mat.indices, np.int64), mat.data, hp, hj, hx, n, eps, dg, free.astype(np.int64), slot,
         np.ascontiguousarray(zk), rhs, parts, ap, rhs_free,
     )  # fmt: skip
-    return csr(ax, aj, ap, (len(free), len(free))), rhs_free
+    return CSR(ax, aj, ap, (len(free), len(free))), rhs_free
 
 
 FREE_ROWS_PART = 4096  # free rows a core's part of _free_rows holds at least
