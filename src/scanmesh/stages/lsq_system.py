@@ -1,8 +1,9 @@
 """The least-squares system's sparse matrices, made as SciPy makes them, value for value.
 
-``lsq`` solves the heights with SciPy (conjugate gradients, SuperLU); building its matrices with
-SciPy's sparse algebra (a COO turned CSR, the hinge product H'H, sums, slices) cost more than the
-solve. These kernels make the same CSR arrays directly: every index, and every value summed in
+``lsq`` solves the heights by conjugate gradients as SciPy's, or by SciPy's SuperLU; building its
+matrices with SciPy's sparse algebra (a COO turned CSR, the hinge product H'H, sums, slices) cost
+more than the solve, and importing it 0.15 s of every command. These kernels make the same CSR
+arrays directly (held in ``CSR``, not SciPy's matrix): every index, and every value summed in
 the order SciPy's own C++ sums it (``std::sort``'s for a row's duplicates, ``csr_matmat``'s,
 ``csr_binop_csr``'s, ``csr_matvec``'s), so the heights, and the reference meshes, keep their bits
 (tests/test_kernels.py compares them with SciPy's)."""
