@@ -91,6 +91,7 @@ def _collapse_error(
     j: cython.Py_ssize_t
     i: cython.Py_ssize_t
     r: cython.Py_ssize_t
+    k: cython.Py_ssize_t
     m: cython.Py_ssize_t = 0
     n_own: cython.Py_ssize_t = 0
     for j in range(ns):
@@ -118,27 +119,29 @@ def _collapse_error(
     last: cython.Py_ssize_t = 0  # neighbouring points mostly fall in the same new triangle: try it first
     # each triangle's worst points lead its range (worst_first): a collapse that fails mostly fails there
     for j in range(ns if cores_only else 2 * ns):
-        t = star[j % ns]
+        js = j if j < ns else j - ns
+        t = star[js]
         cut = M.ts[t] + min(M.tc[t], CORE_POINTS)
         lo, hi = (M.ts[t], cut) if j < ns else (cut, M.ts[t] + M.tc[t])
         for i in range(lo, hi):
             x, y = M.px[i], M.py[i]
             found: cython.Py_ssize_t = -1
-            for r in range(m):
-                q = 3 * ((last + r) % m)
+            for r in range(m):  # the new triangles from last on, round to it (no division per point)
+                k = last + r if last + r < m else last + r - m
+                q = 3 * k
                 # orient(corner k, corner k + 1, the point) >= 0 for k = 0, 1, 2, its sums as orient's
                 if (
                     ex[q] * (y - ny[q]) - ey[q] * (x - nx[q]) >= 0.0
                     and ex[q + 1] * (y - ny[q + 1]) - ey[q + 1] * (x - nx[q + 1]) >= 0.0
                     and ex[q + 2] * (y - ny[q + 2]) - ey[q + 2] * (x - nx[q + 2]) >= 0.0
                 ):
-                    found = q // 3
+                    found = k
                     break
             if found < 0:
                 return INFINITY
             last = found
             if has_own:
-                own[base[j % ns] + i - M.ts[t]] = place[found]
+                own[base[js] + i - M.ts[t]] = place[found]
             e = fabs(M.pz[i] - (pl[3 * found] * x + pl[3 * found + 1] * y + pl[3 * found + 2]))
             if e > worst:
                 worst = e
