@@ -460,6 +460,17 @@ def test_our_superlu_call_is_scipys_splu_to_the_bit(monkeypatch):
         )
         assert np.array_equal(factor(mat).solve(rhs).view(np.int64), want.solve(rhs).view(np.int64))
 
+    class OtherSciPy:  # a SciPy whose compiled module takes other arguments: its public splu instead
+        def gstrf(self, *args, **kwargs):
+            raise TypeError("gstrf() got an unexpected keyword argument")
+
+    monkeypatch.setattr(lsq, "superlu", OtherSciPy)
+    rhs = rng.normal(size=systems[0].shape[0])
+    want = scipy.sparse.linalg.splu(
+        systems[0].scipy().tocsc(), permc_spec=tolerances.LU_ORDER, options=tolerances.LU_OPTIONS
+    )
+    assert np.array_equal(factor(systems[0]).solve(rhs).view(np.int64), want.solve(rhs).view(np.int64))
+
 
 def test_a_run_imports_no_scipy_sparse():
     # the reason for lsq.superlu and lsq_system.CSR: scipy.sparse and its package cost about

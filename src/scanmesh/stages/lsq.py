@@ -144,10 +144,15 @@ def splu(mat):
     data, rows, colptr = mat.tocsc()
     options = dict(DiagPivotThresh=None, ColPerm=LU_ORDER, PanelSize=None, Relax=None)  # splu's own
     options.update(LU_OPTIONS)
-    return superlu().gstrf(
-        mat.shape[0], len(data), data, rows.astype(np.intc), colptr.astype(np.intc),
-        csc_construct_func=_csc_array, ilu=False, options=options,
-    )  # fmt: skip
+    try:
+        return superlu().gstrf(
+            mat.shape[0], len(data), data, rows.astype(np.intc), colptr.astype(np.intc),
+            csc_construct_func=_csc_array, ilu=False, options=options,
+        )  # fmt: skip
+    except TypeError:  # a SciPy whose module takes other arguments: its own splu
+        import scipy.sparse.linalg
+
+        return scipy.sparse.linalg.splu(mat.scipy().tocsc(), permc_spec=LU_ORDER, options=LU_OPTIONS)
 
 
 def _csc_array(*args, **kwargs):  # the factors' L and U, made only if asked for
