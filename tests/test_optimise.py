@@ -88,6 +88,18 @@ def _interior_stars(mesh):
             yield v, star[:ns].copy()
 
 
+def test_incidence_lists_each_vertexs_live_triangles_in_triangle_order():
+    # the counting sort of the corners against the stable argsort it replaced (whose order the
+    # height pass visits a star in), with triangles filtered out of the mesh
+    mesh, _, _ = _refined()
+    mesh.tflag[: mesh.nt : 7] |= FILTERED
+    live = mesh.live()
+    corners = mesh.tv[live].ravel().astype(np.int64)
+    ptr, tris = stars.incidence(mesh)
+    assert np.array_equal(ptr, np.concatenate([[0], np.cumsum(np.bincount(corners, minlength=mesh.nv))]))
+    assert np.array_equal(tris, np.repeat(live, 3)[np.argsort(corners, kind="stable")])
+
+
 def test_collapse_error_equals_a_brute_force_recomputation():
     mesh, vz, prm = _refined()
     checked = 0

@@ -218,11 +218,28 @@ def star_points(mesh, live):
 def incidence(mesh):
     """The live triangles around each vertex as CSR (ptr, triangles), in triangle order."""
     live = mesh.live()
-    corners = mesh.tv[live].ravel().astype(np.int64)
-    order = np.argsort(corners, kind="stable")
     ptr = np.zeros(mesh.nv + 1, np.int64)
-    np.cumsum(np.bincount(corners, minlength=mesh.nv), out=ptr[1:])
-    return ptr, np.repeat(live, 3)[order]
+    np.cumsum(np.bincount(mesh.tv[live].ravel(), minlength=mesh.nv), out=ptr[1:])
+    tris = np.empty(3 * len(live), np.int64)
+    _by_corner(live, mesh.tv, ptr[:-1].copy(), tris)
+    return ptr, tris
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _by_corner(
+    live: cython.longlong[::1], tv: cython.int[:, ::1], fill: cython.longlong[::1], out: cython.longlong[::1]
+) -> cython.void:
+    """Each live triangle written at each of its corners' next place (``fill``: where each vertex's
+    run starts): a counting sort of the corners, in the order a stable argsort of them gives."""
+    j: cython.Py_ssize_t
+    k: cython.int
+    for j in range(live.shape[0]):
+        for k in range(3):
+            c = tv[live[j], k]
+            out[fill[c]] = live[j]
+            fill[c] += 1
 
 
 def seam_vertices(mesh, prm):
