@@ -150,6 +150,22 @@ def test_a_run_takes_only_the_cores_other_programs_leave_free_and_gives_them_bac
     assert threads.cores() == before
 
 
+def test_a_passing_look_at_a_busy_core_does_not_take_a_core_away(first_200k, monkeypatch):
+    # the run queue at one instant: the kernel's own work shows in it for a few milliseconds (often
+    # as a command starts), and a long first step (reading a large file) would run on one core for it;
+    # a first sight of another program is looked at again, and only a second sight takes a core
+    from scanmesh.core import threads
+
+    if threads.cores() < 2:
+        pytest.skip("the kernels run on one thread here")
+    before = threads.cores()
+    seen = _cores_seen_per_stage(monkeypatch)
+    looks = []
+    monkeypatch.setattr(threads, "others_running", lambda: looks.append(1) or (os.cpu_count() - 1) * (len(looks) == 1))
+    scanmesh.triangulate(first_200k[::20], precision=0.05)
+    assert len(looks) >= 2 and {c for _, c in seen} == {before}
+
+
 def test_another_programs_busy_thread_is_seen_and_ours_are_not():
     import subprocess
     import sys
@@ -184,7 +200,10 @@ def test_output_is_the_same_when_the_free_cores_change_during_a_run(first_200k, 
     plain = scanmesh.triangulate(cloud, precision=0.02)
     looks = []
     monkeypatch.setattr(threads, "FREE_CORES_EVERY", 0.0)
-    monkeypatch.setattr(threads, "others_running", lambda: looks.append(1) or (os.cpu_count() - 1) * (len(looks) % 2))
+    monkeypatch.setattr(threads, "FREE_CORES_CONFIRM", 0.0)
+    # busy for two looks, free for two, ...: each first sight of the busy core is confirmed by the next look
+    busy = os.cpu_count() - 1
+    monkeypatch.setattr(threads, "others_running", lambda: looks.append(1) or busy * ((len(looks) - 1) // 2 % 2))
     seen = _cores_seen_per_stage(monkeypatch)
     turned = scanmesh.triangulate(cloud, precision=0.02)
     assert len(looks) > 50 and len({c for _, c in seen}) == 2

@@ -10,7 +10,7 @@ from contextlib import contextmanager
 
 import cython
 
-from .tolerances import FREE_CORES_EVERY
+from .tolerances import FREE_CORES_CONFIRM, FREE_CORES_EVERY
 
 if cython.compiled:
     from cython.cimports import openmp
@@ -46,7 +46,7 @@ def free_cores():
         yield
         return
     wanted = cores()
-    _run.wanted, _run.next = wanted, 0.0
+    _run.wanted, _run.next, _run.others = wanted, 0.0, 0
     try:
         adapt()
         yield
@@ -58,16 +58,27 @@ def free_cores():
 def adapt():
     """Between a run's steps (stages, rounds, batches): its loops on min(its setting, the cores
     no other program is running on) threads, at least one; a look costs about 0.3 ms and is
-    taken at most every FREE_CORES_EVERY seconds. Outside ``free_cores()``, nothing."""
+    taken at most every FREE_CORES_EVERY seconds. Outside ``free_cores()``, nothing.
+
+    The run queue is one instant's: the kernel's own passing work (a process that just ended
+    freeing its memory, mostly at a command's start) shows in it for a few milliseconds, and a
+    step as long as reading a large file would run on one core for it. So a look that sees other
+    programs where the last one saw none looks again FREE_CORES_CONFIRM later and takes the
+    fewer of the two (docs/decisions.md)."""
     wanted = getattr(_run, "wanted", None)
     if wanted is None or wanted <= 1:
         return
     now = time.monotonic()
     if now < _run.next:
         return
-    _run.next = now + FREE_CORES_EVERY
     others = others_running()
+    if others and not _run.others:
+        time.sleep(FREE_CORES_CONFIRM)
+        again = others_running()
+        others = None if again is None else min(others, again)
+    _run.next = time.monotonic() + FREE_CORES_EVERY
     if others is not None:
+        _run.others = others
         use_cores(max(1, min(wanted, (os.cpu_count() or 1) - others)))
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 # parallel counting sorts and scans work in this many fixed slices: the same output on any thread count
 FILL_CHUNKS = 8
 FREE_CORES_EVERY = 0.2  # seconds between a run's looks at how many cores other programs leave free
+FREE_CORES_CONFIRM = 0.01  # seconds to a second look when a look first sees another program running
 
 # ---- geometry and fitting
 COLLINEAR_REL = 1e-10  # points are collinear in XY below this det / trace^2 of their covariance
