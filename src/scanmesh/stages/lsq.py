@@ -10,6 +10,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+import threading
 
 import cython
 import numpy as np
@@ -163,6 +164,7 @@ def _csc_array(*args, **kwargs):  # the factors' L and U, made only if asked for
 
 SUPERLU = "scipy.sparse.linalg._dsolve._superlu"
 _SUPERLU = []
+_SUPERLU_LOCK = threading.Lock()
 
 
 def superlu():
@@ -170,8 +172,9 @@ def superlu():
     the usual way runs scipy.sparse.linalg's package, with scipy.sparse, scipy.linalg and the
     array-API layer, about 0.15 s of every command; the compiled module needs only numpy. Where
     SciPy lays its files out otherwise, the usual import."""
-    if not _SUPERLU:
-        _SUPERLU.append(sys.modules.get(SUPERLU) or _superlu_alone() or importlib.import_module(SUPERLU))
+    with _SUPERLU_LOCK:  # a threaded tiled run's first solves, at once
+        if not _SUPERLU:
+            _SUPERLU.append(sys.modules.get(SUPERLU) or _superlu_alone() or importlib.import_module(SUPERLU))
     return _SUPERLU[0]
 
 
