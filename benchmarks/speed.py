@@ -10,6 +10,7 @@
     python benchmarks/speed.py --busy     # also: with one core held by another program, ours as it runs
                                           # against ours on one thread (the README's example, Fuji at 5 m)
 
+The package's sources are compiled to bytecode first, as ``pip install .`` does for a user's install.
 Each pair runs alternated (ours, the peer, ours, the peer, ...), three of each, and takes the medians of
 the whole process's wall time and peak memory (the peer: ``python benchmarks/speed.py delatin``, a
 script that reads the raster, decodes it, runs ``Delatin(max_error=P)`` and writes a binary STL). Every
@@ -353,7 +354,14 @@ def main():
     ap.add_argument("--busy", action="store_true", help="also with one core busy: as it runs against one thread")
     ap.add_argument("--only-extra", action="store_true", help="skip the DEM rows (keep the last ones)")
     args = ap.parse_args()
+    import compileall
+    import importlib.util
     import platform
+
+    # the package's bytecode made first, as `pip install .` makes it for a user's install: a checkout
+    # under PYTHONDONTWRITEBYTECODE otherwise compiles every module on every command (about 35 ms)
+    for where in importlib.util.find_spec("scanmesh").submodule_search_locations:
+        compileall.compile_dir(where, quiet=1)
 
     res = dict(
         when=time.strftime("%Y-%m-%d %H:%M"), machine=f"{os.cpu_count()} cores, Python {platform.python_version()}"
