@@ -6,7 +6,7 @@
 Every row runs the command as a user does (a fresh process) three times and
 takes the median; peak memory is the largest sum of the resident memory of
 the command and all its children (the Dask workers of a tiled run), sampled
-every 100 ms.
+every 100 ms; the seconds run to the process's exit (a thread waits on it).
 Writes ``benchmarks/results/scale/REPORT.md`` and ``results.json``. Clouds
 are made once under ``benchmarks/.cache`` (``scanmesh sample first``).
 """
@@ -17,6 +17,7 @@ import os
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -33,11 +34,16 @@ def log(*a):
 
 
 def measure(argv):
-    """(seconds, peak MB of the process tree, exit code) of one command."""
+    """(seconds, peak MB of the process tree, exit code) of one command. A thread waits on the
+    process and takes the time it ends, so the seconds are the whole process's to the exit, not
+    to the next memory sample (which put 0-0.1 s on every command, a third of a 0.25 s one)."""
     t0 = time.perf_counter()
     proc = psutil.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ended = []
+    waiter = threading.Thread(target=lambda: ended.append((proc.wait(), time.perf_counter())), daemon=True)
+    waiter.start()
     peak = 0
-    while proc.poll() is None:
+    while waiter.is_alive():
         total = 0
         try:
             for p in [proc, *proc.children(recursive=True)]:
@@ -45,8 +51,8 @@ def measure(argv):
         except psutil.Error:
             pass
         peak = max(peak, total)
-        time.sleep(0.1)
-    seconds = time.perf_counter() - t0
+        waiter.join(0.1)
+    seconds = ended[0][1] - t0
     err = proc.stderr.read().decode()
     if proc.returncode not in (0,):
         log(" ".join(map(str, argv)), "->", proc.returncode, err[-500:])
