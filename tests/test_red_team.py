@@ -739,6 +739,26 @@ def test_21_the_reported_million_points_of_white_noise_are_refused_before_meshin
     assert len(err.splitlines()) == 1 and "far below the noise" in err and "--below-noise" in err, err
 
 
+@pytest.mark.parametrize(
+    "option, says",
+    [
+        ("--base-z=-3.4028235677973366e+38", "--base-z"),
+        ("--base-z=-1e39", "--base-z"),
+        ("--base-thickness=1e39", "--base-thickness"),
+    ],
+)
+@pytest.mark.parametrize("ext", ["glb", "stl"])
+def test_a_base_past_32_bit_coordinates_is_refused_in_one_line(fuzz_cloud, option, says, ext, capsys):
+    # found by the fuzz below: a base just past float32's range rounded to -inf in every output,
+    # an STL of infinite coordinates written with exit 0, and glTF's JSON failing with a traceback
+    out = fuzz_cloud / f"base.{ext}"
+    out.unlink(missing_ok=True)
+    assert main(["triangulate", str(fuzz_cloud / "c.npy"), "-o", str(out), "--solid", option, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{says} " in err and "32-bit coordinates" in err, err
+    assert not out.exists()
+
+
 # hypothesis over the new options and the new readers' headers: exit 0, 1 or 2, never a traceback
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402

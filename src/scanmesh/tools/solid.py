@@ -18,6 +18,8 @@ import numpy as np
 from ..core.tolerances import PINCH_NUDGE_REL, PINCH_NUDGE_ULPS
 from ..errors import ScanmeshError
 
+_F32_MAX = float(np.finfo(np.float32).max)  # every output format stores its coordinates as float32
+
 
 class Solid(NamedTuple):
     """The closed mesh: the top's triangles first (``top`` of them), then the walls, then the base."""
@@ -202,16 +204,26 @@ def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
     check_base(base_z, None if base_z is not None else thickness)  # a given base_z wins
     low = np.float32(vertices[:, 2].min())
     if base_z is not None:
-        if not np.float32(base_z - z0) < low:
+        with np.errstate(over="ignore"):  # past float32's range: refused below, in one line
+            base = np.float32(base_z - z0)
+        if not base < low:
             raise ScanmeshError(f"--base-z {base_z:g} must be below the mesh's lowest vertex ({low + z0:g})")
-        return float(np.float32(base_z - z0))
+        if not np.isfinite(base):
+            raise ScanmeshError(f"--base-z {base_z:.9g} is past what 32-bit coordinates hold (+-{_F32_MAX:.9g})")
+        return float(base)
     if thickness is None:
         z = vertices[:, 2]
         thickness = max(0.1 * float(z.max() - z.min()), float(spacing or 0.0))
     if not (np.isfinite(thickness) and thickness > 0):
         raise ScanmeshError(f"--base-thickness must be a positive number, got {thickness:g}")
+    with np.errstate(over="ignore"):
+        base = np.float32(low - thickness)
+    if not np.isfinite(base):
+        raise ScanmeshError(
+            f"--base-thickness {thickness:.9g} takes the base past what 32-bit coordinates hold (+-{_F32_MAX:.9g})"
+        )
     # float32 rounding may take a very thin base up to the lowest vertex: then one float32 step below it
-    return float(min(np.float32(low - thickness), np.nextafter(low, np.float32(-np.inf))))
+    return float(min(base, np.nextafter(low, np.float32(-np.inf))))
 
 
 def figures(body, origin):
