@@ -33,10 +33,14 @@ class CSR:
     def nnz(self):
         return int(self.indptr[self.shape[0]])
 
+    def _rows(self):
+        """Each stored entry's row."""
+        return np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+
     def diagonal(self):
         """The diagonal's values (0 where a row stores none), as SciPy's ``diagonal`` reads them."""
         n = min(self.shape)
-        rows = np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+        rows = self._rows()
         on = (rows == self.indices[: len(rows)]) & (rows < n)
         d = np.zeros(n)
         d[rows[on]] = self.data[: len(rows)][on]
@@ -48,7 +52,7 @@ class CSR:
         nnz = self.nnz
         cols = self.indices[:nnz]
         order = np.argsort(cols, kind="stable")
-        rows = np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+        rows = self._rows()
         colptr = np.zeros(self.shape[1] + 1, np.int64)
         np.cumsum(np.bincount(cols, minlength=self.shape[1]), out=colptr[1:])
         return self.data[:nnz][order], rows[order], colptr
@@ -379,14 +383,14 @@ def _linear_insert(key: cython.longlong[::1], val: cython.double[::1], i: cython
 
 
 def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
-    """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra (what
-    ``free_system`` makes, value for value: tests/test_kernels.py)."""
+    """The free rows' matrix (free x free) and right side, by SciPy's sparse algebra on the CSR
+    ``mat`` and ``hinge`` (what ``free_system`` makes, value for value: tests/test_kernels.py)."""
     import scipy.sparse
 
-    mat = mat.scipy() if isinstance(mat, CSR) else mat
+    mat = mat.scipy()
     if hinge is not None:
-        hinge = hinge.scipy() if isinstance(hinge, CSR) else hinge
-        mat = mat + eps * (hinge.T @ hinge)
+        h = hinge.scipy()
+        mat = mat + eps * (h.T @ h)
     mat = (mat + scipy.sparse.diags(dg)).tocsr()
     sub = mat[free]
     return sub[:, free].tocsr(), rhs[free] - sub[:, kept] @ zk
