@@ -680,3 +680,37 @@ def test_the_local_solves_region_is_its_triangles_and_their_neighbours_vertices(
     monkeypatch.setattr(lsq, "_local_heights", compare)
     scanmesh.triangulate(sample("mask", 30000, seed=3), precision=0.05)
     assert len(checked) > 5 and all(checked)
+
+
+def test_the_kept_normal_blocks_are_the_blocks_made_again(monkeypatch):
+    """Each round's kept normal blocks (the triangles the round did not change) against each block
+    made again from its points: the same bits, and most of them kept, not made again."""
+    from scanmesh.core.layout import FILTERED
+    from scanmesh.tools.samples import sample
+
+    equations = lsq._data_equations
+    checked = []
+
+    def compare(mesh, tris, *args, **kwargs):
+        kept = mesh.blocks
+        fresh_m, fresh_r = np.zeros((len(tris), 6)), np.zeros((len(tris), 3))
+        lsq.local_normal_equations(mesh.arrays(), tris, fresh_m, fresh_r)
+        if kept is not None:
+            kept.fit(mesh.nt)
+            live = (mesh.tflag[tris] & FILTERED) == 0
+            key = np.c_[mesh.tv[tris], mesh.ts[tris], mesh.tc[tris]]
+            reused = kept.ok[tris].astype(bool) & live & (kept.key[tris] == key).all(axis=1)  # what it reuses
+            got_m, got_r = kept.m[tris].copy(), kept.r[tris].copy()
+            checked.append(
+                (
+                    int(reused.sum()),
+                    np.array_equal(got_m[reused].view(np.int64), fresh_m[reused].view(np.int64))
+                    and np.array_equal(got_r[reused].view(np.int64), fresh_r[reused].view(np.int64)),
+                )
+            )
+        return equations(mesh, tris, *args, **kwargs)
+
+    monkeypatch.setattr(lsq, "_data_equations", compare)
+    scanmesh.triangulate(sample("mask", 30000, seed=3), precision=0.05)
+    assert len(checked) > 5 and all(same for _, same in checked)
+    assert sum(n for n, _ in checked[2:]) > 0  # later rounds used kept blocks

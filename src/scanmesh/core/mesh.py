@@ -52,6 +52,7 @@ class Mesh:
         self.ctr = np.zeros(N_CTR, np.int64)
         self.ctr[C_PEND] = len(px) if used is None else used
         self.lsq_eps = None  # the least-squares prior weight, fixed by the first global solve
+        self.blocks = None  # lsq.NormalBlocks while refinement runs
 
     @property
     def nv(self):

@@ -44,6 +44,71 @@ def local_normal_equations(
         _normal_block(M, tris[j], out_m[j], out_r[j])
 
 
+class NormalBlocks:
+    """Each triangle's normal block and right side as last made, kept across refinement's rounds so
+    a round makes only the blocks of the triangles it changed (the others' points and corners are
+    as they were: the same sums in the same order). A block is used again only while its triangle
+    has not been DIRTY since (``grow_free`` clears ``ok`` where it clears DIRTY) and its corners and
+    point range are the ones it was made from."""
+
+    def __init__(self):
+        self.m = np.zeros((0, 6))
+        self.r = np.zeros((0, 3))
+        self.ok = np.zeros(0, np.uint8)
+        self.key = np.zeros((0, 5), np.int64)  # corners, range start, count
+
+    def fit(self, nt):
+        """Room for ``nt`` triangles (new room not ok); returns self."""
+        if nt > len(self.ok):
+            cap = max(nt, 2 * len(self.ok), 1024)
+            for name, a in (("m", self.m), ("r", self.r), ("ok", self.ok), ("key", self.key)):
+                b = np.zeros((cap, *a.shape[1:]), a.dtype)
+                b[: len(a)] = a
+                setattr(self, name, b)
+        return self
+
+
+@cython.ccall
+def kept_normal_equations(
+    M: MeshArrays,
+    tris: cython.longlong[::1],
+    out_m: cython.double[:, ::1],
+    out_r: cython.double[:, ::1],
+    cm: cython.double[:, ::1],
+    cr: cython.double[:, ::1],
+    ok: cython.uchar[::1],
+    key: cython.longlong[:, ::1],
+) -> cython.void:
+    """``local_normal_equations`` through the kept blocks (NormalBlocks' arrays): a kept block where
+    it is still good, else made and kept."""
+    j: cython.Py_ssize_t
+    k: cython.int
+    for j in prange(tris.shape[0], nogil=True, schedule="static"):
+        t = tris[j]
+        if (
+            ok[t]
+            and not (M.tflag[t] & FILTERED)
+            and key[t, 0] == M.tv[t, 0]
+            and key[t, 1] == M.tv[t, 1]
+            and key[t, 2] == M.tv[t, 2]
+            and key[t, 3] == M.ts[t]
+            and key[t, 4] == M.tc[t]
+        ):
+            for k in range(6):
+                out_m[j, k] = cm[t, k]
+            for k in range(3):
+                out_r[j, k] = cr[t, k]
+        else:
+            _normal_block(M, t, out_m[j], out_r[j])
+            for k in range(6):
+                cm[t, k] = out_m[j, k]
+            for k in range(3):
+                cr[t, k] = out_r[j, k]
+            key[t, 0], key[t, 1], key[t, 2] = M.tv[t, 0], M.tv[t, 1], M.tv[t, 2]
+            key[t, 3], key[t, 4] = M.ts[t], M.tc[t]
+            ok[t] = 0 if M.tflag[t] & FILTERED else 1
+
+
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
@@ -341,7 +406,12 @@ def _data_equations(mesh, tris, rows_of=None, n=None, rows=None):
     n = mesh.nv if n is None else n
     m = np.zeros((len(tris), 6))
     r = np.zeros((len(tris), 3))
-    local_normal_equations(mesh.arrays(), tris, m, r)
+    kept = getattr(mesh, "blocks", None)
+    if kept is None:
+        local_normal_equations(mesh.arrays(), tris, m, r)
+    else:
+        kept.fit(mesh.nt)
+        kept_normal_equations(mesh.arrays(), tris, m, r, kept.m, kept.r, kept.ok, kept.key)
     tri = mesh.tv[tris].astype(np.int64)
     at = np.ascontiguousarray(tri if rows_of is None else rows_of[tri])
     indptr = np.zeros(n + 1, np.int64)

@@ -34,7 +34,7 @@ from ..core.tolerances import (
     WORST_FIRST_ROUNDS,
 )
 from .fit import Heights, unify
-from .lsq import extend_heights
+from .lsq import NormalBlocks, extend_heights
 from .moves.base import scratch
 from .pins import Named, pin_or_name
 from .subdivide import push_all, run_stage2
@@ -82,9 +82,10 @@ def wants_split(mesh, tris, err_t, prm):
 
 
 @cython.ccall
-def grow_free(M: MeshArrays, rings: cython.int):
-    """Vertices within ``rings`` rings of the DIRTY triangles (clearing the bit), and the live triangles
-    touching one; returns (free mask, touching triangles, number of DIRTY triangles)."""
+def grow_free(M: MeshArrays, rings: cython.int, stale: cython.uchar[::1]):
+    """Vertices within ``rings`` rings of the DIRTY triangles (clearing the bit, and their kept
+    normal blocks' ``stale`` entry), and the live triangles touching one; returns (free mask,
+    touching triangles, number of DIRTY triangles)."""
     tv, tflag = M.tv, M.tflag
     nt: cython.Py_ssize_t = M.ctr[C_NT]
     nv: cython.Py_ssize_t = M.ctr[C_NV]
@@ -99,6 +100,7 @@ def grow_free(M: MeshArrays, rings: cython.int):
     for t in range(nt):
         if tflag[t] & DIRTY:
             tflag[t] &= ALL_FLAGS ^ DIRTY
+            stale[t] = 0
             if not (tflag[t] & FILTERED):
                 ndirty += 1
                 for k in range(3):
@@ -126,7 +128,7 @@ def reunify(mesh, zshift, method, h):
     still exact, the heights are the least-squares ones of that region.
     """
     nt = mesh.nt
-    free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS)
+    free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS, mesh.blocks.fit(nt).ok)
     guess = None if h is None else extend_heights(mesh, h.vz, touch)  # new vertices lie in touch
     if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
         return unify(mesh, zshift, method.rules, method.max_leverage, guess)
@@ -142,38 +144,42 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     reached, or after ``method.max_rounds`` rounds.
     """
     S = scratch()
-    push_all(mesh, mesh.live())
-    rounds, named = [], []
-    round_no = 0
-    h = None
-    while True:
-        adapt()
-        capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
-        h = reunify(mesh, zshift, method, h)
-        live = mesh.live()
-        rounds.append(
-            dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
-        )
-        if progress:
-            progress("unify", triangles=len(live), round=round_no, error=h.error)
-        if h.error <= prm.precision or capped or round_no >= method.max_rounds:
-            break
-        # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
-        # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
-        bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
-        if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
-            keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
-            bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
-        if len(bad) == 0:
-            break
-        split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
-        forced = bad[split]
-        mesh.tlast[forced] = h.err_t[forced]
-        mesh.tflag[forced] |= FORCED
-        push_all(mesh, forced)
-        if method.pins and not split.all():
-            pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
-        round_no += 1
+    mesh.blocks = NormalBlocks()  # the rounds make only the normal blocks of what changed
+    try:
+        push_all(mesh, mesh.live())
+        rounds, named = [], []
+        round_no = 0
+        h = None
+        while True:
+            adapt()
+            capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
+            h = reunify(mesh, zshift, method, h)
+            live = mesh.live()
+            rounds.append(
+                dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
+            )
+            if progress:
+                progress("unify", triangles=len(live), round=round_no, error=h.error)
+            if h.error <= prm.precision or capped or round_no >= method.max_rounds:
+                break
+            # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
+            # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
+            bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+            if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
+                keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
+                bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
+            if len(bad) == 0:
+                break
+            split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
+            forced = bad[split]
+            mesh.tlast[forced] = h.err_t[forced]
+            mesh.tflag[forced] |= FORCED
+            push_all(mesh, forced)
+            if method.pins and not split.all():
+                pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
+            round_no += 1
+    finally:
+        mesh.blocks = None  # DIRTY is no longer cleared through it
     if named:
         xyz = np.concatenate([n[0] for n in named])
         kind = np.concatenate([n[1] for n in named])
