@@ -128,7 +128,8 @@ def reunify(mesh, zshift, method, h):
     still exact, the heights are the least-squares ones of that region.
     """
     nt = mesh.nt
-    free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS, mesh.blocks.fit(nt).ok)
+    stale = mesh.blocks.fit(nt).ok if mesh.blocks is not None else np.zeros(nt, np.uint8)  # none kept
+    free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS, stale)
     guess = None if h is None else extend_heights(mesh, h.vz, touch)  # new vertices lie in touch
     if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
         return unify(mesh, zshift, method.rules, method.max_leverage, guess)
@@ -143,41 +144,9 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     done (every triangle above it is STUCK), when the triangle cap is
     reached, or after ``method.max_rounds`` rounds.
     """
-    S = scratch()
     mesh.blocks = NormalBlocks()  # the rounds make only the normal blocks of what changed
     try:
-        push_all(mesh, mesh.live())
-        rounds, named = [], []
-        round_no = 0
-        h = None
-        while True:
-            adapt()
-            capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
-            h = reunify(mesh, zshift, method, h)
-            live = mesh.live()
-            rounds.append(
-                dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
-            )
-            if progress:
-                progress("unify", triangles=len(live), round=round_no, error=h.error)
-            if h.error <= prm.precision or capped or round_no >= method.max_rounds:
-                break
-            # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
-            # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
-            bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
-            if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
-                keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
-                bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
-            if len(bad) == 0:
-                break
-            split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
-            forced = bad[split]
-            mesh.tlast[forced] = h.err_t[forced]
-            mesh.tflag[forced] |= FORCED
-            push_all(mesh, forced)
-            if method.pins and not split.all():
-                pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
-            round_no += 1
+        h, capped, rounds, named = _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress)
     finally:
         mesh.blocks = None  # DIRTY is no longer cleared through it
     if named:
@@ -186,3 +155,41 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
     else:
         xyz, kind = np.empty((0, 3)), np.empty(0, np.int8)
     return Refinement(h, capped, rounds, Named(xyz, kind))
+
+
+def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):
+    """refine's rounds; returns (the last Heights, capped, the rounds' dicts, the named points' parts)."""
+    S = scratch()
+    push_all(mesh, mesh.live())
+    rounds, named = [], []
+    round_no = 0
+    h = None
+    while True:
+        adapt()
+        capped = run_stage2(mesh, S, prm, progress, round_no) == CAPPED
+        h = reunify(mesh, zshift, method, h)
+        live = mesh.live()
+        rounds.append(
+            dict(round=round_no, triangles=int(len(live)), error=h.error, rule=h.rule, pins=int(mesh.ctr[C_PINS]))
+        )
+        if progress:
+            progress("unify", triangles=len(live), round=round_no, error=h.error)
+        if h.error <= prm.precision or capped or round_no >= method.max_rounds:
+            break
+        # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
+        # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
+        bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+        if method.pins and round_no < WORST_FIRST_ROUNDS and len(bad) > 1:
+            keep = max(1, int(np.ceil(WORST_FIRST * len(bad))))
+            bad = bad[np.argsort(-h.err_t[bad], kind="stable")[:keep]]
+        if len(bad) == 0:
+            break
+        split = wants_split(mesh, bad, h.err_t, prm) if method.pins else np.ones(len(bad), bool)
+        forced = bad[split]
+        mesh.tlast[forced] = h.err_t[forced]
+        mesh.tflag[forced] |= FORCED
+        push_all(mesh, forced)
+        if method.pins and not split.all():
+            pin_or_name(mesh, S, prm, bad[~split], h.vz, named, r_same_xy, relief)
+        round_no += 1
+    return h, capped, rounds, named
