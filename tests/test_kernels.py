@@ -8,7 +8,7 @@ import scanmesh
 from scanmesh.core import layout, predicates, tolerances
 from scanmesh.core.layout import FILTERED, FIT_OK, N_STAT, ST_NEAR_S, ST_ZMAX, ST_ZMIN
 from scanmesh.core.mesh import Mesh
-from scanmesh.stages import fit, lsq, lsq_system
+from scanmesh.stages import fit, lsq, lsq_solve, lsq_system
 from scanmesh.stages.moves import base as moves
 from scanmesh.stages.moves import flip
 
@@ -414,7 +414,7 @@ def test_our_conjugate_gradients_are_scipys_to_the_bit(monkeypatch):
         for maxiter in (tolerances.LSQ_CG_MAXITER, 3):
             want, info = scipy.sparse.linalg.cg(mat, rhs, x0=guess, rtol=tolerances.LSQ_CG_RTOL, maxiter=maxiter, M=pre)
             x = np.array(guess, dtype=np.float64)
-            ok = lsq.cg_jacobi(
+            ok = lsq_solve.cg_jacobi(
                 mat.indptr.astype(np.int64), mat.indices.astype(np.int64), mat.data, inv, rhs, x,
                 tolerances.LSQ_CG_RTOL, maxiter,
             )  # fmt: skip
@@ -441,13 +441,13 @@ def test_our_csr_reads_its_diagonal_and_columns_as_scipy_does():
 
 
 def test_our_superlu_call_is_scipys_splu_to_the_bit(monkeypatch):
-    """lsq.splu calls SciPy's compiled SuperLU, loaded from its file alone, as splu calls it: on
+    """lsq_solve.splu calls SciPy's compiled SuperLU, loaded from its file alone, as splu calls it: on
     the whole-mesh systems a run factors, the same heights as SciPy's own splu, to the bit."""
     import scipy.sparse.linalg
 
     systems = []
-    factor = lsq.splu
-    monkeypatch.setattr(lsq, "splu", lambda mat: systems.append(mat) or factor(mat))
+    factor = lsq_solve.splu
+    monkeypatch.setattr(lsq_solve, "splu", lambda mat: systems.append(mat) or factor(mat))
     rng = np.random.default_rng(6)
     xy = rng.uniform(0, 89, (20_000, 2)) * [1, 40 / 89]
     cloud = np.column_stack([xy, np.sin(xy[:, 0] / 9) * np.cos(xy[:, 1] / 7) + 0.01 * rng.standard_normal(20_000)])
@@ -464,7 +464,7 @@ def test_our_superlu_call_is_scipys_splu_to_the_bit(monkeypatch):
         def gstrf(self, *args, **kwargs):
             raise TypeError("gstrf() got an unexpected keyword argument")
 
-    monkeypatch.setattr(lsq, "superlu", OtherSciPy)
+    monkeypatch.setattr(lsq_solve, "superlu", OtherSciPy)
     rhs = rng.normal(size=systems[0].shape[0])
     want = scipy.sparse.linalg.splu(
         systems[0].scipy().tocsc(), permc_spec=tolerances.LU_ORDER, options=tolerances.LU_OPTIONS
@@ -473,7 +473,7 @@ def test_our_superlu_call_is_scipys_splu_to_the_bit(monkeypatch):
 
 
 def test_a_run_imports_no_scipy_sparse():
-    # the reason for lsq.superlu and lsq_system.CSR: scipy.sparse and its package cost about
+    # the reason for lsq_solve.superlu and lsq_system.CSR: scipy.sparse and its package cost about
     # 0.15 s of every command; a run that needs neither a k-d tree nor SciPy's algebra loads none
     import subprocess
     import sys
@@ -485,7 +485,7 @@ def test_a_run_imports_no_scipy_sparse():
         "print(sorted(m for m in sys.modules if m.startswith('scipy')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == str([lsq.SUPERLU])
+    assert out.strip() == str([lsq_solve.SUPERLU])
 
 
 def test_hinge_rows_are_the_coo_of_their_entries_to_the_bit():

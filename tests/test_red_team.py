@@ -470,14 +470,14 @@ def test_14_a_full_disk_while_bucketing_is_one_line_and_keeps_the_old_output(job
 
 # 17. SuperLU's own allocation failure is "out of memory"
 def test_17_superlu_running_out_of_memory_is_out_of_memory(job, monkeypatch, capsys):
-    from scanmesh.stages import lsq
+    from scanmesh.stages import lsq_solve
 
     d, files = job
 
     def no_memory(*_, **__):
         raise RuntimeError("Not enough memory to perform factorization.")
 
-    monkeypatch.setattr(lsq, "splu", no_memory)
+    monkeypatch.setattr(lsq_solve, "splu", no_memory)
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "m.stl"), "--precision", "0.005"]) == 2
     one_line(capsys, "out of memory")
     assert untouched(files)

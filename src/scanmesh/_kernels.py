@@ -12,6 +12,7 @@ KERNELS = (
     "core/mesh",
     "stages/fit",
     "stages/lsq",
+    "stages/lsq_solve",
     "stages/lsq_system",
     "stages/moves/base",
     "stages/moves/split",
