@@ -397,7 +397,7 @@ def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
 
 
 def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
-    """scipy_free_system's matrix and right side from ``_free_rows``, value for value."""
+    """scipy_free_system's matrix and right side from ``_free_rows``, value for value (``mat``, ``hinge``: CSR)."""
     n = mat.shape[0]
     slot = np.empty(n, np.int64)
     slot[free] = np.arange(len(free))
@@ -405,14 +405,14 @@ def free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
     if hinge is None:
         hp, hj, hx = np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0)
     else:
-        hp, hj, hx = np.asarray(hinge.indptr, np.int64), np.asarray(hinge.indices, np.int64), hinge.data
-    dp = np.asarray(mat.indptr, np.int64)
+        hp, hj, hx = hinge.indptr, hinge.indices, hinge.data  # CSR keeps its indices as int64
+    dp = mat.indptr
     # the free rows in a few contiguous parts, one per core (each row's values do not depend on the part)
     parts = int(max(1, min(cores(), len(free) // FREE_ROWS_PART)))
     ap = np.zeros(len(free) + 1, np.int64)
     rhs_free = np.empty(len(free))
     aj, ax = _free_rows(
-        dp, np.asarray(mat.indices, np.int64), mat.data, hp, hj, hx, n, eps, dg, free.astype(np.int64), slot,
+        dp, mat.indices, mat.data, hp, hj, hx, n, eps, dg, np.asarray(free, np.int64), slot,
         np.ascontiguousarray(zk), rhs, parts, ap, rhs_free,
     )  # fmt: skip
     return CSR(ax, aj, ap, (len(free), len(free))), rhs_free
