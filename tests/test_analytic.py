@@ -11,16 +11,20 @@ from helpers import lower_triangle_points, referee, square_with_triangle_layout
 @pytest.mark.parametrize("method", ["paper", "ours"])
 def test_plane_is_met_by_the_initial_grid_without_splits(method):
     cloud = plane_cloud(4000)  # sparse enough that a vertex star holds under COARSEN_MAX_POINTS points
-    # the only error left is the float32 rounding of the written vertices
     r = scanmesh.triangulate(cloud, precision=1e-5, nseg=(4, 2), method=method)
-    assert r.stats.error < 2e-6
+    if method == "paper":  # the only error left is the float32 rounding of the written vertices
+        assert r.stats.error < 2e-6
+    else:  # ours holds the padded grid's corners within their points' z range (the two-sided rule)
+        assert r.stats.error <= 1e-5 and r.stats.vertices_over == 0
     assert sum(r.stats.splits.values()) == 0
     assert r.stats.covered_fraction == 1.0
     if method == "paper":
         assert (r.stats.triangles, r.stats.vertices) == (2 * 4 * 2, 5 * 3)
     else:
-        # coarsening merges the grid's interior vertices away; the outline's 12 stay
-        assert r.stats.triangles < 2 * 4 * 2 and r.stats.collapsed_edges > 0
+        # coarsening merges the grid's interior vertices away; the padded outline's corners may not
+        # extrapolate the plane past their points' z range (the two-sided rule): the guard pins the
+        # points nearest them
+        assert r.stats.collapsed_edges > 0 and r.stats.guard_pins <= 12
 
 
 def test_grid_counts_match_table_3_case_1():

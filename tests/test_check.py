@@ -32,7 +32,9 @@ def plane(x, y):
 
 
 def test_good_mesh_passes():
-    r = check_mesh(grid_facets(z=plane), cloud_on(plane), precision=1e-9)
+    # 0.01: the grid's corners lie a little beyond the random points, so the plane there is a little
+    # beyond their points' z range (the vertex side's rule outside the data)
+    r = check_mesh(grid_facets(z=plane), cloud_on(plane), precision=0.01)
     assert r["passed"] and r["valid"]
     assert r["max_error"] < 1e-12
     assert (r["triangles"], r["vertices"], r["boundary_edges"]) == (32, 25, 16)

@@ -649,7 +649,9 @@ def test_each_rounds_guess_looks_only_where_the_new_vertices_are(monkeypatch):
 
     rounds = []
 
-    def both(mesh, vz, tris):
+    def both(mesh, vz, tris=None, **kw):
+        if tris is None:  # the guard's repair, not a round's guess
+            return lsq.extend_heights(mesh, vz, **kw)
         local = lsq.extend_heights(mesh, vz, tris)
         whole = lsq.extend_heights(mesh, vz)
         rounds.append((len(tris), mesh.nt, np.array_equal(local, whole)))

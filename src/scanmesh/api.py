@@ -57,6 +57,7 @@ def triangulate(
     dedupe: bool = DEFAULTS.dedupe,
     outlier_filter: bool = DEFAULTS.outlier_filter,
     top_surface: bool = DEFAULTS.top_surface,
+    raster: tuple[float, float] | None = DEFAULTS.raster,
     progress: Callable[..., None] | None = None,
 ) -> Triangulation:
     """Triangulate a height-field point cloud so every covered point is within ``precision``.
@@ -89,6 +90,7 @@ def triangulate(
         dedupe=dedupe,
         outlier_filter=outlier_filter,
         top_surface=top_surface,
+        raster=raster,
     )
     return triangulate_with(points, o.check(), progress)
 

@@ -7,7 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.layout import PAPER_RULES, ROOM_TRIANGLES, Z_LSQ
-from .core.tolerances import AREA_FLOOR_REL, MAX_LEVERAGE, MAX_ROUNDS, MAX_ROUNDS_PINNED, PRECISION_MARGIN_REL
+from .core.tolerances import (
+    AREA_FLOOR_REL,
+    MAX_LEVERAGE,
+    MAX_ROUNDS,
+    MAX_ROUNDS_PINNED,
+    PRECISION_MARGIN_REL,
+    TCAP_PER_POINT,
+)
 from .core.views import Params
 
 
@@ -25,6 +32,7 @@ class Method:
     quality_filter: bool  # filter boundary triangles by T_height / P_height
     max_rounds: int
     optimise: tuple  # the passes of the optimise stage, in order (names of optimise.PASSES); () for none
+    two_sided: bool  # every vertex within the precision of the data's surface too (stages/surface, guard)
 
 
 METHODS = {
@@ -39,6 +47,7 @@ METHODS = {
         quality_filter=False,
         max_rounds=MAX_ROUNDS_PINNED,
         optimise=("coarsen", "flip", "heights"),
+        two_sided=True,
     ),
     "paper": Method(
         rules=PAPER_RULES,
@@ -51,6 +60,7 @@ METHODS = {
         quality_filter=True,
         max_rounds=MAX_ROUNDS,
         optimise=(),
+        two_sided=False,
     ),
 }
 
@@ -70,7 +80,7 @@ def refine_params(fr, precision, area_min, percent_subd, min_close, n_points, nt
         zshift=float(fr.shift[2]),
         # a hard cap on triangles makes termination unconditional; the room one split reserves on top,
         # or a cloud of a few hundred points would be capped before its first split
-        tcap_limit=float(4 * n_points + 4 * nt0 + ROOM_TRIANGLES),
+        tcap_limit=float((TCAP_PER_POINT if method.pins else 4) * n_points + 4 * nt0 + ROOM_TRIANGLES),
         min_close=min_close if method.close_floor else 0.0,
         strict=1.0 if method.strict else 0.0,
         lepp=1.0 if method.lepp else 0.0,

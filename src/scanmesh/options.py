@@ -61,7 +61,10 @@ class Options:
     - conditioning before the cells (stages/condition.apply): ``up``, the cloud's tool axis ("+z",
       "-z", "+y", ...); ``dedupe``, collapse exactly repeated points; ``outlier_filter``, the
       statistical outlier filter; ``top_surface``, keep only the points seen from the tool axis
-      (and drop the lower of each pair no height field holds).
+      (and drop the lower of each pair no height field holds);
+    - ``raster``: the pixel size (sx, sy) when the cloud is a raster's pixel centres (the data's
+      surface is then their bilinear interpolant, not a Delaunay triangulation's; the readers of
+      DEM rasters set it).
     """
 
     precision: float | None = 0.05
@@ -83,6 +86,7 @@ class Options:
     dedupe: bool = False
     outlier_filter: bool = False
     top_surface: bool = False
+    raster: tuple[float, float] | None = None
 
     def check(self):
         """Refuse every option that is wrong whatever the cloud (the CLI asks before reading it); self."""

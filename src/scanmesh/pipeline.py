@@ -35,12 +35,13 @@ from .methods import METHODS, Method, refine_params
 from .options import Options, parse_pair
 from .result import Triangulation, output_arrays
 from .seams import Seams, pin_seams, seam_line_vertices, seam_params
-from .stages import optimise, refine, trim
+from .stages import guard, optimise, refine, trim
 from .stages.cells import noise_estimate, vertex_share
 from .stages.fit import Heights, regular_heights
 from .stages.grid import initial_mesh
 from .stages.pins import Named, NamedReport, holding_named, measure_named
 from .stages.quality import filter_boundary
+from .stages.surface import Surface, bbox_spacing, build_surface
 from .survey import Survey, bucket_cells, default_cells, min_hole_width, robust_relief, same_xy_radius, survey
 
 
@@ -54,11 +55,13 @@ class State:
     progress: Callable | None
     part: Survey | None  # a tiled run's part is given the whole cloud's survey
     seams: Seams | None  # ... and the seams it must keep
+    context: np.ndarray | None = None  # ... and the points beyond its edges (its data's surface there)
     survey: Survey | None = None
     noise: float = 0.0
     supported: float = 0.0
     min_hole: float = 0.0
     mesh: Mesh | None = None
+    surface: Surface | None = None  # the data's own surface (the vertex side of the error)
     prm: tuple | None = None  # the kernels' Params
     heights: Heights | None = None  # the current vertex heights and the errors they give
     regular_error: float = 0.0
@@ -67,6 +70,8 @@ class State:
     named: NamedReport | None = None
     trim: trim.Trim | None = None
     changed: tuple = (0, 0, 0)  # collapses, flips, height moves
+    relief: float = 0.0  # the cloud's robust z range (naming gross outliers)
+    vertex_side: guard.VertexSide | None = None
     quality_filtered: int = 0
     ratio_max: float = 0.0
 
@@ -114,6 +119,10 @@ def grid_stage(s):
         s.min_hole,
     )
     s.prm = seam_params(prm, s.seams)
+    points = s.cloud if s.context is None or not len(s.context) else np.concatenate([s.cloud, s.context])
+    s.surface = build_surface(points, sv.frame, sv.n_points, sv.spacing, o.raster)
+    if s.method.two_sided:  # the vertices' boxes: heights stay within the precision of the data
+        s.mesh.surface, s.mesh.surface_precision = s.surface, s.prm.precision
     pin_seams(s.mesh, s.prm, s.seams)
 
 
@@ -133,9 +142,8 @@ def subdivide_stage(s):
     if not s.o.regular:
         fr = s.survey.frame
         r_same = same_xy_radius(fr, s.survey.spacing)
-        s.refinement = refine.refine(
-            s.mesh, s.prm, s.method, float(fr.shift[2]), r_same, robust_relief(s.cloud), s.progress
-        )
+        s.relief = robust_relief(s.cloud)
+        s.refinement = refine.refine(s.mesh, s.prm, s.method, float(fr.shift[2]), r_same, s.relief, s.progress)
     s.heights = s.refinement.heights
 
 
@@ -160,6 +168,41 @@ def optimise_stage(s):
         )
 
 
+def guard_stage(s):
+    """The vertex side of the error on the final mesh: measured, and (ours) held (stages/guard.py)."""
+    o, fr = s.o, s.survey.frame
+    removed = _removed_named(s.refinement.named, o)
+    if len(removed):  # named and removed: no longer the data (their boxes are made again)
+        s.surface.remove(removed)
+        s.surface.spacing = bbox_spacing(s.survey.frame.extent, s.survey.n_points - len(removed))
+        s.mesh.vlo[: s.mesh.nv] = np.nan
+    r_same = same_xy_radius(fr, s.survey.spacing)
+    parts = []
+
+    def repair(h, moved):
+        h, made, named = refine.repair(s.mesh, s.prm, s.method, float(fr.shift[2]), r_same, s.relief, h, moved)
+        parts.extend(named)
+        return h, made
+
+    held = s.method.two_sided and not o.regular  # the regular grid (--regular) is measured as it is
+    s.heights, s.vertex_side = guard.hold(
+        s.mesh, s.surface, s.heights, s.prm, float(fr.shift[2]), repair if held else None
+    )
+    if s.vertex_side.pins or parts:
+        s.refinement = s.refinement._replace(named=refine.join_named([s.refinement.named, *parts]))
+        s.named = measure_named(
+            s.mesh, s.refinement.named, s.heights.vz, fr, o.remove_non_height_field, o.remove_outliers
+        )
+
+
+def _removed_named(named, o):
+    """The named points the options remove from the data (centred)."""
+    from .stages.condition import NON_HEIGHT_FIELD, OUTLIER
+
+    gone = ((named.kind == NON_HEIGHT_FIELD) & o.remove_non_height_field) | ((named.kind == OUTLIER) & o.remove_outliers)
+    return named.xyz[gone]
+
+
 def quality_stage(s):
     """The quality of boundary triangles (3.9): T_height / P_height, a filter in the paper's method."""
     limit = s.o.ratio_height if s.method.quality_filter else np.inf
@@ -174,17 +217,19 @@ STAGES = (
     ("subdivide", "subdivide", subdivide_stage),
     ("trim", "quality", trim_stage),
     ("optimise", "optimise", optimise_stage),
+    ("guard", "guard", guard_stage),
     ("quality", "quality", quality_stage),
 )
 
 
-def run(cloud, dropped, o, progress=None, part=None, seams=None, method=None, until=None):
+def run(cloud, dropped, o, progress=None, part=None, seams=None, method=None, until=None, context=None):
     """The stages on a clean (N, 3) float64 cloud, each timed; ``o`` the run's Options (a precision
-    given). A tiled run (tiles/) passes the whole cloud's Survey as ``part``, the part's ``seams``
-    and the ``method`` it meshes the part with. Returns a Triangulation, or with ``until`` (a
-    stage's name) the State after that stage."""
+    given). A tiled run (tiles/) passes the whole cloud's Survey as ``part``, the part's ``seams``,
+    the ``method`` it meshes the part with and the ``context``: the points just beyond the part
+    (not meshed, only the data's surface near its edges). Returns a Triangulation, or with
+    ``until`` (a stage's name) the State after that stage."""
     clock = Clock()
-    s = State(cloud, o, METHODS[o.method] if method is None else method, progress, part, seams)
+    s = State(cloud, o, METHODS[o.method] if method is None else method, progress, part, seams, context)
     with free_cores(), one_blas_thread():
         for name, timer, stage in STAGES:
             adapt()
@@ -221,9 +266,8 @@ def output(s, dropped, clock):
         nseg=(nsx, nsy),
         cells=parse_pair(s.o.cells, "cells", int) or default_cells(fr.extent[:2]),
     )
-    result = Triangulation(
-        vertices, triangles, stats.build(s.mesh, fr, s.heights, s.named, s.trim, len(vertices), facts)
-    )
+    st = stats.build(s.mesh, fr, s.heights, s.named, s.trim, len(vertices), facts, s.vertex_side)
+    result = Triangulation(vertices, triangles, st)
     if s.seams is not None and not s.seams.lock:
         result.seam = seam_line_vertices(s.mesh, s.heights.vz, s.prm)
     if s.named is not None:

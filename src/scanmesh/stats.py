@@ -55,7 +55,14 @@ class Stats:
     vertices: int
     error: float
     precision: float
-    precision_met: bool  # every covered point within the precision, and the mesh covers the data
+    precision_met: bool  # both sides within the precision (every covered point, every vertex), the data covered
+    max_vertex_error: float  # the largest |z - data's surface| of a vertex inside the data's domain
+    vertices_over: int  # vertices further than the precision from the data (or, outside it, its points)
+    vertices_measured: int  # vertices inside the data's domain
+    vertices_outside: int  # ... and outside it: held within their triangles' points' z range
+    vertex_outside_excess: float  # the farthest a vertex outside lies beyond that range
+    vertices_clamped: int  # vertices the final guard moved into their range (pinned there)
+    guard_pins: int  # pins the guard made to hold the points around them
     ratio_height_max: float
     quality_filtered: int
     unreachable_triangles: int
@@ -160,8 +167,9 @@ class RunFacts(NamedTuple):
     cells: tuple
 
 
-def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
-    """The metrics from the mesh, its heights ``h``, the named points ``nr``, the trim ``tr`` and the facts ``f``."""
+def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts, vs) -> Stats:
+    """The metrics from the mesh, its heights ``h``, the named points ``nr``, the trim ``tr``, the
+    facts ``f`` and the vertex side ``vs`` (stages/guard.VertexSide)."""
     o = f.options
     precision = o["precision"]
 
@@ -183,7 +191,16 @@ def build(mesh, fr, h, nr, tr, n_vertices, f: RunFacts) -> Stats:
         vertices=int(n_vertices),
         error=error,
         precision=precision,
-        precision_met=bool(error <= precision and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0),
+        precision_met=bool(
+            error <= precision and vs.over == 0 and covered_fraction >= MIN_COVERED_FRACTION and len(live) > 0
+        ),
+        max_vertex_error=vs.max_error,
+        vertices_over=vs.over,
+        vertices_measured=vs.measured,
+        vertices_outside=vs.outside,
+        vertex_outside_excess=vs.outside_excess,
+        vertices_clamped=vs.clamped,
+        guard_pins=vs.pins,
         ratio_height_max=float(f.ratio_max),
         quality_filtered=int(f.quality_filtered),
         unreachable_triangles=int(unreachable.sum()),

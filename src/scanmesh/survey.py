@@ -284,9 +284,16 @@ def survey(cloud, o, meth):
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, len(cloud))
     if planar_start(cloud, fr, o, meth, nsx, nsy, spacing):
         nsx, nsy = 1, 1
-    # ours pads the grid so no point lies within float32 rounding of its outline (a pin there is a sliver)
-    gx, gy = start_lines(fr, nsx, nsy, GRID_PAD_SPACINGS * spacing if meth.pins else 0.0)
+    gx, gy = start_lines(fr, nsx, nsy, grid_pad(o, meth, spacing))
     return Survey(fr, spacing, occupied_area, len(cloud), gx, gy), cel
+
+
+def grid_pad(o, meth, spacing):
+    """How far the start grid reaches past the points' box. Ours pads a cloud's grid so no point lies
+    within float32 rounding of its outline (a pin there is a sliver); a raster's grid ends on its
+    outermost pixel centres, which lie on it exactly: no vertex half a pixel out, beyond the data's
+    surface (the two-sided guarantee would hold it to its few points' z range there)."""
+    return GRID_PAD_SPACINGS * spacing if meth.pins and o.raster is None else 0.0
 
 
 def robust_relief(cloud):

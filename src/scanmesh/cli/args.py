@@ -326,9 +326,10 @@ def write_options(args, units):
     )
 
 
-def mesh_options(args):
+def mesh_options(args, meta=None):
     """triangulate's Options from the command line: --top-surface and --remove-outliers condition the
-    cloud and leave out of the error what the mesher names."""
+    cloud and leave out of the error what the mesher names; a raster's pixel size from its reader."""
+    raster = tuple(meta["pixel_size"]) if meta is not None and "raster_shape" in meta else None
     return Options(
         precision=args.precision,
         cells=args.cells,
@@ -345,6 +346,7 @@ def mesh_options(args):
         below_noise=args.below_noise,
         remove_non_height_field=args.top_surface,
         remove_outliers=args.remove_outliers,
+        raster=raster,
         **_conditioning(args),
     )
 

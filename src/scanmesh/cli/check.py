@@ -12,7 +12,7 @@ from .summary import print_check
 
 
 def cmd_check(args):
-    from ..io.load import read_cloud
+    from ..io.load import load
     from ..referee.check import check_files
 
     check_outputs({"--json": args.json}, [args.mesh, args.cloud, args.exclude])
@@ -21,7 +21,9 @@ def cmd_check(args):
         raise ScanmeshError(f"--min-covered must be between 0 and 1, got {args.min_covered}")
     if args.precision is not None and not (args.precision > 0 and np.isfinite(args.precision)):
         raise ScanmeshError(f"--precision must be a positive number, got {args.precision}")
-    cloud, _ = condition.apply(read_cloud(args.cloud, **load_options(args)), condition_options(args))
+    points, meta = load(args.cloud, **load_options(args))
+    cloud, _ = condition.apply(points, condition_options(args))
+    raster = tuple(meta["pixel_size"]) if "raster_shape" in meta else None
     excluded = None
     if args.exclude is not None:
         from ..referee.check import exclude_points, read_excluded
@@ -34,6 +36,7 @@ def cmd_check(args):
         origin=parse_origin(args.origin),
         min_covered=args.min_covered,
         solid=args.solid,
+        raster=raster,
     )
     report["cloud"] = os.path.abspath(args.cloud)
     if excluded is not None:

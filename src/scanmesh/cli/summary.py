@@ -60,6 +60,7 @@ def summary(stats, path):
     ok = "met" if stats.precision_met else "NOT met"
     unit = unit_label(stats.units)
     t.add_row(f"Error ({unit})", f"{stats.error:.5f}  (precision {stats.precision:g}: {ok})")
+    t.add_row(f"Vertex error ({unit})", vertex_text(stats))
     t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
     if stats.output_format:
         t.add_row("Written", written_text(stats))
@@ -98,6 +99,18 @@ def summary(stats, path):
     stages = "  ".join(f"{k} {v:.2f}" for k, v in stats.stage_seconds.items())
     t.add_row("Processing time", f"{stats.seconds:.2f} s  ({stages})")
     Console().print(t)
+
+
+def vertex_text(stats):
+    """The other side: the mesh's vertices against the data's own surface."""
+    text = f"{stats.max_vertex_error:.5f} over {stats.vertices_measured:,} vertices inside the data"
+    if stats.vertices_outside:
+        text += f"; {stats.vertices_outside:,} outside it within their points' range"
+        if stats.vertex_outside_excess > 0:
+            text += f" ({stats.vertex_outside_excess:.3g} beyond at most)"
+    if stats.vertices_over:
+        text += f"; {stats.vertices_over:,} over the precision"
+    return text
 
 
 def named_text(stats):
@@ -141,6 +154,13 @@ def print_check(r):
     t.add_row("Max / RMS vertical error", f"{r['max_error']:.6f} / {r['rms_error']:.6f}{prec}")
     if r["worst_point"] is not None:
         t.add_row("Worst point", ", ".join(f"{c:.6f}" for c in r["worst_point"]))
+    over = "" if r["vertices_over"] is None else f"; {r['vertices_over']:,} vertices over the precision"
+    t.add_row(
+        "Vertex error (against the data)",
+        f"{r['max_vertex_error']:.6f} over {r['vertices_measured']:,} vertices inside the data "
+        f"({r['data_surface']}); {r['vertices_outside']:,} outside it, at most "
+        f"{r['vertex_outside_excess']:.3g} beyond their facets' points{over}",
+    )
     t.add_row(
         "Covered points",
         f"{r['points_covered']:,} of {r['points']:,} ({100 * r['covered_fraction']:.3f}%; "

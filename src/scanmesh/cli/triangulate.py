@@ -95,7 +95,7 @@ def cmd_triangulate(args):
         progress.unit = unit_label(meta.get("units"))
         points_read = len(cloud)
         seconds["read"] = time.perf_counter() - t0
-        result = triangulate_with(cloud, mesh_options(args), _warn_noise(args, progress))
+        result = triangulate_with(cloud, mesh_options(args, meta), _warn_noise(args, progress))
         if not args.report:
             del cloud  # the report maps the error of every point; nothing else needs the cloud now
     finally:
@@ -160,6 +160,12 @@ def miss_reason(stats):
         return f"error {stats.error:.5g} {unit} on points no height field holds ({named_text(stats)}){at}"
     if stats.triangle_cap_reached:
         return f"error {stats.error:.5g} {unit}: the triangle cap was reached"
+    if stats.vertices_over and stats.error <= stats.precision:
+        return (
+            f"{stats.vertices_over:,} vertices lie further than the precision from the data's surface "
+            f"(worst {max(stats.max_vertex_error, stats.vertex_outside_excess):.5g} {unit})"
+            + (" (the paper's method does not hold them)" if stats.method == "paper" else "")
+        )
     return (
         f"error {stats.error:.5g} {unit} in {stats.unreachable_triangles} triangles "
         f"({stats.unreachable_points} points) that could not be refined further"

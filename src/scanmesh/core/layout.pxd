@@ -43,6 +43,9 @@ cdef enum:
     MARK_FLIP_NEXT = 8
     MARK_ALL = 7
     NOT_AHEAD = -2
+    D_INSIDE = 0
+    D_OUTSIDE = 1
+    D_BOTH = 2
     ROOM_TRIANGLES = 520
     ROOM_VERTICES = 260
     N_TMP = 7

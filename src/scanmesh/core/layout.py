@@ -52,6 +52,10 @@ MARK_COARSEN, MARK_FLIP, MARK_HEIGHT, MARK_FLIP_NEXT = 1, 2, 4, 8
 MARK_ALL = MARK_COARSEN | MARK_FLIP | MARK_HEIGHT
 NOT_AHEAD = -2  # think_ahead's answer for a vertex it left to the pass
 
+# where a vertex lies against the data's surface (stages/surface.py): inside its domain (the vertex within the
+# precision of it), outside (within the z range of its star's points), or both rules where the two cannot be told
+D_INSIDE, D_OUTSIDE, D_BOTH = 0, 1, 2
+
 # room one pop of the queue may need: a LEPP path of splits (2 triangles and 1 vertex each) plus a fallback
 # split or a corner cut
 ROOM_TRIANGLES = 2 * LEPP_MAX_PATH + 8

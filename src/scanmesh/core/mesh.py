@@ -53,6 +53,13 @@ class Mesh:
         self.ctr[C_PEND] = len(px) if used is None else used
         self.lsq_eps = None  # the least-squares prior weight, fixed by the first global solve
         self.blocks = None  # lsq.NormalBlocks while refinement runs
+        # the two-sided guarantee (ours): the data's surface (stages/surface.py), each vertex's box of
+        # heights (NaN: not worked out yet) and where it lies against the data's domain (D_INSIDE, ...)
+        self.surface = None
+        self.surface_precision = 0.0
+        self.vlo = np.full(vcap, np.nan)
+        self.vhi = np.full(vcap, np.nan)
+        self.vkind = np.zeros(vcap, np.int8)
 
     @property
     def nv(self):
@@ -70,6 +77,9 @@ class Mesh:
             self.vy = _grow(self.vy, cap, 0.0)
             self.vpin = _grow(self.vpin, cap, np.nan)
             self.overhang = _grow(self.overhang, cap, 0.0)
+            self.vlo = _grow(self.vlo, cap, np.nan)
+            self.vhi = _grow(self.vhi, cap, np.nan)
+            self.vkind = _grow(self.vkind, cap, 0)
         if tneed > len(self.tv):
             cap = max(tneed, 2 * len(self.tv))
             self.tv = _grow(self.tv, cap, -1)

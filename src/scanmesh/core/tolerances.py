@@ -28,6 +28,7 @@ PRECISION_MARGIN_REL = 1e-9  # ours refines to (1 - this) x the precision: the r
 # ---- refinement (stages/refine.py, subdivide.py, pins.py)
 MAX_ROUNDS = 60  # stage-3 rounds of the paper's method
 MAX_ROUNDS_PINNED = 400  # ... and of ours (one pin per triangle a round)
+TCAP_PER_POINT = 16  # ours makes at most this many triangles a point (a pin's cavity remakes several; the paper's 4)
 SPLIT_MIN_POINTS = 8  # a triangle above the precision is split while it holds this many points
 SPLIT_GAIN = 0.9  # ... and its last forced split brought its error down to this fraction; else pinned
 WORST_FIRST = 0.1  # each round acts on this worst fraction of the triangles above the precision
@@ -47,6 +48,17 @@ CLOSE_MIN_SPACINGS = 4.0  # a nearest point closer than this many spacings alway
 MIN_HOLE_SPACINGS = 10.0  # enclosed empty regions narrower than this many spacings stay meshed
 POINT_ROOM_DIV = 4  # the point arrays keep N / this room for what moves copy (compacted when full)
 POINT_ROOM_MIN = 65536  # ... and at least this many points
+
+# ---- the data's surface and the vertex boxes (stages/surface.py, guard.py): the two-sided guarantee
+DOMAIN_SPACINGS = 3.0  # a Delaunay triangle of the data at most this many (bounding box) spacings long is data
+DOMAIN_BAND_REL = 1e-6  # ... within this fraction of it, both rules hold (rounding: the referee's own sums)
+COCIRCLE_REL = 1e-9  # a point this close to a circumcircle (its power, in r^2) is on it: either diagonal may be taken
+SURFACE_SAME_REL = 1e-9  # a query this close to a point (in spacings) is at it
+SURFACE_BUCKET_POINTS = 2.0  # the surface's buckets hold about this many points where there are points
+SURFACE_MAX_CANDIDATES = 4096  # the most points one query looks at
+GUARD_ROUNDS = 20  # the final guard's rounds of moving vertices over into their range (each pins what it needs)
+MAX_COCIRCLE = 8  # cocircular points beyond this many are not enumerated (both rules then hold)
+COCIRCLE_ROOM = MAX_COCIRCLE + 1
 
 # ---- heights (stages/lsq.py)
 LSQ_PRIOR_WEIGHT = 1e-6  # the hinge prior's weight, relative to the median data weight of a vertex

@@ -50,22 +50,29 @@ def write_3mf(path, vertices, triangles, origin, unit, note=""):
     group.AddMetaData("", "Description", header_line("3mf", unit, origin, note), "string", False)
     group.AddMetaData("", "Application", "scanmesh", "string", False)
     model.AddBuildItem(mesh, wrapper.GetIdentityTransform())
-    writer = model.QueryWriter("3mf")
-    writer.SetDecimalPrecision(decimals(pos))
-    data = bytes(writer.WriteToBuffer())
+    data = exact_vertices(bytes(model.QueryWriter("3mf").WriteToBuffer()), pos)
     atomic_write(path, lambda fh: fh.write(data))
 
 
-def decimals(pos):
-    """The digits after the point 3MF's text needs so the largest coordinate keeps float32's nine
-    significant digits (lib3mf writes six by default: 0.1 um on a 100 mm part, too few), and more
-    while rounding would merge two vertices (a solid's pinch copies are one float32 step apart)."""
-    largest = float(np.abs(pos).max()) if pos.size else 1.0
-    d = int(min(16, max(1, 8 - np.floor(np.log10(max(largest, 1e-30))))))
-    distinct = len(np.unique(pos, axis=0))
-    while d < 16 and len(np.unique(np.round(pos.astype(np.float64), d), axis=0)) < distinct:
-        d += 1
-    return d
+def exact_vertices(data, pos):
+    """The 3MF package ``data`` with its model's vertices written so each reads back as the float32
+    it is (nine significant digits): lib3mf writes them at a fixed number of decimals through a
+    float32 product, which moves a coordinate by up to a few float32 steps (4e-6 at 90 mm), and
+    with it an outline edge off the points it held."""
+    import io
+
+    src = zipfile.ZipFile(io.BytesIO(data))
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            body = src.read(item)
+            if item.filename.lower().endswith(".model"):
+                text = body.decode("utf-8")
+                a, b = text.index("<vertices>") + len("<vertices>"), text.index("</vertices>")
+                rows = "".join(f'<vertex x="{x:.9g}" y="{y:.9g}" z="{z:.9g}" />' for x, y, z in pos.tolist())
+                body = (text[:a] + rows + text[b:]).encode("utf-8")
+            dst.writestr(item, body)
+    return out.getvalue()
 
 
 def read_3mf(path):
@@ -83,6 +90,7 @@ def read_3mf(path):
     if mesh is None:
         raise InputError(f"{path}: the 3MF file holds no mesh")
     v = np.array([[float(e.get(c)) for c in "xyz"] for e in mesh.iter(f"{ns}vertex")], np.float64).reshape(-1, 3)
+    v = v.astype(np.float32).astype(np.float64)  # 3MF's coordinates are float32 (lib3mf's), as they were written
     t = np.array([[int(e.get(c)) for c in ("v1", "v2", "v3")] for e in mesh.iter(f"{ns}triangle")], np.int64).reshape(
         -1, 3
     )

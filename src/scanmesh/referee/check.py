@@ -31,6 +31,7 @@ from ..io.load import read_cloud
 from ..io.meshes import mesh_with_origin
 from .coverage import boundary_loops, bucket_points, error_summary, overreach
 from .locate import facet_index, locate
+from .surface import vertex_side
 from .validity import count_overlaps, count_tjunctions
 
 
@@ -76,13 +77,16 @@ def check_mesh(
     precision: float | None = None,
     normals: np.ndarray | None = None,
     min_covered: float = MIN_COVERED_FRACTION,
+    raster: tuple | None = None,
 ) -> dict:
     """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures.
 
     The mesh passes when it is valid (no overlap, T-junction, non-manifold,
     degenerate, downward or non-finite facet, no stored normal against its
     vertex order), covers at least ``min_covered`` of the points, and (with
-    ``precision``) holds every covered point within it.
+    ``precision``) holds every covered point within it and every vertex within
+    it of the data's own surface (referee/surface.py; ``raster``: the pixel size
+    when the cloud is a raster's pixel centres, whose surface is bilinear).
     """
     facets, cloud, normals, finite = _finite_inputs(facets, cloud, normals)
     # centred on the mesh: a stray point at 1e30 must not take the mesh's own precision away
@@ -103,6 +107,7 @@ def check_mesh(
     max_error = float(max_abs) if covered else 0.0
     valid = overlaps == 0 and tj == 0 and _faultless(faults, uses) and bool(finite.all())
     covered_fraction = covered / len(cloud)
+    side = vertex_side(v, tri, cloud, centre, precision, raster)
     return dict(
         **_counts(tri, verts, faults, uses),
         overlaps=overlaps,
@@ -124,8 +129,13 @@ def check_mesh(
         holes=len(holes),
         hole_narrowest=holes[0][1] if holes else None,
         hole_sizes=[dict(area=a, width=w) for a, w, _ in holes[:20]],
+        **side,
         valid=bool(valid),
-        passed=bool(valid and covered_fraction >= min_covered and (precision is None or max_error <= precision)),
+        passed=bool(
+            valid
+            and covered_fraction >= min_covered
+            and (precision is None or (max_error <= precision and side["vertices_over"] == 0))
+        ),
     )
 
 
@@ -204,6 +214,7 @@ def check_files(
     load_options: dict | None = None,
     min_covered: float = MIN_COVERED_FRACTION,
     solid: bool = False,
+    raster: tuple | None = None,
 ) -> dict:
     """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
@@ -233,7 +244,12 @@ def check_files(
     else:
         cloud_name = None
     report = check_mesh(
-        facets + np.asarray(origin, dtype=np.float64), cloud, precision, normals=normals, min_covered=min_covered
+        facets + np.asarray(origin, dtype=np.float64),
+        cloud,
+        precision,
+        normals=normals,
+        min_covered=min_covered,
+        raster=raster,
     )
     if body is not None:
         report["solid"] = body

@@ -218,6 +218,13 @@ def _spikes(cand, local, nbr, other, precision, relief):
     dof = np.maximum(w.sum(axis=1) - 3.0, 1.0)
     scatter = np.sqrt((resid**2).sum(axis=1) / dof)
     off = np.abs(coef[:, 0])  # the candidate sits at (0, 0): its offset from the plane
+    # ... and beyond all of them in z by as much: a spike stands out of its neighbours (the plane
+    # of a sparse cloud's few neighbours can miss a peak or a point between them by far)
+    zn = np.where(other, z, np.nan)
+    beyond = np.fmax(-np.nanmax(zn, axis=1), np.nanmin(zn, axis=1))  # z is relative to the candidate
     return (
-        ok & (off > OUTLIER_SIGMAS * scatter) & (off > OUTLIER_PRECISIONS * precision) & (off > OUTLIER_RELIEF * relief)
+        ok
+        & (off > OUTLIER_SIGMAS * scatter)
+        & (np.fmin(off, beyond) > OUTLIER_PRECISIONS * precision)
+        & (np.fmin(off, beyond) > OUTLIER_RELIEF * relief)
     )

@@ -13,6 +13,7 @@ from cython.parallel import prange
 from ..core.tolerances import LSQ_PRIOR_WEIGHT
 from .lsq_solve import solve_spd
 from .lsq_system import CSR, coo_normal, free_system, hinge_rows, normal_csr
+from .surface import clamp_heights
 
 if cython.compiled:
     from cython.cimports.scanmesh.core.layout import FILTERED
@@ -222,6 +223,7 @@ def lsq_heights(mesh, zshift, tris=None, held=None, guess=None, weight=LSQ_PRIOR
     snap_all(z, zshift)
     if held is not None:
         z[held[:nv]] = guess[:nv][held[:nv]]
+    clamp_heights(mesh, z, zshift, None if held is None else ~held[:nv])
     return z
 
 
@@ -288,6 +290,7 @@ def _local_heights(mesh, zshift, tris, held, guess, live_mask):
         z[loc[free]] = solve_spd(sub, rhs_free, guess[loc[free]])
     snap_all(z, zshift)
     z[held[:nv]] = guess[:nv][held[:nv]]
+    clamp_heights(mesh, z, zshift, ~held[:nv])
     return z
 
 
@@ -359,13 +362,15 @@ def _extend(M: MeshArrays, z: cython.double[::1], known: cython.uchar[::1], tris
                 known[v] = True
 
 
-def extend_heights(mesh, vz, tris=None):
+def extend_heights(mesh, vz, tris=None, repin=True):
     """A guess of every vertex height from ``vz`` of the vertices that existed then.
 
     New vertices take their pin, or the mean of their known neighbours' heights
     (twice over, for vertices two steps from a known one): the start of the
     next least-squares solve. ``tris``: the live triangles (increasing) that hold
     every new vertex (refine's round: those touching what changed), else all.
+    Pinned vertices take their pin again unless ``repin`` is False (the optimiser
+    may have moved them: the guard keeps them where they are).
     """
     nv = mesh.nv
     z = np.zeros(nv)
@@ -374,6 +379,8 @@ def extend_heights(mesh, vz, tris=None):
     z[:k] = vz[:k]
     known[:k] = True
     pinned = ~np.isnan(mesh.vpin[:nv])
+    if not repin:
+        pinned[:k] = False
     z[pinned] = mesh.vpin[:nv][pinned]
     known |= pinned
     if not known.all():

@@ -33,11 +33,12 @@ from ..core.tolerances import (
     WORST_FIRST,
     WORST_FIRST_ROUNDS,
 )
-from .fit import Heights, unify
+from .fit import Heights, c0_errors, unify
 from .lsq import NormalBlocks, extend_heights
 from .moves.base import scratch
 from .pins import Named, pin_or_name
 from .subdivide import push_all, run_stage2
+from .surface import clamp_heights
 
 if cython.compiled:
     from cython.cimports.scanmesh.core.layout import (
@@ -119,8 +120,9 @@ def grow_free(M: MeshArrays, rings: cython.int, stale: cython.uchar[::1]):
     return free_.view(np.bool_), np.flatnonzero(mark_), ndirty
 
 
-def reunify(mesh, zshift, method, h):
-    """The heights after a round: all over again, or (ours, few changes) only around what changed.
+def reunify(mesh, zshift, method, h, local_only=False):
+    """The heights after a round: all over again, or (ours, few changes, or ``local_only``) only
+    around what changed.
 
     The vertices within LOCAL_RINGS rings of the triangles the round made
     (DIRTY) are solved again, the others keep their heights, and only the
@@ -131,7 +133,7 @@ def reunify(mesh, zshift, method, h):
     stale = mesh.blocks.fit(nt).ok if mesh.blocks is not None else np.zeros(nt, np.uint8)  # none kept
     free, touch, ndirty = grow_free(mesh.arrays(), LOCAL_RINGS, stale)
     guess = None if h is None else extend_heights(mesh, h.vz, touch)  # new vertices lie in touch
-    if h is None or not method.pins or ndirty > LOCAL_MAX_FRACTION * nt:
+    if h is None or not method.pins or (ndirty > LOCAL_MAX_FRACTION * nt and not local_only):
         return unify(mesh, zshift, method.rules, method.max_leverage, guess)
     # the touching triangles' vertices outside the rings stay as they are
     return unify(mesh, zshift, guess=guess, local=(h, free, touch))
@@ -149,12 +151,48 @@ def refine(mesh, prm, method, zshift, r_same_xy, relief, progress=None):
         h, capped, rounds, named = _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress)
     finally:
         mesh.blocks = None  # DIRTY is no longer cleared through it
-    if named:
-        xyz = np.concatenate([n[0] for n in named])
-        kind = np.concatenate([n[1] for n in named])
-    else:
-        xyz, kind = np.empty((0, 3)), np.empty(0, np.int8)
-    return Refinement(h, capped, rounds, Named(xyz, kind))
+    return Refinement(h, capped, rounds, join_named(named))
+
+
+def join_named(parts):
+    """One Named of (xyz, kind) parts (or Named ones)."""
+    parts = [p for p in parts if len(p[0])]
+    if not parts:
+        return Named(np.empty((0, 3)), np.empty(0, np.int8))
+    return Named(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+
+def repair(mesh, prm, method, zshift, r_same_xy, relief, h, moved):
+    """The mesh after the vertices ``moved`` were given new heights (the guard, stages/guard.py): the
+    triangles around them measured again, and those above the precision given pins at their worst
+    points, every other height held (a new vertex of a split takes its neighbours' mean, in its
+    box), until none is above it. Returns (Heights, pins made, the named points' parts)."""
+    moved_mask = np.zeros(mesh.nv, bool)
+    moved_mask[moved] = True
+    live = mesh.live()
+    vz, err_t = h.vz, np.zeros(mesh.nt)
+    err_t[: len(h.err_t)] = h.err_t[: mesh.nt]
+    mesh.tflag[: mesh.nt] &= np.uint8(ALL_FLAGS ^ DIRTY)
+    changed = live[moved_mask[mesh.tv[live]].any(axis=1)]
+    mesh.tflag[changed] &= np.uint8(ALL_FLAGS ^ STUCK)  # what no move could help before may take a pin now
+    S = scratch()
+    named, pins = [], 0
+    for _ in range(method.max_rounds):
+        c0_errors(mesh.arrays(), vz, np.ascontiguousarray(changed, np.int64), err_t)
+        live = mesh.live()
+        bad = live[(err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]
+        if len(bad) == 0:
+            break
+        pins += pin_or_name(mesh, S, prm, bad, vz, named, r_same_xy, relief)
+        nt = mesh.nt
+        vz = extend_heights(mesh, vz, repin=False)
+        clamp_heights(mesh, vz, zshift, np.arange(mesh.nv) >= len(h.vz))
+        err_t = np.concatenate([err_t, np.zeros(nt - len(err_t))])
+        dirty = (mesh.tflag[:nt] & DIRTY) != 0
+        mesh.tflag[:nt][dirty] &= np.uint8(ALL_FLAGS ^ DIRTY)
+        changed = np.flatnonzero(dirty & ((mesh.tflag[:nt] & FILTERED) == 0))
+    live = mesh.live()
+    return Heights(vz, err_t, float(err_t[live].max()) if len(live) else 0.0, h.rule), pins, named
 
 
 def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):

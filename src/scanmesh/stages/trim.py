@@ -21,9 +21,12 @@ import cython
 import numpy as np
 
 if cython.compiled:
-    from cython.cimports.scanmesh.core.layout import FILTERED
+    from cython.cimports.scanmesh.core.layout import ALL_FLAGS, FILTERED
 else:
-    from ..core.layout import FILTERED
+    from ..core.layout import ALL_FLAGS, FILTERED
+
+ISLAND_ROUNDS = 8  # attach_islands' rounds (a wedge given back may leave another island behind)
+MAX_WEDGE = 64  # the most triangles round a vertex one walk looks at
 
 
 @cython.cfunc
@@ -217,4 +220,93 @@ def trim(mesh, keep, min_hole):
     gaps = ~outside & ~opened
     drop = empty & (outside | opened)[lab]
     mesh.tflag[:nt][drop] |= FILTERED
-    return Trim(int(drop.sum()), int(opened.sum()), int(gaps.sum()), float(width[gaps].max()) if gaps.any() else 0.0)
+    back = attach_islands(mesh, min_hole)
+    return Trim(
+        int(drop.sum()) - back, int(opened.sum()), int(gaps.sum()), float(width[gaps].max()) if gaps.any() else 0.0
+    )
+
+
+def attach_islands(mesh, min_hole):
+    """Give back the empty triangles that join each island (a piece that touches the rest only at a
+    vertex, narrower than ``min_hole``: a few points beyond a notch) to the piece it touches, the
+    smaller wedge around that vertex, until no island is left; returns how many came back. Pieces
+    that touch nothing stay (data of their own), and so do pinches between wider pieces (two
+    boundary loops of the data meeting at a vertex)."""
+    back = []
+    for _ in range(ISLAND_ROUNDS):
+        nt = mesh.nt
+        live = (mesh.tflag[:nt] & FILTERED) == 0
+        piece, count = empty_regions(nt, mesh.tn[:nt], live)
+        joined = 0
+        for p in np.flatnonzero(_piece_widths(mesh, piece, count, live) < min_hole):
+            wedge = _joining_wedge(mesh, piece, p)
+            if wedge:
+                mesh.tflag[wedge] &= np.uint8(ALL_FLAGS ^ FILTERED)
+                piece[wedge] = p  # this round's other islands see it joined
+                joined += len(wedge)
+                back += wedge
+        if not joined:
+            break
+    return len(back) + (_close_pockets(mesh, back, min_hole) if back else 0)
+
+
+def _close_pockets(mesh, back, min_hole):
+    """Give back the filtered regions a joining wedge closed off from the outline (pockets) when they
+    are narrower than ``min_hole``: enclosed, they are gaps, and a gap that narrow stays meshed."""
+    nt = mesh.nt
+    tn, tflag = mesh.tn[:nt], mesh.tflag[:nt]
+    filtered = (tflag & FILTERED) != 0
+    label, count = empty_regions(nt, tn, filtered)
+    nb = np.maximum(tn, 0)
+    near = np.unique(label[nb[back]][(tn[back] >= 0) & filtered[nb[back]]])
+    reaches = np.zeros(count, bool)
+    reaches[label[filtered & (tn < 0).any(axis=1)]] = True
+    pockets = near[~reaches[near]]
+    if not len(pockets):
+        return 0
+    region = np.zeros(count, bool)
+    region[pockets] = True
+    width = _region_widths(mesh, label, count, region[np.maximum(label, 0)] & filtered)
+    narrow = pockets[width[pockets] < min_hole]
+    give = filtered & np.isin(label, narrow)
+    mesh.tflag[:nt][give] &= np.uint8(ALL_FLAGS ^ FILTERED)
+    return int(give.sum())
+
+
+def _piece_widths(mesh, piece, count, live):
+    """4 area / perimeter of each piece of live triangles (the measure of a hole's width)."""
+    return _region_widths(mesh, piece, count, live)
+
+
+def _region_widths(mesh, piece, count, live):
+    """4 area / perimeter of each region ``piece`` labels among the triangles of the mask ``live``."""
+    nt = mesh.nt
+    tv, tn = mesh.tv[:nt], mesh.tn[:nt]
+    x, y = mesh.vx[tv], mesh.vy[tv]
+    area = 0.5 * ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]))
+    side = np.hypot(np.roll(x, -1, axis=1) - x, np.roll(y, -1, axis=1) - y)
+    rim = live[:, None] & ((tn < 0) | ~live[np.maximum(tn, 0)])
+    lab = np.maximum(piece, 0)
+    a = np.bincount(lab[live], weights=area[live], minlength=count)
+    p = np.bincount(np.repeat(lab, 3)[rim.ravel()], weights=side.ravel()[rim.ravel()], minlength=count)
+    return 4.0 * a / np.maximum(p, 1e-300)
+
+
+def _joining_wedge(mesh, piece, p):
+    """The filtered triangles between piece p and another piece around a vertex they share (the
+    wedge of fewest triangles, of the walks both ways round each shared vertex); [] when none."""
+    tv, tn, tflag = mesh.tv, mesh.tn, mesh.tflag
+    best = None
+    for t in np.flatnonzero(piece == p):
+        for k in range(3):
+            for step in (2, 0):  # counter-clockwise round tv[t, k] (across its side in), clockwise (out)
+                wedge, u = [], t
+                for _ in range(MAX_WEDGE):
+                    j = int(np.flatnonzero(tv[u] == tv[t, k])[0])
+                    u = int(tn[u, (j + step) % 3])
+                    if u < 0 or piece[u] == p or not (tflag[u] & FILTERED):
+                        break
+                    wedge.append(u)
+                if u >= 0 and piece[u] not in (p, -1) and wedge and (best is None or len(wedge) < len(best)):
+                    best = wedge
+    return best or []

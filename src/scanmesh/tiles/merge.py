@@ -41,9 +41,22 @@ def merge(results, tiling, o, seconds):
         "height_moves",
         "regular_triangles",
         "splits_refused",
+        "vertices_over",  # a seam vertex is measured by both its tiles
+        "vertices_measured",
+        "vertices_outside",
+        "vertices_clamped",
+        "guard_pins",
     ):
         setattr(s, name, int(sum(getattr(x, name) for x in st)))
-    for name in ("error", "ratio_height_max", "unreachable_max_error", "named_max_error", "noise_rms"):
+    for name in (
+        "error",
+        "ratio_height_max",
+        "unreachable_max_error",
+        "named_max_error",
+        "noise_rms",
+        "max_vertex_error",
+        "vertex_outside_excess",
+    ):
         setattr(s, name, float(max(getattr(x, name) for x in st)))
     s.supported_precision = float(max(x.supported_precision for x in st))
     s.precision_below_noise = any(x.precision_below_noise for x in st)
@@ -52,7 +65,8 @@ def merge(results, tiling, o, seconds):
     s.covered_fraction = s.points_covered / s.points
     s.triangles, s.vertices = len(triangles), len(vertices)
     s.precision_met = bool(
-        all(x.error <= x.precision for x in st) and s.covered_fraction >= tolerances.MIN_COVERED_FRACTION
+        all(x.error <= x.precision and x.vertices_over == 0 for x in st)
+        and s.covered_fraction >= tolerances.MIN_COVERED_FRACTION
     )
     s.splits = {k: int(sum(x.splits.get(k, 0) for x in st)) for k in st[0].splits}
     s.rounds = []

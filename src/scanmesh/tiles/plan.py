@@ -13,7 +13,6 @@ from cython.parallel import prange
 from ..core.tolerances import (
     CORNER_MARGIN,
     FINE_CELLS,
-    GRID_PAD_SPACINGS,
     MAX_GRID_SIDE,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
@@ -22,7 +21,7 @@ from ..core.tolerances import (
 from ..errors import InputError, ParameterError
 from ..methods import METHODS
 from ..stages.cells import bounds
-from ..survey import Survey, default_cells, frame_of, grid_size, refuse_absurd_spread, start_lines
+from ..survey import Survey, default_cells, frame_of, grid_pad, grid_size, refuse_absurd_spread, start_lines
 from .stream import chunks, finite_rows
 
 if cython.compiled:
@@ -208,7 +207,7 @@ def survey_file(path, o, memory, tiles, workers):
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
     cap = tile_points(memory, workers)
-    pad = GRID_PAD_SPACINGS * spacing if meth.pins else 0.0
+    pad = grid_pad(o, meth, spacing)
     while True:
         gx, gy = start_lines(fr, nsx, nsy, pad)
         per = _per_rectangle(fine.reshape(fy, fx), fr, gx, gy)

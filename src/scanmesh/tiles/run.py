@@ -62,15 +62,17 @@ def mesh_seam(p, sv, o, pins, threads=None):
     return np.column_stack([xy, line_heights(xy, pins)])
 
 
-def mesh_tile(p, sv, o, xyz, threads=None):
+def mesh_tile(p, sv, o, xyz, threads=None, around=()):
     """Step 4: one tile with its seam vertices pinned and its seams locked; returns its
-    Triangulation (None when it holds too few points to mesh)."""
+    Triangulation (None when it holds too few points to mesh). ``around``: the pieces of the strips
+    along its seams, whose points beyond them complete the data's surface near its edges."""
     _share_cores(threads)
     cloud = load_piece(p.name)
     if len(cloud) < 3:
         return None
+    context = np.concatenate([load_piece(q.name) for q in around]) if around else None
     try:
-        return run(cloud, 0, o, None, part=_sub(sv, p), seams=Seams(p.lines, xyz, True))
+        return run(cloud, 0, o, None, part=_sub(sv, p), seams=Seams(p.lines, xyz, True), context=context)
     except NothingToMesh:
         return None  # a tile of a few stray points
 
@@ -186,9 +188,13 @@ def _mesh_parts(client, pieces, sv, o, cols, rows, threads=None):
     seam = dict(zip(seg, client.gather(list(seg.values())), strict=True))
     futures = []
     for (a, b), p in tiles.items():
-        xyz = [seam[key] for key in (("v", a, b), ("v", a + 1, b), ("h", b, a), ("h", b + 1, a)) if key in seam]
+        keys = (("v", a, b), ("v", a + 1, b), ("h", b, a), ("h", b + 1, a))
+        xyz = [seam[key] for key in keys if key in seam]
         xyz = np.unique(np.concatenate(xyz), axis=0) if xyz else none
-        futures.append(client.submit(mesh_tile, p, sv, o, xyz, threads, pure=False))
+        strips = [vertical.get((a, b)), vertical.get((a + 1, b)), horizontal.get((b, a)), horizontal.get((b + 1, a))]
+        strips += [corners.get(k) for k in ((a, b), (a + 1, b), (a, b + 1), (a + 1, b + 1))]
+        around = [q for q in strips if q is not None]
+        futures.append(client.submit(mesh_tile, p, sv, o, xyz, threads, around, pure=False))
     return client.gather(futures)
 
 

@@ -5,6 +5,7 @@ import cython
 import numpy as np
 
 from ...core.tolerances import HEIGHT_SWEEPS
+from ..surface import boxes
 from .stars import TUNING, incidence, seam_vertices, star_points
 
 if cython.compiled:
@@ -184,11 +185,14 @@ def height_pass(
     marks: cython.uchar[::1],
     aa: cython.double[::1],
     ww: cython.double[::1],
+    vlo: cython.double[::1],
+    vhi: cython.double[::1],
 ) -> cython.Py_ssize_t:
     """Move each marked vertex of ``order`` to the float32-exact height that minimises the max error
     over its star's worst points (each triangle's CORE_POINTS first ones). A move is kept only when the
     error over all the star's points, measured again, is lower than before by ``tune.height_gain``
-    and within the precision. Returns the moves."""
+    and within the precision, and the height within the vertex's box [vlo, vhi] (the data's surface,
+    stages/surface). Returns the moves."""
     tv = M.tv
     made: cython.Py_ssize_t = 0
     o: cython.Py_ssize_t
@@ -213,7 +217,9 @@ def height_pass(
         # never outside the z range of the points it is fitted to (by the precision): a vertex that
         # only far points see (a padded grid corner) would otherwise fly off to where tiny weights
         # balance them
-        zlo, zhi = zmin - precision, zmax + precision
+        zlo, zhi = max(zmin - precision, vlo[v]), min(zmax + precision, vhi[v])
+        if zlo > zhi:
+            continue  # the star's points and the data's surface leave no room: the height stays
         if not zlo <= h <= zhi:
             h = min(max(h, zlo), zhi)
             f = 0.0
@@ -223,6 +229,9 @@ def height_pass(
         if not f < goal:
             continue
         vz[v] = snap(h, zshift)  # the height the STL will hold
+        if not vlo[v] <= vz[v] <= vhi[v]:
+            vz[v] = h0  # snapping left the box (a box an ulp wide): no move
+            continue
         if _star_error(M, vz, inc_ptr, inc_t, v, goal) > goal:  # every point, not only the worst
             vz[v] = h0
             continue
@@ -244,9 +253,10 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
     order = order[~seam_vertices(mesh, prm)[order]]
     size = CORE_POINTS * int(np.diff(ptr).max()) if len(order) else 0
     aa, ww = np.empty(size), np.empty(size)
+    vlo, vhi = boxes(mesh)
     total = 0
     for _ in range(HEIGHT_SWEEPS):
-        made = height_pass(mesh.arrays(), vz, ptr, tris, order, prm.precision, prm.zshift, tune, marks, aa, ww)
+        made = height_pass(mesh.arrays(), vz, ptr, tris, order, prm.precision, prm.zshift, tune, marks, aa, ww, vlo, vhi)
         total += made
         if made == 0:
             break

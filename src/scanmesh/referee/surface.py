@@ -1,0 +1,207 @@
+"""The referee's other side: every mesh vertex against the data's own surface, measured with a
+triangulation and a location of the referee's own (Shewchuk's Triangle and referee/locate), none
+of the mesher's code.
+
+The data's surface of a cloud is the linear interpolant over the Delaunay triangulation of its
+points, where that triangle is at most DOMAIN_SPACINGS point spacings long (the spacing of the
+bounding box: sqrt(width * height / N)); of a raster, the bilinear interpolant of its pixel
+centres (SciPy's RegularGridInterpolator; nodata pixels left out). A vertex outside that domain
+must lie within the z range of the points in its own facets (sides and corners included; the
+facets around them when its own hold none), plus or minus the precision.
+
+Only the points near the vertices are triangulated: those in the square cells within ``ring`` cells
+of a vertex's cell. A vertex's triangle is the whole cloud's when its circumcircle lies inside the
+cells looked at; the rest are triangulated again with more rings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.tolerances import DOMAIN_SPACINGS, INSIDE_REL
+from .locate import locate
+
+RINGS = (4, 8, 24)  # the cells around each vertex triangulated, growing for the vertices not yet sure
+MAX_CELLS = 1 << 26  # the cell grid's size (a coarser cell past it)
+
+
+def vertex_side(verts, tri, cloud, centre, precision, raster=None):
+    """The vertex side of a mesh (vertices ``verts`` relative to ``centre``, the cloud not): a dict of
+    figures, and ``vertices_over`` counted against ``precision`` (none without one)."""
+    z_abs = np.abs(verts[:, 2] + centre[2])
+    slack = 2.0**-23 * float(z_abs.max()) if len(z_abs) else 0.0  # one float32 step of the file
+    pts = np.column_stack([cloud[:, :2] - centre[:2], cloud[:, 2] - centre[2]])
+    spacing = bbox_spacing(pts)
+    grid = raster_grid(pts, raster) if raster is not None else None
+    if grid is not None:
+        gap = raster_gap(verts, grid)
+    else:
+        gap = cloud_gap(verts, pts, spacing)
+    inside = np.isfinite(gap)
+    excess = star_excess(verts, tri, pts, ~inside)
+    limit = np.inf if precision is None else precision + slack
+    over = (np.nan_to_num(gap) > limit) | (np.nan_to_num(excess) > limit)
+    g = gap[inside]
+    worst = int(np.flatnonzero(inside)[np.argmax(g)]) if len(g) else None
+    return dict(
+        data_surface="bilinear over the pixel centres" if grid is not None else "Delaunay over the points",
+        data_spacing=spacing,
+        vertices_measured=int(inside.sum()),
+        vertices_outside=int((~inside).sum()),
+        max_vertex_error=float(g.max()) if len(g) else 0.0,
+        vertex_outside_excess=float(np.nanmax(excess)) if np.isfinite(excess).any() else 0.0,
+        vertices_over=int(over.sum()) if precision is not None else None,
+        worst_vertex=[float(c) for c in verts[worst] + centre] if worst is not None else None,
+    )
+
+
+def bbox_spacing(pts):
+    w, h = float(np.ptp(pts[:, 0])), float(np.ptp(pts[:, 1]))
+    return float(np.sqrt(w * h / len(pts))) if w * h > 0 else (max(w, h) / len(pts) or 1.0)
+
+
+def raster_grid(pts, pixel):
+    """(z grid, NaN for nodata, with row 0 at the lowest y; x0, y0, sx, sy) of points on one lattice
+    of pitch ``pixel``, or None when they are not (a raster turned by --up is a cloud)."""
+    sx, sy = float(pixel[0]), float(pixel[1])
+    x0, y0 = pts[:, 0].min(), pts[:, 1].min()
+    col, row = np.rint((pts[:, 0] - x0) / sx), np.rint((pts[:, 1] - y0) / sy)
+    if np.abs(pts[:, 0] - x0 - col * sx).max() > 1e-6 * sx or np.abs(pts[:, 1] - y0 - row * sy).max() > 1e-6 * sy:
+        return None
+    col, row = col.astype(np.int64), row.astype(np.int64)
+    z = np.full((row.max() + 1, col.max() + 1), np.nan)
+    z[row, col] = pts[:, 2]
+    return z, x0, y0, sx, sy
+
+
+def raster_gap(verts, grid):
+    """|z - bilinear| at each vertex; NaN off the pixel centres or beside a nodata pixel."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    z, x0, y0, sx, sy = grid
+    ys, xs = y0 + sy * np.arange(z.shape[0]), x0 + sx * np.arange(z.shape[1])
+    f = RegularGridInterpolator((ys, xs), z, bounds_error=False, fill_value=np.nan)
+    return np.abs(verts[:, 2] - f(verts[:, [1, 0]]))
+
+
+def cloud_gap(verts, pts, spacing):
+    """|z - data| at each vertex inside the data's domain (NaN outside it), the triangles made for
+    the points near the vertices and kept where their circumcircles lie among those points."""
+    gap = np.full(len(verts), np.nan)
+    todo = np.arange(len(verts))
+    h = spacing
+    x0, y0 = pts[:, 0].min(), pts[:, 1].min()
+    while (np.ptp(pts[:, 0]) / h + 2) * (np.ptp(pts[:, 1]) / h + 2) > MAX_CELLS:
+        h *= 2.0
+    nx = int(np.ptp(pts[:, 0]) / h) + 2
+    ny = int(np.ptp(pts[:, 1]) / h) + 2
+    pcell = _cells(pts, x0, y0, h, nx, ny)
+    for n, ring in enumerate(RINGS):
+        if not len(todo):
+            break
+        last = n == len(RINGS) - 1
+        todo = _measure(verts, pts, pcell, todo, x0, y0, h, nx, ny, ring, spacing, gap, last)
+    return gap
+
+
+def _cells(xy, x0, y0, h, nx, ny):
+    i = np.clip(((xy[:, 0] - x0) / h).astype(np.int64), 0, nx - 1)
+    j = np.clip(((xy[:, 1] - y0) / h).astype(np.int64), 0, ny - 1)
+    return j * nx + i
+
+
+def _measure(verts, pts, pcell, todo, x0, y0, h, nx, ny, ring, spacing, gap, last):
+    """One pass: the points within ``ring`` cells of the vertices ``todo``, their triangulation, each
+    vertex's triangle; fills ``gap`` where that triangle is sure (or on the last pass) and returns
+    the vertices left."""
+    import triangle
+    from scipy.ndimage import binary_dilation
+
+    mark = np.zeros(nx * ny, bool)
+    mark[_cells(verts[todo], x0, y0, h, nx, ny)] = True
+    mark = binary_dilation(mark.reshape(ny, nx), np.ones((2 * ring + 1, 2 * ring + 1), bool)).ravel()
+    near = pts[mark[pcell]]
+    if len(near) < 3:
+        return np.empty(0, np.int64)  # no data near: outside
+    try:
+        dt = triangle.triangulate({"vertices": near[:, :2]}, "Q")["triangles"]
+    except Exception:  # all on one line: no triangle holds a vertex
+        return np.empty(0, np.int64)
+    owner, err = locate(near, dt, verts[todo], centre=np.zeros(3))
+    found = owner >= 0
+    t = dt[np.maximum(owner, 0)]
+    a, b, c = near[t[:, 0], :2], near[t[:, 1], :2], near[t[:, 2], :2]
+    centre, radius = _circles(a, b, c)
+    reach = ring * h  # every point this close to the vertex is among ``near``
+    sure = found & (np.hypot(*(centre - verts[todo, :2]).T) + radius <= reach)
+    longest = np.max([np.hypot(*(a - b).T), np.hypot(*(b - c).T), np.hypot(*(c - a).T)], axis=0)
+    short = longest <= DOMAIN_SPACINGS * spacing
+    # a triangle not sure to be the cloud's but long (or none): the cloud's would be long too (or none)
+    # when every point within the domain's reach was looked at
+    far = reach >= DOMAIN_SPACINGS * spacing
+    settled = sure | last | ((~short | ~found) & far)
+    keep = settled & found & short
+    gap[todo[keep]] = np.abs(err[keep])
+    return todo[~settled]
+
+
+def _circles(a, b, c):
+    """Centres (K, 2) and radii (K,) of the circles through a, b, c."""
+    bx, by = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    cx, cy = c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
+    d = 2.0 * (bx * cy - by * cx)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ox = (cy * (bx * bx + by * by) - by * (cx * cx + cy * cy)) / d
+        oy = (bx * (cx * cx + cy * cy) - cx * (bx * bx + by * by)) / d
+    return a + np.column_stack([ox, oy]), np.hypot(ox, oy)
+
+
+def star_excess(verts, tri, pts, outside):
+    """For each vertex of the mask ``outside``: how far it lies beyond the z range of the points in
+    its own facets, sides and corners included (0 within; NaN when no facet near holds a point)."""
+    excess = np.full(len(verts), np.nan)
+    vs = np.flatnonzero(outside)
+    if not len(vs):
+        return excess
+    owner, _ = locate(verts, tri, pts, centre=np.zeros(3))
+    lo, hi = _closed_ranges(verts, tri, pts, owner, vs)
+    for v in vs:
+        star = np.flatnonzero((tri == v).any(axis=1))
+        a, b = lo[star].min(), hi[star].max()
+        if not a <= b:  # its facets hold no point: the facets around them
+            ring = np.flatnonzero(np.isin(tri, tri[star]).any(axis=1))
+            a, b = lo[ring].min(), hi[ring].max()
+        if a <= b:
+            excess[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
+    return excess
+
+
+def _closed_ranges(verts, tri, pts, owner, vs):
+    """The z range of the points in each facet near the vertices ``vs`` (their facets and the facets
+    around those), a point on a side or at a corner in each facet it touches: the points owned by
+    the facets sharing a corner with it are tested against it."""
+    nv = len(verts)
+    ptr = np.zeros(nv + 1, np.int64)
+    np.cumsum(np.bincount(tri.ravel(), minlength=nv), out=ptr[1:])
+    around = np.argsort(tri.ravel(), kind="stable") // 3  # the facets at each vertex, by ptr
+    star = np.isin(tri, vs).any(axis=1)
+    ring = np.flatnonzero(np.isin(tri, np.unique(tri[star])).any(axis=1))
+    held_by = owner >= 0
+    mine = np.flatnonzero(held_by)
+    mine = mine[np.argsort(owner[mine], kind="stable")]
+    fptr = np.searchsorted(owner[mine], np.arange(len(tri) + 1))
+    lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
+    for f in ring:
+        nbr = np.unique(np.concatenate([around[ptr[v] : ptr[v + 1]] for v in tri[f]]))
+        cand = np.concatenate([mine[fptr[g] : fptr[g + 1]] for g in nbr])
+        if not len(cand):
+            continue
+        a, b, c = verts[tri[f], :2]
+        q = pts[cand, :2]
+        den = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        l1 = ((q[:, 0] - a[0]) * (c[1] - a[1]) - (q[:, 1] - a[1]) * (c[0] - a[0])) / den
+        l2 = ((b[0] - a[0]) * (q[:, 1] - a[1]) - (b[1] - a[1]) * (q[:, 0] - a[0])) / den
+        held = (l1 >= -INSIDE_REL) & (l2 >= -INSIDE_REL) & (1.0 - l1 - l2 >= -INSIDE_REL)
+        if held.any():
+            lo[f], hi[f] = pts[cand[held], 2].min(), pts[cand[held], 2].max()
+    return lo, hi

@@ -1,0 +1,102 @@
+"""The data's surface of a raster: the bilinear interpolant of its pixel centres (nodata left out)."""
+
+import cython
+import numpy as np
+from cython.parallel import prange
+
+if cython.compiled:
+    from cython.cimports.libc.math import INFINITY, floor
+    from cython.cimports.scanmesh.core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
+else:
+    from math import floor
+    from math import inf as INFINITY
+
+    from ...core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
+
+
+class RasterGrid:
+    """A raster's pixel centres: z (ny, nx), row 0 at y0, NaN for nodata; centre (i, j) at (x0 + i sx, y0 + j sy)."""
+
+    def __init__(self, z, x0, y0, sx, sy):
+        self.z, self.x0, self.y0, self.sx, self.sy = z, float(x0), float(y0), float(sx), float(sy)
+
+
+
+def raster_grid(px, py, pz, sx, sy):
+    """The RasterGrid of points that are a raster's pixel centres (centred), or None when they are
+    not on one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud)."""
+    if not (sx > 0 and sy > 0) or len(px) < 4:
+        return None
+    x0, y0 = float(px.min()), float(py.min())
+    col = np.rint((px - x0) / sx)
+    row = np.rint((py - y0) / sy)
+    tol = 1e-6
+    if np.abs(px - (x0 + col * sx)).max() > tol * sx or np.abs(py - (y0 + row * sy)).max() > tol * sy:
+        return None
+    nx, ny = int(col.max()) + 1, int(row.max()) + 1
+    if nx * ny > 4 * len(px) + 16:
+        return None  # mostly empty: a sparse lattice is better served as a cloud
+    z = np.full((ny, nx), np.nan)
+    flat = row.astype(np.int64) * nx + col.astype(np.int64)
+    if len(np.unique(flat)) != len(flat):
+        return None  # two points on one pixel: not one raster
+    z.ravel()[flat] = pz
+    return RasterGrid(z, x0, y0, sx, sy)
+
+
+
+def raster_bounds(g, qx, qy, out):
+    """out[:, j] for each query (see Surface.bounds)."""
+    _raster_bounds(g.z, g.x0, g.y0, g.sx, g.sy, qx, qy, out)
+
+
+@cython.ccall
+def _raster_bounds(
+    z: cython.double[:, ::1],
+    x0: cython.double,
+    y0: cython.double,
+    sx: cython.double,
+    sy: cython.double,
+    qx: cython.double[::1],
+    qy: cython.double[::1],
+    out: cython.double[:, ::1],
+) -> cython.void:
+    j: cython.Py_ssize_t
+    for j in prange(qx.shape[0], nogil=True, schedule="static"):
+        _raster_one(z, (qx[j] - x0) / sx, (qy[j] - y0) / sy, out, j)
+
+
+@cython.cfunc
+@cython.nogil
+@cython.exceptval(check=False)
+def _raster_one(z: cython.double[:, ::1], u: cython.double, v: cython.double, out: cython.double[:, ::1],
+                j: cython.Py_ssize_t) -> cython.void:  # fmt: skip
+    """The bilinear value at pixel coordinates (u, v) over every cell that touches it (a point on a
+    cell's side touches two, on a corner four): inside when one holds four pixels, outside when one
+    does not (both when both)."""
+    ny: cython.Py_ssize_t = z.shape[0]
+    nx: cython.Py_ssize_t = z.shape[1]
+    i0 = cython.cast(cython.Py_ssize_t, floor(u))
+    j0 = cython.cast(cython.Py_ssize_t, floor(v))
+    dlo: cython.double = INFINITY
+    dhi: cython.double = -INFINITY
+    good: cython.int = 0
+    bad: cython.int = 0
+    ci: cython.Py_ssize_t
+    cj: cython.Py_ssize_t
+    for cj in range(j0 - (1 if v == j0 else 0), j0 + 1):
+        for ci in range(i0 - (1 if u == i0 else 0), i0 + 1):
+            if ci < 0 or cj < 0 or ci + 1 >= nx or cj + 1 >= ny:
+                bad += 1
+                continue
+            a, b, c, d = z[cj, ci], z[cj, ci + 1], z[cj + 1, ci], z[cj + 1, ci + 1]
+            if not (a == a and b == b and c == c and d == d):
+                bad += 1
+                continue
+            fu, fv = u - ci, v - cj
+            val = (a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + d * fu) * fv
+            dlo, dhi = min(dlo, val), max(dhi, val)
+            good += 1
+    if good:
+        out[0, j], out[1, j] = dlo, dhi
+    out[2, j] = D_INSIDE if not bad else (D_BOTH if good else D_OUTSIDE)

@@ -1,0 +1,166 @@
+"""The other side of the error, measured apart from scanmesh's code: every mesh vertex against the
+data's own surface, with SciPy and matplotlib only (the tests' and benchmarks' referee of the
+referee).
+
+The data's surface of a cloud is the linear interpolant over SciPy's Delaunay triangulation of
+its points, where that triangle is at most 3 point spacings long (the spacing from the bounding
+box: sqrt(width * height / N)); of a raster, the bilinear interpolant of its pixel centres. A
+vertex outside that domain must stay within the z range of the points in its own triangles (sides
+and corners included), plus or minus the precision (the triangles around them when its own hold
+none).
+"""
+
+import numpy as np
+
+DOMAIN_SPACINGS = 3.0
+
+
+def bbox_spacing(xy):
+    """sqrt(width * height / N) of (N, 2) points."""
+    w, h = np.ptp(xy[:, 0]), np.ptp(xy[:, 1])
+    return float(np.sqrt(max(w * h, 1e-300) / len(xy)))
+
+
+def cloud_gap(verts, pts):
+    """|z_v - data(x_v, y_v)| of each vertex (NaN outside the data's domain), by SciPy's Delaunay.
+    The XY are centred first: Qhull on UTM-sized coordinates is not Delaunay (its lifted coordinate,
+    x^2 + y^2 ~ 1e13, leaves it too few digits: on the hexbin ground cloud its interpolant is off by
+    0.1 m at 1% of places, 1.6 m at worst, against the centred triangulation)."""
+    from scipy.spatial import Delaunay
+
+    c = 0.5 * (pts[:, :2].min(axis=0) + pts[:, :2].max(axis=0))
+    pts = np.column_stack([pts[:, :2] - c, pts[:, 2]])
+    verts = np.column_stack([verts[:, :2] - c, verts[:, 2]])
+    d = Delaunay(pts[:, :2])
+    s = d.find_simplex(verts[:, :2])
+    gap = np.full(len(verts), np.nan)
+    inside = np.flatnonzero(s >= 0)
+    simp = d.simplices[s[inside]]
+    xy = pts[:, :2]
+    sides = np.max([np.hypot(*(xy[simp[:, i]] - xy[simp[:, (i + 1) % 3]]).T) for i in range(3)], axis=0)
+    t = d.transform[s[inside]]
+    b = np.einsum("ijk,ik->ij", t[:, :2], verts[inside, :2] - t[:, 2])
+    w = np.column_stack([b, 1 - b.sum(1)])
+    g = np.abs(verts[inside, 2] - (w * pts[simp, 2]).sum(1))
+    ok = sides <= DOMAIN_SPACINGS * bbox_spacing(xy)
+    gap[inside[ok]] = g[ok]
+    return gap
+
+
+def raster_gap(verts, z, x0, y0, sx, sy):
+    """|z_v - bilinear(x_v, y_v)| of each vertex (NaN outside the pixel centres or next to nodata);
+    ``z`` is (ny, nx) with row 0 at the top, NaN for nodata; pixel (row, col)'s centre is
+    (x0 + col * sx, y0 + (ny - 1 - row) * sy)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    ny, nx = z.shape
+    xs = x0 + np.arange(nx) * sx
+    ys = y0 + np.arange(ny) * sy
+    f = RegularGridInterpolator((ys, xs), z[::-1], bounds_error=False, fill_value=np.nan)
+    return np.abs(verts[:, 2] - f(verts[:, [1, 0]]))
+
+
+def facet_ranges(verts, tri, pts):
+    """The z range (lo, hi) of the points in each facet, sides and corners included (a point on a side
+    is in both facets): each point's facet among those whose centroids are nearest it (SciPy's k-d
+    tree; more of them for the points none of those holds), then the facets around that one;
+    inf, -inf for a facet holding none."""
+    from scipy.spatial import cKDTree
+
+    f = verts[tri][:, :, :2]
+    tree = cKDTree(f.mean(axis=1))
+    owner = np.full(len(pts), -1)
+    todo = np.arange(len(pts))
+    for k in (24, 200, len(tri)):
+        k = min(k, len(tri))
+        _, cand = tree.query(pts[todo, :2], k=k)
+        cand = cand.reshape(len(todo), k)
+        for j in range(k):
+            held = _holds(f[cand[:, j]], pts[todo, :2]) & (owner[todo] < 0)
+            owner[todo[held]] = cand[held, j]
+        todo = todo[owner[todo] < 0]
+        if not len(todo) or k == len(tri):
+            break
+    lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
+    has = np.flatnonzero(owner >= 0)
+    table = _facets_around(tri)
+    for j in range(table.shape[1]):  # each point against every facet around its own
+        c = table[owner[has], j]
+        held = _holds(f[c], pts[has, :2])
+        np.minimum.at(lo, c[held], pts[has[held], 2])
+        np.maximum.at(hi, c[held], pts[has[held], 2])
+    return lo, hi
+
+
+def _facets_around(tri):
+    """(T, W) the facets sharing a corner with each facet (itself first; rows padded with itself)."""
+    nv = int(tri.max()) + 1
+    order = np.argsort(tri.ravel(), kind="stable")
+    ptr = np.zeros(nv + 1, np.int64)
+    np.cumsum(np.bincount(tri.ravel(), minlength=nv), out=ptr[1:])
+    of = order // 3  # the facets at each vertex, by ptr
+    deg = np.diff(ptr)
+    width = 1 + 3 * int(deg.max())
+    table = np.repeat(np.arange(len(tri))[:, None], width, axis=1)
+    col = np.ones(len(tri), np.int64)
+    for k in range(3):
+        v = tri[:, k]
+        for j in range(int(deg.max())):
+            ok = j < deg[v]
+            table[ok, col[ok]] = of[ptr[v[ok]] + j]
+            col[ok] += 1
+    return table
+
+
+def _holds(f, q):
+    """Whether each facet f[i] (3, 2) holds the point q[i], a little slack on its sides."""
+    a, b, d = f[:, 0], f[:, 1], f[:, 2]
+    den = (b[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])
+    l1 = ((q[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (q[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])) / den
+    l2 = ((b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])) / den
+    return (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)
+
+
+def star_range_gap(verts, tri, pts, outside):
+    """For the vertices ``outside`` (a mask): how far each lies beyond the z range of the points in
+    its own triangles, sides and corners included (0 within it; the triangles that share a vertex
+    with them when its own hold none; NaN when those hold none either)."""
+    lo, hi = facet_ranges(verts, tri, pts)
+    gap = np.full(len(verts), np.nan)
+    for v in np.flatnonzero(outside):
+        star = np.flatnonzero((tri == v).any(axis=1))
+        if not np.isfinite(lo[star]).any():
+            star = np.flatnonzero(np.isin(tri, tri[star]).any(axis=1))
+        a, b = lo[star].min(), hi[star].max()
+        if np.isfinite(a):
+            gap[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
+    return gap
+
+
+def over(gap, precision, zmax):
+    """Vertices further than the precision plus one float32 step of the largest |z| (NaN never)."""
+    return np.nan_to_num(gap, nan=0.0) > precision * (1 + 1e-6) + 2e-6 + 1.2e-7 * zmax
+
+
+def islands(tri):
+    """(islands of 1-2 triangles that touch the rest only at vertices, edge-connected pieces)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    nt = len(tri)
+    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(nt), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, owner = e[order], owner[order]
+    same = np.flatnonzero((e[1:] == e[:-1]).all(axis=1))
+    a, b = owner[same], owner[same + 1]
+    g = coo_matrix((np.ones(len(a)), (a, b)), shape=(nt, nt))
+    pieces, label = connected_components(g, directed=False)
+    size = np.bincount(label, minlength=pieces)
+    small = np.flatnonzero(size <= 2)
+    touching = 0
+    for piece in small:
+        vs = np.unique(tri[label == piece])
+        others = np.isin(tri, vs).any(axis=1) & (label != piece)
+        touching += bool(others.any())
+    return touching, int(pieces)

@@ -1,0 +1,185 @@
+"""The two-sided guarantee: every covered point within the precision of the mesh, and every mesh
+vertex within the precision of the data's own surface (a cloud's Delaunay interpolant, a raster's
+bilinear one), measured by SciPy apart from the mesher (tests/surface_reference.py) and by
+``scanmesh check``; no island of one or two triangles hanging on by a vertex."""
+
+import json
+
+import numpy as np
+import pytest
+
+import scanmesh
+import surface_reference as ref
+from scanmesh.cli import main
+from scanmesh.referee.check import check_mesh, weld
+
+
+def both_sides(result, cloud, precision, raster=None):
+    """(points over, vertices over inside the domain, vertices over outside it, islands) of a result,
+    by SciPy and matplotlib alone."""
+    facets = result.facets()
+    verts, tri = weld(facets)
+    if raster is None:
+        gap = ref.cloud_gap(verts, cloud)
+    else:
+        gap = ref.raster_gap(verts, *raster)
+    zmax = float(np.abs(verts[:, 2]).max())
+    star = ref.star_range_gap(verts, tri, cloud, ~np.isfinite(gap))
+    points = check_mesh(facets, cloud, precision)["points_over_precision"]
+    return points, int(ref.over(gap, precision, zmax).sum()), int(ref.over(star, precision, zmax).sum()), ref.islands(tri)[0]
+
+
+def write_asc(path, z, cell=1.0):
+    """An ESRI ASCII grid of z (row 0 the north row)."""
+    ny, nx = z.shape
+    head = f"ncols {nx}\nnrows {ny}\nxllcorner 0\nyllcorner 0\ncellsize {cell}\nNODATA_value -9999\n"
+    path.write_text(head + "\n".join(" ".join(f"{v:.6f}" for v in row) for row in z) + "\n")
+
+
+def test_a_raster_with_one_tall_pixel_holds_every_vertex_to_the_bilinear_surface(tmp_path):
+    # a smooth dome and one pixel 80 above it: least squares alone floats the split vertices around it
+    jj, ii = np.mgrid[0:60, 0:60].astype(float)
+    z = 20 * np.exp(-((ii - 30) ** 2 + (jj - 30) ** 2) / 400.0)
+    z[22, 37] += 80.0
+    write_asc(tmp_path / "d.asc", z)
+    out, js, cj = tmp_path / "m.stl", tmp_path / "m.json", tmp_path / "c.json"
+    argv = ["triangulate", str(tmp_path / "d.asc"), "-o", str(out), "--precision", "0.2", "--json", str(js), "--quiet"]
+    assert main(argv) == 0
+    assert main(["check", str(out), str(tmp_path / "d.asc"), "--precision", "0.2", "--json", str(cj), "--quiet"]) == 0
+    c, t = json.loads(cj.read_text()), json.loads(js.read_text())
+    assert c["data_surface"].startswith("bilinear") and c["vertices_over"] == 0 and t["vertices_over"] == 0
+    # SciPy's RegularGridInterpolator on the same pixel centres finds the same
+    r = scanmesh.triangulate(_asc_cloud(z), precision=0.2, raster=(1.0, 1.0))
+    grid = (z[::-1], 0.5, 0.5, 1.0, 1.0)  # row 0 of the file is the north row; centres at i + 0.5
+    points, inside, outside, islands = both_sides(r, _asc_cloud(z), 0.2, raster=grid)
+    assert points == inside == outside == islands == 0
+
+
+def _asc_cloud(z):
+    ny, nx = z.shape
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    return np.column_stack([ii.ravel() + 0.5, (ny - 1 - jj.ravel()) + 0.5, z.ravel()])
+
+
+def test_the_tall_pixel_shows_the_old_spikes_without_the_guarantee():
+    # the same raster through the paper's method: its vertex side is measured and reported, not held
+    jj, ii = np.mgrid[0:60, 0:60].astype(float)
+    z = 20 * np.exp(-((ii - 30) ** 2 + (jj - 30) ** 2) / 400.0)
+    z[22, 37] += 80.0
+    r = scanmesh.triangulate(_asc_cloud(z), precision=0.2, raster=(1.0, 1.0), method="paper", nseg=(6, 6))
+    assert r.stats.max_vertex_error > 0.2 and r.stats.vertices_over > 0 and not r.stats.precision_met
+
+
+def test_a_gap_narrower_than_min_hole_stays_meshed_and_its_vertices_stay_with_their_points():
+    # a steep ramp with a gap 6 spacings wide across it: no data inside, meshed (narrower than --min-hole),
+    # and a vertex there may not fly off where no point holds it
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 40, (6000, 2))
+    xy = xy[np.abs(np.hypot(xy[:, 0] - 20, xy[:, 1] - 20) - 0) > 1.5]  # a round gap, about 6 spacings wide
+    cloud = np.column_stack([xy, 3.0 * xy[:, 0] + 4 * np.sin(xy[:, 1] / 3)])
+    r = scanmesh.triangulate(cloud, precision=0.05)
+    assert r.stats.holes_opened == 0 and r.stats.gaps_meshed >= 1
+    assert r.stats.precision_met and r.stats.vertices_over == 0
+    points, inside, outside, islands = both_sides(r, cloud, 0.05)
+    assert points == inside == outside == islands == 0
+
+
+def test_split_vertices_between_samples_on_a_steep_slope_stay_on_the_data():
+    # sparse samples of steep ridges: the midpoint of a long side lies between samples, where least
+    # squares alone puts it wherever the points of its triangles pull it
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(0, 60, (1500, 2))
+    cloud = np.column_stack([xy, 12 * np.abs(np.sin(xy[:, 0] / 5)) + 8 * np.cos(xy[:, 1] / 4)])
+    r = scanmesh.triangulate(cloud, precision=0.1)
+    assert r.stats.precision_met and r.stats.vertices_over == 0
+    points, inside, outside, islands = both_sides(r, cloud, 0.1)
+    assert points == inside == outside == islands == 0
+    c = check_mesh(r.facets(), cloud, 0.1)
+    assert c["passed"] and c["vertices_over"] == 0 and c["max_vertex_error"] <= 0.1 + 1e-6
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_random_clouds_meet_both_sides(seed):
+    # invariants on random clouds: both sides, one referee and the other, and no island
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(300, 4000))
+    xy = rng.uniform(0, rng.uniform(5, 50), (n, 2))
+    a, b = rng.uniform(0.1, 2.0, 2)
+    cloud = np.column_stack([xy, a * np.sin(xy[:, 0] / (1 + 3 * b)) + b * np.cos(xy[:, 1] / (1 + 2 * a))])
+    precision = float(rng.choice([0.01, 0.05, 0.2]))
+    r = scanmesh.triangulate(cloud, precision=precision)
+    assert r.stats.precision_met
+    points, inside, outside, islands = both_sides(r, cloud, precision)
+    assert points == inside == outside == islands == 0
+    assert check_mesh(r.facets(), cloud, precision)["passed"]
+
+
+def test_check_fails_a_mesh_with_a_vertex_no_point_holds():
+    # a flat cloud and a grid mesh over it, one vertex 5 up in the middle of four empty triangles
+    g = np.linspace(0, 4, 5)
+    gx, gy = np.meshgrid(g, g)
+    verts = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(25)])
+    verts[12, 2] = 5.0  # (2, 2)
+    tri = []
+    for j in range(4):
+        for i in range(4):
+            a, b, c, d = j * 5 + i, j * 5 + i + 1, (j + 1) * 5 + i + 1, (j + 1) * 5 + i
+            tri += [[a, b, c], [a, c, d]]
+    facets = verts[np.array(tri)]
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 4, (3000, 2))
+    xy = xy[(np.abs(xy[:, 0] - 2) > 1.05) | (np.abs(xy[:, 1] - 2) > 1.05)]  # no point under its triangles
+    cloud = np.column_stack([xy, np.zeros(len(xy))])
+    c = check_mesh(facets, cloud, precision=0.1)
+    assert c["max_error"] == 0.0 and c["points_over_precision"] == 0  # the one-sided referee saw nothing
+    assert not c["passed"] and c["vertices_over"] >= 1
+    assert c["max_vertex_error"] == pytest.approx(5.0) or c["vertex_outside_excess"] == pytest.approx(5.0)
+    flat = facets.copy()
+    flat[..., 2] = 0.0
+    assert check_mesh(flat, cloud, precision=0.1)["passed"]
+
+
+def test_check_fails_a_raster_mesh_with_a_spike_between_pixels(tmp_path):
+    jj, ii = np.mgrid[0:20, 0:20].astype(float)
+    write_asc(tmp_path / "d.asc", 0.1 * ii)
+    r = scanmesh.triangulate(_asc_cloud(0.1 * ii), precision=0.05, raster=(1.0, 1.0))
+    r.to_stl(tmp_path / "good.stl")
+    assert main(["check", str(tmp_path / "good.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--quiet"]) == 0
+    bad = r.facets().copy()
+    inner = np.abs(bad[..., 0] - 10.5) + np.abs(bad[..., 1] - 10.5) > 0  # raise every vertex but none
+    bad[..., 2] += np.where(inner, 0.0, 0.0)
+    v, t = weld(bad)
+    middle = np.argmin(np.hypot(v[:, 0] - 10, v[:, 1] - 10))
+    bad = v[t]
+    bad[np.all(bad == v[middle], axis=2), 2] += 1.0  # one vertex a metre up
+    from scanmesh.io.stl import write_stl
+
+    write_stl(tmp_path / "bad.stl", bad)
+    cj = tmp_path / "c.json"
+    code = main(["check", str(tmp_path / "bad.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--json", str(cj)])
+    c = json.loads(cj.read_text())
+    assert code == 1 and c["vertices_over"] >= 1
+
+
+def test_no_island_hangs_on_by_a_vertex_beyond_a_notch():
+    # a few points beyond a narrow empty notch: their triangles join the rest by a side, not a corner
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(0, 30, (5000, 2))
+    xy = xy[~((xy[:, 0] > 14) & (xy[:, 0] < 16) & (xy[:, 1] > 20))]  # a notch from the top edge
+    xy = np.vstack([xy, [[15.0, 29.5], [15.2, 29.0]]])  # two points in it, near the edge
+    cloud = np.column_stack([xy, 0.05 * xy[:, 0] + 0.02 * xy[:, 1] ** 1.5])
+    r = scanmesh.triangulate(cloud, precision=0.01)
+    verts, tri = weld(r.facets())
+    assert ref.islands(tri)[0] == 0
+    assert r.stats.covered_fraction == 1.0 and r.stats.precision_met
+
+
+def test_the_paper_method_keeps_its_mesh_and_reports_its_vertex_side():
+    from scanmesh.tools.samples import sample
+
+    cloud = sample("first", 200000, seed=0)
+    r = scanmesh.triangulate(cloud, precision=0.05, nseg=(5, 5), method="paper")
+    s = r.stats
+    assert (s.triangles, s.vertices) == (2686, 1436)  # test_golden's: the paper's mesh, as published
+    assert s.vertices_measured > 0 and s.vertices_over > 0  # its vertex side, measured honestly
+    assert s.vertices_clamped == 0 and s.guard_pins == 0  # ... and not held
