@@ -84,14 +84,14 @@ def raster_grid(pts, meta):
     return z, x0, y0, sx, sy
 
 
-def measure(verts, tri, pts, meta, precision):
+def measure(verts, tri, pts, meta, precision, origin):
     """The vertex side of one mesh: gaps inside the domain, the star rule outside, islands."""
     if "raster_shape" in meta:
         gap = ref.raster_gap(verts, *raster_grid(pts, meta))
     else:
         gap = ref.cloud_gap(verts, pts)
     inside = np.isfinite(gap)
-    star = ref.star_range_gap(verts, tri, pts, ~inside)
+    star = ref.star_range_gap(verts, tri, pts, ~inside, origin)
     zmax = float(np.abs(verts[:, 2]).max())
     islands, pieces = ref.islands(tri)
     g = gap[inside]
@@ -135,7 +135,7 @@ def run_case(name, spec, options, folder):
     row.update(triangles=meta["triangles"], precision=precision, error=report["max_error"])
     row.update(covered=report["covered_fraction"], check_vertex_error=report.get("max_vertex_error"))
     row.update(check_vertices_over=report.get("vertices_over"))
-    row.update(measure(verts, tri, pts, cmeta, precision))
+    row.update(measure(verts, tri, pts, cmeta, precision, meta.get("origin", (0, 0, 0))))
     return row
 
 
@@ -191,7 +191,9 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for name, spec, options in CASES:
-            if (only and name not in only) or (spec.startswith("sample:") and int(spec.split(":")[2]) > args.max_points):
+            if (only and name not in only) or (
+                spec.startswith("sample:") and int(spec.split(":")[2]) > args.max_points
+            ):
                 continue
             row = run_case(name, spec, options, folder)
             if row is None:

@@ -21,16 +21,50 @@ def bbox_spacing(xy):
     return float(np.sqrt(max(w * h, 1e-300) / len(xy)))
 
 
+WHOLE = 1_500_000  # clouds up to this many points are triangulated whole, larger ones near the vertices
+
+
 def cloud_gap(verts, pts):
     """|z_v - data(x_v, y_v)| of each vertex (NaN outside the data's domain), by SciPy's Delaunay.
     The XY are centred first: Qhull on UTM-sized coordinates is not Delaunay (its lifted coordinate,
     x^2 + y^2 ~ 1e13, leaves it too few digits: on the hexbin ground cloud its interpolant is off by
-    0.1 m at 1% of places, 1.6 m at worst, against the centred triangulation)."""
-    from scipy.spatial import Delaunay
-
+    0.1 m at 1% of places, 1.6 m at worst, against the centred triangulation). A large cloud is
+    triangulated near the vertices only (``_near_gap``)."""
     c = 0.5 * (pts[:, :2].min(axis=0) + pts[:, :2].max(axis=0))
+    spacing = bbox_spacing(pts[:, :2])
     pts = np.column_stack([pts[:, :2] - c, pts[:, 2]])
     verts = np.column_stack([verts[:, :2] - c, verts[:, 2]])
+    if len(pts) > WHOLE:
+        return _near_gap(verts, pts, spacing)
+    return _gap(verts, pts, spacing, np.full(len(verts), np.inf))[0]
+
+
+def _near_gap(verts, pts, spacing):
+    """cloud_gap of a large cloud: the points within r of each vertex triangulated together, a
+    vertex's triangle kept where its circumcircle lies within r of it (no point outside could be in
+    it), r growing for the rest."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pts[:, :2])
+    gap = np.full(len(verts), np.nan)
+    todo = np.arange(len(verts))
+    for r in (4 * spacing, 10 * spacing, 30 * spacing):
+        near = np.unique(np.concatenate(tree.query_ball_point(verts[todo, :2], r, workers=-1) + [[]]).astype(np.int64))
+        if len(near) < 3:
+            break
+        g, sure = _gap(verts[todo], pts[near], spacing, np.full(len(todo), r))
+        gap[todo[sure]] = g[sure]
+        todo = todo[~sure]
+        if not len(todo):
+            break
+    return gap
+
+
+def _gap(verts, pts, spacing, reach):
+    """(gaps, sure): each vertex's gap over SciPy's Delaunay of ``pts``; sure where its triangle's
+    circumcircle lies within ``reach`` of it (or it lies in none)."""
+    from scipy.spatial import Delaunay
+
     d = Delaunay(pts[:, :2])
     s = d.find_simplex(verts[:, :2])
     gap = np.full(len(verts), np.nan)
@@ -42,9 +76,18 @@ def cloud_gap(verts, pts):
     b = np.einsum("ijk,ik->ij", t[:, :2], verts[inside, :2] - t[:, 2])
     w = np.column_stack([b, 1 - b.sum(1)])
     g = np.abs(verts[inside, 2] - (w * pts[simp, 2]).sum(1))
-    ok = sides <= DOMAIN_SPACINGS * bbox_spacing(xy)
+    ok = sides <= DOMAIN_SPACINGS * spacing
     gap[inside[ok]] = g[ok]
-    return gap
+    # the circumcircle of each triangle found, against the reach every point near was taken within
+    a, bb, cc = xy[simp[:, 0]], xy[simp[:, 1]], xy[simp[:, 2]]
+    ux, uy, vx, vy = bb[:, 0] - a[:, 0], bb[:, 1] - a[:, 1], cc[:, 0] - a[:, 0], cc[:, 1] - a[:, 1]
+    den = 2 * (ux * vy - uy * vx)
+    ox = (vy * (ux**2 + uy**2) - uy * (vx**2 + vy**2)) / den
+    oy = (ux * (vx**2 + vy**2) - vx * (ux**2 + uy**2)) / den
+    far = np.hypot(a[:, 0] + ox - verts[inside, 0], a[:, 1] + oy - verts[inside, 1]) + np.hypot(ox, oy)
+    sure = np.ones(len(verts), bool)
+    sure[inside] = far <= reach[inside]
+    return gap, sure
 
 
 def raster_gap(verts, z, x0, y0, sx, sy):
@@ -60,10 +103,11 @@ def raster_gap(verts, z, x0, y0, sx, sy):
     return np.abs(verts[:, 2] - f(verts[:, [1, 0]]))
 
 
-def facet_ranges(verts, tri, pts):
+def facet_ranges(verts, tri, pts, reach=0.0):
     """The z range (lo, hi) of the points in each facet, sides and corners included (a point on a side
-    is in both facets): each point's facet among those whose centroids are nearest it (SciPy's k-d
-    tree; more of them for the points none of those holds), then the facets around that one;
+    is in both facets, and so is one within ``reach`` of it: a pin's vertex is written at float32's
+    place, its point is not): each point's facet among those whose centroids are nearest it (SciPy's
+    k-d tree; more of them for the points none of those holds), then the facets around that one;
     inf, -inf for a facet holding none."""
     from scipy.spatial import cKDTree
 
@@ -86,7 +130,7 @@ def facet_ranges(verts, tri, pts):
     table = _facets_around(tri)
     for j in range(table.shape[1]):  # each point against every facet around its own
         c = table[owner[has], j]
-        held = _holds(f[c], pts[has, :2])
+        held = _holds(f[c], pts[has, :2], reach)
         np.minimum.at(lo, c[held], pts[has[held], 2])
         np.maximum.at(hi, c[held], pts[has[held], 2])
     return lo, hi
@@ -112,20 +156,25 @@ def _facets_around(tri):
     return table
 
 
-def _holds(f, q):
-    """Whether each facet f[i] (3, 2) holds the point q[i], a little slack on its sides."""
-    a, b, d = f[:, 0], f[:, 1], f[:, 2]
-    den = (b[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])
-    l1 = ((q[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (q[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])) / den
-    l2 = ((b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])) / den
-    return (l1 >= -1e-9) & (l2 >= -1e-9) & (1 - l1 - l2 >= -1e-9)
+def _holds(f, q, reach=0.0):
+    """Whether each facet f[i] (3, 2) holds the point q[i], or lies within ``reach`` of it side by side
+    (and a relative 1e-9 for rounding)."""
+    held = np.ones(len(q), bool)
+    for i in range(3):
+        a, b = f[:, i], f[:, (i + 1) % 3]
+        side = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+        cross = (b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])
+        held &= cross >= -(reach + 1e-9 * side) * side
+    return held
 
 
-def star_range_gap(verts, tri, pts, outside):
+def star_range_gap(verts, tri, pts, outside, origin=(0.0, 0.0, 0.0)):
     """For the vertices ``outside`` (a mask): how far each lies beyond the z range of the points in
     its own triangles, sides and corners included (0 within it; the triangles that share a vertex
-    with them when its own hold none; NaN when those hold none either)."""
-    lo, hi = facet_ranges(verts, tri, pts)
+    with them when its own hold none; NaN when those hold none either). ``origin``: what the file's
+    float32 coordinates were written relative to (two of their steps count as on a side)."""
+    reach = 2 * 2.0**-23 * float(np.abs(verts[:, :2] - np.asarray(origin, float)[:2]).max())
+    lo, hi = facet_ranges(verts, tri, pts, reach)
     gap = np.full(len(verts), np.nan)
     for v in np.flatnonzero(outside):
         star = np.flatnonzero((tri == v).any(axis=1))

@@ -67,16 +67,20 @@ def test_stl_read_by_trimesh_holds_the_triangles(result, written):
     assert np.array_equal(got, v[t].astype(np.float32).astype(np.float64))
 
 
-def test_obj_read_by_trimesh_holds_the_vertices_in_full(result, written):
+def test_obj_read_by_trimesh_holds_the_vertices_relative_to_the_stated_origin(result, written):
+    # as the STL: a float32 reader (PrusaSlicer, FreeCAD) keeps every digit of a UTM mesh
     trimesh = needs("trimesh", "test")
     mesh = trimesh.load(written / "m.obj", process=False, maintain_order=True)
     v, t = _absolute(result)
-    assert np.array_equal(np.asarray(mesh.vertices), v)  # %.17g: the float64 values exactly
+    vertices = np.asarray(mesh.vertices)
+    assert np.array_equal(vertices, result.vertices)  # %.17g: the float64 values exactly
+    assert np.array_equal(vertices.astype(np.float32).astype(np.float64), vertices)  # float32 holds them
     assert np.array_equal(np.asarray(mesh.faces), t)
-    assert (written / "m.obj").read_text().startswith("# scanmesh OBJ, units m.")
+    origin = ",".join("%.17g" % o for o in result.stats.origin)
+    assert (written / "m.obj").read_text().startswith(f"# scanmesh OBJ, units m. origin {origin};")
 
 
-def test_ply_read_by_plyfile_holds_double_vertices(result, written):
+def test_ply_read_by_plyfile_holds_double_vertices_relative_to_the_stated_origin(result, written):
     import plyfile
 
     ply = plyfile.PlyData.read(str(written / "m.ply"))
@@ -84,9 +88,10 @@ def test_ply_read_by_plyfile_holds_double_vertices(result, written):
     vert = ply["vertex"].data
     assert vert.dtype["x"] == np.dtype("<f8")
     v, t = _absolute(result)
-    assert np.array_equal(np.column_stack([vert["x"], vert["y"], vert["z"]]), v)
+    assert np.array_equal(np.column_stack([vert["x"], vert["y"], vert["z"]]), result.vertices)
     assert np.array_equal(np.vstack(ply["face"].data["vertex_indices"]), t)
-    assert ply.comments[0].startswith("scanmesh PLY, units m.")
+    origin = ",".join("%.17g" % o for o in result.stats.origin)
+    assert ply.comments[0].startswith(f"scanmesh PLY, units m. origin {origin};")
 
 
 def test_glb_read_by_pygltflib_places_the_vertices_in_metres(result, written):

@@ -46,8 +46,10 @@ GOLDEN = {
     # 1189 -> 1185 when coarsening took stars of up to 20,000 points (was 2,000); 1185 -> 1101 with
     # flips, minimax heights and collapses along the outline (and the grid's points in input order);
     # unchanged by reflex merges (this rectangle's outline has no reflex corner); 1101 -> 1089 when
-    # coarsening took its vertices in the order of the least bound of the error their collapse leaves
-    "ours": dict(triangles_vertices=(1089, 581), error=0.04806007766479681, points_covered=200000),
+    # coarsening took its vertices in the order of the least bound of the error their collapse leaves;
+    # 1089 -> 1083 with the two-sided guarantee (every vertex held within the precision of the data's
+    # surface: a vertex least squares put off it is clamped, and the grid's corners follow)
+    "ours": dict(triangles_vertices=(1083, 578), error=0.048264617275357136, points_covered=200000),
     "paper": dict(triangles_vertices=(2686, 1436), error=0.12046368263015328, points_covered=199997),
 }
 

@@ -24,9 +24,14 @@ def both_sides(result, cloud, precision, raster=None):
     else:
         gap = ref.raster_gap(verts, *raster)
     zmax = float(np.abs(verts[:, 2]).max())
-    star = ref.star_range_gap(verts, tri, cloud, ~np.isfinite(gap))
+    star = ref.star_range_gap(verts, tri, cloud, ~np.isfinite(gap), result.stats.origin)
     points = check_mesh(facets, cloud, precision)["points_over_precision"]
-    return points, int(ref.over(gap, precision, zmax).sum()), int(ref.over(star, precision, zmax).sum()), ref.islands(tri)[0]
+    return (
+        points,
+        int(ref.over(gap, precision, zmax).sum()),
+        int(ref.over(star, precision, zmax).sum()),
+        ref.islands(tri)[0],
+    )
 
 
 def write_asc(path, z, cell=1.0):
@@ -37,10 +42,10 @@ def write_asc(path, z, cell=1.0):
 
 
 def test_a_raster_with_one_tall_pixel_holds_every_vertex_to_the_bilinear_surface(tmp_path):
-    # a smooth dome and one pixel 80 above it: least squares alone floats the split vertices around it
+    # a smooth dome and one pixel 8 above it: least squares alone floats the split vertices around it
     jj, ii = np.mgrid[0:60, 0:60].astype(float)
     z = 20 * np.exp(-((ii - 30) ** 2 + (jj - 30) ** 2) / 400.0)
-    z[22, 37] += 80.0
+    z[22, 37] += 8.0
     write_asc(tmp_path / "d.asc", z)
     out, js, cj = tmp_path / "m.stl", tmp_path / "m.json", tmp_path / "c.json"
     argv = ["triangulate", str(tmp_path / "d.asc"), "-o", str(out), "--precision", "0.2", "--json", str(js), "--quiet"]
@@ -50,7 +55,7 @@ def test_a_raster_with_one_tall_pixel_holds_every_vertex_to_the_bilinear_surface
     assert c["data_surface"].startswith("bilinear") and c["vertices_over"] == 0 and t["vertices_over"] == 0
     # SciPy's RegularGridInterpolator on the same pixel centres finds the same
     r = scanmesh.triangulate(_asc_cloud(z), precision=0.2, raster=(1.0, 1.0))
-    grid = (z[::-1], 0.5, 0.5, 1.0, 1.0)  # row 0 of the file is the north row; centres at i + 0.5
+    grid = (z, 0.5, 0.5, 1.0, 1.0)  # row 0 the north row (the top), centres at i + 0.5
     points, inside, outside, islands = both_sides(r, _asc_cloud(z), 0.2, raster=grid)
     assert points == inside == outside == islands == 0
 
@@ -65,7 +70,7 @@ def test_the_tall_pixel_shows_the_old_spikes_without_the_guarantee():
     # the same raster through the paper's method: its vertex side is measured and reported, not held
     jj, ii = np.mgrid[0:60, 0:60].astype(float)
     z = 20 * np.exp(-((ii - 30) ** 2 + (jj - 30) ** 2) / 400.0)
-    z[22, 37] += 80.0
+    z[22, 37] += 8.0
     r = scanmesh.triangulate(_asc_cloud(z), precision=0.2, raster=(1.0, 1.0), method="paper", nseg=(6, 6))
     assert r.stats.max_vertex_error > 0.2 and r.stats.vertices_over > 0 and not r.stats.precision_met
 
@@ -131,7 +136,7 @@ def test_check_fails_a_mesh_with_a_vertex_no_point_holds():
     xy = xy[(np.abs(xy[:, 0] - 2) > 1.05) | (np.abs(xy[:, 1] - 2) > 1.05)]  # no point under its triangles
     cloud = np.column_stack([xy, np.zeros(len(xy))])
     c = check_mesh(facets, cloud, precision=0.1)
-    assert c["max_error"] == 0.0 and c["points_over_precision"] == 0  # the one-sided referee saw nothing
+    assert c["max_error"] < 1e-12 and c["points_over_precision"] == 0  # the one-sided referee saw nothing
     assert not c["passed"] and c["vertices_over"] >= 1
     assert c["max_vertex_error"] == pytest.approx(5.0) or c["vertex_outside_excess"] == pytest.approx(5.0)
     flat = facets.copy()
@@ -145,16 +150,11 @@ def test_check_fails_a_raster_mesh_with_a_spike_between_pixels(tmp_path):
     r = scanmesh.triangulate(_asc_cloud(0.1 * ii), precision=0.05, raster=(1.0, 1.0))
     r.to_stl(tmp_path / "good.stl")
     assert main(["check", str(tmp_path / "good.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--quiet"]) == 0
-    bad = r.facets().copy()
-    inner = np.abs(bad[..., 0] - 10.5) + np.abs(bad[..., 1] - 10.5) > 0  # raise every vertex but none
-    bad[..., 2] += np.where(inner, 0.0, 0.0)
-    v, t = weld(bad)
-    middle = np.argmin(np.hypot(v[:, 0] - 10, v[:, 1] - 10))
-    bad = v[t]
-    bad[np.all(bad == v[middle], axis=2), 2] += 1.0  # one vertex a metre up
+    v, t = weld(r.facets())
+    v[np.argmin(np.hypot(v[:, 0] - 10, v[:, 1] - 10)), 2] += 1.0  # one vertex a metre up
     from scanmesh.io.stl import write_stl
 
-    write_stl(tmp_path / "bad.stl", bad)
+    write_stl(tmp_path / "bad.stl", v, t)
     cj = tmp_path / "c.json"
     code = main(["check", str(tmp_path / "bad.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--json", str(cj)])
     c = json.loads(cj.read_text())

@@ -179,15 +179,18 @@ def guard_stage(s):
     r_same = same_xy_radius(fr, s.survey.spacing)
     parts = []
 
-    def repair(h, moved):
-        h, made, named = refine.repair(s.mesh, s.prm, s.method, float(fr.shift[2]), r_same, s.relief, h, moved)
+    def repair(h, moved, anchors):
+        # a tile leaves out its triangles at a seam vertex it cannot hold (the tile across may keep
+        # its own); elsewhere the point nearest such a vertex is pinned beside it
+        tile = s.seams is not None and s.seams.lock
+        made = (refine.evacuate if tile else refine.anchor)(s.mesh, s.prm, h.vz, anchors)
+        moved = np.concatenate([moved, anchors])
+        h, pins, named = refine.repair(s.mesh, s.prm, s.method, float(fr.shift[2]), r_same, s.relief, h, moved)
         parts.extend(named)
-        return h, made
+        return h, made + pins
 
     held = s.method.two_sided and not o.regular  # the regular grid (--regular) is measured as it is
-    s.heights, s.vertex_side = guard.hold(
-        s.mesh, s.surface, s.heights, s.prm, float(fr.shift[2]), repair if held else None
-    )
+    s.heights, s.vertex_side = guard.hold(s.mesh, s.surface, s.heights, s.prm, repair if held else None)
     if s.vertex_side.pins or parts:
         s.refinement = s.refinement._replace(named=refine.join_named([s.refinement.named, *parts]))
         s.named = measure_named(
@@ -199,7 +202,9 @@ def _removed_named(named, o):
     """The named points the options remove from the data (centred)."""
     from .stages.condition import NON_HEIGHT_FIELD, OUTLIER
 
-    gone = ((named.kind == NON_HEIGHT_FIELD) & o.remove_non_height_field) | ((named.kind == OUTLIER) & o.remove_outliers)
+    gone = ((named.kind == NON_HEIGHT_FIELD) & o.remove_non_height_field) | (
+        (named.kind == OUTLIER) & o.remove_outliers
+    )
     return named.xyz[gone]
 
 

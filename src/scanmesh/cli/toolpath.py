@@ -35,7 +35,7 @@ def cmd_toolpath(args):
     if args.preview:
         require_extra("matplotlib", "pictures", "--preview")
     t0 = time.perf_counter()
-    facets, _, origin, unit = open_mesh(args.mesh, parse_origin(args.origin), finite=True)
+    facets, _, origin, unit, _ = open_mesh(args.mesh, parse_origin(args.origin), finite=True)
     unit = unit or "mm"
     progress = StageProgress(args.quiet)
     try:

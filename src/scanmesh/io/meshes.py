@@ -143,6 +143,7 @@ def _read_obj(path, data):
 
 
 _ORIGIN_RE = re.compile(r"origin\s+([^,;\s]+),([^,;\s]+),([^,;\s]+)")
+_FRAME_RE = re.compile(r"float32 frame\s+([^,;\s]+),([^,;\s]+),([^,;\s]+)")
 
 _UNIT_RE = re.compile(r"^(?:solid )?scanmesh \w+, units ([^.]+)\.")
 
@@ -160,6 +161,7 @@ class MeshFile(NamedTuple):
     normals: np.ndarray | None
     origin: tuple  # the header's local origin, or the one given
     unit: str | None  # the header's unit, None when it states none
+    frame: tuple  # what its coordinates were rounded to float32 relative to: the origin, or as stated
 
 
 def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None, finite: bool = False) -> MeshFile:
@@ -180,7 +182,12 @@ def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None, finite:
             ) from None
         if not np.all(np.isfinite(origin)):
             raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
-    return MeshFile(facets, normals, tuple(origin), header_unit(header))
+    m = _FRAME_RE.search(header or "")
+    try:
+        frame = tuple(float(g) for g in m.groups()) if m else tuple(origin)
+    except ValueError:
+        frame = tuple(origin)
+    return MeshFile(facets, normals, tuple(origin), header_unit(header), frame)
 
 
 def mesh_with_origin(mesh_path: str | os.PathLike, origin: tuple | None = None, with_normals: bool = False) -> tuple:

@@ -71,15 +71,14 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
         # the origin goes first: the header holds 80 characters and check reads it back
         stl_note = "origin %s; %s" % (",".join("%.17g" % o for o in origin), note)
         return write_stl(path, vertices, triangles, ascii=ascii, note=stl_note, units=units, up=False)
-    absolute = vertices + np.asarray(origin, np.float64)
-    if fmt == "obj":
+    if fmt == "obj":  # relative to the origin, as the STL: a float32 reader keeps every digit
         from .obj import write_obj
 
-        return write_obj(path, absolute, triangles, header_line("obj", unit, None, note))
+        return write_obj(path, vertices, triangles, header_line("obj", unit, origin, note))
     if fmt == "ply":
         from .ply import write_ply_mesh
 
-        return write_ply_mesh(path, absolute, triangles, header_line("ply", unit, None, note))
+        return write_ply_mesh(path, vertices, triangles, header_line("ply", unit, origin, note))
     if fmt == "glb":
         from .glb import write_glb
 
@@ -88,10 +87,12 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
         from .threemf import write_3mf
 
         return write_3mf(path, vertices, triangles, origin, unit, note)
-    if fmt == "landxml":
+    if fmt == "landxml":  # civil CAD takes the real frame; the frame the heights were rounded in, stated
         from .landxml import write_landxml
 
-        return write_landxml(path, absolute, triangles, unit, note)
+        absolute = vertices + np.asarray(origin, np.float64)
+        frame = "float32 frame " + ",".join("%.17g" % o for o in origin) + "; "
+        return write_landxml(path, absolute, triangles, unit, frame + note)
     raise ParameterError(f"unknown format {fmt!r}")
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from ..core.tolerances import MIN_COVERED_FRACTION, NORMAL_DOT_MIN, OVERLAP_REL, TJUNCTION_REL
 from ..errors import InputError, ScanmeshError
 from ..io.load import read_cloud
-from ..io.meshes import mesh_with_origin
+from ..io.meshes import open_mesh
 from .coverage import boundary_loops, bucket_points, error_summary, overreach
 from .locate import facet_index, locate
 from .surface import vertex_side
@@ -78,6 +78,8 @@ def check_mesh(
     normals: np.ndarray | None = None,
     min_covered: float = MIN_COVERED_FRACTION,
     raster: tuple | None = None,
+    origin: tuple = (0.0, 0.0, 0.0),
+    pinches: bool = False,
 ) -> dict:
     """Measure facets (T, 3, 3) against a cloud (N, 3); return a dict of figures.
 
@@ -86,7 +88,8 @@ def check_mesh(
     vertex order), covers at least ``min_covered`` of the points, and (with
     ``precision``) holds every covered point within it and every vertex within
     it of the data's own surface (referee/surface.py; ``raster``: the pixel size
-    when the cloud is a raster's pixel centres, whose surface is bilinear).
+    when the cloud is a raster's pixel centres, whose surface is bilinear; ``origin``: what the
+    file's float32 coordinates were written relative to).
     """
     facets, cloud, normals, finite = _finite_inputs(facets, cloud, normals)
     # centred on the mesh: a stray point at 1e30 must not take the mesh's own precision away
@@ -107,7 +110,7 @@ def check_mesh(
     max_error = float(max_abs) if covered else 0.0
     valid = overlaps == 0 and tj == 0 and _faultless(faults, uses) and bool(finite.all())
     covered_fraction = covered / len(cloud)
-    side = vertex_side(v, tri, cloud, centre, precision, raster)
+    side = vertex_side(v, tri, cloud, centre, precision, raster, origin, pinches)
     return dict(
         **_counts(tri, verts, faults, uses),
         overlaps=overlaps,
@@ -225,7 +228,8 @@ def check_files(
     """
     if precision is not None and not (precision > 0):
         raise ScanmeshError(f"precision must be > 0, got {precision}")
-    facets, normals, origin = mesh_with_origin(mesh_path, origin, with_normals=True)
+    m = open_mesh(mesh_path, origin)
+    facets, normals, origin = m.facets, m.normals, m.origin
     body = None
     if solid:
         from .solid import solid_figures
@@ -250,6 +254,8 @@ def check_files(
         normals=normals,
         min_covered=min_covered,
         raster=raster,
+        origin=m.frame,
+        pinches=solid,
     )
     if body is not None:
         report["solid"] = body

@@ -6,8 +6,9 @@ The data's surface of a cloud is the linear interpolant over the Delaunay triang
 points, where that triangle is at most DOMAIN_SPACINGS point spacings long (the spacing of the
 bounding box: sqrt(width * height / N)); of a raster, the bilinear interpolant of its pixel
 centres (SciPy's RegularGridInterpolator; nodata pixels left out). A vertex outside that domain
-must lie within the z range of the points in its own facets (sides and corners included; the
-facets around them when its own hold none), plus or minus the precision.
+must lie within the z range of the points in its own facets (sides and corners included; when
+they hold none, of the facets around them: a corner within PINCH_REACH_REL of a side of one, a
+solid's pinch copy, is the same corner), plus or minus the precision.
 
 Only the points near the vertices are triangulated: those in the square cells within ``ring`` cells
 of a vertex's cell. A vertex's triangle is the whole cloud's when its circumcircle lies inside the
@@ -18,16 +19,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.tolerances import DOMAIN_SPACINGS, INSIDE_REL
+from ..core.tolerances import DOMAIN_SPACINGS, ON_SIDE_ULPS
 from .locate import locate
 
 RINGS = (4, 8, 24)  # the cells around each vertex triangulated, growing for the vertices not yet sure
+PINCH_REACH_REL = 5e-4  # corners this close (in the facets' longest side) are one: tools/solid.py nudges 1e-4
 MAX_CELLS = 1 << 26  # the cell grid's size (a coarser cell past it)
 
 
-def vertex_side(verts, tri, cloud, centre, precision, raster=None):
-    """The vertex side of a mesh (vertices ``verts`` relative to ``centre``, the cloud not): a dict of
-    figures, and ``vertices_over`` counted against ``precision`` (none without one)."""
+def vertex_side(verts, tri, cloud, centre, precision, raster=None, origin=(0.0, 0.0, 0.0), pinches=False):
+    """The vertex side of a mesh (vertices ``verts`` relative to ``centre``, the cloud not, the file's
+    coordinates relative to ``origin``): a dict of figures, and ``vertices_over`` counted against
+    ``precision`` (none without one). ``pinches``: a solid's top, whose pinch vertices were split
+    into copies a nudge apart (tools/solid.py): measured as the one vertex of the surface."""
+    if pinches:
+        verts, tri = _join_pinch_copies(verts, tri)
     z_abs = np.abs(verts[:, 2] + centre[2])
     slack = 2.0**-23 * float(z_abs.max()) if len(z_abs) else 0.0  # one float32 step of the file
     pts = np.column_stack([cloud[:, :2] - centre[:2], cloud[:, 2] - centre[2]])
@@ -38,7 +44,8 @@ def vertex_side(verts, tri, cloud, centre, precision, raster=None):
     else:
         gap = cloud_gap(verts, pts, spacing)
     inside = np.isfinite(gap)
-    excess = star_excess(verts, tri, pts, ~inside)
+    written = verts[:, :2] + (np.asarray(centre, float) - np.asarray(origin, float))[:2]
+    excess = star_excess(verts, tri, pts, ~inside, ON_SIDE_ULPS * 2.0**-23 * np.abs(written).max(axis=1))
     limit = np.inf if precision is None else precision + slack
     over = (np.nan_to_num(gap) > limit) | (np.nan_to_num(excess) > limit)
     g = gap[inside]
@@ -53,6 +60,23 @@ def vertex_side(verts, tri, cloud, centre, precision, raster=None):
         vertices_over=int(over.sum()) if precision is not None else None,
         worst_vertex=[float(c) for c in verts[worst] + centre] if worst is not None else None,
     )
+
+
+def _join_pinch_copies(verts, tri):
+    """The vertices closer than PINCH_REACH_REL of their longest side to another welded into it."""
+    from scipy.spatial import cKDTree
+
+    f = verts[tri][:, :, :2]
+    side = np.hypot(*(f - f[:, [1, 2, 0]]).reshape(-1, 2).T).reshape(-1, 3).max(axis=1)
+    longest = np.zeros(len(verts))
+    for k in range(3):
+        np.maximum.at(longest, tri[:, k], side)
+    into = np.arange(len(verts))
+    for a, b in sorted(cKDTree(verts[:, :2]).query_pairs(PINCH_REACH_REL * float(longest.max()))):
+        if np.hypot(*(verts[a, :2] - verts[b, :2])) <= PINCH_REACH_REL * max(longest[a], longest[b]):
+            into[max(a, b)] = into[min(a, b)]
+    used, tri = np.unique(into[tri], return_inverse=True)
+    return verts[used], tri.reshape(-1, 3)
 
 
 def bbox_spacing(pts):
@@ -156,27 +180,44 @@ def _circles(a, b, c):
     return a + np.column_stack([ox, oy]), np.hypot(ox, oy)
 
 
-def star_excess(verts, tri, pts, outside):
+def star_excess(verts, tri, pts, outside, reach):
     """For each vertex of the mask ``outside``: how far it lies beyond the z range of the points in
-    its own facets, sides and corners included (0 within; NaN when no facet near holds a point)."""
+    its own facets, sides and corners included (within ``reach`` of the vertex's own written
+    float32 steps: the (V,) slack per vertex; 0 within; the facets around its own when those hold
+    none; NaN when those hold none either)."""
     excess = np.full(len(verts), np.nan)
     vs = np.flatnonzero(outside)
     if not len(vs):
         return excess
     owner, _ = locate(verts, tri, pts, centre=np.zeros(3))
-    lo, hi = _closed_ranges(verts, tri, pts, owner, vs)
+    lo, hi = _closed_ranges(verts, tri, pts, owner, vs, reach)
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(verts[:, :2])
     for v in vs:
         star = np.flatnonzero((tri == v).any(axis=1))
         a, b = lo[star].min(), hi[star].max()
         if not a <= b:  # its facets hold no point: the facets around them
-            ring = np.flatnonzero(np.isin(tri, tri[star]).any(axis=1))
+            ring = _around(verts, tri, star, tree)
             a, b = lo[ring].min(), hi[ring].max()
         if a <= b:
             excess[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
     return excess
 
 
-def _closed_ranges(verts, tri, pts, owner, vs):
+def _around(verts, tri, star, tree):
+    """The facets with a corner at (or a pinch copy's nudge from) a corner of the facets ``star``."""
+    corners = np.unique(tri[star])
+    reach = PINCH_REACH_REL * float(
+        np.hypot(*(verts[tri[star]][:, :, :2] - verts[tri[star]][:, [1, 2, 0], :2]).reshape(-1, 2).T).max()
+    )
+    near = np.unique(
+        np.concatenate([np.asarray(n, np.int64) for n in tree.query_ball_point(verts[corners, :2], reach)])
+    )
+    return np.flatnonzero(np.isin(tri, near).any(axis=1))
+
+
+def _closed_ranges(verts, tri, pts, owner, vs, reach):
     """The z range of the points in each facet near the vertices ``vs`` (their facets and the facets
     around those), a point on a side or at a corner in each facet it touches: the points owned by
     the facets sharing a corner with it are tested against it."""
@@ -196,12 +237,17 @@ def _closed_ranges(verts, tri, pts, owner, vs):
         cand = np.concatenate([mine[fptr[g] : fptr[g + 1]] for g in nbr])
         if not len(cand):
             continue
-        a, b, c = verts[tri[f], :2]
-        q = pts[cand, :2]
-        den = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-        l1 = ((q[:, 0] - a[0]) * (c[1] - a[1]) - (q[:, 1] - a[1]) * (c[0] - a[0])) / den
-        l2 = ((b[0] - a[0]) * (q[:, 1] - a[1]) - (b[1] - a[1]) * (q[:, 0] - a[0])) / den
-        held = (l1 >= -INSIDE_REL) & (l2 >= -INSIDE_REL) & (1.0 - l1 - l2 >= -INSIDE_REL)
+        held = _near_facet(verts[tri[f], :2], pts[cand, :2], reach[tri[f]].max())
         if held.any():
             lo[f], hi[f] = pts[cand[held], 2].min(), pts[cand[held], 2].max()
     return lo, hi
+
+
+def _near_facet(corners, q, reach):
+    """Which points q (K, 2) lie in the triangle ``corners`` (3, 2), or within ``reach`` of it side by side."""
+    held = np.ones(len(q), bool)
+    for i in range(3):
+        a, b = corners[i], corners[(i + 1) % 3]
+        cross = (b[0] - a[0]) * (q[:, 1] - a[1]) - (b[1] - a[1]) * (q[:, 0] - a[0])
+        held &= cross >= -reach * np.hypot(*(b - a))
+    return held

@@ -28,6 +28,8 @@ from ..core.threads import adapt
 from ..core.tolerances import (
     LOCAL_MAX_FRACTION,
     LOCAL_RINGS,
+    PIN_SNAP_FLOORS,
+    POINT_ROOM_MIN,
     SPLIT_GAIN,
     SPLIT_MIN_POINTS,
     WORST_FIRST,
@@ -36,7 +38,8 @@ from ..core.tolerances import (
 from .fit import Heights, c0_errors, unify
 from .lsq import NormalBlocks, extend_heights
 from .moves.base import scratch
-from .pins import Named, pin_or_name
+from .moves.insert import insert_cavity, insert_point
+from .pins import Named, local_triangles, pin_or_name, points_of
 from .subdivide import push_all, run_stage2
 from .surface import clamp_heights
 
@@ -50,11 +53,27 @@ if cython.compiled:
         DIRTY,
         FILTERED,
         FORCED,
+        MADE,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
         STUCK,
     )
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
-    from ..core.layout import ALL_FLAGS, C_NT, C_NV, C_PINS, CAPPED, DIRTY, FILTERED, FORCED, STUCK
+    from ..core.layout import (
+        ALL_FLAGS,
+        C_NT,
+        C_NV,
+        C_PINS,
+        CAPPED,
+        DIRTY,
+        FILTERED,
+        FORCED,
+        MADE,
+        ROOM_TRIANGLES,
+        ROOM_VERTICES,
+        STUCK,
+    )
     from ..core.views import MeshArrays
 
 
@@ -170,10 +189,11 @@ def repair(mesh, prm, method, zshift, r_same_xy, relief, h, moved):
     moved_mask = np.zeros(mesh.nv, bool)
     moved_mask[moved] = True
     live = mesh.live()
-    vz, err_t = h.vz, np.zeros(mesh.nt)
+    vz, err_t = extend_heights(mesh, h.vz, repin=False), np.zeros(mesh.nt)  # anchor's pins are new
     err_t[: len(h.err_t)] = h.err_t[: mesh.nt]
+    dirty = (mesh.tflag[: mesh.nt] & DIRTY) != 0
     mesh.tflag[: mesh.nt] &= np.uint8(ALL_FLAGS ^ DIRTY)
-    changed = live[moved_mask[mesh.tv[live]].any(axis=1)]
+    changed = live[moved_mask[mesh.tv[live]].any(axis=1) | dirty[live]]
     mesh.tflag[changed] &= np.uint8(ALL_FLAGS ^ STUCK)  # what no move could help before may take a pin now
     S = scratch()
     named, pins = [], 0
@@ -186,13 +206,95 @@ def repair(mesh, prm, method, zshift, r_same_xy, relief, h, moved):
         pins += pin_or_name(mesh, S, prm, bad, vz, named, r_same_xy, relief)
         nt = mesh.nt
         vz = extend_heights(mesh, vz, repin=False)
-        clamp_heights(mesh, vz, zshift, np.arange(mesh.nv) >= len(h.vz))
+        clamp_heights(mesh, vz, zshift, np.arange(mesh.nv) >= len(h.vz))  # new split vertices in their boxes
         err_t = np.concatenate([err_t, np.zeros(nt - len(err_t))])
         dirty = (mesh.tflag[:nt] & DIRTY) != 0
         mesh.tflag[:nt][dirty] &= np.uint8(ALL_FLAGS ^ DIRTY)
         changed = np.flatnonzero(dirty & ((mesh.tflag[:nt] & FILTERED) == 0))
     live = mesh.live()
     return Heights(vz, err_t, float(err_t[live].max()) if len(live) else 0.0, h.rule), pins, named
+
+
+ANCHOR_RINGS = 3  # how far round a seam vertex anchor looks for a point near its height
+EVACUATE_PINS = 32  # the most points evacuate pins around one seam vertex (more: anchor)
+
+
+def evacuate(mesh, prm, vz, verts):
+    """For each vertex of ``verts`` (a tile's seam vertex the guard may not move, outside the data
+    and beyond its own triangles' points: in a hole or a notch the seam crosses), pin every point of
+    its triangles, then leave out those triangles, holding none but at their corners: it is then no
+    vertex of the tile's, whose outline runs past it through those pins (the tile across may keep
+    it). More than EVACUATE_PINS points there: the point nearest it within the precision is pinned
+    beside it instead (``anchor``). Returns the pins made."""
+    made = 0
+    for v in verts:
+        own = _own(mesh, v)
+        if mesh.tc[own].sum() > EVACUATE_PINS:
+            made += anchor(mesh, prm, vz, [v])
+            continue
+        for _ in range(EVACUATE_PINS):  # a pin may leave a point in a new triangle at v
+            i, t = _loose_point(mesh, prm, _own(mesh, v))
+            if i < 0 or not _pin_at(mesh, prm, t, i):
+                break
+            made += 1
+        own = _own(mesh, v)
+        if len(own) and _loose_point(mesh, prm, own)[0] < 0:
+            mesh.tflag[own] |= FILTERED
+            mesh.tn[np.isin(mesh.tn, own)] = -1  # their neighbours now end on the outline there
+    return made
+
+
+def _own(mesh, v):
+    live = mesh.live()
+    return live[(mesh.tv[live] == v).any(axis=1)]
+
+
+def _loose_point(mesh, prm, tris):
+    """(a point of ``tris`` not at a corner of its triangle, its triangle), (-1, -1) when none."""
+    floor = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)
+    for t in tris:
+        c = mesh.tv[t]
+        for i in range(mesh.ts[t], mesh.ts[t] + mesh.tc[t]):
+            if np.hypot(mesh.vx[c] - mesh.px[i], mesh.vy[c] - mesh.py[i]).min() > floor:
+                return i, t
+    return -1, -1
+
+
+def _pin_at(mesh, prm, t, i):
+    """Pin point i of triangle t as a vertex (a Delaunay cavity, else a split); whether it was."""
+    mesh.ensure(mesh.nv + ROOM_VERTICES, mesh.nt + ROOM_TRIANGLES)
+    mesh.ensure_points(POINT_ROOM_MIN)
+    x, y, z = mesh.px[i], mesh.py[i], mesh.pz[i]
+    if insert_cavity(mesh.arrays(), prm, t, x, y, z, np.zeros(len(mesh.tv), np.uint8)) == MADE:
+        return True
+    return bool(insert_point(mesh.arrays(), scratch(), prm, t, x, y, z))
+
+
+def anchor(mesh, prm, vz, verts):
+    """For each vertex of ``verts`` (one the guard may not move: a tiled part's seam vertex), pin the
+    point nearest it whose z lies within the precision of its height, among the points of its
+    triangles (of the rings of triangles around them, up to ANCHOR_RINGS, when those hold none): a
+    corner of its triangles then, that point holds the vertex within the rule outside the data.
+    Returns the pins made."""
+    made = 0
+    for v in verts:
+        live = mesh.live()
+        around = live[(mesh.tv[live] == v).any(axis=1)]
+        for _ in range(ANCHOR_RINGS + 1):
+            idx = points_of(mesh, around)
+            idx = idx[np.abs(mesh.pz[idx] - vz[v]) <= prm.precision]
+            if len(idx):
+                break
+            around = local_triangles(mesh, around)
+        floor = PIN_SNAP_FLOORS * np.sqrt(prm.area_floor)  # a point this near a corner is one already
+        for i in idx[np.argsort(np.hypot(mesh.px[idx] - mesh.vx[v], mesh.py[idx] - mesh.vy[v]), kind="stable")]:
+            t = around[(mesh.ts[around] <= i) & (i < mesh.ts[around] + mesh.tc[around])][0]
+            corners = mesh.tv[t]
+            if np.hypot(mesh.vx[corners] - mesh.px[i], mesh.vy[corners] - mesh.py[i]).min() <= floor:
+                continue  # a corner already (of a triangle of v's, or one beyond: the next)
+            made += int(_pin_at(mesh, prm, t, i))
+            break
+    return made
 
 
 def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):

@@ -140,6 +140,8 @@ def base_triangles(vertices, triangles, edges):
     index = np.full(len(vertices), -1, np.int64)
     index[used] = np.arange(len(used))
     xy = vertices[used, :2]
+    if len(np.unique(xy, axis=0)) < len(xy):  # Triangle would crash on two vertices at one XY
+        raise ScanmeshError("--solid: two outline vertices share one XY at different heights; the base cannot be made")
     out = triangle.triangulate(dict(vertices=xy, segments=index[edges]), "pQ")
     if len(out["vertices"]) != len(used):
         raise ScanmeshError("--solid: the outline crosses itself; the base cannot be triangulated on its vertices")

@@ -256,7 +256,9 @@ def fit_heights(mesh, vz, prm, marks=None, tune=TUNING):
     vlo, vhi = boxes(mesh)
     total = 0
     for _ in range(HEIGHT_SWEEPS):
-        made = height_pass(mesh.arrays(), vz, ptr, tris, order, prm.precision, prm.zshift, tune, marks, aa, ww, vlo, vhi)
+        made = height_pass(
+            mesh.arrays(), vz, ptr, tris, order, prm.precision, prm.zshift, tune, marks, aa, ww, vlo, vhi
+        )
         total += made
         if made == 0:
             break

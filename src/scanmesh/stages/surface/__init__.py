@@ -35,16 +35,17 @@ class Surface:
         self.index = index  # cloud.CloudIndex or None
 
     def bounds(self, qx, qy):
-        """(dlo, dhi, kind) for each query: the data's heights there (dlo <= D <= dhi; one value
-        unless points are cocircular or share an XY; NaN outside) and D_INSIDE, D_OUTSIDE or D_BOTH."""
+        """(dlo, dhi, kind, znear) for each query: the data's heights there (dlo <= D <= dhi; one
+        value unless points are cocircular or share an XY; NaN outside), D_INSIDE, D_OUTSIDE or
+        D_BOTH, and the z of the nearest point (NaN when none is near)."""
         qx, qy = np.ascontiguousarray(qx, np.float64), np.ascontiguousarray(qy, np.float64)
-        out = np.full((3, len(qx)), np.nan)
+        out = np.full((4, len(qx)), np.nan)
         if self.grid is not None:
             raster_bounds(self.grid, qx, qy, out)
         else:
             reach = DOMAIN_SPACINGS * self.spacing
             cloud_bounds(self.index, reach, (SURFACE_SAME_REL * self.spacing) ** 2, qx, qy, out)
-        return out[0], out[1], out[2].astype(np.int8)
+        return out[0], out[1], out[2].astype(np.int8), out[3]
 
     def remove(self, xyz):
         """Leave the points ``xyz`` (centred) out from now on (the mesher named and removed them)."""
@@ -102,7 +103,7 @@ def bound_vertices(mesh):
     nv = mesh.nv
     todo = np.flatnonzero(np.isnan(mesh.vlo[:nv]))
     if len(todo):
-        dlo, dhi, kind = mesh.surface.bounds(mesh.vx[todo], mesh.vy[todo])
+        dlo, dhi, kind, _ = mesh.surface.bounds(mesh.vx[todo], mesh.vy[todo])
         mesh.vlo[todo], mesh.vhi[todo] = vertex_box(dlo, dhi, kind, mesh.surface_precision)
         mesh.vkind[todo] = kind
 

@@ -186,8 +186,25 @@ def _cloud_bounds(
 ) -> cython.void:
     j: cython.Py_ssize_t
     for j in prange(qx.shape[0], nogil=True, schedule="dynamic", chunksize=64):
-        _cloud_one(cloud, centre, items, start, dead, x0, y0, h, nx, ny, reach, same2, qx[j], qy[j], out, j,
-                   scratch[threadid()])  # fmt: skip
+        _cloud_one(
+            cloud,
+            centre,
+            items,
+            start,
+            dead,
+            x0,
+            y0,
+            h,
+            nx,
+            ny,
+            reach,
+            same2,
+            qx[j],
+            qy[j],
+            out,
+            j,
+            scratch[threadid()],
+        )
 
 
 @cython.cfunc
@@ -233,11 +250,11 @@ def _cloud_one(
         whole: cython.bint = seen >= reach or full
         if n > 0:
             found = _locate(buf, n, t, same2)
-            if found >= 0 and _circle_inside(buf, t, lox, hix, loy, hiy):
-                _classify(buf, n, t, found, True, reach, out, j)
-                return
-            if whole:
-                _classify(buf, n, t, found, False, reach, out, j)
+            sure: cython.bint = found >= 0 and _circle_inside(buf, t, lox, hix, loy, hiy)
+            if sure or whole:
+                _classify(buf, n, t, found, sure, reach, out, j)
+                a, _ = _nearest_to(buf, n, 0.0, 0.0, -1)
+                out[3, j] = buf[2, a]  # the nearest point's z (the lowest, of duplicates)
                 return
         elif whole:
             out[2, j] = D_OUTSIDE  # no point within reach: nothing known
@@ -299,7 +316,9 @@ def _gather_ring(
 @cython.inline
 @cython.nogil
 @cython.exceptval(check=False)
-def _cross(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t) -> cython.double:
+def _cross(
+    buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t
+) -> cython.double:
     """orient(a, b, c) of buffer entries (> 0: c left of a -> b); c = -1 is the query (0, 0)."""
     cx: cython.double = 0.0
     cy: cython.double = 0.0
@@ -311,8 +330,9 @@ def _cross(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _nearest_to(buf: cython.double[:, ::1], n: cython.Py_ssize_t, px: cython.double, py: cython.double,
-                skip: cython.Py_ssize_t) -> tuple[cython.Py_ssize_t, cython.double]:  # fmt: skip
+def _nearest_to(
+    buf: cython.double[:, ::1], n: cython.Py_ssize_t, px: cython.double, py: cython.double, skip: cython.Py_ssize_t
+) -> tuple[cython.Py_ssize_t, cython.double]:
     best: cython.Py_ssize_t = -1
     d2: cython.double = INFINITY
     i: cython.Py_ssize_t
@@ -328,7 +348,9 @@ def _nearest_to(buf: cython.double[:, ::1], n: cython.Py_ssize_t, px: cython.dou
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _third(buf: cython.double[:, ::1], n: cython.Py_ssize_t, a: cython.Py_ssize_t, b: cython.Py_ssize_t) -> cython.Py_ssize_t:
+def _third(
+    buf: cython.double[:, ::1], n: cython.Py_ssize_t, a: cython.Py_ssize_t, b: cython.Py_ssize_t
+) -> cython.Py_ssize_t:
     """Gift wrapping: the point left of a -> b whose circle through a and b has its centre farthest
     to the right (no other point left of the edge lies inside it); -1 when none is left of it."""
     mx = 0.5 * (buf[0, a] + buf[0, b])
@@ -360,11 +382,11 @@ def _locate(buf: cython.double[:, ::1], n: cython.Py_ssize_t, t: cython.p_longlo
         return 0
     if n < 3:
         return -2
-    b, _ = _nearest_to(buf, n, buf[0, a], buf[1, a], a)  # nearest neighbours share a Delaunay edge
+    b, _d2 = _nearest_to(buf, n, buf[0, a], buf[1, a], a)  # nearest neighbours share a Delaunay edge
     if _cross(buf, a, b, -1) < 0.0:
         a, b = b, a
-    step: cython.int
-    for step in range(WALK_STEPS):
+    steps: cython.int
+    for steps in range(WALK_STEPS):  # noqa: B007
         c = _third(buf, n, a, b)
         if c < 0:
             return -2
@@ -398,8 +420,14 @@ def _circle(buf: cython.double[:, ::1], t: cython.p_longlong) -> tuple[cython.do
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _circle_inside(buf: cython.double[:, ::1], t: cython.p_longlong, lox: cython.double, hix: cython.double,
-                   loy: cython.double, hiy: cython.double) -> cython.bint:  # fmt: skip
+def _circle_inside(
+    buf: cython.double[:, ::1],
+    t: cython.p_longlong,
+    lox: cython.double,
+    hix: cython.double,
+    loy: cython.double,
+    hiy: cython.double,
+) -> cython.bint:
     """Whether t's circumcircle lies in the box the rings have looked at (so no point outside the
     buffer can lie in it); a query on a point needs no circle."""
     if t[1] < 0:
@@ -412,8 +440,9 @@ def _circle_inside(buf: cython.double[:, ::1], t: cython.p_longlong, lox: cython
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _at_query(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t,
-              row: cython.int) -> cython.double:  # fmt: skip
+def _at_query(
+    buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t, row: cython.int
+) -> cython.double:
     """The linear interpolant of buf[row] (2: the lowest z of an XY, 3: the highest) over (a, b, c) at the query."""
     den = _cross(buf, a, b, c)
     wa = _cross(buf, b, c, -1) / den
@@ -424,7 +453,9 @@ def _at_query(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssi
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _longest(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t) -> cython.double:
+def _longest(
+    buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssize_t, c: cython.Py_ssize_t
+) -> cython.double:
     ab = sqrt((buf[0, a] - buf[0, b]) ** 2 + (buf[1, a] - buf[1, b]) ** 2)
     bc = sqrt((buf[0, b] - buf[0, c]) ** 2 + (buf[1, b] - buf[1, c]) ** 2)
     ca = sqrt((buf[0, c] - buf[0, a]) ** 2 + (buf[1, c] - buf[1, a]) ** 2)
@@ -434,7 +465,9 @@ def _longest(buf: cython.double[:, ::1], a: cython.Py_ssize_t, b: cython.Py_ssiz
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _cocircular(buf: cython.double[:, ::1], n: cython.Py_ssize_t, t: cython.p_longlong, cc: cython.p_longlong) -> cython.int:
+def _cocircular(
+    buf: cython.double[:, ::1], n: cython.Py_ssize_t, t: cython.p_longlong, cc: cython.p_longlong
+) -> cython.int:
     """The buffer's points on t's circumcircle (t's own first) into cc; MAX_COCIRCLE + 1 when more."""
     ox, oy, r2 = _circle(buf, t)
     cc[0], cc[1], cc[2] = t[0], t[1], t[2]
@@ -454,8 +487,16 @@ def _cocircular(buf: cython.double[:, ::1], n: cython.Py_ssize_t, t: cython.p_lo
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _classify(buf: cython.double[:, ::1], n: cython.Py_ssize_t, t: cython.p_longlong, found: cython.int,
-              verified: cython.bint, reach: cython.double, out: cython.double[:, ::1], j: cython.Py_ssize_t) -> cython.void:  # fmt: skip
+def _classify(
+    buf: cython.double[:, ::1],
+    n: cython.Py_ssize_t,
+    t: cython.p_longlong,
+    found: cython.int,
+    verified: cython.bint,
+    reach: cython.double,
+    out: cython.double[:, ::1],
+    j: cython.Py_ssize_t,
+) -> cython.void:
     """out[:, j] from the triangle found: the heights of every triangle a Delaunay triangulation may
     hold there (cocircular points), inside when all are short and the triangle is the cloud's,
     outside when all are long, both otherwise."""

@@ -21,7 +21,6 @@ class RasterGrid:
         self.z, self.x0, self.y0, self.sx, self.sy = z, float(x0), float(y0), float(sx), float(sy)
 
 
-
 def raster_grid(px, py, pz, sx, sy):
     """The RasterGrid of points that are a raster's pixel centres (centred), or None when they are
     not on one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud)."""
@@ -42,7 +41,6 @@ def raster_grid(px, py, pz, sx, sy):
         return None  # two points on one pixel: not one raster
     z.ravel()[flat] = pz
     return RasterGrid(z, x0, y0, sx, sy)
-
 
 
 def raster_bounds(g, qx, qy, out):
@@ -69,8 +67,9 @@ def _raster_bounds(
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _raster_one(z: cython.double[:, ::1], u: cython.double, v: cython.double, out: cython.double[:, ::1],
-                j: cython.Py_ssize_t) -> cython.void:  # fmt: skip
+def _raster_one(
+    z: cython.double[:, ::1], u: cython.double, v: cython.double, out: cython.double[:, ::1], j: cython.Py_ssize_t
+) -> cython.void:
     """The bilinear value at pixel coordinates (u, v) over every cell that touches it (a point on a
     cell's side touches two, on a corner four): inside when one holds four pixels, outside when one
     does not (both when both)."""
@@ -100,3 +99,6 @@ def _raster_one(z: cython.double[:, ::1], u: cython.double, v: cython.double, ou
     if good:
         out[0, j], out[1, j] = dlo, dhi
     out[2, j] = D_INSIDE if not bad else (D_BOTH if good else D_OUTSIDE)
+    i1: cython.Py_ssize_t = min(max(cython.cast(cython.Py_ssize_t, floor(u + 0.5)), 0), nx - 1)
+    j1: cython.Py_ssize_t = min(max(cython.cast(cython.Py_ssize_t, floor(v + 0.5)), 0), ny - 1)
+    out[3, j] = z[j1, i1]  # the nearest pixel's z (NaN where it is nodata)
