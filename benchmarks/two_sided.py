@@ -48,8 +48,18 @@ CASES = [
 CASES += [c for c in REFERENCE_CASES if c[0] not in {n for n, _, _ in CASES}]
 
 
+BUILD = {}  # --build: the PYTHONPATH of another scanmesh to run (main's, for the table's "before")
+
+
 def scanmesh(*args):
     return [sys.executable, "-m", "scanmesh.cli", *map(str, args)]
+
+
+def _env():
+    env = dict(os.environ)
+    if BUILD.get("path"):
+        env["PYTHONPATH"] = BUILD["path"]
+    return env
 
 
 def kept_cloud(cloud, options, removed):
@@ -115,7 +125,9 @@ def run_case(name, spec, options, folder):
         return None
     out, js, cj = (os.path.join(folder, f) for f in ("m.stl", "m.json", "c.json"))
     t0 = time.perf_counter()
-    tri_run = subprocess.run(scanmesh("triangulate", cloud, "-o", out, "--json", js, "--quiet", *options.split()))
+    tri_run = subprocess.run(
+        scanmesh("triangulate", cloud, "-o", out, "--json", js, "--quiet", *options.split()), env=_env()
+    )
     seconds = time.perf_counter() - t0
     if not os.path.exists(out):
         return dict(name=name, exit=tri_run.returncode, written=False)
@@ -134,6 +146,7 @@ def run_case(name, spec, options, folder):
     row = dict(name=name, options=options, exit=tri_run.returncode, check_exit=chk.returncode, seconds=seconds)
     row.update(triangles=meta["triangles"], precision=precision, error=report["max_error"])
     row.update(covered=report["covered_fraction"], check_vertex_error=report.get("max_vertex_error"))
+    row.update(seconds_check=report.get("seconds"))
     row.update(check_vertices_over=report.get("vertices_over"))
     row.update(measure(verts, tri, pts, cmeta, precision, meta.get("origin", (0, 0, 0))))
     return row
@@ -183,11 +196,14 @@ def main():
     ap.add_argument("--only", default=None, help="comma-separated case names")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--max-points", type=int, default=2_000_000, help="skip synthetic clouds larger than this")
+    ap.add_argument("--build", default=None, help="PYTHONPATH of another scanmesh build to triangulate with")
+    ap.add_argument("--tag", default="", help="a suffix for the report's files")
     args = ap.parse_args()
     if args.list:
         print("\n".join(f"{n:20s} {s} {o}" for n, s, o in CASES))
         return 0
     only = set(args.only.split(",")) if args.only else None
+    BUILD["path"] = args.build
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for name, spec, options in CASES:
@@ -202,7 +218,7 @@ def main():
             rows.append(row)
             print(report_md([row]).splitlines()[-1], flush=True)
     os.makedirs(OUT, exist_ok=True)
-    tag = "" if only is None else "-partial"
+    tag = args.tag or ("" if only is None else "-partial")
     with open(os.path.join(OUT, f"results{tag}.json"), "w") as fh:
         json.dump(rows, fh, indent=1)
     with open(os.path.join(OUT, f"REPORT{tag}.md"), "w") as fh:

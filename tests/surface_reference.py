@@ -49,7 +49,8 @@ def _near_gap(verts, pts, spacing):
     gap = np.full(len(verts), np.nan)
     todo = np.arange(len(verts))
     for r in (4 * spacing, 10 * spacing, 30 * spacing):
-        near = np.unique(np.concatenate(tree.query_ball_point(verts[todo, :2], r, workers=-1) + [[]]).astype(np.int64))
+        found = tree.query_ball_point(verts[todo, :2], r, workers=-1)
+        near = np.unique(np.concatenate([np.asarray(f, np.int64) for f in found] + [np.empty(0, np.int64)]))
         if len(near) < 3:
             break
         g, sure = _gap(verts[todo], pts[near], spacing, np.full(len(todo), r))
@@ -174,6 +175,8 @@ def star_range_gap(verts, tri, pts, outside, origin=(0.0, 0.0, 0.0)):
     with them when its own hold none; NaN when those hold none either). ``origin``: what the file's
     float32 coordinates were written relative to (two of their steps count as on a side)."""
     reach = 2 * 2.0**-23 * float(np.abs(verts[:, :2] - np.asarray(origin, float)[:2]).max())
+    if len(pts) > WHOLE:  # only the points under the facets near the vertices asked about
+        pts = _under(verts, tri, pts, outside)
     lo, hi = facet_ranges(verts, tri, pts, reach)
     gap = np.full(len(verts), np.nan)
     for v in np.flatnonzero(outside):
@@ -184,6 +187,24 @@ def star_range_gap(verts, tri, pts, outside, origin=(0.0, 0.0, 0.0)):
         if np.isfinite(a):
             gap[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
     return gap
+
+
+def _under(verts, tri, pts, outside):
+    """The points within the bounding boxes of the facets around the vertices ``outside`` (and the
+    facets around those), found over a grid of cells."""
+    star = np.isin(tri, np.flatnonzero(outside)).any(axis=1)
+    ring = np.isin(tri, np.unique(tri[star])).any(axis=1)
+    f = verts[tri[ring]][:, :, :2]
+    lo, hi = f.min(axis=1), f.max(axis=1)
+    h = float(np.median(np.max(hi - lo, axis=1))) or 1.0
+    x0, y0 = pts[:, 0].min(), pts[:, 1].min()
+    nx, ny = int(np.ptp(pts[:, 0]) / h) + 2, int(np.ptp(pts[:, 1]) / h) + 2
+    mark = np.zeros((ny, nx), bool)
+    for (a, b), (c, d) in zip(((lo - [x0, y0]) / h).astype(int), ((hi - [x0, y0]) / h).astype(int), strict=True):
+        mark[max(b, 0) : min(d, ny - 1) + 1, max(a, 0) : min(c, nx - 1) + 1] = True
+    i = np.clip(((pts[:, 0] - x0) / h).astype(int), 0, nx - 1)
+    j = np.clip(((pts[:, 1] - y0) / h).astype(int), 0, ny - 1)
+    return pts[mark[j, i]]
 
 
 def over(gap, precision, zmax):

@@ -29,6 +29,7 @@ from .core.tolerances import (
     NOISE_PATCH_POINTS,
     NOISE_SIGMAS,
     NOISE_VERTEX_SHARE,
+    TRIM_MIN_SPACINGS,
 )
 from .errors import BelowNoise
 from .methods import METHODS, Method, refine_params
@@ -41,7 +42,7 @@ from .stages.fit import Heights, regular_heights
 from .stages.grid import initial_mesh
 from .stages.pins import Named, NamedReport, holding_named, measure_named
 from .stages.quality import filter_boundary
-from .stages.surface import Surface, bbox_spacing, build_surface
+from .stages.surface import Surface, bbox_spacing, build_surface, snap_into
 from .survey import Survey, bucket_cells, default_cells, min_hole_width, robust_relief, same_xy_radius, survey
 
 
@@ -153,7 +154,24 @@ def trim_stage(s):
     s.named = measure_named(
         s.mesh, s.refinement.named, s.heights.vz, s.survey.frame, o.remove_non_height_field, o.remove_outliers
     )
-    s.trim = trim.trim(s.mesh, holding_named(s.mesh, s.named), s.min_hole) if s.method.trim else None
+    keep = holding_named(s.mesh, s.named)
+    surface = s.mesh.surface  # ours: a triangle inside the data's domain is no empty area
+    before = _live_vertices(s.mesh)
+    s.trim = (
+        trim.trim(s.mesh, keep, s.min_hole, TRIM_MIN_SPACINGS * s.survey.spacing, surface) if s.method.trim else None
+    )
+    if surface is not None:  # the vertices of what came back that were no live vertex: on the data's surface
+        new = np.flatnonzero(_live_vertices(s.mesh) & ~before)
+        dlo, dhi, _, _ = surface.bounds(s.mesh.vx[new], s.mesh.vy[new])
+        mid = 0.5 * (dlo + dhi)
+        ok = np.isfinite(mid)
+        s.heights.vz[new[ok]] = snap_into(mid[ok], mid[ok], mid[ok], float(s.survey.frame.shift[2]))
+
+
+def _live_vertices(mesh):
+    used = np.zeros(mesh.nv, bool)
+    used[mesh.tv[mesh.live()].ravel()] = True
+    return used
 
 
 def optimise_stage(s):

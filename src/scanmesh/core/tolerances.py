@@ -46,6 +46,7 @@ OUTLIER_RELIEF = 0.5  # ... and in the cloud's relief
 MAX_HEIGHT_FIELD_SLOPE = 100.0  # a same-XY pair steeper than this (89.4 degrees) is a wall
 CLOSE_MIN_SPACINGS = 4.0  # a nearest point closer than this many spacings always counts as close (ours)
 MIN_HOLE_SPACINGS = 10.0  # enclosed empty regions narrower than this many spacings stay meshed
+TRIM_MIN_SPACINGS = 0.5  # ... and any empty region narrower than this many: it lies between points
 POINT_ROOM_DIV = 4  # the point arrays keep N / this room for what moves copy (compacted when full)
 POINT_ROOM_MIN = 65536  # ... and at least this many points
 

@@ -20,6 +20,8 @@ from typing import NamedTuple
 import cython
 import numpy as np
 
+from ..core.layout import D_INSIDE
+
 if cython.compiled:
     from cython.cimports.scanmesh.core.layout import ALL_FLAGS, FILTERED
 else:
@@ -187,12 +189,17 @@ class Trim(NamedTuple):
     gap_widest: float  # the widest of those
 
 
-def trim(mesh, keep, min_hole):
+def trim(mesh, keep, min_hole, min_width=0.0, surface=None):
     """Filter the empty triangles outside the outline and in holes (see module doc).
 
     ``keep`` marks triangles that must stay (they hold a named point).  An
     enclosed region's width is 4 area / perimeter of its polygon (the
-    diameter of a round hole), the measure ``scanmesh check`` reports.
+    diameter of a round hole), the measure ``scanmesh check`` reports. A
+    region narrower than ``min_width`` stays wherever it is: it lies between
+    points, not beyond them. With the data's ``surface`` (ours), an empty
+    triangle inside the data's domain is no empty area either (a raster's
+    half-pixel triangles hold their pixel centres on their corners): one a
+    corner cut or trimming filtered comes back (``restore_inside``).
     """
     nt = mesh.nt
     tv, tn, tflag = mesh.tv[:nt], mesh.tn[:nt], mesh.tflag[:nt]
@@ -218,12 +225,31 @@ def trim(mesh, keep, min_hole):
     width = 4.0 * region_area / np.maximum(region_perim, 1e-300)
     opened = ~outside & (width >= min_hole)
     gaps = ~outside & ~opened
-    drop = empty & (outside | opened)[lab]
+    drop = empty & ((outside | opened) & (width >= min_width))[lab]
     mesh.tflag[:nt][drop] |= FILTERED
-    back = attach_islands(mesh, min_hole)
+    restored = restore_inside(mesh, surface) if surface is not None else 0
+    back = attach_islands(mesh, min_hole) + restored
+    back += close_narrow(mesh, min_hole) if back else 0
     return Trim(
         int(drop.sum()) - back, int(opened.sum()), int(gaps.sum()), float(width[gaps].max()) if gaps.any() else 0.0
     )
+
+
+def restore_inside(mesh, surface):
+    """Give back the filtered triangles whose corners and centroid all lie inside the data's domain:
+    data lies around them on every side (they are empty only of points strictly inside: a raster's
+    half-pixel triangles). Returns how many came back."""
+    nt = mesh.nt
+    out = np.flatnonzero((mesh.tflag[:nt] & FILTERED) != 0)
+    if not len(out):
+        return 0
+    tv = mesh.tv[out]
+    x = np.column_stack([mesh.vx[tv], mesh.vx[tv].mean(axis=1)])
+    y = np.column_stack([mesh.vy[tv], mesh.vy[tv].mean(axis=1)])
+    kind = surface.bounds(x.ravel(), y.ravel())[2].reshape(-1, 4)
+    back = out[(kind == D_INSIDE).all(axis=1)]
+    mesh.tflag[back] &= np.uint8(ALL_FLAGS ^ FILTERED)
+    return len(back)
 
 
 def attach_islands(mesh, min_hole):
@@ -247,27 +273,23 @@ def attach_islands(mesh, min_hole):
                 back += wedge
         if not joined:
             break
-    return len(back) + (_close_pockets(mesh, back, min_hole) if back else 0)
+    return len(back)
 
 
-def _close_pockets(mesh, back, min_hole):
-    """Give back the filtered regions a joining wedge closed off from the outline (pockets) when they
-    are narrower than ``min_hole``: enclosed, they are gaps, and a gap that narrow stays meshed."""
+def close_narrow(mesh, min_hole):
+    """Give back every enclosed filtered region (no side on the grid's outline) narrower than
+    ``min_hole``: joining a wedge or restoring triangles can leave one, and an enclosed empty region
+    that narrow is a gap, meshed. Returns how many triangles came back."""
     nt = mesh.nt
     tn, tflag = mesh.tn[:nt], mesh.tflag[:nt]
     filtered = (tflag & FILTERED) != 0
     label, count = empty_regions(nt, tn, filtered)
-    nb = np.maximum(tn, 0)
-    near = np.unique(label[nb[back]][(tn[back] >= 0) & filtered[nb[back]]])
+    if not count:
+        return 0
     reaches = np.zeros(count, bool)
     reaches[label[filtered & (tn < 0).any(axis=1)]] = True
-    pockets = near[~reaches[near]]
-    if not len(pockets):
-        return 0
-    region = np.zeros(count, bool)
-    region[pockets] = True
-    width = _region_widths(mesh, label, count, region[np.maximum(label, 0)] & filtered)
-    narrow = pockets[width[pockets] < min_hole]
+    width = _region_widths(mesh, label, count, filtered)
+    narrow = np.flatnonzero(~reaches & (width < min_hole))
     give = filtered & np.isin(label, narrow)
     mesh.tflag[:nt][give] &= np.uint8(ALL_FLAGS ^ FILTERED)
     return int(give.sum())
