@@ -88,7 +88,9 @@ def measure(cloud, precision, **kw):
         valid=c["valid"],
         ratio=r.stats.ratio_height_max,
         unreachable=r.stats.unreachable_triangles,
-        met=c["max_error"] <= precision,
+        vertex_error=c["max_vertex_error"],
+        vertices_over=c["vertices_over"],
+        met=c["max_error"] <= precision and c["vertices_over"] == 0,
         reported_error=r.stats.error,
     )
 

@@ -201,7 +201,8 @@ def tables(name):
         for case in spec["cases"]:
             m = measure(cloud, p, nseg=case, **spec["params"])
             row = dict(surface=name, precision=p, nseg=list(case), seconds=m["seconds"], triangles=m["triangles"])
-            print(json.dumps(dict(row, max_error=m["error"])), flush=True)
+            row.update(max_error=m["error"], max_vertex_error=m["vertex_error"], vertices_over=m["vertices_over"])
+            print(json.dumps(row), flush=True)
 
 
 def table_rows():
@@ -308,13 +309,14 @@ def report(res):
         rows = res["tables"]
         slow = max(rows, key=lambda r: r["seconds"])
         over = [r for r in rows if r["seconds"] > 10.0]
-        missed = [r for r in rows if r["max_error"] > r["precision"]]
+        missed = [r for r in rows if r["max_error"] > r["precision"] or r.get("vertices_over", 0)]
         lines += [
             "",
             f"The paper's Tables 3, 7 and 9 ({len(rows)} cases at the paper's point counts, in process, "
             f"each checked): slowest {slow['seconds']:.2f} s ({slow['surface']}, Nseg "
             f"{slow['nseg'][0]}x{slow['nseg'][1]}, precision {slow['precision']:g}); "
-            f"{len(over)} over 10 s; precision missed in {len(missed)}.",
+            f"{len(over)} over 10 s; precision missed in {len(missed)} (both sides: every covered point "
+            f"and every vertex, the largest vertex error {max(r['max_vertex_error'] for r in rows):.4g}).",
             "",
             "| surface | precision | " + " | ".join(f"case {k + 1}" for k in range(4)) + " |",
             "|---|---|---|---|---|---|",

@@ -399,7 +399,8 @@ def test_triangulate_writes_the_removed_points_beside_its_json(job):
     argv = ["triangulate", str(d / "cl.xyz"), "-o", str(d / "t.stl"), "--json", str(js), "--top-surface", "--quiet"]
     assert main(argv) == 0
     removed = np.load(d / "t.removed.npy")
-    assert removed.shape == (json.loads(js.read_text())["points_removed"]["named_by_mesher"], 3)
+    taken = json.loads(js.read_text())["points_removed"]  # the mesher's named points and --top-surface's
+    assert removed.shape == (taken["named_by_mesher"] + taken["hidden"] + taken.get("same_xy", 0), 3)
     assert (
         main(["check", str(d / "t.stl"), str(d / "cl.xyz"), "--top-surface", "--exclude", str(d / "t.removed.npy")])
         == 0

@@ -100,7 +100,8 @@ def triangulate_with(points: ArrayLike, o: Options, progress=None) -> Triangulat
     runs of a triangle budget's search)."""
     t0 = time.perf_counter()
     cloud, dropped = as_cloud(points)
-    cloud, removed = condition.apply(cloud, o, nonfinite=dropped)
+    gone = []
+    cloud, removed = condition.apply(cloud, o, nonfinite=dropped, gone=gone)
     if len(cloud) < 3:
         raise InputError(f"need at least 3 usable points, got {len(cloud)} after conditioning")
     seconds = time.perf_counter() - t0
@@ -112,4 +113,6 @@ def triangulate_with(points: ArrayLike, o: Options, progress=None) -> Triangulat
     st.stage_seconds = {"condition": seconds, **st.stage_seconds}
     st.seconds += seconds
     st.points_removed = dict(removed, named_by_mesher=st.named_points_removed)
+    if gone:  # the conditioning's rows too: check --exclude leaves out every point the mesh skipped
+        result.removed_points = np.concatenate([result.removed_points, *gone])
     return result

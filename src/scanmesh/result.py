@@ -21,8 +21,10 @@ class Triangulation:
         Vertex indices of each facet, counter-clockwise seen from +Z.
     removed_points : (R, 3) float64 array
         The points refinement named and left out of the error on request
-        (``remove_non_height_field``, ``remove_outliers``), in the cloud's frame:
-        what ``scanmesh check --exclude`` leaves out.
+        (``remove_non_height_field``, ``remove_outliers``), and those the
+        conditioning took out (``top_surface``: hidden and same-XY;
+        ``outlier_filter``), in the cloud's frame turned to +Z: what
+        ``scanmesh check --exclude`` leaves out.
     stats : stats.Stats
         The metrics of SPEC (points, points_covered, triangles, vertices,
         error, precision, ratio_height_max, unreachable_triangles, seconds,

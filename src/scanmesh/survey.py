@@ -42,10 +42,27 @@ def choose_origin(lo, hi, precision):
     out = []
     for a, b in zip(lo, hi, strict=True):
         o = float(math.floor(a))
-        if max(abs(a - o), abs(b - o)) * FLOAT32_HALF_ULP > ORIGIN_FRACTION_OF_PRECISION * precision:
-            o = 0.5 * (float(a) + float(b))
+        if not _holds(a, b, o, precision):
+            o = _short_centre(float(a), float(b), precision)
         out.append(o)
     return tuple(out)
+
+
+def _holds(a, b, o, precision):
+    return max(abs(a - o), abs(b - o)) * FLOAT32_HALF_ULP <= ORIGIN_FRACTION_OF_PRECISION * precision
+
+
+def _short_centre(a, b, precision):
+    """The centre of [a, b] with the fewest significant digits that still holds the precision, or
+    reaches no further than the centre itself does (the origin is written as text: an STL's header
+    has 80 characters for it and the unit)."""
+    centre = 0.5 * (a + b)
+    reach = (1.0 + 1e-6) * max(abs(a - centre), abs(b - centre))
+    for digits in range(1, 18):
+        o = float("%.*g" % (digits, centre))
+        if _holds(a, b, o, precision) or max(abs(a - o), abs(b - o)) <= reach:
+            return o
+    return centre
 
 
 def check_origin(lo, hi, origin, precision, given=True):

@@ -31,7 +31,12 @@ from .triangulate import cmd_triangulate
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error in one line (and exit status 2)."""
+    """argparse that reports a usage error in one line (and exit status 2), and takes a negative
+    number in any notation (-1e30, -.5, -inf) as an option's value, not as an option."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
 
     def error(self, message):
         self.exit(2, f"{self.prog}: {message} (see --help)\n")

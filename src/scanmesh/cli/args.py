@@ -305,10 +305,11 @@ def check_before_reading(args):
 
 def check_output_options(args):
     """The output's format and the solid's options, refused before any work."""
-    from ..io.writers import output_format
+    from ..io.writers import output_format, stl_origin_fits
     from ..tools.solid import check_base
 
-    output_format(args.output, args.format, args.ascii)
+    if output_format(args.output, args.format, args.ascii) == "stl" and getattr(args, "origin", None):
+        stl_origin_fits(parse_origin(args.origin), None)  # the unit is not known yet: mm, the shortest
     if not args.solid and (args.base_z is not None or args.base_thickness is not None):
         raise ScanmeshError("--base-z and --base-thickness go with --solid")
     check_base(args.base_z, args.base_thickness)

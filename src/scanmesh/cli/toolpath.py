@@ -3,10 +3,23 @@
 import os
 import time
 
-from ..errors import require_extra
+from ..errors import InputError, require_extra
 from ..io.outputs import check_outputs, staged_outputs
 from .args import parse_origin, write_json
 from .summary import StageProgress, print_toolpath
+
+
+def in_millimetres(path, facets, origin, unit):
+    """The mesh in millimetres, G-code's G21 unit and the tool's (a mesh in feet or metres is scaled;
+    a unit we cannot convert is refused)."""
+    from ..io.writers import METRES
+
+    if unit == "mm":
+        return facets, origin, unit
+    if unit not in METRES:
+        raise InputError(f"{path}: its unit {unit!r} cannot be converted to millimetres for G-code")
+    k = METRES[unit] / METRES["mm"]
+    return facets * k, tuple(float(o) * k for o in origin), "mm"
 
 
 def cmd_toolpath(args):
@@ -35,8 +48,8 @@ def cmd_toolpath(args):
     if args.preview:
         require_extra("matplotlib", "pictures", "--preview")
     t0 = time.perf_counter()
-    facets, _, origin, unit, _ = open_mesh(args.mesh, parse_origin(args.origin), finite=True)
-    unit = unit or "mm"
+    facets, _, origin, mesh_unit, _ = open_mesh(args.mesh, parse_origin(args.origin), finite=True)
+    facets, origin, unit = in_millimetres(args.mesh, facets, origin, mesh_unit or "mm")
     progress = StageProgress(args.quiet)
     try:
         job = tp.plan(facets, opts, origin=origin, unit=unit, progress=progress)
@@ -46,6 +59,7 @@ def cmd_toolpath(args):
 
     figures = dict(job.figures(opts), mesh=os.path.abspath(args.mesh), output=os.path.abspath(args.output))
     figures.update(facets=int(len(facets)), origin=list(origin), unit=unit, seconds=time.perf_counter() - t0)
+    figures.update(mesh_unit=mesh_unit or "mm")  # the program is in mm (G21) whatever the mesh's unit
     with staged_outputs():
         atomic_write(args.output, lambda fh: fh.write(job.program.text.encode("ascii")))
         if args.preview:

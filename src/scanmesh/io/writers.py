@@ -46,12 +46,35 @@ def output_format(path, fmt=None, ascii=False):
     return fmt
 
 
+def number_text(value):
+    """The shortest text that reads back as the same float64 (a whole number without '.0')."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def origin_text(origin):
+    return ",".join(number_text(o) for o in origin)
+
+
 def header_line(fmt, unit, origin=None, note=""):
     """The line our readers read back: 'scanmesh FMT, units U. origin X,Y,Z; note'."""
     text = f"scanmesh {fmt.upper()}, units {unit}."
     if origin is not None:
-        text += " origin " + ",".join("%.17g" % o for o in origin) + ";"
+        text += " origin " + origin_text(origin) + ";"
     return (text + " " + note).strip()
+
+
+def stl_origin_fits(origin, units=None):
+    """Refuse an origin whose text does not fit the STL's 80-byte header whole (cut, it would read
+    back as another number)."""
+    from .stl import unit_label
+
+    head = f"scanmesh STL, units {unit_label(units)}. origin {origin_text(origin)};"
+    if len(head) > 80:
+        raise ParameterError(
+            f"the origin {origin_text(origin)} does not fit an STL's 80-byte header ({len(head)} characters "
+            "with its unit): give --origin with fewer digits, or write another format"
+        )
 
 
 def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", ascii=False, up=True):
@@ -69,7 +92,8 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
         from .stl import write_stl
 
         # the origin goes first: the header holds 80 characters and check reads it back
-        stl_note = "origin %s; %s" % (",".join("%.17g" % o for o in origin), note)
+        stl_origin_fits(origin, units)
+        stl_note = "origin %s; %s" % (origin_text(origin), note)
         return write_stl(path, vertices, triangles, ascii=ascii, note=stl_note, units=units, up=False)
     if fmt == "obj":  # relative to the origin, as the STL: a float32 reader keeps every digit
         from .obj import write_obj
@@ -91,7 +115,7 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
         from .landxml import write_landxml
 
         absolute = vertices + np.asarray(origin, np.float64)
-        frame = "float32 frame " + ",".join("%.17g" % o for o in origin) + "; "
+        frame = "float32 frame " + origin_text(origin) + "; "
         return write_landxml(path, absolute, triangles, unit, frame + note)
     raise ParameterError(f"unknown format {fmt!r}")
 

@@ -23,11 +23,12 @@ from ..core.tolerances import (
 from ..io.axes import to_up
 
 
-def apply(cloud, o, nonfinite=None):
+def apply(cloud, o, nonfinite=None, gone=None):
     """The conditioning the options ``o`` ask for, in order: the tool axis to +Z, non-finite rows out
     (unless the caller already dropped them: ``nonfinite``, how many), repeated points, statistical
     outliers, the points hidden from the tool axis and the lower of each same-XY pair (with a
-    precision known). Returns (cloud, points removed per step)."""
+    precision known). Returns (cloud, points removed per step); ``gone``, a list, receives the rows
+    the last three took out (in the +Z frame: what ``check --exclude`` leaves out)."""
     removed = {}
     cloud = to_up(cloud, o.up)
     if nonfinite is None:
@@ -36,12 +37,17 @@ def apply(cloud, o, nonfinite=None):
         removed["nonfinite"] = nonfinite
     if o.dedupe:
         cloud, removed["duplicates"] = collapse_duplicates(cloud)
-    if o.outlier_filter:
-        cloud, removed["outliers"] = remove_outliers(cloud)
+    steps = [("outliers", keep_inliers)] if o.outlier_filter else []
     if o.top_surface:
-        cloud, removed["hidden"] = top_surface(cloud)
+        steps.append(("hidden", keep_top_surface))
         if o.precision is not None:
-            cloud, removed["same_xy"] = drop_same_xy(cloud, o.precision)
+            steps.append(("same_xy", lambda c: keep_higher_xy(c, o.precision)))
+    for name, keep_of in steps:
+        keep = keep_of(cloud)
+        removed[name] = int((~keep).sum())
+        if gone is not None and removed[name]:
+            gone.append(cloud[~keep])
+        cloud = cloud[keep] if removed[name] else cloud
     return cloud, removed
 
 
@@ -64,14 +70,18 @@ def collapse_duplicates(points):
 def remove_outliers(points, k=OUTLIER_NEIGHBOURS, multiplier=OUTLIER_MULTIPLIER):
     """Drop points whose mean distance to their k nearest neighbours exceeds
     the mean of that over the cloud by ``multiplier`` standard deviations."""
+    keep = keep_inliers(points, k, multiplier)
+    return points[keep], int((~keep).sum())
+
+
+def keep_inliers(points, k=OUTLIER_NEIGHBOURS, multiplier=OUTLIER_MULTIPLIER):
     from scipy.spatial import cKDTree
 
     if len(points) <= k:
-        return points, 0
+        return np.ones(len(points), bool)
     d, _ = cKDTree(points).query(points, k=k + 1, workers=-1)
     mean = d[:, 1:].mean(axis=1)
-    keep = mean <= mean.mean() + multiplier * mean.std()
-    return points[keep], int((~keep).sum())
+    return mean <= mean.mean() + multiplier * mean.std()
 
 
 def top_surface(points):
@@ -81,14 +91,18 @@ def top_surface(points):
     point is hidden when it lies more than TOP_TOLERANCE_CELLS cell widths
     below the highest point of its cell.
     """
+    keep = keep_top_surface(points)
+    return points[keep], int((~keep).sum())
+
+
+def keep_top_surface(points):
     xy = points[:, :2]
     lo = xy.min(axis=0)
     ext = xy.max(axis=0) - lo
     # points on one line in XY (or at one XY) have no area: space them along the line instead
     spacing = max(np.sqrt(ext[0] * ext[1] / len(points)), max(ext[0], ext[1]) / len(points))
     if not spacing > 0:  # one XY position: the top point is the top surface
-        keep = points[:, 2] == points[:, 2].max()
-        return points[keep], int((~keep).sum())
+        return points[:, 2] == points[:, 2].max()
     cell = TOP_CELL_SPACINGS * spacing
     nx = int(np.ceil(ext[0] / cell)) + 1
     ij = np.floor((xy - lo) / cell).astype(np.int64)
@@ -100,7 +114,7 @@ def top_surface(points):
     cell_top = np.repeat(top, np.diff(np.r_[starts, len(k)]))
     keep = np.empty(len(points), bool)
     keep[order] = points[order, 2] >= cell_top - TOP_TOLERANCE_CELLS * cell
-    return points[keep], int((~keep).sum())
+    return keep
 
 
 def drop_same_xy(points, precision):
@@ -115,12 +129,17 @@ def drop_same_xy(points, precision):
     after ``top_surface`` when a precision is known, in triangulate and
     check alike, so both read the same cloud.
     """
+    keep = keep_higher_xy(points, precision)
+    return points[keep], int((~keep).sum())
+
+
+def keep_higher_xy(points, precision):
     from scipy.spatial import cKDTree
 
     from ..core.tolerances import AREA_FLOOR_REL, PIN_SNAP_FLOORS, SAME_XY_SPACINGS
 
     if len(points) < 2:
-        return points, 0
+        return np.ones(len(points), bool)
     ext = points[:, :2].max(axis=0) - points[:, :2].min(axis=0)
     r = SAME_XY_SPACINGS * np.sqrt(max(ext[0] * ext[1], 0.0) / len(points))
     r_pin = PIN_SNAP_FLOORS * np.sqrt(AREA_FLOOR_REL * max(ext[0] * ext[1], 0.0))  # the mesher's resolution
@@ -135,7 +154,7 @@ def drop_same_xy(points, precision):
     lower = np.where(points[i, 2] < points[j, 2], i, j)[far]
     keep = np.ones(len(points), bool)
     keep[lower] = False
-    return points[keep], int((~keep).sum())
+    return keep
 
 
 def _same_xy_groups(points):

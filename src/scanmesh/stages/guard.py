@@ -24,11 +24,11 @@ from .optimise.stars import seam_vertices
 from .surface import D_BOTH, D_INSIDE, D_OUTSIDE, snap_into
 
 if cython.compiled:
-    from cython.cimports.libc.math import INFINITY, fabs, hypot
+    from cython.cimports.libc.math import INFINITY, fabs, hypot, sqrt
     from cython.cimports.scanmesh.core.predicates import orient
     from cython.cimports.scanmesh.core.views import MeshArrays
 else:
-    from math import fabs, hypot
+    from math import fabs, hypot, sqrt
     from math import inf as INFINITY
 
     from ..core.predicates import orient
@@ -229,6 +229,8 @@ def _closed_range(
     q: cython.Py_ssize_t
     for i in range(M.ts[t], M.ts[t] + M.tc[t]):
         zlo, zhi = min(zlo, M.pz[i]), max(zhi, M.pz[i])
+    box = cython.declare(cython.double[4])  # the box of the triangle its sides moved out by reach make
+    _facet_box(M, a, b, c, reach, box)
     for k in range(3):
         w = M.tv[t, k]
         for q in range(ptr[w], ptr[w + 1]):
@@ -236,9 +238,51 @@ def _closed_range(
             if u == t:
                 continue
             for i in range(M.ts[u], M.ts[u] + M.tc[u]):
-                if _near_facet(M, a, b, c, M.px[i], M.py[i], reach):
+                x, y = M.px[i], M.py[i]
+                if x < box[0] or x > box[1] or y < box[2] or y > box[3]:
+                    continue
+                if _near_facet(M, a, b, c, x, y, reach):
                     zlo, zhi = min(zlo, M.pz[i]), max(zhi, M.pz[i])
     return zlo, zhi
+
+
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _facet_box(
+    M: MeshArrays,
+    a: cython.Py_ssize_t,
+    b: cython.Py_ssize_t,
+    c: cython.Py_ssize_t,
+    reach: cython.double,
+    box: cython.p_double,
+) -> cython.void:
+    """box = x0, x1, y0, y1 of the triangle (a, b, c) with its sides moved out by ``reach``: they
+    meet reach / sin(angle / 2) beyond each corner (no point outside it is near the triangle)."""
+    ax, ay, bx, by, cx, cy = M.vx[a], M.vy[a], M.vx[b], M.vy[b], M.vx[c], M.vy[c]
+    ab: cython.double = hypot(bx - ax, by - ay)
+    bc: cython.double = hypot(cx - bx, cy - by)
+    ca: cython.double = hypot(ax - cx, ay - cy)
+    grow: cython.double = reach * max(
+        _corner(bx - ax, by - ay, cx - ax, cy - ay, ab * ca),
+        max(_corner(ax - bx, ay - by, cx - bx, cy - by, ab * bc), _corner(ax - cx, ay - cy, bx - cx, by - cy, bc * ca)),
+    )
+    box[0], box[1] = min(ax, min(bx, cx)) - grow, max(ax, max(bx, cx)) + grow
+    box[2], box[3] = min(ay, min(by, cy)) - grow, max(ay, max(by, cy)) + grow
+
+
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _corner(
+    ux: cython.double, uy: cython.double, wx: cython.double, wy: cython.double, lengths: cython.double
+) -> cython.double:
+    """1 / sin(angle / 2) of the corner between u and w (infinite for a corner of no angle)."""
+    cos_a: cython.double = (ux * wx + uy * wy) / lengths if lengths > 0.0 else 1.0
+    half: cython.double = 0.5 * (1.0 - cos_a)
+    return 1.0 / sqrt(half) if half > 0.0 else INFINITY
 
 
 @cython.cfunc

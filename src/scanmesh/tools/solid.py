@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.tolerances import PINCH_NUDGE_REL, PINCH_NUDGE_ULPS
+from ..core.tolerances import BASE_DEPTH_SIZES, PINCH_NUDGE_REL, PINCH_NUDGE_ULPS
 from ..errors import ScanmeshError
 
 _F32_MAX = float(np.finfo(np.float32).max)  # every output format stores its coordinates as float32
@@ -212,7 +212,7 @@ def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
             raise ScanmeshError(f"--base-z {base_z:g} must be below the mesh's lowest vertex ({low + z0:g})")
         if not np.isfinite(base):
             raise ScanmeshError(f"--base-z {base_z:.9g} is past what 32-bit coordinates hold (+-{_F32_MAX:.9g})")
-        return float(base)
+        return _not_too_deep(vertices, float(base), f"--base-z {base_z:g}")
     if thickness is None:
         z = vertices[:, 2]
         thickness = max(0.1 * float(z.max() - z.min()), float(spacing or 0.0))
@@ -225,7 +225,21 @@ def base_height(vertices, spacing, base_z=None, thickness=None, z0=0.0):
             f"--base-thickness {thickness:.9g} takes the base past what 32-bit coordinates hold (+-{_F32_MAX:.9g})"
         )
     # float32 rounding may take a very thin base up to the lowest vertex: then one float32 step below it
-    return float(min(base, np.nextafter(low, np.float32(-np.inf))))
+    base = float(min(base, np.nextafter(low, np.float32(-np.inf))))
+    return _not_too_deep(vertices, base, f"--base-thickness {thickness:g}")
+
+
+def _not_too_deep(vertices, base, what):
+    """Refuse a base so far below the mesh that its walls are slivers (a wall's width over its height
+    below what a referee tells from a line): more than BASE_DEPTH_SIZES times the mesh's size."""
+    size = max(float(np.ptp(vertices[:, 0])), float(np.ptp(vertices[:, 1])), float(np.ptp(vertices[:, 2])))
+    depth = float(vertices[:, 2].min()) - base
+    if size > 0 and depth > BASE_DEPTH_SIZES * size:
+        raise ScanmeshError(
+            f"{what} puts the base {depth:.3g} below the mesh, more than {BASE_DEPTH_SIZES:g} times its size "
+            f"({size:.3g}): the walls would be slivers; give a base nearer the mesh"
+        )
+    return base
 
 
 def figures(body, origin):

@@ -65,8 +65,7 @@ def build_surface(cloud, fr, n_whole, spacing, raster=None):
     when the cloud is a raster's pixel centres (a lattice: else it is meshed as a cloud)."""
     sp = bbox_spacing(fr.extent, n_whole)
     if raster is not None:
-        c = np.asarray(cloud) - fr.centre
-        grid = raster_grid(c[:, 0], c[:, 1], c[:, 2], float(raster[0]), float(raster[1]))
+        grid = raster_grid(np.asarray(cloud, np.float64), fr.centre, float(raster[0]), float(raster[1]))
         if grid is not None:
             return Surface(sp, grid=grid)
     lo, hi = bucket_box(np.asarray(cloud), fr.centre)

@@ -4,12 +4,16 @@ import cython
 import numpy as np
 from cython.parallel import prange
 
+from ...core.tolerances import RASTER_LATTICE_REL
+
 if cython.compiled:
-    from cython.cimports.libc.math import INFINITY, floor
+    from cython.cimports.libc.math import INFINITY, fabs, floor, rint
     from cython.cimports.scanmesh.core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
 else:
-    from math import floor
+    from math import fabs, floor
     from math import inf as INFINITY
+
+    from numpy import rint
 
     from ...core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
 
@@ -21,26 +25,55 @@ class RasterGrid:
         self.z, self.x0, self.y0, self.sx, self.sy = z, float(x0), float(y0), float(sx), float(sy)
 
 
-def raster_grid(px, py, pz, sx, sy):
-    """The RasterGrid of points that are a raster's pixel centres (centred), or None when they are
-    not on one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud)."""
-    if not (sx > 0 and sy > 0) or len(px) < 4:
+def raster_grid(cloud, centre, sx, sy):
+    """The RasterGrid (centred on ``centre``) of a cloud that is a raster's pixel centres, or None
+    when it is not one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud). One
+    pass over the points, no temporaries of the cloud's size (7.5 M pixels: 30 ms, not 0.7 s)."""
+    if not (sx > 0 and sy > 0) or len(cloud) < 4:
         return None
-    x0, y0 = float(px.min()), float(py.min())
-    col = np.rint((px - x0) / sx)
-    row = np.rint((py - y0) / sy)
-    tol = 1e-6
-    if np.abs(px - (x0 + col * sx)).max() > tol * sx or np.abs(py - (y0 + row * sy)).max() > tol * sy:
-        return None
-    nx, ny = int(col.max()) + 1, int(row.max()) + 1
-    if nx * ny > 4 * len(px) + 16:
+    xmin, ymin = float(cloud[:, 0].min()), float(cloud[:, 1].min())
+    nx = int(np.rint((float(cloud[:, 0].max()) - xmin) / sx)) + 1
+    ny = int(np.rint((float(cloud[:, 1].max()) - ymin) / sy)) + 1
+    if nx * ny > 4 * len(cloud) + 16:
         return None  # mostly empty: a sparse lattice is better served as a cloud
     z = np.full((ny, nx), np.nan)
-    flat = row.astype(np.int64) * nx + col.astype(np.int64)
-    if len(np.unique(flat)) != len(flat):
-        return None  # two points on one pixel: not one raster
-    z.ravel()[flat] = pz
-    return RasterGrid(z, x0, y0, sx, sy)
+    if not _fill(cloud, xmin, ymin, sx, sy, float(centre[2]), RASTER_LATTICE_REL, z):
+        return None  # off the lattice, or two points on one pixel: not one raster
+    return RasterGrid(z, xmin - float(centre[0]), ymin - float(centre[1]), sx, sy)
+
+
+@cython.boundscheck(False)
+@cython.wraparound(False)
+@cython.ccall
+def _fill(
+    cloud: cython.double[:, :],
+    xmin: cython.double,
+    ymin: cython.double,
+    sx: cython.double,
+    sy: cython.double,
+    cz: cython.double,
+    tol: cython.double,
+    z: cython.double[:, ::1],
+) -> cython.bint:
+    """z[row, col] = each point's height less ``cz``; False at a point off the lattice (``tol`` of a
+    pixel) or on a pixel already filled."""
+    k: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    col: cython.double
+    row: cython.double
+    for k in range(cloud.shape[0]):
+        col = rint((cloud[k, 0] - xmin) / sx)
+        row = rint((cloud[k, 1] - ymin) / sy)
+        if fabs(cloud[k, 0] - (xmin + col * sx)) > tol * sx:
+            return False
+        if fabs(cloud[k, 1] - (ymin + row * sy)) > tol * sy:
+            return False
+        i, j = cython.cast(cython.Py_ssize_t, col), cython.cast(cython.Py_ssize_t, row)
+        if i < 0 or j < 0 or i >= z.shape[1] or j >= z.shape[0] or z[j, i] == z[j, i]:
+            return False
+        z[j, i] = cloud[k, 2] - cz
+    return True
 
 
 def raster_bounds(g, qx, qy, out):
