@@ -170,7 +170,8 @@ def test_our_reader_reads_each_format_back_as_the_stl(result, written, ext):
 def test_check_measures_each_format_against_the_cloud(result, written, cloud, ext, tmp_path, capsys):
     np.save(tmp_path / "c.npy", cloud)
     cj = tmp_path / "c.json"
-    code = main(["check", str(written / f"m.{ext}"), str(tmp_path / "c.npy"), "--precision", "0.05", "--json", str(cj)])
+    argv = ["check", str(written / f"m.{ext}"), str(tmp_path / "c.npy"), "--precision", "0.05", "--json", str(cj)]
+    code = main([*argv, "--units", "m"])  # written in metres; an .npy states no unit (mm)
     c = json.loads(cj.read_text())
     assert code == 0, capsys.readouterr().out
     assert c["triangles"] == len(result.triangles) and c["max_error"] <= 0.05

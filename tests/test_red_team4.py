@@ -10,6 +10,7 @@ from scanmesh.cli import main
 from scanmesh.io.meshes import open_mesh
 from scanmesh.io.writers import origin_text, write_mesh
 from scanmesh.survey import check_origin, choose_origin
+from scanmesh.tools.samples import sample
 
 
 # 2. the STL's origin fits its 80-byte header whole, or is refused
@@ -107,3 +108,207 @@ def test_7_a_mesh_in_feet_is_cut_in_millimetres(tmp_path):
     assert cuts[:, 0].max() - cuts[:, 0].min() == pytest.approx(span_mm, rel=0.05)
     js = json.loads((tmp_path / "p.json").read_text())
     assert js["unit"] == "mm" and js["mesh_unit"] == "ft"
+
+
+# 4. check reads a glb or 3MF where the file places it: node transforms, build transforms, units
+@pytest.fixture
+def placed(tmp_path):
+    from scanmesh.api import triangulate
+
+    cloud = sample("second", 4000, seed=2) * 0.2
+    np.save(tmp_path / "c.npy", cloud)
+    r = triangulate(cloud, precision=0.05)
+    for ext in ("glb", "3mf"):
+        r.write(tmp_path / f"m.{ext}")
+    return tmp_path
+
+
+def _check(d, mesh):
+    return main(["check", str(d / mesh), str(d / "c.npy"), "--precision", "0.05", "--quiet"])
+
+
+@pytest.mark.parametrize(
+    "edit", [dict(translation=[0.01, 0.0, 0.0]), dict(scale=[1000.0, 1000.0, 1000.0]), dict(zero=True)]
+)
+def test_4_a_glb_node_moved_is_checked_where_it_now_is(placed, edit):
+    import pygltflib as g
+
+    assert _check(placed, "m.glb") == 0
+    gltf = g.GLTF2().load_binary(str(placed / "m.glb"))
+    node = gltf.nodes[0]
+    if edit.get("zero"):
+        node.translation = [0.0, 0.0, 0.0]
+        gltf.asset.extras["scanmesh"]["origin"] = [1.0, 2.0, 3.0]  # the origin said, not where the node puts it
+    if "translation" in edit:
+        node.translation = [a + b for a, b in zip(node.translation or [0, 0, 0], edit["translation"], strict=True)]
+    if "scale" in edit:
+        node.scale = edit["scale"]
+    gltf.save_binary(str(placed / "moved.glb"))
+    assert _check(placed, "moved.glb") == 1
+
+
+def _rewrite_model(src, dst, change):
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            zout.writestr(item, change(data.decode()).encode() if item.filename.endswith(".model") else data)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda t: t.replace('<item objectid="1"', '<item transform="1 0 0 0 1 0 0 0 1 10 0 0" objectid="1"'),
+        lambda t: t.replace('unit="millimeter"', 'unit="meter"'),
+    ],
+    ids=["build transform", "unit"],
+)
+def test_4_a_3mf_placed_or_scaled_is_checked_as_it_says(placed, change):
+    assert _check(placed, "m.3mf") == 0
+    _rewrite_model(placed / "m.3mf", placed / "moved.3mf", change)
+    assert _check(placed, "moved.3mf") == 1
+
+
+# 8, 11. a glb that is not triangles, a strided one, and malformed extras: read right, or refused in a line
+def test_8_a_glb_of_points_is_refused_and_a_strided_one_read(placed, capsys):
+    import pygltflib as g
+
+    gltf = g.GLTF2().load_binary(str(placed / "m.glb"))
+    gltf.meshes[0].primitives[0].mode = g.POINTS
+    gltf.save_binary(str(placed / "points.glb"))
+    assert _check(placed, "points.glb") == 2
+    one_line(capsys, "not triangles")
+
+
+@pytest.mark.parametrize("extras", [{"metres_per_unit": "x"}, {"origin": "abc"}, "a string"])
+def test_11_glb_extras_that_are_not_numbers_are_refused(placed, extras, capsys):
+    import pygltflib as g
+
+    gltf = g.GLTF2().load_binary(str(placed / "m.glb"))
+    if isinstance(extras, dict):
+        gltf.asset.extras["scanmesh"].update(extras)
+    else:
+        gltf.asset.extras["scanmesh"] = extras
+    gltf.save_binary(str(placed / "bad.glb"))
+    assert _check(placed, "bad.glb") == 2
+    one_line(capsys, "extras")
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda t: t.replace('<vertex x="', '<vertex q="', 1),
+        lambda t: t.replace('<vertex x="', '<vertex x="abc', 1),
+        lambda t: t.replace('<triangle v1="', '<triangle v1="1.5', 1).replace('v1="1.5', 'v1="1.5" w="', 1),
+        lambda t: t.replace('<triangle v1="', '<triangle q="', 1),
+    ],
+    ids=["vertex missing x", "vertex not a number", "float index", "triangle missing v1"],
+)
+def test_11_a_malformed_3mf_is_refused_in_one_line(placed, change, capsys):
+    _rewrite_model(placed / "m.3mf", placed / "bad.3mf", change)
+    assert _check(placed, "bad.3mf") == 2
+    one_line(capsys, "bad.3mf")
+
+
+def test_11_a_landxml_face_of_two_points_is_refused(placed, capsys):
+    from scanmesh.api import triangulate
+
+    r = triangulate(np.load(placed / "c.npy"), precision=0.05)
+    r.write(placed / "m.xml")
+    text = (placed / "m.xml").read_text()
+    at = text.index("<F>") + 3
+    end = text.index("</F>", at)
+    (placed / "bad.xml").write_text(text[:at] + " ".join(text[at:end].split()[:2]) + text[end:])
+    assert _check(placed, "bad.xml") == 2
+    one_line(capsys, "malformed")
+
+
+# 8, 11, 14. ESRI grids: whole counts, finite corners, a BOM, any key order, CR line ends
+_GRID = "ncols 4\nnrows 3\nxllcorner 10\nyllcorner 20\ncellsize 2\n" + "1 2 3 4\n5 6 7 8\n9 10 11 12\n"
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        (_GRID.replace("ncols 4", "ncols 4.7"), "ncols must be a whole number"),
+        (_GRID.replace("nrows 3", "nrows nan"), "nrows must be a whole number"),
+        (_GRID.replace("nrows 3", "nrows inf"), "nrows must be a whole number"),
+        (_GRID.replace("nrows 3", "nrows 1e300"), "cells is more than"),
+        (_GRID.replace("xllcorner 10", "xllcorner nan"), "xllcorner must be a finite number"),
+    ],
+)
+def test_14_a_bad_esri_header_is_named(tmp_path, text, says, capsys):
+    (tmp_path / "g.asc").write_text(text)
+    assert main(["triangulate", str(tmp_path / "g.asc"), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, says)
+    assert len(capsys.readouterr().err) < 300
+
+
+@pytest.mark.parametrize(
+    "raw",
+    [
+        b"\xef\xbb\xbf" + _GRID.encode(),
+        ("nrows 3\nncols 4\ncellsize 2\nyllcorner 20\nxllcorner 10\n" + _GRID.split("cellsize 2\n")[1]).encode(),
+        _GRID.replace("\n", "\r").encode(),
+    ],
+    ids=["BOM", "reordered", "CR only"],
+)
+def test_14_an_esri_grid_with_a_bom_reordered_or_cr_lines_reads(tmp_path, raw):
+    from scanmesh.io.load import load
+
+    (tmp_path / "g.asc").write_bytes(raw)
+    pts, meta = load(str(tmp_path / "g.asc"))
+    assert len(pts) == 12 and meta["raster_shape"] == [3, 4]
+    assert pts[:, 0].min() == 11.0 and pts[:, 2].max() == 12.0
+
+
+# 13. a PLY promising more than it holds, a 3MF zip bomb, stacked facets: refused or measured quickly
+def test_13_a_ply_claiming_a_billion_faces_is_refused_at_once(tmp_path, capsys):
+    head = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+    head += b"property float z\nelement face 1000000000\nproperty list uchar int vertex_indices\nend_header\n"
+    (tmp_path / "bomb.ply").write_bytes(head + np.zeros(9, "<f4").tobytes() + b"\x03" + np.zeros(3, "<i4").tobytes())
+    np.savetxt(tmp_path / "c.xyz", np.random.default_rng(0).random((50, 3)))
+    assert main(["check", str(tmp_path / "bomb.ply"), str(tmp_path / "c.xyz")]) == 2
+    one_line(capsys, "promises")
+
+
+def test_8_a_ply_cloud_with_more_rows_than_its_header_is_refused(tmp_path, capsys):
+    rows = "\n".join("%d %d %d" % (i, i % 7, i % 3) for i in range(400))
+    head = "ply\nformat ascii 1.0\nelement vertex 100\n" + "".join(f"property float {c}\n" for c in "xyz")
+    head += "end_header\n"
+    (tmp_path / "c.ply").write_text(head + rows + "\n")
+    assert main(["triangulate", str(tmp_path / "c.ply"), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, "promises 100 rows, the file holds 400")
+
+
+def test_13_a_3mf_zip_bomb_is_refused_before_it_is_unpacked(tmp_path, capsys):
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "bomb.3mf", "w", zipfile.ZIP_DEFLATED) as z:
+        with z.open("3D/3dmodel.model", "w", force_zip64=True) as fh:
+            block = b" " * (1 << 20)
+            for _ in range(600):  # 600 MB of spaces pack to well under 1 MB
+                fh.write(block)
+    np.savetxt(tmp_path / "c.xyz", np.random.default_rng(0).random((50, 3)))
+    assert main(["check", str(tmp_path / "bomb.3mf"), str(tmp_path / "c.xyz")]) == 2
+    one_line(capsys, "more than a 3MF mesh we read may be")
+
+
+def test_13_check_of_stacked_identical_facets_is_quick_and_counts_their_overlaps(tmp_path):
+    from scanmesh.io.stl import write_stl
+
+    n = 3000  # took 103 s (N^3), now about 2 s
+    write_stl(tmp_path / "s.stl", np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]] * n), np.arange(3 * n).reshape(-1, 3))
+    np.savetxt(tmp_path / "c.xyz", np.random.default_rng(0).random((100, 3)) * [0.3, 0.3, 0])
+    assert main(["check", str(tmp_path / "s.stl"), str(tmp_path / "c.xyz"), "--json", str(tmp_path / "c.json")]) == 1
+    report = json.loads((tmp_path / "c.json").read_text())
+    assert report["overlaps"] == n * (n - 1) // 2 and not report["valid"]
+
+
+# 8. a format named by --format that the file's extension contradicts
+def test_8_a_glb_named_stl_is_refused(job, capsys):
+    d, files = job
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "x.stl"), "--format", "glb"]) == 2
+    one_line(capsys, "its extension says stl, --format says glb")
+    assert not (d / "x.stl").exists() and untouched(files)

@@ -6,8 +6,9 @@ import numpy as np
 
 from ..errors import ScanmeshError
 from ..io.outputs import check_outputs
+from ..io.stl import unit_label
 from ..stages import condition
-from .args import check_before_reading, condition_options, load_options, parse_origin, write_json
+from .args import UNIT_NAMES, check_before_reading, condition_options, load_options, parse_origin, write_json
 from .summary import print_check
 
 
@@ -37,6 +38,7 @@ def cmd_check(args):
         min_covered=args.min_covered,
         solid=args.solid,
         raster=raster,
+        cloud_unit=UNIT_NAMES[args.units] if args.units else unit_label(meta.get("units")),
     )
     report["cloud"] = os.path.abspath(args.cloud)
     if excluded is not None:

@@ -15,3 +15,4 @@ cdef enum:
     ERROR_CHUNKS = 8
     MAX_COCIRCLE = 8
     COCIRCLE_ROOM = 9
+    SURFACE_BLOCK = 32

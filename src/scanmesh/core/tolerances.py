@@ -64,6 +64,7 @@ ON_SIDE_ULPS = 2.0  # a point this many float32 steps (of the written coordinate
 GUARD_ROUNDS = 20  # the final guard's rounds of moving vertices over into their range (each pins what it needs)
 MAX_COCIRCLE = 8  # cocircular points beyond this many are not enumerated (both rules then hold)
 COCIRCLE_ROOM = MAX_COCIRCLE + 1
+SURFACE_BLOCK = 32  # the surface index is sorted by blocks of this many buckets square first (cache)
 
 # ---- heights (stages/lsq.py)
 LSQ_PRIOR_WEIGHT = 1e-6  # the hinge prior's weight, relative to the median data weight of a vertex
@@ -165,3 +166,5 @@ STEEP = 2.0  # dz / horizontal distance beyond which a move is made in two (63 d
 # referee's T-junction reach, so no copy lies "on" a side of the other fan), and at least
 PINCH_NUDGE_REL = 1e-4
 PINCH_NUDGE_ULPS = 8  # ... this many float32 steps (the copies must stay apart once written)
+THREEMF_MAX_MODEL_BYTES = 4 * 1024**3  # a 3MF model part unpacked (about 40 M triangles of XML)
+THREEMF_MAX_RATIO = 100.0  # unpacked / packed above which a part over 1/16 of that is a zip bomb (XML: 3-8)

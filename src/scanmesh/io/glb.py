@@ -64,29 +64,100 @@ def write_glb(path, vertices, triangles, origin, unit, note=""):
 
 def read_glb(path):
     """(facets (T, 3, 3) relative to the origin, in the file's units; origin; unit) of a .glb file:
-    its first mesh's triangles (positions scaled back from metres by the asset's extras)."""
+    its first mesh's triangles where its node places them (positions scaled back from metres by the
+    asset's extras)."""
     import pygltflib as g
 
     try:
         gltf = g.GLTF2().load_binary(path)
         prim = gltf.meshes[0].primitives[0]
         blob = gltf.binary_blob()
+        if prim.mode not in (None, g.TRIANGLES):
+            raise InputError(f"{path}: the glTF mesh's primitive is not triangles (mode {prim.mode})")
         pos = _accessor(gltf, blob, prim.attributes.POSITION).reshape(-1, 3).astype(np.float64)
         idx = _accessor(gltf, blob, prim.indices).reshape(-1, 3).astype(np.int64)
+        world = _mesh_matrix(gltf, 0)
+    except InputError:
+        raise
     except Exception as exc:  # pygltflib raises several types for damaged files
         raise InputError(f"{path}: unreadable glTF binary ({exc})") from None
-    info = (gltf.asset.extras or {}).get("scanmesh", {})
-    scale = float(info.get("metres_per_unit", 1.0))
-    origin = tuple(float(c) for c in info.get("origin", (0.0, 0.0, 0.0)))
+    scale, origin, unit = _extras(path, gltf)
     if idx.size and (idx.min() < 0 or idx.max() >= len(pos)):
         raise InputError(f"{path}: a triangle of the glTF mesh names a vertex it does not have")
-    return (pos / scale)[idx], origin, info.get("units")
+    ours = _node_matrix(rotation=Z_UP_TO_Y_UP, translation=_y_up(np.asarray(origin) * scale))
+    if world is None:
+        raise InputError(f"{path}: no node of the glTF scene shows its mesh")
+    if not np.array_equal(world, ours):  # moved, scaled or turned since it was written: where it now is
+        y_up = pos @ (world[:3, :3] @ _Z_TO_Y).T + world[:3, 3]
+        pos = (y_up @ _Z_TO_Y) - np.asarray(origin) * scale
+    return (pos / scale)[idx], origin, unit
+
+
+_Z_TO_Y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # our Z-up to glTF's Y-up
+
+
+def _y_up(v):
+    return [float(v[0]), float(v[2]), float(-v[1])]
+
+
+def _extras(path, gltf):
+    """(metres per unit, origin, unit) from the asset's extras, refused when they are not numbers."""
+    info = (gltf.asset.extras or {}).get("scanmesh", {}) if isinstance(gltf.asset.extras, dict) else None
+    try:
+        scale = float(info.get("metres_per_unit", 1.0))
+        origin = tuple(float(c) for c in info.get("origin", (0.0, 0.0, 0.0)))
+    except (AttributeError, TypeError, ValueError):
+        raise InputError(f"{path}: the glTF's scanmesh extras are malformed (its scale and origin: numbers)") from None
+    if not (np.isfinite(scale) and scale > 0) or len(origin) != 3 or not np.all(np.isfinite(origin)):
+        raise InputError(f"{path}: the glTF's scanmesh extras need a positive scale and a finite X,Y,Z origin")
+    unit = info.get("units")
+    return scale, origin, unit if isinstance(unit, str) else None
+
+
+def _node_matrix(matrix=None, translation=None, rotation=None, scale=None):
+    """A glTF node's local 4 x 4 transform: its matrix (column-major), or T * R * S."""
+    if matrix is not None:
+        return np.asarray(matrix, np.float64).reshape(4, 4).T
+    x, y, z, w = rotation if rotation is not None else (0.0, 0.0, 0.0, 1.0)
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    m = np.eye(4)
+    m[:3, :3] = r * np.asarray(scale if scale is not None else (1.0, 1.0, 1.0), np.float64)
+    m[:3, 3] = translation if translation is not None else (0.0, 0.0, 0.0)
+    return m
+
+
+def _mesh_matrix(gltf, mesh):
+    """The world transform of the first node of the scene that shows ``mesh`` (None: none does)."""
+    scene = gltf.scenes[gltf.scene or 0] if gltf.scenes else None
+    stack = [(n, np.eye(4)) for n in (scene.nodes if scene else range(len(gltf.nodes)))]
+    seen = set()
+    while stack:
+        k, parent = stack.pop(0)
+        if k in seen:  # a node graph with a cycle is no tree
+            raise ValueError("the node graph has a cycle")
+        seen.add(k)
+        n = gltf.nodes[k]
+        world = parent @ _node_matrix(n.matrix, n.translation, n.rotation, n.scale)
+        if n.mesh == mesh:
+            return world
+        stack += [(c, world) for c in n.children or []]
+    return None
 
 
 def _accessor(gltf, blob, k):
     acc = gltf.accessors[k]
     view = gltf.bufferViews[acc.bufferView]
-    dtype = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[acc.componentType]
+    dtype = np.dtype({5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[acc.componentType])
     width = {"SCALAR": 1, "VEC3": 3}[acc.type]
     start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-    return np.frombuffer(blob, dtype, acc.count * width, start)
+    stride = view.byteStride or dtype.itemsize * width
+    if acc.count and start + (acc.count - 1) * stride + dtype.itemsize * width > len(blob):
+        raise ValueError("an accessor reaches past the buffer")
+    rows = np.ndarray((acc.count, width), dtype, buffer=blob, offset=start, strides=(stride, dtype.itemsize))
+    return rows.ravel()

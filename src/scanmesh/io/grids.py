@@ -23,21 +23,32 @@ METRES_PER_DEGREE_LAT = 111_132.954  # the mean meridian degree (WGS84), enough 
 METRES_PER_DEGREE_LON_EQUATOR = 111_319.491
 
 
+_BOM = b"\xef\xbb\xbf"
+_ESRI_LINE = re.compile(rb"[ \t\r\n]*([A-Za-z_]+)[ \t]+([^\s]+)[ \t]*(\r\n|\r|\n)")
+
+
 def is_esri_grid(head):
-    """Whether a file's first bytes open an ESRI ASCII grid header."""
-    return re.match(rb"\s*ncols\s+\d+", head, re.IGNORECASE) is not None
+    """Whether a file's first bytes open an ESRI ASCII grid header (any of its keys first, after a
+    UTF-8 byte-order mark if there is one)."""
+    m = _ESRI_LINE.match(head.removeprefix(_BOM))
+    return m is not None and m.group(1).lower().decode() in ESRI_KEYS
 
 
 def read_esri_grid(path, pixel_size, meta):
     """An ESRI ASCII grid as one point per cell centre, in the grid's own coordinates."""
     with open(path, "rb") as fh:
         data = fh.read()
-    header, body = _esri_header(path, data)
+    header, body = _esri_header(path, data.removeprefix(_BOM))
+    for key in ("ncols", "nrows"):
+        if not (math.isfinite(header[key]) and header[key] >= 1 and header[key] == int(header[key])):
+            raise InputError(f"{path}: the grid's {key} must be a whole number >= 1, got {header[key]:.6g}")
+    if header["ncols"] * header["nrows"] > RASTER_MAX_PIXELS:
+        cells = header["ncols"] * header["nrows"]
+        raise InputError(f"{path}: {cells:.3g} cells is more than the {RASTER_MAX_PIXELS:,} a grid may have")
     nx, ny = int(header["ncols"]), int(header["nrows"])
-    if nx < 1 or ny < 1:
-        raise InputError(f"{path}: an ESRI grid needs ncols and nrows >= 1, got {nx} x {ny}")
-    if nx * ny > RASTER_MAX_PIXELS:
-        raise InputError(f"{path}: {nx * ny:,} cells is more than the {RASTER_MAX_PIXELS:,} a grid may have")
+    for key in ("xllcorner", "xllcenter", "yllcorner", "yllcenter"):
+        if key in header and not math.isfinite(header[key]):
+            raise InputError(f"{path}: the grid's {key} must be a finite number, got {header[key]:g}")
     cell = float(pixel_size) if pixel_size is not None else header["cellsize"]
     if not (math.isfinite(cell) and cell > 0):
         raise InputError(f"{path}: the grid's cellsize must be positive, got {cell:g}")
@@ -66,7 +77,7 @@ def _esri_header(path, data):
     header = {}
     pos = 0
     for _ in range(len(ESRI_KEYS)):
-        m = re.compile(rb"\s*([A-Za-z_]+)[ \t]+(\S+)[ \t]*\r?\n").match(data, pos)
+        m = _ESRI_LINE.match(data, pos)
         if m is None or m.group(1).lower().decode() not in ESRI_KEYS:
             break
         try:

@@ -75,7 +75,9 @@ def read_landxml(path):
             n, e, z = (float(c) for c in p.text.split()[:3])
             ids[p.get("id")] = len(points)
             points.append((e, n, z))
-        tri = [[ids[i] for i in f.text.split()[:3]] for f in definition.iter(f"{ns}F") if f.get("i") != "1"]
+        tri = [[ids[i] for i in f.text.split()] for f in definition.iter(f"{ns}F") if f.get("i") != "1"]
+        if any(len(t) != 3 for t in tri):
+            raise ValueError("a face is not three points")
     except (ValueError, KeyError, AttributeError, TypeError):
         raise InputError(f"{path}: a LandXML point or face is malformed or names a point it does not have") from None
     unit = None

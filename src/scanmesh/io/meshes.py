@@ -49,8 +49,11 @@ def _read_any_mesh(path):
         from .threemf import read_3mf
 
         facets, header, unit = read_3mf(path)
-        return facets, None, header if header_unit(header) else f"scanmesh 3MF, units {unit}. {header}"
-    if data.lstrip()[:1] == b"<" and b"LandXML" in data[:1000]:
+        if header_unit(header):  # the model's unit attribute is what every 3MF client reads: it wins
+            m = _UNIT_RE.match(header)
+            return facets, None, header[: m.start(1)] + unit + header[m.end(1) :]
+        return facets, None, f"scanmesh 3MF, units {unit}. {header}"
+    if _is_landxml(data):
         from .landxml import read_landxml
 
         facets, header, unit = read_landxml(path)
@@ -89,6 +92,9 @@ def _read_ascii_stl(path, raw):
 def _read_ply_mesh(path):
     import plyfile
 
+    from .ply import check_counts
+
+    check_counts(path)
     try:
         ply = plyfile.PlyData.read(path)
         vert = ply["vertex"]
@@ -103,6 +109,15 @@ def _read_ply_mesh(path):
     if tri.size and (tri.min() < 0 or tri.max() >= len(xyz)):
         raise InputError(f"{path}: a face of the PLY mesh names a vertex it does not have")
     return xyz[tri], None, (ply.comments or [""])[0]
+
+
+def _is_landxml(data):
+    """An XML file whose root is LandXML: UTF-8 (with or without a byte-order mark) or UTF-16."""
+    head = data[:2000]
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        head = head.decode("utf-16", "replace").encode("utf-8")
+    head = head.removeprefix(b"\xef\xbb\xbf").lstrip()
+    return head[:1] == b"<" and b"LandXML" in head
 
 
 def _first_comment(data):
@@ -152,6 +167,18 @@ def header_unit(header: str) -> str | None:
     """The unit a scanmesh file's header states ("mm", "ft", ...), or None."""
     m = _UNIT_RE.match((header or "").strip())
     return m.group(1) if m else None
+
+
+def unit_factor(mesh_unit, cloud_unit):
+    """What a mesh's coordinates are multiplied by to be in the cloud's unit (1 when either is not
+    known, or they are one unit)."""
+    from .writers import METRES
+
+    if mesh_unit is None or cloud_unit is None or mesh_unit == cloud_unit:
+        return 1.0
+    if mesh_unit not in METRES or cloud_unit not in METRES:
+        return 1.0
+    return METRES[mesh_unit] / METRES[cloud_unit]
 
 
 class MeshFile(NamedTuple):

@@ -11,6 +11,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
+from ..core.tolerances import THREEMF_MAX_MODEL_BYTES, THREEMF_MAX_RATIO
 from ..errors import InputError
 from .outputs import atomic_write
 from .writers import METRES, header_line
@@ -75,13 +76,50 @@ def exact_vertices(data, pos):
     return out.getvalue()
 
 
+def _placed(path, root, ns, mesh, v):
+    """The vertices where the build item of their object puts them (its 3 x 4 transform, 3MF's
+    row-vector convention), as they are when it has none."""
+    owner = next((o for o in root.iter(f"{ns}object") if o.find(f"{ns}mesh") is mesh), None)
+    item = None
+    if owner is not None:
+        item = next((i for i in root.iter(f"{ns}item") if i.get("objectid") == owner.get("id")), None)
+    text = item.get("transform") if item is not None else None
+    if not text:
+        return v
+    try:
+        m = np.array([float(c) for c in text.split()], np.float64).reshape(4, 3)
+    except ValueError:
+        raise InputError(f"{path}: the 3MF build item's transform is not 12 numbers") from None
+    if not np.all(np.isfinite(m)):
+        raise InputError(f"{path}: the 3MF build item's transform is not finite")
+    if np.array_equal(m, np.vstack([np.eye(3), np.zeros(3)])):
+        return v
+    return v @ m[:3] + m[3]
+
+
+def _not_a_bomb(path, info):
+    """Refuse a model part that unpacks past THREEMF_MAX_MODEL_BYTES, or past a sixteenth of that
+    at a ratio no XML of numbers reaches (a zip bomb), before it is unpacked."""
+    ratio = info.file_size / max(info.compress_size, 1)
+    if info.file_size > THREEMF_MAX_MODEL_BYTES or (
+        info.file_size > THREEMF_MAX_MODEL_BYTES / 16 and ratio > THREEMF_MAX_RATIO
+    ):
+        raise InputError(
+            f"{path}: its model part unpacks to {info.file_size:,} bytes ({ratio:.0f} times its packed size): "
+            "more than a 3MF mesh we read may be"
+        )
+
+
 def read_3mf(path):
     """(facets (T, 3, 3) relative to the origin, in the model's unit; header text; unit label) of the
     first mesh object of a 3MF file (read from its XML part, without lib3mf)."""
     try:
         with zipfile.ZipFile(path) as z:
-            name = next(n for n in z.namelist() if n.lower().endswith(".model"))
-            root = ElementTree.fromstring(z.read(name))
+            info = next(i for i in z.infolist() if i.filename.lower().endswith(".model"))
+            _not_a_bomb(path, info)
+            root = ElementTree.fromstring(z.read(info))
+    except InputError:
+        raise
     except Exception as exc:  # a damaged zip, no model part, malformed XML
         raise InputError(f"{path}: unreadable 3MF file ({exc})") from None
     ns = re.match(r"\{.*\}", root.tag)
@@ -89,13 +127,16 @@ def read_3mf(path):
     mesh = root.find(f".//{ns}mesh")
     if mesh is None:
         raise InputError(f"{path}: the 3MF file holds no mesh")
-    v = np.array([[float(e.get(c)) for c in "xyz"] for e in mesh.iter(f"{ns}vertex")], np.float64).reshape(-1, 3)
+    try:
+        v = np.array([[float(e.get(c)) for c in "xyz"] for e in mesh.iter(f"{ns}vertex")], np.float64).reshape(-1, 3)
+        t = [[int(e.get(c)) for c in ("v1", "v2", "v3")] for e in mesh.iter(f"{ns}triangle")]
+    except (TypeError, ValueError):  # an attribute missing, or not a number (a triangle's: a whole one)
+        raise InputError(f"{path}: a vertex or triangle of the 3MF mesh is missing a coordinate or index") from None
+    t = np.array(t, np.int64).reshape(-1, 3)
     v = v.astype(np.float32).astype(np.float64)  # 3MF's coordinates are float32 (lib3mf's), as they were written
-    t = np.array([[int(e.get(c)) for c in ("v1", "v2", "v3")] for e in mesh.iter(f"{ns}triangle")], np.int64).reshape(
-        -1, 3
-    )
     if t.size and (t.min() < 0 or t.max() >= len(v)):
         raise InputError(f"{path}: a triangle of the 3MF mesh names a vertex it does not have")
+    v = _placed(path, root, ns, mesh, v)
     header = ""
     for m in root.iter(f"{ns}metadata"):
         if m.get("name") == "Description":

@@ -18,7 +18,16 @@ FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".glb": "glb", ".3mf": "
 """Output formats by file extension."""
 
 # metres per unit, by the short unit label (stl.unit_label)
-METRES = {"mm": 1e-3, "m": 1.0, "ft": 0.3048, "US ft": 1200.0 / 3937.0, "kilometre": 1e3, "nautical mile": 1852.0}
+METRES = {  # metres per unit, by the short names of headers and summaries
+    "mm": 1e-3,
+    "cm": 1e-2,
+    "in": 0.0254,
+    "m": 1.0,
+    "ft": 0.3048,
+    "US ft": 1200.0 / 3937.0,
+    "kilometre": 1e3,
+    "nautical mile": 1852.0,
+}
 
 
 def format_of(path, fmt=None):
@@ -27,6 +36,10 @@ def format_of(path, fmt=None):
     if fmt is not None:
         if fmt not in FORMATS.values():
             raise ParameterError(f"--format must be one of {', '.join(sorted(set(FORMATS.values())))}, got {fmt!r}")
+        ext = os.path.splitext(os.fspath(path))[1].lower()
+        if ext in FORMATS and FORMATS[ext] != fmt:  # a client opens by extension: a glb named .stl opens as neither
+            says = f"its extension says {FORMATS[ext]}, --format says {fmt}"
+            raise ParameterError(f"{path}: {says}: name it *{_ext_of(fmt)}")
         return fmt
     ext = os.path.splitext(os.fspath(path))[1].lower()
     if not ext:
@@ -35,6 +48,10 @@ def format_of(path, fmt=None):
         known = ", ".join(FORMATS)
         raise ParameterError(f"cannot tell the format of {path} from its extension (use {known} or --format)")
     return FORMATS[ext]
+
+
+def _ext_of(fmt):
+    return next(e for e, f in FORMATS.items() if f == fmt)
 
 
 def output_format(path, fmt=None, ascii=False):

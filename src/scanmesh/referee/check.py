@@ -28,7 +28,7 @@ import numpy as np
 from ..core.tolerances import MIN_COVERED_FRACTION, NORMAL_DOT_MIN, OVERLAP_REL, TJUNCTION_REL
 from ..errors import InputError, ScanmeshError
 from ..io.load import read_cloud
-from ..io.meshes import open_mesh
+from ..io.meshes import open_mesh, unit_factor
 from .coverage import boundary_loops, bucket_points, error_summary, overreach
 from .locate import facet_index, locate
 from .surface import vertex_side
@@ -102,7 +102,7 @@ def check_mesh(
     fi = facet_index(vx, vy, tri)
     owner, err = locate(v, tri, cloud, centre, fi)
     covered, worst, max_abs, sum_sq, over = error_summary(owner, err, np.inf if precision is None else precision)
-    overlaps = int(count_overlaps(vx, vy, tri, fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, OVERLAP_REL))
+    overlaps = _overlaps(vx, vy, tri, fi)
     vstart, vitems = bucket_points(vx, vy, fi.x0, fi.y0, fi.w, fi.nx, fi.ny)
     tj = int(count_tjunctions(vx, vy, faults["edges"], vstart, vitems, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, TJUNCTION_REL))
     uses = faults["uses"]
@@ -177,6 +177,22 @@ def _finite_inputs(facets, cloud, normals):
     return facets, cloud, normals, finite
 
 
+def _overlaps(vx, vy, tri, fi):
+    """Pairs of facets that overlap in XY: k copies of one facet (its corners in any order) make
+    k (k - 1) / 2 without a test, and the copies are tested once (N stacked facets would otherwise
+    be N^2 pairs in each of the ~N buckets each one spans)."""
+    key = np.sort(tri, axis=1)
+    order = np.lexsort(key.T[::-1])
+    new = np.r_[True, (key[order][1:] != key[order][:-1]).any(axis=1)]
+    if new.all():
+        return int(count_overlaps(vx, vy, tri, fi.start, fi.items, fi.x0, fi.y0, fi.w, fi.nx, fi.ny, OVERLAP_REL))
+    copies = np.diff(np.r_[np.flatnonzero(new), len(tri)])
+    once = np.ascontiguousarray(tri[np.sort(order[new])])
+    fo = facet_index(vx, vy, once)
+    found = int(count_overlaps(vx, vy, once, fo.start, fo.items, fo.x0, fo.y0, fo.w, fo.nx, fo.ny, OVERLAP_REL))
+    return found + int((copies * (copies - 1) // 2).sum())
+
+
 def _faultless(faults, uses):
     """No non-manifold edge, degenerate or downward facet, or stored normal against its vertex order."""
     return (
@@ -218,6 +234,7 @@ def check_files(
     min_covered: float = MIN_COVERED_FRACTION,
     solid: bool = False,
     raster: tuple | None = None,
+    cloud_unit: str | None = None,
 ) -> dict:
     """Read a mesh and measure it against a cloud (a path, or an (N, 3) array already conditioned).
 
@@ -230,6 +247,10 @@ def check_files(
         raise ScanmeshError(f"precision must be > 0, got {precision}")
     m = open_mesh(mesh_path, origin)
     facets, normals, origin = m.facets, m.normals, m.origin
+    k = unit_factor(m.unit, cloud_unit)  # a mesh in another unit than the cloud's: in the cloud's
+    frame = m.frame
+    if k != 1.0:
+        facets, origin, frame = facets * k, tuple(o * k for o in origin), tuple(o * k for o in frame)
     body = None
     if solid:
         from .solid import solid_figures
@@ -254,7 +275,7 @@ def check_files(
         normals=normals,
         min_covered=min_covered,
         raster=raster,
-        origin=m.frame,
+        origin=frame,
         pinches=solid,
     )
     if body is not None:
@@ -264,4 +285,5 @@ def check_files(
     report["mesh"] = os.path.abspath(mesh_path)
     report["cloud"] = cloud_name
     report["origin"] = list(origin)
+    report.update(mesh_unit=m.unit, unit_factor=k)
     return report

@@ -190,12 +190,13 @@ def star_excess(verts, tri, pts, outside, reach):
     if not len(vs):
         return excess
     owner, _ = locate(verts, tri, pts, centre=np.zeros(3))
+    ptr, around = _incidence(tri, len(verts))
     lo, hi = _closed_ranges(verts, tri, pts, owner, vs, reach)
     from scipy.spatial import cKDTree
 
     tree = cKDTree(verts[:, :2])
     for v in vs:
-        star = np.flatnonzero((tri == v).any(axis=1))
+        star = around[ptr[v] : ptr[v + 1]]
         a, b = lo[star].min(), hi[star].max()
         if not a <= b:  # its facets hold no point: the facets around them
             ring = _around(verts, tri, star, tree)
@@ -203,6 +204,13 @@ def star_excess(verts, tri, pts, outside, reach):
         if a <= b:
             excess[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
     return excess
+
+
+def _incidence(tri, nv):
+    """The facets at each vertex as CSR (ptr, facets)."""
+    ptr = np.zeros(nv + 1, np.int64)
+    np.cumsum(np.bincount(tri.ravel(), minlength=nv), out=ptr[1:])
+    return ptr, np.argsort(tri.ravel(), kind="stable") // 3
 
 
 def _around(verts, tri, star, tree):
@@ -219,28 +227,43 @@ def _around(verts, tri, star, tree):
 
 def _closed_ranges(verts, tri, pts, owner, vs, reach):
     """The z range of the points in each facet near the vertices ``vs`` (their facets and the facets
-    around those), a point on a side or at a corner in each facet it touches: the points owned by
-    the facets sharing a corner with it are tested against it."""
-    nv = len(verts)
-    ptr = np.zeros(nv + 1, np.int64)
-    np.cumsum(np.bincount(tri.ravel(), minlength=nv), out=ptr[1:])
-    around = np.argsort(tri.ravel(), kind="stable") // 3  # the facets at each vertex, by ptr
+    around those), a point on a side or at a corner in each facet it touches: the covered points
+    within the facet's circle (grown by its reach) are tested against it, so a facet costs the points
+    near it, not the facets at its corners (3,000 stacked facets: N^2 of those)."""
+    from scipy.spatial import cKDTree
+
     star = np.isin(tri, vs).any(axis=1)
     ring = np.flatnonzero(np.isin(tri, np.unique(tri[star])).any(axis=1))
-    held_by = owner >= 0
-    mine = np.flatnonzero(held_by)
-    mine = mine[np.argsort(owner[mine], kind="stable")]
-    fptr = np.searchsorted(owner[mine], np.arange(len(tri) + 1))
     lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
-    for f in ring:
-        nbr = np.unique(np.concatenate([around[ptr[v] : ptr[v + 1]] for v in tri[f]]))
-        cand = np.concatenate([mine[fptr[g] : fptr[g + 1]] for g in nbr])
-        if not len(cand):
+    near = np.zeros(len(tri) + 1, bool)  # the facets sharing a corner with the ring's: whose points may touch it
+    near[np.flatnonzero(np.isin(tri, np.unique(tri[ring])).any(axis=1))] = True
+    mine = np.flatnonzero(near[owner])  # owner -1 (not covered) reads near[-1], always False
+    if not len(mine) or not len(ring):
+        return lo, hi
+    corners = verts[tri[ring], :2]  # (R, 3, 2)
+    centre = corners.mean(axis=1)
+    slack = reach[tri[ring]].max(axis=1)
+    radius = np.sqrt(((corners - centre[:, None]) ** 2).sum(axis=2)).max(axis=1) + slack * _corner_reach(corners)
+    tree = cKDTree(pts[mine, :2])
+    for f, c, cand, sl in zip(ring, corners, tree.query_ball_point(centre, radius), slack, strict=True):
+        if not cand:
             continue
-        held = _near_facet(verts[tri[f], :2], pts[cand, :2], reach[tri[f]].max())
+        cand = mine[np.asarray(cand, np.int64)]
+        held = _near_facet(c, pts[cand, :2], sl)
         if held.any():
             lo[f], hi[f] = pts[cand[held], 2].min(), pts[cand[held], 2].max()
     return lo, hi
+
+
+def _corner_reach(corners):
+    """How far beyond its corners (in reaches) a triangle's sides moved out by a reach meet: the
+    largest 1 / sin(angle / 2) of its corners (infinite at a corner of no angle)."""
+    u = np.roll(corners, -1, axis=1) - corners
+    w = np.roll(corners, 1, axis=1) - corners
+    lengths = np.hypot(u[..., 0], u[..., 1]) * np.hypot(w[..., 0], w[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cos_a = np.where(lengths > 0, (u * w).sum(axis=2) / lengths, 1.0)
+        return (1.0 / np.sqrt(np.maximum(0.5 * (1.0 - cos_a), 0.0))).max(axis=1)
 
 
 def _near_facet(corners, q, reach):

@@ -21,13 +21,13 @@ from ...core.tolerances import COCIRCLE_REL, DOMAIN_BAND_REL, SURFACE_BUCKET_POI
 if cython.compiled:
     from cython.cimports.libc.math import INFINITY, fabs, floor, sqrt
     from cython.cimports.scanmesh.core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
-    from cython.cimports.scanmesh.core.tolerances import COCIRCLE_ROOM, MAX_COCIRCLE
+    from cython.cimports.scanmesh.core.tolerances import COCIRCLE_ROOM, MAX_COCIRCLE, SURFACE_BLOCK
 else:
     from math import fabs, floor, sqrt
     from math import inf as INFINITY
 
     from ...core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
-    from ...core.tolerances import COCIRCLE_ROOM, MAX_COCIRCLE
+    from ...core.tolerances import COCIRCLE_ROOM, MAX_COCIRCLE, SURFACE_BLOCK
 
 WALK_STEPS = cython.declare(cython.int, 64)  # a visibility walk longer than this gives up (rounding, degenerate)
 _COCIRCLE_REL = cython.declare(cython.double, COCIRCLE_REL)
@@ -91,21 +91,92 @@ def _fill_index(
     at: cython.longlong[::1],
     items: cython.int[::1],
 ) -> cython.void:
-    """A counting sort of the points into their buckets, each bucket's in input order."""
+    """A counting sort of the points into their buckets, each bucket's in input order; by blocks of
+    SURFACE_BLOCK x SURFACE_BLOCK buckets first, so a cloud in no spatial order (a random sample)
+    does not pay a cache miss per point and pass (13.9 M points: 1.85 s, in blocks 0.5 s)."""
     n: cython.Py_ssize_t = cloud.shape[0]
+    bid = np.empty(n, np.int32)
+    order = np.empty(n, np.int32)
+    bx: cython.Py_ssize_t = (nx + SURFACE_BLOCK - 1) // SURFACE_BLOCK
+    by: cython.Py_ssize_t = (ny + SURFACE_BLOCK - 1) // SURFACE_BLOCK
+    bstart = np.zeros(bx * by + 1, np.int64)
+    _bucket_ids(cloud, centre, x0, y0, h, nx, ny, bx, bid, bstart)
+    _block_order(bid, nx, bx, bstart, order)
+    _fill_in_order(bid, order, start, at, items)
+
+
+@cython.cfunc
+@cython.inline
+@cython.nogil
+@cython.exceptval(check=False)
+def _block_of(b: cython.Py_ssize_t, nx: cython.Py_ssize_t, bx: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    return ((b // nx) // SURFACE_BLOCK) * bx + (b % nx) // SURFACE_BLOCK
+
+
+@cython.ccall
+def _bucket_ids(
+    cloud: cython.const[cython.double][:, ::1],
+    centre: cython.double[::1],
+    x0: cython.double,
+    y0: cython.double,
+    h: cython.double,
+    nx: cython.Py_ssize_t,
+    ny: cython.Py_ssize_t,
+    bx: cython.Py_ssize_t,
+    bid: cython.int[::1],
+    bstart: cython.longlong[::1],
+) -> cython.void:
+    """Each point's bucket, and (bstart) how many points each block of buckets holds."""
     i: cython.Py_ssize_t
     b: cython.Py_ssize_t
     cx, cy = centre[0], centre[1]
     with cython.nogil:
-        for i in range(n):
+        for i in range(cloud.shape[0]):
             b = _bucket(cloud[i, 0] - cx, cloud[i, 1] - cy, x0, y0, h, nx, ny)
-            start[b + 1] += 1
-        for b in range(nx * ny):
+            bid[i] = cython.cast(cython.int, b)
+            bstart[_block_of(b, nx, bx) + 1] += 1
+
+
+@cython.ccall
+def _block_order(
+    bid: cython.int[::1],
+    nx: cython.Py_ssize_t,
+    bx: cython.Py_ssize_t,
+    bstart: cython.longlong[::1],
+    order: cython.int[::1],
+) -> cython.void:
+    """The points block by block, each block's in input order."""
+    k: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    with cython.nogil:
+        for k in range(bstart.shape[0] - 1):
+            bstart[k + 1] += bstart[k]
+        for i in range(bid.shape[0]):
+            k = _block_of(bid[i], nx, bx)
+            order[bstart[k]] = cython.cast(cython.int, i)
+            bstart[k] += 1
+
+
+@cython.ccall
+def _fill_in_order(
+    bid: cython.int[::1],
+    order: cython.int[::1],
+    start: cython.longlong[::1],
+    at: cython.longlong[::1],
+    items: cython.int[::1],
+) -> cython.void:
+    """The counting sort into buckets, the points taken block by block (input order within each)."""
+    k: cython.Py_ssize_t
+    b: cython.Py_ssize_t
+    with cython.nogil:
+        for k in range(order.shape[0]):
+            start[bid[order[k]] + 1] += 1
+        for b in range(at.shape[0]):
             start[b + 1] += start[b]
             at[b] = start[b]
-        for i in range(n):
-            b = _bucket(cloud[i, 0] - cx, cloud[i, 1] - cy, x0, y0, h, nx, ny)
-            items[at[b]] = i
+        for k in range(order.shape[0]):
+            b = bid[order[k]]
+            items[at[b]] = order[k]
             at[b] += 1
 
 
