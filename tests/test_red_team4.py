@@ -1,6 +1,7 @@
 """Issue 42, the red team's fourth round: each defect as it was found, and a variant of it."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -312,3 +313,76 @@ def test_8_a_glb_named_stl_is_refused(job, capsys):
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "x.stl"), "--format", "glb"]) == 2
     one_line(capsys, "its extension says stl, --format says glb")
     assert not (d / "x.stl").exists() and untouched(files)
+
+
+# 8. GeoTIFFs where they say they are: a tiepoint, degrees, not imagery, one image; SRTM names
+def _geotiff(path, z, scale, tie=None, geographic=False, pages=1):
+    tifffile = pytest.importorskip("tifffile")
+    tags = [(33550, "d", 3, (scale, scale, 0.0), False)]
+    if tie is not None:
+        tags.append((33922, "d", 6, (0.0, 0.0, 0.0, tie[0], tie[1], 0.0), False))
+    model = 2 if geographic else 1
+    tags.append((34735, "H", 8, (1, 1, 0, 1, 1024, 0, 1, model), False))
+    with tifffile.TiffWriter(path) as tw:
+        for _ in range(pages):
+            tw.write(z, extratags=tags)
+
+
+def _ramp(ny=40, nx=50):
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    return (0.3 * ii + 0.1 * jj + np.sin(ii / 5.0)).astype(np.float32)
+
+
+def test_8_a_geotiff_tiepoint_places_the_raster(tmp_path):
+    from scanmesh.io.load import load
+
+    _geotiff(tmp_path / "utm.tif", _ramp(), 2.0, tie=(500000.0, 4100000.0))
+    pts, meta = load(str(tmp_path / "utm.tif"))
+    assert pts[:, 0].min() == 500001.0 and pts[:, 1].max() == 4099999.0  # pixel centres under the tiepoint
+    assert main(["triangulate", str(tmp_path / "utm.tif"), "-o", str(tmp_path / "m.stl"), "--precision", "0.1"]) == 0
+    assert main(["check", str(tmp_path / "m.stl"), str(tmp_path / "utm.tif"), "--precision", "0.1", "--quiet"]) == 0
+
+
+def test_8_a_geotiff_in_degrees_is_meshed_in_metres(tmp_path):
+    from scanmesh.io.load import load
+
+    deg = 3.0 / 3600.0
+    _geotiff(tmp_path / "deg.tif", _ramp(), deg, tie=(138.0, 36.0), geographic=True)
+    pts, meta = load(str(tmp_path / "deg.tif"))
+    assert meta["units"] == "metre" and meta["pixel_size"][1] == pytest.approx(92.6, rel=1e-3)
+    assert meta["pixel_size"][0] == pytest.approx(92.6 * np.cos(np.radians(36.0 - 20 * deg)), rel=2e-3)
+
+
+def test_8_a_shared_geotiff_in_degrees_is_metres_not_a_block():
+    from scanmesh.io.load import load
+
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "pysheds-dem", "dem.tif")
+    if not os.path.exists(path):
+        pytest.skip("../shared/data is not here")
+    pts, meta = load(path)
+    extent = pts[:, :2].max(axis=0) - pts[:, :2].min(axis=0)
+    assert meta["units"] == "metre" and 25_000 < extent[0] < 32_000 and 30_000 < extent[1] < 36_000
+
+
+def test_8_three_bands_and_two_pages_are_refused(tmp_path, capsys):
+    rgb = np.zeros((20, 30, 3), np.uint8)
+    _geotiff(tmp_path / "rgb.tif", rgb, 1.0)
+    assert main(["triangulate", str(tmp_path / "rgb.tif"), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, "--dem-encoding terrain-rgb")
+    _geotiff(tmp_path / "two.tif", _ramp(), 1.0, pages=2)
+    assert main(["triangulate", str(tmp_path / "two.tif"), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, "holds 2 images")
+
+
+@pytest.mark.parametrize(
+    "name, says",
+    [
+        ("N91E000.hgt", "not on the globe"),
+        ("N99E999.hgt", "not on the globe"),
+        ("tile.hgt", "rename it, or give --pixel-size"),
+    ],
+)
+def test_8_an_srtm_tile_off_the_globe_or_unnamed_is_refused(tmp_path, name, says, capsys):
+    np.zeros((1201, 1201), ">i2").tofile(tmp_path / name)
+    assert main(["triangulate", str(tmp_path / name), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, says)

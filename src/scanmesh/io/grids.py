@@ -99,18 +99,26 @@ def srtm_side(path):
     return next((n for n in SRTM_SIDES if size == 2 * n * n), None)
 
 
-def read_hgt(path, meta):
-    """An SRTM tile as one point per sample, in metres east and north of its south-west corner."""
+def read_hgt(path, meta, pixel_size=None):
+    """An SRTM tile as one point per sample, in metres east and north of its south-west corner (its
+    latitude from the tile's name: without one, ``pixel_size`` must say the spacing)."""
     n = srtm_side(path)
     if n is None:
         sizes = ", ".join(f"{2 * s * s:,} bytes ({s} x {s})" for s in SRTM_SIDES)
         raise InputError(f"{path}: an SRTM .hgt tile is {sizes}; this one is {os.path.getsize(path):,} bytes")
     lat0, lon0 = _tile_corner(path)
+    if lat0 is None and pixel_size is None:
+        raise InputError(
+            f"{path}: an SRTM tile's spacing depends on its latitude, which its name gives (N35E138.hgt): "
+            "rename it, or give --pixel-size"
+        )
     z = np.fromfile(path, dtype=">i2").reshape(n, n).astype(np.float64)
     step = 1.0 / (n - 1)  # degrees between samples: the edges are shared with the next tiles
-    mid = math.radians(lat0 + 0.5) if lat0 is not None else 0.0
-    sx = step * METRES_PER_DEGREE_LON_EQUATOR * math.cos(mid)
-    sy = step * METRES_PER_DEGREE_LAT
+    if pixel_size is not None:
+        sx = sy = float(pixel_size)
+    else:
+        sx = step * METRES_PER_DEGREE_LON_EQUATOR * math.cos(math.radians(lat0 + 0.5))
+        sy = step * METRES_PER_DEGREE_LAT
     jj, ii = np.mgrid[0:n, 0:n]
     pts = np.column_stack([ii.ravel() * sx, (n - 1 - jj.ravel()) * sy, z.ravel()])
     keep = pts[:, 2] != SRTM_VOID
@@ -126,4 +134,6 @@ def _tile_corner(path):
         return None, None
     lat = int(m.group(2)) * (1 if m.group(1).upper() == "N" else -1)
     lon = int(m.group(4)) * (1 if m.group(3).upper() == "E" else -1)
+    if not (-90 <= lat <= 89 and -180 <= lon <= 179):  # a tile's south-west corner
+        raise InputError(f"{path}: no SRTM tile is named so: its corner {m.group(0)} is not on the globe")
     return lat, lon

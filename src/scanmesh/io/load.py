@@ -165,7 +165,7 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
     elif kind == "esri-grid":
         pts = read_esri_grid(path, pixel_size, meta)
     elif kind == "hgt":
-        pts = read_hgt(path, meta)
+        pts = read_hgt(path, meta, pixel_size)
     else:
         pts = {"npy": read_npy, "ply": read_ply, "text": read_text, "pcd": read_pcd, "e57": read_e57}[kind](path)
     if len(pts) == 0:
