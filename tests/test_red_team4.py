@@ -386,3 +386,72 @@ def test_8_an_srtm_tile_off_the_globe_or_unnamed_is_refused(tmp_path, name, says
     np.zeros((1201, 1201), ">i2").tofile(tmp_path / name)
     assert main(["triangulate", str(tmp_path / name), "-o", str(tmp_path / "m.stl")]) == 2
     one_line(capsys, says)
+
+
+# 14. messages that say what is wrong
+@pytest.mark.parametrize(
+    "name, raw, says",
+    [
+        ("l1.csv", b"x,y,z\n\xe9l\xe9v,2,3\n", "is not UTF-8 text (Latin-1 or Windows-1252?)"),
+        ("dc.csv", b"x;y;z\n1,5;2,5;3,5\n2,5;1,5;3,0\n3,5;4,5;1,0\n", "decimal commas"),
+        ("dc.xyz", b"1,5 2,5 3,5\n2,5 1,5 3,0\n3,5 4,5 1,0\n", "decimal commas"),
+    ],
+)
+def test_14_text_clouds_say_what_they_are(tmp_path, name, raw, says, capsys):
+    (tmp_path / name).write_bytes(raw)
+    assert main(["triangulate", str(tmp_path / name), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, says)
+
+
+def test_14_tiny_cells_at_utm_coordinates_are_named_as_such(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    xy = rng.random((20000, 2)) * 1e-6 * np.sqrt(20000) + [500000, 4100000]
+    np.save(tmp_path / "u.npy", np.c_[xy, rng.random(20000)])
+    assert main(["triangulate", str(tmp_path / "u.npy"), "-o", str(tmp_path / "m.stl"), "--precision", "0.1"]) == 2
+    one_line(capsys, "too little for their size")
+
+
+def test_14_too_little_memory_for_tiles_says_how_much(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "p.npy", np.random.default_rng(0).random((20000, 3)))
+    argv = [
+        "triangulate",
+        str(tmp_path / "p.npy"),
+        "-o",
+        str(tmp_path / "m.stl"),
+        "--tiles",
+        "2x2",
+        "--memory",
+        "300MB",
+    ]
+    assert main(argv) == 2
+    one_line(capsys, "give at least")
+
+
+def test_14_a_file_where_a_folder_should_be_is_named(job, capsys):
+    d, files = job
+    (d / "c.npy").write_bytes(b"")
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "c.npy" / "m.stl")]) == 2
+    one_line(capsys, "c.npy is a file, not a folder")
+
+
+@pytest.mark.parametrize("scale", [0.0, float("nan")])
+def test_14_las_scale_factors_zero_or_nan_are_named(tmp_path, scale, capsys):
+    laspy = pytest.importorskip("laspy")
+    las = laspy.create(point_format=0, file_version="1.2")
+    rng = np.random.default_rng(1)
+    las.x, las.y, las.z = rng.random(100) * 10, rng.random(100) * 10, rng.random(100)
+    las.write(tmp_path / "c.las")
+    raw = bytearray((tmp_path / "c.las").read_bytes())
+    raw[131:139] = np.float64(scale).tobytes()  # the x scale factor of a LAS 1.2 header
+    (tmp_path / "c.las").write_bytes(bytes(raw))
+    assert main(["triangulate", str(tmp_path / "c.las"), "-o", str(tmp_path / "m.stl")]) == 2
+    one_line(capsys, "scale factors")
+
+
+def test_14_a_3mf_summary_names_its_own_origin(tmp_path, capsys):
+    cloud = sample("second", 3000, seed=1) * 0.2 + [500000.0, 4100000.0, 100.0]
+    np.save(tmp_path / "c.npy", cloud)
+    assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "m.3mf"), "--precision", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "3MF origin" in out and "STL origin" not in out

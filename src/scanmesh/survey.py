@@ -146,6 +146,12 @@ def frame(cloud, precision, origin):
     # one line when the spread across it is rounding of the coordinates, whatever the strip's aspect
     size = max(float(length), float(np.abs(centre[:2]).max()))
     if not (extent[0] > 0 and extent[1] > 0) or width <= COLLINEAR_WIDTH_REL * size:
+        if extent[0] > 0 and extent[1] > 0 and width > COLLINEAR_WIDTH_REL * float(length):
+            raise InputError(
+                f"the points spread only {min(extent[0], extent[1]):.3g} across in XY, at coordinates of "
+                f"{float(np.abs(centre[:2]).max()):.3g}: too little for their size to tell them apart (shift "
+                "the cloud nearer 0, or scale it)"
+            )
         raise InputError("all points lie on one line (or one point) in XY: nothing to triangulate")
     return frame_of(pmin, pmax, precision, origin)
 

@@ -95,7 +95,8 @@ def summary(stats, path):
             f"about {stats.supported_precision:g} (noise RMS {stats.noise_rms:.3g} from local quadratic fits)",
         )
     if any(stats.origin):
-        t.add_row("STL origin", ", ".join(f"{v:g}" for v in stats.origin))
+        fmt = (getattr(stats, "output_format", None) or "stl").upper()
+        t.add_row(f"{fmt} origin", ", ".join(f"{v:g}" for v in stats.origin))
     stages = "  ".join(f"{k} {v:.2f}" for k, v in stats.stage_seconds.items())
     t.add_row("Processing time", f"{stats.seconds:.2f} s  ({stages})")
     Console().print(t)

@@ -143,6 +143,7 @@ SEAM_STRIP_CELLS = 2  # a seam's strip spans this many start rectangles each sid
 TILE_CHUNK_POINTS = 4_000_000  # the input streams this many points at a time
 TILE_BYTES_PER_POINT = 100  # AUTO sizes a tile at this many bytes a point,
 TILE_WORKER_BYTES = 400 * 2**20  # ... over this much of the worker's own
+TILE_MIN_POINTS = 10_000  # a tile that may hold fewer points than this: --memory is refused as too little
 PIECE_BLOCK = 4096  # piece files are written past the page cache in blocks of this many bytes,
 PIECE_STAGE = 8 * 2**20  # ... through one staging buffer this large
 FINE_CELLS = 1024  # tiles are sized on a count grid this many cells along the longer side

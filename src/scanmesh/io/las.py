@@ -86,6 +86,11 @@ def las_chunks(path, size=LAS_CHUNK_POINTS, classes=None, returns="all", into=No
             units = las_units(f.header)
             scales = np.asarray(f.header.scales, np.float64)
             offsets = np.asarray(f.header.offsets, np.float64)
+            if not (np.all(np.isfinite(scales)) and np.all(scales != 0) and np.all(np.isfinite(offsets))):
+                raise InputError(
+                    f"{path}: its header's scale factors {tuple(scales.tolist())} and offsets "
+                    f"{tuple(offsets.tolist())} must be finite, the scales non-zero: no coordinate can be read"
+                )
             n = k = 0
             for p in f.chunk_iterator(size):
                 n += len(p)

@@ -59,7 +59,7 @@ def check_outputs(outputs, inputs, folders=None):
         if folder in new_folders and not os.path.exists(folder):
             folder = os.path.dirname(folder)
         if not os.path.isdir(folder):
-            raise ScanmeshError(f"cannot write {path}: folder {folder} does not exist")
+            raise ScanmeshError(f"cannot write {path}: {_not_a_folder(folder)}")
         if not os.access(folder, os.W_OK):
             raise ScanmeshError(f"cannot write {path}: folder {folder} is not writable")
         _check_name(path, real, folder)
@@ -260,7 +260,7 @@ def atomic_write(path, write):
     path = os.path.realpath(os.fspath(path))
     folder = os.path.dirname(path)
     if not os.path.isdir(folder):
-        raise ScanmeshError(f"cannot write {path}: folder {folder} does not exist")
+        raise ScanmeshError(f"cannot write {path}: {_not_a_folder(folder)}")
     if os.path.exists(path) and not os.path.isfile(path):
         raise ScanmeshError(f"cannot write {path}: it is not a regular file")
     try:
@@ -283,3 +283,15 @@ def atomic_write(path, write):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _not_a_folder(folder):
+    """Why ``folder`` cannot hold a file: it is a file, or it is not there."""
+    while folder and not os.path.exists(folder):
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        return f"{folder} is a file, not a folder"
+    return f"folder {folder} does not exist"

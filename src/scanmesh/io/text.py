@@ -8,6 +8,13 @@ import numpy as np
 from ..errors import InputError
 
 
+def _not_utf8(line, number):
+    """Why a line is not read: bytes of another text encoding (Latin-1, Windows-1252), or binary."""
+    if b"\0" not in line and sum(b < 9 or 13 < b < 32 for b in line) == 0:
+        return f"line {number} is not UTF-8 text (Latin-1 or Windows-1252?): save the file as UTF-8"
+    return f"not a text point cloud (binary data on line {number})"
+
+
 def text_layout(path):
     """(rows to skip, delimiter, the x, y, z columns) from the first lines of a text cloud.
 
@@ -25,7 +32,7 @@ def text_layout(path):
             try:
                 line = raw.decode("utf-8-sig" if skip == 0 else "utf-8").strip()
             except UnicodeDecodeError:
-                raise InputError(f"{path}: not a text point cloud (binary data on line {skip + 1})") from None
+                raise InputError(f"{path}: {_not_utf8(bare, skip + 1)}") from None
             if not line or line.startswith("#") or line.startswith("//"):
                 skip += 1
                 continue
@@ -76,8 +83,23 @@ def read_text(path):
         a = _latin1_table(path, delim, skip, cols)  # a comment further down in another encoding
     except (ValueError, IndexError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else "unparsable"
+        if _decimal_commas(path, skip, delim):
+            msg = "its numbers have decimal commas (1,5): scanmesh reads decimal points (1.5)"
         raise InputError(f"{path}: not a numeric x y z table ({msg})") from None
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _decimal_commas(path, skip, delim):
+    """Whether the first rows' numbers are written with a decimal comma (1,5;2,25;3 or 1,5 2,25 3)."""
+    import re
+
+    with open(path, "rb") as fh:
+        rows = [line for _, line in zip(range(skip + 5), fh, strict=False)][skip:]
+    value = rb"[-+]?\d+(?:,\d+)?"  # a number with a decimal comma, or a whole one
+    between = rb"\s*;\s*" if delim == ";" else rb"\s+" if delim in (None, ",") else rb"\s*\t\s*"
+    pattern = re.compile(rb"\s*" + value + rb"(?:" + between + value + rb"){2,}\s*$")
+    rows = [r for r in rows if r.strip()]
+    return bool(rows) and all(pattern.match(r) for r in rows) and any(b"," in r for r in rows)
 
 
 def _latin1_table(path, delim, skip, cols):
@@ -87,4 +109,6 @@ def _latin1_table(path, delim, skip, cols):
             path, delimiter=delim, skiprows=skip, usecols=cols, comments=("#", "//"), ndmin=2, encoding="latin-1"
         )
     except (ValueError, IndexError):
-        raise InputError(f"{path}: not a text point cloud (binary data)") from None
+        with open(path, "rb") as fh:
+            lines = fh.read(1 << 16).splitlines()[skip : skip + 1] or [b""]
+        raise InputError(f"{path}: {_not_utf8(lines[0], skip + 1)}") from None

@@ -16,6 +16,7 @@ from ..core.tolerances import (
     MAX_GRID_SIDE,
     SEAM_STRIP_CELLS,
     TILE_BYTES_PER_POINT,
+    TILE_MIN_POINTS,
     TILE_WORKER_BYTES,
 )
 from ..errors import InputError, ParameterError
@@ -207,6 +208,12 @@ def survey_file(path, o, memory, tiles, workers):
     spacing = float(np.sqrt(occupied_area / n))
     nsx, nsy = grid_size(fr, o.nseg, o.seg_length, occupied_area, n, check_memory=False)
     cap = tile_points(memory, workers)
+    if tiles != (1, 1) and cap < TILE_MIN_POINTS:
+        need = max(1, workers) * (TILE_WORKER_BYTES + TILE_MIN_POINTS * TILE_BYTES_PER_POINT)
+        raise ParameterError(
+            f"--memory {memory / 1e6:.0f} MB is too little for tiles: each of {max(1, workers)} workers needs "
+            f"{TILE_WORKER_BYTES / 2**20:.0f} MiB of its own and room for a tile; give at least {need / 1e6:.0f} MB"
+        )
     pad = grid_pad(o, meth, spacing)
     while True:
         gx, gy = start_lines(fr, nsx, nsy, pad)

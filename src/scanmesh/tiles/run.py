@@ -112,7 +112,7 @@ def _client(scheduler, workers, processes):
         processes=processes,
         memory_limit=0,
         dashboard_address=None,
-        silence_logs=logging.ERROR,
+        silence_logs=logging.CRITICAL,  # a task's failure comes back to us as its exception: one line, ours
     )
     return Client(cluster), cluster
 
