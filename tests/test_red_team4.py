@@ -455,3 +455,43 @@ def test_14_a_3mf_summary_names_its_own_origin(tmp_path, capsys):
     assert main(["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "m.3mf"), "--precision", "0.05"]) == 0
     out = capsys.readouterr().out
     assert "3MF origin" in out and "STL origin" not in out
+
+
+# 3. the 3MF of hexbin's ground at 0.05 holds the mesh's float32 vertices: check passes it as the STL
+def test_3_hexbin_ground_at_0_05_as_3mf_passes_check(tmp_path):
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "pdal-hexbin-crop", "hexbin-crop.las")
+    if not os.path.exists(path):
+        pytest.skip("../shared/data is not here")
+    pytest.importorskip("laspy")
+    base = ["--precision", "0.05", "--classes", "2", "--quiet"]
+    assert main(["triangulate", path, "-o", str(tmp_path / "m.3mf"), *base]) == 0
+    assert main(["check", str(tmp_path / "m.3mf"), path, *base]) == 0
+
+
+# issue 41: LandXML carries its outline and holes; --solid with LandXML is refused
+def test_landxml_boundaries_are_the_outline_and_one_void_per_hole(tmp_path):
+    from xml.etree import ElementTree
+
+    from scanmesh.api import triangulate
+    from scanmesh.referee.check import check_files
+
+    cloud = sample("second", 20000, seed=3)
+    r = triangulate(cloud, precision=0.05)
+    r.write(tmp_path / "m.xml")
+    r.write(tmp_path / "m.stl")
+    holes = check_files(tmp_path / "m.stl", cloud)["holes"]
+    root = ElementTree.parse(tmp_path / "m.xml").getroot()
+    ns = {"l": "http://www.landxml.org/schema/LandXML-1.2"}
+    kinds = [b.get("bndType") for b in root.iterfind(".//l:Surface/l:SourceData/l:Boundaries/l:Boundary", ns)]
+    assert holes >= 1 and kinds.count("outer") == 1 and kinds.count("void") == holes
+    outer = next(b for b in root.iterfind(".//l:Boundary", ns) if b.get("bndType") == "outer")
+    ne = np.array(outer.find("l:PntList2D", ns).text.split(), float).reshape(-1, 2)
+    assert np.array_equal(ne[0], ne[-1])  # closed, northing easting
+    assert abs(ne[:, 1].min() - r.vertices[:, 0].min() - r.stats.origin[0]) < 1e-9
+
+
+def test_a_solid_as_landxml_is_refused_before_any_work(job, capsys):
+    d, files = job
+    assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "s.xml"), "--solid"]) == 2
+    one_line(capsys, "LandXML holds a TIN surface, not a solid")
+    assert not (d / "s.xml").exists() and untouched(files)

@@ -64,7 +64,7 @@ class Triangulation:
         from .io.writers import facing_up, output_format, write_mesh
 
         s = self.stats
-        fmt = output_format(path, fmt, ascii)
+        fmt = output_format(path, fmt, ascii, solid)
         note = "precision %g, error %.4g" % (s.precision, s.error)
         written = dict(format=fmt, units=unit_label(units), solid=None)
         vertices, triangles = self.vertices, self.triangles

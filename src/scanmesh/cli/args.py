@@ -317,7 +317,7 @@ def check_output_options(args):
     from ..io.writers import output_format, stl_origin_fits
     from ..tools.solid import check_base
 
-    if output_format(args.output, args.format, args.ascii) == "stl" and getattr(args, "origin", None):
+    if output_format(args.output, args.format, args.ascii, args.solid) == "stl" and getattr(args, "origin", None):
         stl_origin_fits(parse_origin(args.origin), None)  # the unit is not known yet: mm, the shortest
     if not args.solid and (args.base_z is not None or args.base_thickness is not None):
         raise ScanmeshError("--base-z and --base-thickness go with --solid")

@@ -46,6 +46,7 @@ def write_landxml(path, vertices, triangles, unit, note=""):
     units.attrib["directionUnit"] = "decimal degrees"
     ElementTree.SubElement(root, "Application", {"name": "scanmesh", "desc": header_line("landxml", unit, None, note)})
     surface = ElementTree.SubElement(ElementTree.SubElement(root, "Surfaces"), "Surface", {"name": "scanmesh"})
+    _boundaries(ElementTree.SubElement(surface, "SourceData"), vertices, triangles)
     definition = ElementTree.SubElement(surface, "Definition", {"surfType": "TIN"})
     pnts = ElementTree.SubElement(definition, "Pnts")
     for k, (x, y, z) in enumerate(vertices.tolist(), 1):
@@ -56,6 +57,54 @@ def write_landxml(path, vertices, triangles, unit, note=""):
     ElementTree.indent(root, space=" ")
     data = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ElementTree.tostring(root, encoding="utf-8") + b"\n"
     atomic_write(path, lambda fh: fh.write(data))
+
+
+def _boundaries(source, vertices, triangles):
+    """The surface's outline and holes as LandXML Boundaries (``outer`` counter-clockwise, ``void``
+    clockwise, as their loops run), so civil CAD does not triangulate across them."""
+    loops = boundary_loops(triangles)
+    if not loops:
+        return
+    bounds = ElementTree.SubElement(source, "Boundaries")
+    for k, loop in enumerate(loops, 1):
+        ring = vertices[np.r_[loop, loop[:1]]]
+        area = 0.5 * float(np.sum(ring[:-1, 0] * ring[1:, 1] - ring[1:, 0] * ring[:-1, 1]))
+        kind = "outer" if area > 0 else "void"
+        b = ElementTree.SubElement(bounds, "Boundary", {"name": f"{kind} {k}", "bndType": kind, "edgeTrim": "true"})
+        ElementTree.SubElement(b, "PntList2D").text = " ".join("%.17g %.17g" % (y, x) for x, y in ring[:, :2].tolist())
+
+
+def boundary_loops(triangles):
+    """The closed loops of boundary edges (used by one triangle), each as its vertices in the order
+    the counter-clockwise triangles run them; where a loop comes back to a vertex it passed (a pinch:
+    two loops touching), the part between is a loop of its own."""
+    t = np.asarray(triangles, np.int64)
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    width = int(t.max()) + 1
+    border = edges[~np.isin(edges[:, 0] * width + edges[:, 1], edges[:, 1] * width + edges[:, 0])]
+    out = {}
+    for a, b in border.tolist():
+        out.setdefault(a, []).append(b)
+    loops = []
+    for start in sorted(out):
+        while out[start]:
+            path, seen = [start], {start}
+            v = out[start].pop(0)
+            while v != start:
+                if v in seen:  # a pinch: the part since v is a loop of its own
+                    i = path.index(v)
+                    loops.append(path[i:])
+                    seen.difference_update(path[i + 1 :])
+                    path = path[: i + 1]
+                else:
+                    path.append(v)
+                    seen.add(v)
+                if not out.get(v):
+                    break  # an open chain (not a boundary a TIN can have)
+                v = out[v].pop(0)
+            else:
+                loops.append(path)
+    return [np.array(loop, np.int64) for loop in loops if len(loop) >= 3]
 
 
 def read_landxml(path):

@@ -54,12 +54,18 @@ def _ext_of(fmt):
     return next(e for e, f in FORMATS.items() if f == fmt)
 
 
-def output_format(path, fmt=None, ascii=False):
-    """``format_of``, and --ascii refused for any format but STL: the CLI asks before reading, the
-    API before writing."""
+def output_format(path, fmt=None, ascii=False, solid=False):
+    """``format_of``, and --ascii refused for any format but STL, --solid for LandXML (a TIN surface:
+    walls and base would be faces of no plan area): the CLI asks before reading, the API before
+    writing."""
     fmt = format_of(path, fmt)
     if ascii and fmt != "stl":
         raise ParameterError(f"--ascii is for STL only, not {fmt}")
+    if solid and fmt == "landxml":
+        raise ParameterError(
+            f"{path}: LandXML holds a TIN surface, not a solid: write the solid as .stl, .3mf, .obj, .ply or "
+            ".glb, or leave out --solid"
+        )
     return fmt
 
 
