@@ -168,7 +168,8 @@ def star_ranges(mesh, ptr, tris, verts, shift):
     of the coordinates as written at ``shift``); of the triangles around those when its own hold
     none; NaN when they hold none either."""
     lo, hi = np.full(len(verts), np.nan), np.full(len(verts), np.nan)
-    _star_ranges(mesh.arrays(), ptr, tris, verts, float(shift[0]), float(shift[1]), lo, hi)
+    memo = np.full((2, mesh.nt), np.nan)  # each triangle's own range, worked out once for every star it is in
+    _star_ranges(mesh.arrays(), ptr, tris, verts, float(shift[0]), float(shift[1]), lo, hi, memo)
     return lo, hi
 
 
@@ -182,6 +183,7 @@ def _star_ranges(
     ys: cython.double,
     lo: cython.double[::1],
     hi: cython.double[::1],
+    memo: cython.double[:, ::1],
 ) -> cython.void:
     j: cython.Py_ssize_t
     a: cython.Py_ssize_t
@@ -192,15 +194,35 @@ def _star_ranges(
         zlo: cython.double = INFINITY
         zhi: cython.double = -INFINITY
         for a in range(ptr[v], ptr[v + 1]):
-            zlo, zhi = _closed_range(M, ptr, tris, tris[a], xs, ys, zlo, zhi)
+            zlo, zhi = _widened(M, ptr, tris, tris[a], xs, ys, zlo, zhi, memo)
         if zlo > zhi:  # its own triangles hold no point: the triangles around them
             for a in range(ptr[v], ptr[v + 1]):
                 for k in range(3):
                     w = M.tv[tris[a], k]
                     for b in range(ptr[w], ptr[w + 1]):
-                        zlo, zhi = _closed_range(M, ptr, tris, tris[b], xs, ys, zlo, zhi)
+                        zlo, zhi = _widened(M, ptr, tris, tris[b], xs, ys, zlo, zhi, memo)
         if zlo <= zhi:
             lo[j], hi[j] = zlo, zhi
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def _widened(
+    M: MeshArrays,
+    ptr: cython.longlong[::1],
+    tris: cython.longlong[::1],
+    t: cython.Py_ssize_t,
+    xs: cython.double,
+    ys: cython.double,
+    zlo: cython.double,
+    zhi: cython.double,
+    memo: cython.double[:, ::1],
+) -> tuple[cython.double, cython.double]:
+    """zlo, zhi widened by t's closed range (memo[:, t], worked out the first time t is asked for)."""
+    if memo[0, t] != memo[0, t]:
+        memo[0, t], memo[1, t] = _closed_range(M, ptr, tris, t, xs, ys, INFINITY, -INFINITY)
+    return min(zlo, memo[0, t]), max(zhi, memo[1, t])
 
 
 @cython.cfunc
