@@ -495,3 +495,49 @@ def test_a_solid_as_landxml_is_refused_before_any_work(job, capsys):
     assert main(["triangulate", str(d / "cl.xyz"), "-o", str(d / "s.xml"), "--solid"]) == 2
     one_line(capsys, "LandXML holds a TIN surface, not a solid")
     assert not (d / "s.xml").exists() and untouched(files)
+
+
+# 12. Ctrl-C in a terminal reaches the whole process group: the workers too. One line, ours.
+def test_12_sigint_to_the_process_group_of_a_tiled_run_says_one_line(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
+    proc = subprocess.Popen(
+        [*argv, "--precision", "0.0005", "--tiles", "2x2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's job
+    )
+    first = proc.stderr.readline()  # the tiles are planned: the cluster is starting
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and _children(proc.pid) < 2:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert proc.returncode == 130, (first, rest)
+    assert rest.splitlines() == ["scanmesh triangulate: interrupted"], rest
+    assert not (tmp_path / "o.stl").exists()
+
+
+def _children(pid):
+    """How many processes descend from ``pid`` (the cluster's workers, once they run)."""
+    import subprocess
+
+    out = subprocess.run(["ps", "-o", "pid=,ppid=", "-e"], capture_output=True, text=True).stdout.split()
+    kids, parents, found = {}, [pid], 0
+    for a, b in zip(out[::2], out[1::2], strict=True):
+        kids.setdefault(int(b), []).append(int(a))
+    while parents:
+        p = parents.pop()
+        found += len(kids.get(p, []))
+        parents += kids.get(p, [])
+    return found

@@ -3,11 +3,14 @@ meshed with their seams pinned and locked."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -106,15 +109,31 @@ def _client(scheduler, workers, processes):
     if quiet not in os.environ.get("PYTHONWARNINGS", ""):
         os.environ["PYTHONWARNINGS"] = ",".join(w for w in (os.environ.get("PYTHONWARNINGS"), quiet) if w)
     # the memory budget is kept by the tile sizes: Dask's own limit would restart a busy worker
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=processes,
-        memory_limit=0,
-        dashboard_address=None,
-        silence_logs=logging.CRITICAL,  # a task's failure comes back to us as its exception: one line, ours
-    )
+    with _workers_ignore_sigint():
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=processes,
+            memory_limit=0,
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,  # a task's failure comes back to us as its exception: one line, ours
+        )
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint():
+    """Start worker processes with SIGINT ignored (an ignored signal stays ignored across exec, and
+    Python keeps it so): Ctrl-C reaches the whole process group, and only we answer it, in one line;
+    the workers go when we close the cluster."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def triangulate_tiled(
