@@ -541,3 +541,40 @@ def _children(pid):
         found += len(kids.get(p, []))
         parents += kids.get(p, [])
     return found
+
+
+# issue 41 #2: where the unit comes from: --units, the file, the format's convention
+@pytest.mark.parametrize(
+    "ext, extra, unit, source",
+    [
+        (".npy", [], "mm", "assumed: NPY is millimetres"),
+        (".pcd", [], "m", "assumed: PCD is metres"),
+        (".npy", ["--units", "ft"], "ft", "--units"),
+        (".pcd", ["--units", "in"], "in", "--units"),
+    ],
+)
+def test_41_the_unit_and_where_it_came_from(tmp_path, ext, extra, unit, source, capsys):
+    cloud = sample("second", 3000, seed=1)
+    if ext == ".npy":
+        np.save(tmp_path / "c.npy", cloud)
+    else:  # an ASCII PCD
+        head = "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        head += f"WIDTH {len(cloud)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {len(cloud)}\nDATA ascii\n"
+        rows = "\n".join("%.9g %.9g %.9g" % tuple(p) for p in cloud.astype(np.float32))
+        (tmp_path / "c.pcd").write_text(head + rows + "\n")
+    js = tmp_path / "m.json"
+    argv = ["triangulate", str(tmp_path / f"c{ext}"), "-o", str(tmp_path / "m.3mf"), "--json", str(js), *extra]
+    assert main([*argv, "--precision", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert f"{unit} ({source})" in out
+    assert json.loads(js.read_text())["units_source"] == source
+    assert open_mesh(tmp_path / "m.3mf").unit == unit
+    assert main(["check", str(tmp_path / "m.3mf"), str(tmp_path / f"c{ext}"), "--precision", "0.05", *extra]) == 0
+
+
+def test_41_a_tiled_run_states_its_unit(tmp_path):
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "c.npy", sample("second", 20000, seed=1))
+    argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "m.stl"), "--tiles", "2x1", "--quiet"]
+    assert main([*argv, "--units", "ft", "--precision", "0.05"]) == 0
+    assert open_mesh(tmp_path / "m.stl").unit == "ft"

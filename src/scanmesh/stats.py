@@ -25,6 +25,7 @@ _CLI_FIELDS = (
     "input",
     "input_format",
     "units",
+    "units_source",
     "points_read",
     "points_removed",
     "output",
@@ -103,6 +104,7 @@ class Stats:
     input: str | None = None
     input_format: str | None = None
     units: str | None = None
+    units_source: str | None = None  # where the unit came from: the file, a format's convention, --units
     points_read: int | None = None
     points_removed: dict = field(default_factory=dict)
     max_triangles: int | None = None  # the budget of --max-triangles, when given

@@ -136,6 +136,13 @@ def _add_tile_options(p):
 
 
 def add_input_options(p):
+    p.add_argument(
+        "--units",
+        default=None,
+        choices=("mm", "cm", "m", "in", "ft", "us-ft"),
+        help="the cloud's unit (default: what the file says, else metres for LAS, PCD, E57 and DEMs, "
+        "millimetres for text, NPY and PLY)",
+    )
     p.add_argument("--classes", default=None, help="LAS/LAZ: keep these classification codes, e.g. 2,9")
     p.add_argument("--returns", default="all", choices=["all", "first", "last"], help="LAS/LAZ: which returns to keep")
     p.add_argument(
@@ -197,18 +204,9 @@ def add_check(sub):
     )
     p.add_argument("--json", default=None, help="write every figure to this JSON file")
     p.add_argument("--origin", default=None, help="X,Y,Z added to the mesh (default: read from a scanmesh STL header)")
-    p.add_argument(
-        "--units",
-        default=None,
-        choices=("mm", "cm", "m", "in", "ft", "us-ft"),
-        help="the cloud's unit (default: what the file says, else mm); a mesh in another unit is converted to it",
-    )
     add_input_options(p)
     add_condition_options(p)
     p.add_argument("--quiet", action="store_true", help="no summary")
-
-
-UNIT_NAMES = {"mm": "mm", "cm": "cm", "m": "m", "in": "in", "ft": "ft", "us-ft": "US ft"}
 
 
 def add_render(sub):

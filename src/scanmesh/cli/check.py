@@ -8,12 +8,12 @@ from ..errors import ScanmeshError
 from ..io.outputs import check_outputs
 from ..io.stl import unit_label
 from ..stages import condition
-from .args import UNIT_NAMES, check_before_reading, condition_options, load_options, parse_origin, write_json
+from .args import check_before_reading, condition_options, load_options, parse_origin, write_json
 from .summary import print_check
 
 
 def cmd_check(args):
-    from ..io.load import load
+    from ..io.load import load, resolve_units
     from ..referee.check import check_files
 
     check_outputs({"--json": args.json}, [args.mesh, args.cloud, args.exclude])
@@ -38,7 +38,7 @@ def cmd_check(args):
         min_covered=args.min_covered,
         solid=args.solid,
         raster=raster,
-        cloud_unit=UNIT_NAMES[args.units] if args.units else unit_label(meta.get("units")),
+        cloud_unit=unit_label(resolve_units(meta, args.units)["units"]),
     )
     report["cloud"] = os.path.abspath(args.cloud)
     if excluded is not None:

@@ -77,8 +77,9 @@ def summary(stats, path):
     removed = {k: v for k, v in stats.points_removed.items() if v}
     if removed:
         t.add_row("Points removed", ", ".join(f"{k} {v:,}" for k, v in removed.items()))
-    if stats.units:
-        t.add_row("Coordinate units", str(stats.units))
+    if stats.units or stats.units_source:
+        source = f" ({stats.units_source})" if stats.units_source else ""
+        t.add_row("Coordinate units", f"{unit_label(stats.units)}{source}")
     if stats.non_height_field_points or stats.outlier_points:
         t.add_row("Points no height field holds", named_text(stats))
     if stats.pinned_points:

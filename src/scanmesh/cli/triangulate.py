@@ -38,6 +38,7 @@ def _add_run_facts(stats, args, meta, points_read, seconds):
     stats.input = os.path.abspath(args.cloud)
     stats.input_format = meta["format"]
     stats.units = meta.get("units")
+    stats.units_source = meta.get("units_source")
     stats.points_read = points_read
     if "points_filtered_out" in meta:
         stats.points_removed["las_filter"] = meta["points_filtered_out"]
@@ -75,7 +76,7 @@ def _add_written(stats, written):
 
 def cmd_triangulate(args):
     from ..api import triangulate_with
-    from ..io.load import load
+    from ..io.load import load, resolve_units
 
     t_start = time.perf_counter()
     outputs = {"-o": args.output, "--json": args.json, "--json's removed points": removed_path(args)}
@@ -92,6 +93,7 @@ def cmd_triangulate(args):
     try:
         t0 = time.perf_counter()
         cloud, meta = load(args.cloud, **load_options(args))
+        resolve_units(meta, args.units)
         progress.unit = unit_label(meta.get("units"))
         points_read = len(cloud)
         seconds["read"] = time.perf_counter() - t0
@@ -193,6 +195,7 @@ def _check_tiled(args):
 def _triangulate_tiled(args, t_start):
     """``triangulate --tiles``: tiles.triangulate_tiled, then the STL and JSON as an untiled run writes them."""
     from .. import tiles
+    from ..io.load import file_units
 
     require_extra("distributed", "tiles", "--tiles")
     _check_tiled(args)
@@ -214,8 +217,10 @@ def _triangulate_tiled(args, t_start):
     )
     with staged_outputs():
         t0 = time.perf_counter()
-        written = result.write(args.output, **write_options(args, None))
+        units = file_units(args.cloud, args.units)
+        written = result.write(args.output, **write_options(args, units["units"]))
         stats = result.stats
+        stats.units, stats.units_source = units["units"], units["units_source"]
         _add_written(stats, written)
         stats.stage_seconds["write"] = time.perf_counter() - t0
         stats.seconds = time.perf_counter() - t_start

@@ -19,7 +19,9 @@ NS = "http://www.landxml.org/schema/LandXML-1.2"
 # LandXML's linear units by our unit label; (Metric or Imperial, linearUnit)
 UNITS_LANDXML = {
     "mm": ("Metric", "millimeter"),
+    "cm": ("Metric", "centimeter"),
     "m": ("Metric", "meter"),
+    "in": ("Imperial", "inch"),
     "kilometre": ("Metric", "kilometer"),
     "ft": ("Imperial", "foot"),
     "US ft": ("Imperial", "USSurveyFoot"),

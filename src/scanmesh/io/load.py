@@ -174,4 +174,41 @@ def _load(path, classes, returns, dem_encoding, pixel_size):
             + (" after the class/return filter" if kind == "las" and (classes is not None or returns != "all") else "")
         )
     meta["points_read"] = int(len(pts))
+    resolve_units(meta)
     return pts, meta
+
+
+# what a format's coordinates are when the file does not say: terrain formats metres, parts mm
+METRE_FORMATS = {"png": "a DEM raster", "tiff": "a GeoTIFF", "esri-grid": "an ESRI grid", "hgt": "SRTM"}
+METRE_FORMATS.update({"pcd": "PCD", "e57": "E57", "las": "LAS without a CRS"})
+MM_FORMATS = {"text": "a text cloud", "npy": "NPY", "ply": "PLY"}
+# --units: the names the writers and summaries know a unit by
+UNIT_OPTIONS = {"mm": "mm", "cm": "cm", "m": "metre", "in": "in", "ft": "foot", "us-ft": "US survey foot"}
+
+
+def resolve_units(meta, override=None):
+    """meta's ``units`` (None: millimetres) and ``units_source``: ``override`` (--units), else what
+    the file says, else its format's convention (metres for terrain formats, millimetres for parts)."""
+    kind = meta.get("format")
+    if override is not None:
+        meta.update(units=UNIT_OPTIONS[override], units_source="--units")
+    elif meta.get("units"):
+        meta["units_source"] = meta.get("units_source") or "from the file"
+    elif kind in METRE_FORMATS:
+        meta.update(units="metre", units_source=f"assumed: {METRE_FORMATS[kind]} is metres")
+    else:
+        meta.update(units=None, units_source=f"assumed: {MM_FORMATS.get(kind, 'the cloud')} is millimetres")
+    return meta
+
+
+def file_units(path, override=None):
+    """resolve_units for a file not read whole (a tiled run): its format, and a LAS header's CRS."""
+    meta = {"format": sniff(path), "units": None}
+    if override is None and meta["format"] == "las":
+        import laspy
+
+        from .las import las_units
+
+        with laspy.open(path) as f:
+            meta["units"] = las_units(f.header)
+    return resolve_units(meta, override)

@@ -17,7 +17,7 @@ from .outputs import atomic_write
 from .writers import METRES, header_line
 
 # 3MF's units by our unit label; a unit 3MF has not (kilometre, nautical mile) is written in metres
-UNITS_3MF = {"mm": "MilliMeter", "m": "Meter", "ft": "Foot", "US ft": "Foot"}
+UNITS_3MF = {"mm": "MilliMeter", "cm": "CentiMeter", "in": "Inch", "m": "Meter", "ft": "Foot", "US ft": "Foot"}
 NAMES_3MF = {"micron": 1e-6, "millimeter": 1e-3, "centimeter": 1e-2, "inch": 0.0254, "foot": 0.3048, "meter": 1.0}
 
 
@@ -142,5 +142,5 @@ def read_3mf(path):
         if m.get("name") == "Description":
             header = m.text or ""
     unit = root.get("unit", "millimeter")
-    label = {"millimeter": "mm", "meter": "m", "foot": "ft"}.get(unit, unit)
+    label = {"millimeter": "mm", "centimeter": "cm", "inch": "in", "meter": "m", "foot": "ft"}.get(unit, unit)
     return v[t], header, label
