@@ -13,8 +13,8 @@ import pytest
 from helpers import needs
 from scanmesh import triangulate
 from scanmesh.cli import main
+from scanmesh.io.conventions import facing_up
 from scanmesh.io.meshes import open_mesh
-from scanmesh.io.writers import facing_up
 from scanmesh.tools.samples import sample
 
 FORMATS = ("stl", "obj", "ply", "glb", "3mf", "xml")

@@ -60,8 +60,8 @@ class Triangulation:
         """Write the mesh in ``fmt`` (default: from the extension: .stl .obj .ply .glb .3mf .xml), the
         top surface or, with ``solid``, the closed solid over a flat base (tools/solid). ``units`` is
         the cloud's unit (default mm). Returns what was written: format, unit, and the solid's figures."""
-        from .io.stl import unit_label
-        from .io.writers import facing_up, output_format, write_mesh
+        from .io.conventions import facing_up, unit_label
+        from .io.writers import output_format, write_mesh
 
         s = self.stats
         fmt = output_format(path, fmt, ascii, solid)

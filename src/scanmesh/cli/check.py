@@ -5,8 +5,8 @@ import os
 import numpy as np
 
 from ..errors import ScanmeshError
+from ..io.conventions import unit_label
 from ..io.outputs import check_outputs
-from ..io.stl import unit_label
 from ..stages import condition
 from .args import check_before_reading, condition_options, load_options, parse_origin, write_json
 from .summary import print_check

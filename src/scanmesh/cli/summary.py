@@ -2,7 +2,7 @@
 
 import sys
 
-from ..io.stl import unit_label
+from ..io.conventions import unit_label
 
 
 class Progress:

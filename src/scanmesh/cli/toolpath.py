@@ -12,7 +12,7 @@ from .summary import StageProgress, print_toolpath
 def in_millimetres(path, facets, origin, unit):
     """The mesh in millimetres, G-code's G21 unit and the tool's (a mesh in feet or metres is scaled;
     a unit we cannot convert is refused)."""
-    from ..io.writers import METRES
+    from ..io.conventions import METRES
 
     if unit == "mm":
         return facets, origin, unit

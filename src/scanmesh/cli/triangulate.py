@@ -8,8 +8,8 @@ import time
 import numpy as np
 
 from ..errors import ScanmeshError, require_extra
+from ..io.conventions import unit_label
 from ..io.outputs import check_outputs, staged_outputs
-from ..io.stl import unit_label
 from .args import check_before_reading, load_options, mesh_options, write_json, write_options
 from .process import peak_memory_mb
 from .summary import Progress, named_text, summary

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .conventions import METRES, vertex_normals
 from .outputs import atomic_write
-from .writers import METRES, vertex_normals
 
 Z_UP_TO_Y_UP = [-(0.5**0.5), 0.0, 0.0, 0.5**0.5]  # the node's rotation (x, y, z, w): -90 degrees about X
 

@@ -11,8 +11,8 @@ from xml.etree import ElementTree
 import numpy as np
 
 from ..errors import InputError
+from .conventions import header_line
 from .outputs import atomic_write
-from .writers import header_line
 
 NS = "http://www.landxml.org/schema/LandXML-1.2"
 

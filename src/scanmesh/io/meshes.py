@@ -40,8 +40,8 @@ def _read_any_mesh(path):
     if ext == ".obj":
         return _read_obj(path, data), None, _first_comment(data)
     if data[:4] == b"glTF":
+        from .conventions import header_line
         from .glb import read_glb
-        from .writers import header_line
 
         facets, origin, unit = read_glb(path)
         return facets, None, header_line("glb", unit or "m", origin)
@@ -172,7 +172,7 @@ def header_unit(header: str) -> str | None:
 def unit_factor(mesh_unit, cloud_unit):
     """What a mesh's coordinates are multiplied by to be in the cloud's unit (1 when either is not
     known, or they are one unit)."""
-    from .writers import METRES
+    from .conventions import METRES
 
     if mesh_unit is None or cloud_unit is None or mesh_unit == cloud_unit:
         return 1.0

@@ -11,6 +11,7 @@ import os
 
 import numpy as np
 
+from .conventions import facing_up, unit_label
 from .outputs import atomic_write
 
 STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
@@ -27,17 +28,7 @@ def facet_normals(v):
 
 def stl_facets(vertices, triangles, up=True):
     """(T, 3, 3) float32 facet corners, each facet turned so its normal points up (``up``; else as given)."""
-    from .writers import facing_up
-
     return vertices[facing_up(vertices, triangles) if up else triangles].astype(np.float32)
-
-
-SHORT_UNITS = {"metre": "m", "foot": "ft", "US survey foot": "US ft"}
-
-
-def unit_label(units: str | None) -> str:
-    """The short name of the cloud's unit for headers, tables and axes: mm unless the file said otherwise (SPEC)."""
-    return SHORT_UNITS.get(units, units) or "mm"
 
 
 def header_text(note, units=None):

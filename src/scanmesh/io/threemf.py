@@ -13,8 +13,8 @@ import numpy as np
 
 from ..core.tolerances import THREEMF_MAX_MODEL_BYTES, THREEMF_MAX_RATIO
 from ..errors import InputError
+from .conventions import METRES, header_line
 from .outputs import atomic_write
-from .writers import METRES, header_line
 
 # 3MF's units by our unit label; a unit 3MF has not (kilometre, nautical mile) is written in metres
 UNITS_3MF = {"mm": "MilliMeter", "cm": "CentiMeter", "in": "Inch", "m": "Meter", "ft": "Foot", "US ft": "Foot"}

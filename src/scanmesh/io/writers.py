@@ -13,21 +13,10 @@ import os
 import numpy as np
 
 from ..errors import ParameterError
+from .conventions import facing_up, header_line, origin_text, unit_label
 
 FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".glb": "glb", ".3mf": "3mf", ".xml": "landxml"}
 """Output formats by file extension."""
-
-# metres per unit, by the short unit label (stl.unit_label)
-METRES = {  # metres per unit, by the short names of headers and summaries
-    "mm": 1e-3,
-    "cm": 1e-2,
-    "in": 0.0254,
-    "m": 1.0,
-    "ft": 0.3048,
-    "US ft": 1200.0 / 3937.0,
-    "kilometre": 1e3,
-    "nautical mile": 1852.0,
-}
 
 
 def format_of(path, fmt=None):
@@ -69,29 +58,9 @@ def output_format(path, fmt=None, ascii=False, solid=False):
     return fmt
 
 
-def number_text(value):
-    """The shortest text that reads back as the same float64 (a whole number without '.0')."""
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
-
-
-def origin_text(origin):
-    return ",".join(number_text(o) for o in origin)
-
-
-def header_line(fmt, unit, origin=None, note=""):
-    """The line our readers read back: 'scanmesh FMT, units U. origin X,Y,Z; note'."""
-    text = f"scanmesh {fmt.upper()}, units {unit}."
-    if origin is not None:
-        text += " origin " + origin_text(origin) + ";"
-    return (text + " " + note).strip()
-
-
 def stl_origin_fits(origin, units=None):
     """Refuse an origin whose text does not fit the STL's 80-byte header whole (cut, it would read
     back as another number)."""
-    from .stl import unit_label
-
     head = f"scanmesh STL, units {unit_label(units)}. origin {origin_text(origin)};"
     if len(head) > 80:
         raise ParameterError(
@@ -104,8 +73,6 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
     """Write the mesh (``vertices`` relative to ``origin``, float32-exact) in format ``fmt``; ``units``
     the cloud's (None: mm). ``up``: each facet turned to face +Z (a surface); False keeps the given
     order (a solid, outward)."""
-    from .stl import unit_label
-
     unit = unit_label(units)
     vertices = np.asarray(vertices, np.float64)
     triangles = np.asarray(triangles, np.int64)
@@ -141,25 +108,3 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
         frame = "float32 frame " + origin_text(origin) + "; "
         return write_landxml(path, absolute, triangles, unit, frame + note)
     raise ParameterError(f"unknown format {fmt!r}")
-
-
-def facing_up(vertices, triangles):
-    """The triangles turned, where need be, so each is counter-clockwise seen from +Z (judged on the
-    float32 corners, as the STL writer judges them: every format holds the same triangles)."""
-    v = vertices[triangles].astype(np.float32).astype(np.float64)
-    nz = (v[:, 1, 0] - v[:, 0, 0]) * (v[:, 2, 1] - v[:, 0, 1]) - (v[:, 1, 1] - v[:, 0, 1]) * (v[:, 2, 0] - v[:, 0, 0])
-    out = triangles.copy()
-    out[nz < 0] = out[nz < 0][:, ::-1]
-    return out
-
-
-def vertex_normals(vertices, triangles):
-    """Unit normals per vertex: the area-weighted mean of its facets' normals."""
-    f = vertices[triangles]
-    n = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
-    out = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(out, triangles[:, k], n)
-    length = np.linalg.norm(out, axis=1)
-    length[length == 0] = 1.0
-    return out / length[:, None]

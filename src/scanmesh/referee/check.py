@@ -33,13 +33,7 @@ from .coverage import boundary_loops, bucket_points, error_summary, overreach
 from .locate import facet_index, locate
 from .surface import vertex_side
 from .validity import count_overlaps, count_tjunctions
-
-
-def weld(facets):
-    """Unique vertices (V, 3) and facet indices (T, 3) from exact coordinates."""
-    flat = facets.reshape(-1, 3)
-    verts, inverse = np.unique(flat, axis=0, return_inverse=True)
-    return verts, inverse.reshape(-1, 3)
+from .weld import weld
 
 
 def facet_faults(v, tri, normals):

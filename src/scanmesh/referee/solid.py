@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .check import weld
+from .weld import weld
 
 
 def solid_figures(facets):

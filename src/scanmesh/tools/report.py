@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-from ..io.stl import unit_label
+from ..io.conventions import unit_label
 
 VIEWER_JS = r"""
 (function () {

@@ -347,8 +347,8 @@ def preview(path, facets, finishing_passes, title, unit="mm", roughing_passes=()
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..io.conventions import vertex_normals
     from ..io.outputs import atomic_write
-    from ..io.writers import vertex_normals
     from ..referee.check import weld
 
     verts, tri = weld(np.asarray(facets, dtype=np.float64))
