@@ -578,3 +578,65 @@ def test_41_a_tiled_run_states_its_unit(tmp_path):
     argv = ["triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "m.stl"), "--tiles", "2x1", "--quiet"]
     assert main([*argv, "--units", "ft", "--precision", "0.05"]) == 0
     assert open_mesh(tmp_path / "m.stl").unit == "ft"
+
+
+# issue 41 #6: a solid's glb shades each face with its own normal: split along the creases
+def test_41_a_solid_glb_has_flat_walls_and_a_smooth_top(tmp_path):
+    g = pytest.importorskip("pygltflib")
+    from scanmesh.api import triangulate
+    from scanmesh.io.glb import _accessor
+
+    cloud = sample("second", 4000, seed=2) * 0.2
+    np.save(tmp_path / "c.npy", cloud)
+    r = triangulate(cloud, precision=0.05)
+    r.write(tmp_path / "s.glb", solid=True)
+    gltf = g.GLTF2().load_binary(str(tmp_path / "s.glb"))
+    blob = gltf.binary_blob()
+    prim = gltf.meshes[0].primitives[0]
+    pos = _accessor(gltf, blob, prim.attributes.POSITION).reshape(-1, 3)
+    nrm = _accessor(gltf, blob, prim.attributes.NORMAL).reshape(-1, 3)
+    idx = _accessor(gltf, blob, prim.indices).reshape(-1, 3)
+    f = pos[idx].astype(np.float64)
+    face = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
+    face /= np.linalg.norm(face, axis=1)[:, None]
+    up_axis = 1  # glTF is Y-up
+    wall = np.abs(face[:, up_axis]) < 1e-6
+    assert wall.any()
+    for k in range(3):  # every wall corner's normal is its own facet's: horizontal, not smeared with the top
+        assert np.allclose(nrm[idx[wall, k]], face[wall], atol=1e-5)
+    check = ["check", str(tmp_path / "s.glb"), str(tmp_path / "c.npy"), "--solid", "--precision", "0.05"]
+    assert main([*check, "--quiet"]) == 0  # the split vertices weld back: still closed and manifold
+
+
+# issue 41: every .glb passes Khronos's glTF-Validator with no error and no warning
+def _gltf_validator():
+    import shutil
+    import subprocess
+
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node is not installed")
+    root = subprocess.run(["npm", "root", "-g"], capture_output=True, text=True).stdout.strip()
+    module = os.path.join(root, "gltf-validator")
+    if not os.path.isdir(module):
+        pytest.skip("the npm package gltf-validator is not installed")
+    return module
+
+
+def test_41_every_glb_passes_the_gltf_validator(tmp_path):
+    import subprocess
+
+    module = _gltf_validator()
+    from scanmesh.api import triangulate
+
+    cloud = sample("second", 4000, seed=2) * 0.2
+    r = triangulate(cloud, precision=0.05)
+    r.write(tmp_path / "surface.glb")
+    r.write(tmp_path / "solid.glb", solid=True)
+    triangulate(cloud + [500000.0, 4100000.0, 100.0], precision=0.05).write(tmp_path / "utm.glb", units="foot")
+    files = sorted(str(p) for p in tmp_path.glob("*.glb"))
+    script = os.path.join(os.path.dirname(__file__), "gltf_validate.js")
+    out = subprocess.run(["node", script, *files], capture_output=True, text=True, env={**os.environ, "GV": module})
+    reports = [json.loads(line) for line in out.stdout.splitlines()]
+    assert len(reports) == 3, out.stderr
+    for rep in reports:
+        assert rep["errors"] == 0 and rep["warnings"] == 0, rep

@@ -14,10 +14,28 @@ from .outputs import atomic_write
 Z_UP_TO_Y_UP = [-(0.5**0.5), 0.0, 0.0, 0.5**0.5]  # the node's rotation (x, y, z, w): -90 degrees about X
 
 
-def write_glb(path, vertices, triangles, origin, unit, note=""):
-    """Write vertices (V, 3) relative to ``origin`` and triangles (T, 3) as a .glb file."""
+def creased(vertices, triangles):
+    """A solid's vertices split along its creases, so each face shades with its own normal: the top
+    keeps shared vertices (smooth), every wall and base facet gets its own three (flat)."""
+    f = vertices[triangles]
+    nz = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])[:, 2]
+    top = nz > 0
+    used, inverse = np.unique(triangles[top].ravel(), return_inverse=True)
+    flat = np.flatnonzero(~top)
+    v = np.concatenate([vertices[used], vertices[triangles[flat]].reshape(-1, 3)])
+    t = np.empty_like(triangles)
+    t[top] = inverse.reshape(-1, 3)
+    t[flat] = len(used) + np.arange(3 * len(flat)).reshape(-1, 3)
+    return v, t
+
+
+def write_glb(path, vertices, triangles, origin, unit, note="", creased_solid=False):
+    """Write vertices (V, 3) relative to ``origin`` and triangles (T, 3) as a .glb file
+    (``creased_solid``: split along the solid's creases first)."""
     import pygltflib as g
 
+    if creased_solid:
+        vertices, triangles = creased(vertices, triangles)
     scale = METRES.get(unit, 1.0)
     pos = (vertices * scale).astype(np.float32)
     nrm = vertex_normals(vertices, triangles).astype(np.float32)

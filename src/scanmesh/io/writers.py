@@ -96,7 +96,7 @@ def write_mesh(path, fmt, vertices, triangles, origin, units=None, note="", asci
     if fmt == "glb":
         from .glb import write_glb
 
-        return write_glb(path, vertices, triangles, origin, unit, note)
+        return write_glb(path, vertices, triangles, origin, unit, note, creased_solid=not up)
     if fmt == "3mf":
         from .threemf import write_3mf
 
