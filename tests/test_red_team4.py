@@ -2,6 +2,8 @@
 
 import json
 import os
+import re
+import shutil
 
 import numpy as np
 import pytest
@@ -640,3 +642,54 @@ def test_41_every_glb_passes_the_gltf_validator(tmp_path):
     assert len(reports) == 3, out.stderr
     for rep in reports:
         assert rep["errors"] == 0 and rep["warnings"] == 0, rep
+
+
+# issue 41 #1: a terrain or a part at print size slices as it is, 150 mm on its longer side
+_SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
+_PRINTS = {
+    "second": (None, ["--precision", "0.05"]),
+    "fuji": ("fuji-terrain-rgb/fuji.png", ["--precision", "30", "--pixel-size", "30"]),
+    "autzen": ("autzen-trim/autzen_trim.laz", ["--precision", "0.5", "--classes", "2"]),
+}
+
+
+@pytest.mark.skipif(shutil.which("prusa-slicer") is None, reason="prusa-slicer (Debian package) is not installed")
+@pytest.mark.parametrize("name", sorted(_PRINTS))
+@pytest.mark.parametrize("ext", [".stl", ".3mf"])
+def test_41_a_print_size_solid_slices_with_no_other_option(tmp_path, name, ext):
+    import subprocess
+
+    rel, opts = _PRINTS[name]
+    if rel is None:
+        cloud = tmp_path / "c.npy"
+        np.save(cloud, sample(name, 30000, seed=1))
+    else:
+        cloud = os.path.join(_SHARED, rel)
+        if not os.path.exists(cloud):
+            pytest.skip("../shared/data is not here")
+    out, js = tmp_path / f"p{ext}", tmp_path / "p.json"
+    argv = ["triangulate", str(cloud), "-o", str(out), "--solid", "--print-size", "150", "--json", str(js), "--quiet"]
+    assert main([*argv, *opts]) == 0
+    printed = json.loads(js.read_text())["printed"]
+    assert max(printed["size_mm"][:2]) == pytest.approx(150.0, abs=1e-3)
+    run = dict(capture_output=True, text=True, timeout=600)
+    info = subprocess.run(["prusa-slicer", "--info", str(out)], **run).stdout
+    assert "manifold = yes" in info
+    size = [float(re.search(rf"size_{a} = ([\d.]+)", info).group(1)) for a in "xy"]
+    assert max(size) == pytest.approx(150.0, abs=0.01)
+    sliced = subprocess.run(["prusa-slicer", "--export-gcode", str(out), "-o", str(tmp_path / "p.gcode")], **run)
+    said = sliced.stdout + sliced.stderr
+    assert sliced.returncode == 0 and "repair" not in said.lower() and "error" not in said.lower(), said
+
+
+def test_41_z_scale_stretches_the_relief_above_the_lowest_point(tmp_path):
+    from scanmesh.api import triangulate
+
+    cloud = sample("second", 5000, seed=1)
+    r = triangulate(cloud, precision=0.05)
+    a = r.write(tmp_path / "a.stl", print_size="100")
+    b = r.write(tmp_path / "b.stl", print_size="100", z_scale=3.0)
+    assert b["printed"]["size_mm"][2] == pytest.approx(3 * a["printed"]["size_mm"][2], rel=1e-6)
+    fa, fb = open_mesh(tmp_path / "a.stl").facets, open_mesh(tmp_path / "b.stl").facets
+    assert fa[..., 2].min() == 0.0 and fb[..., 2].min() == 0.0 and open_mesh(tmp_path / "b.stl").origin == (0, 0, 0)
+    assert abs(fa[..., 0].min() + fa[..., 0].max()) < 1e-3  # centred

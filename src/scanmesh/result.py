@@ -56,27 +56,50 @@ class Triangulation:
         solid: bool = False,
         base_z: float | None = None,
         base_thickness: float | None = None,
+        print_size: tuple | str | None = None,
+        z_scale: float | None = None,
     ) -> dict:
         """Write the mesh in ``fmt`` (default: from the extension: .stl .obj .ply .glb .3mf .xml), the
         top surface or, with ``solid``, the closed solid over a flat base (tools/solid). ``units`` is
-        the cloud's unit (default mm). Returns what was written: format, unit, and the solid's figures."""
+        the cloud's unit (default mm). ``print_size`` ("150", "150x100" or (w, d) in millimetres) and
+        ``z_scale`` (a vertical exaggeration, before the base) write it at print size in a local frame
+        (tools/printed). Returns what was written: format, unit, the solid's and the print's figures."""
         from .io.conventions import facing_up, unit_label
         from .io.writers import output_format, write_mesh
+        from .tools import printed
 
         s = self.stats
         fmt = output_format(path, fmt, ascii, solid)
+        sized = print_size is not None or z_scale is not None
+        print_size = printed.parse_print_size(print_size) if isinstance(print_size, str) else print_size
+        printed.check_z_scale(z_scale)
         note = "precision %g, error %.4g" % (s.precision, s.error)
-        written = dict(format=fmt, units=unit_label(units), solid=None)
-        vertices, triangles = self.vertices, self.triangles
+        written = dict(format=fmt, units=unit_label(units), solid=None, printed=None)
+        vertices, triangles, origin = self.vertices, facing_up(self.vertices, self.triangles), s.origin
+        if sized:
+            vertices, origin = printed.exaggerated(vertices, origin, z_scale), (0.0, 0.0, 0.0)
+        body = None
         if solid:
             from .tools import solid as closing
 
-            z = closing.base_height(vertices, s.point_spacing, base_z, base_thickness, s.origin[2])
-            body = closing.close(vertices, facing_up(vertices, triangles), z)
+            z = closing.base_height(vertices, s.point_spacing, base_z, base_thickness, origin[2])
+            body = closing.close(vertices, triangles, z)
             vertices, triangles = body.vertices, body.triangles
-            written["solid"] = closing.figures(body, s.origin)
             note += ", solid"
-        write_mesh(path, fmt, vertices, triangles, s.origin, units=units, note=note, ascii=ascii, up=not solid)
+        if sized:
+            bottom = body.base_z if body is not None else float(vertices[:, 2].min())
+            vertices, written["printed"] = printed.on_the_bed(vertices, units, print_size, z_scale, bottom)
+            vertices = vertices.astype(np.float32).astype(np.float64)
+            units, written["units"] = "mm", "mm"
+            note += ", printed: 1 mm is %.6g %s" % (
+                written["printed"]["ground_units_per_mm"],
+                written["printed"]["ground_unit"],
+            )
+            if body is not None:
+                body = body._replace(vertices=vertices, base_z=0.0, volume=closing.volume(vertices, triangles))
+        if body is not None:
+            written["solid"] = closing.figures(body, origin)
+        write_mesh(path, fmt, vertices, triangles, origin, units=units, note=note, ascii=ascii, up=not solid)
         return written
 
 

@@ -38,6 +38,7 @@ _CLI_FIELDS = (
     "budget_met",
     "output_format",
     "output_units",
+    "printed",
     "solid",
 )
 
@@ -119,6 +120,7 @@ class Stats:
     tiles: list | None = None  # a tiled run: each tile's points, triangles, error and seconds
     output_format: str | None = None  # stl, obj, ply, glb, 3mf or landxml
     output_units: str | None = None  # the unit the output states (mm unless the cloud said otherwise)
+    printed: dict | None = None  # --print-size / --z-scale: ground units per mm, the size, the z scale
     solid: dict | None = None  # a --solid output: volume, base_z and its triangles (top, walls, base)
 
     def to_json(self) -> dict:

@@ -103,6 +103,19 @@ def _add_output_options(p):
     )
     p.add_argument("--ascii", action="store_true", help="write an ASCII STL (default binary)")
     p.add_argument(
+        "--print-size",
+        default=None,
+        metavar="W[xD]",
+        help="write it at print size: the longer side W mm (or fitted in W x D), XY centred, the base at z 0, mm",
+    )
+    p.add_argument(
+        "--z-scale",
+        type=float,
+        default=None,
+        metavar="F",
+        help="vertical exaggeration (before the base); a local frame",
+    )
+    p.add_argument(
         "--solid",
         action="store_true",
         help="close the mesh into a watertight solid: walls down from every boundary loop to a flat base",
@@ -320,6 +333,10 @@ def check_output_options(args):
     if not args.solid and (args.base_z is not None or args.base_thickness is not None):
         raise ScanmeshError("--base-z and --base-thickness go with --solid")
     check_base(args.base_z, args.base_thickness)
+    from ..tools.printed import check_z_scale, parse_print_size
+
+    parse_print_size(args.print_size)
+    check_z_scale(args.z_scale)
 
 
 def write_options(args, units):
@@ -331,6 +348,8 @@ def write_options(args, units):
         solid=args.solid,
         base_z=args.base_z,
         base_thickness=args.base_thickness,
+        print_size=args.print_size,
+        z_scale=args.z_scale,
     )
 
 

@@ -64,6 +64,12 @@ def summary(stats, path):
     t.add_row("Number of triangles and vertices", f"{stats.triangles:,}  {stats.vertices:,}")
     if stats.output_format:
         t.add_row("Written", written_text(stats))
+    if getattr(stats, "printed", None):
+        p = stats.printed
+        size = " x ".join(f"{c:.1f}" for c in p["size_mm"])
+        t.add_row(
+            "Print size", f"{size} mm; 1 mm is {p['ground_units_per_mm']:.6g} {p['ground_unit']}, z x{p['z_scale']:g}"
+        )
     if stats.max_triangles is not None:
         t.add_row("Triangle budget", f"{stats.max_triangles:,} ({stats.budget_runs} runs searched the precision)")
     t.add_row("Ratio T_height/P_height", f"{stats.ratio_height_max:.2f}")

@@ -71,6 +71,7 @@ def _add_written(stats, written):
     stats.output_format = written["format"]
     stats.output_units = written["units"]
     stats.solid = written["solid"]
+    stats.printed = written["printed"]
     stats.parameters.update(solid=written["solid"] is not None)
 
 
