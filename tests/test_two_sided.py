@@ -148,13 +148,13 @@ def test_check_fails_a_raster_mesh_with_a_spike_between_pixels(tmp_path):
     jj, ii = np.mgrid[0:20, 0:20].astype(float)
     write_asc(tmp_path / "d.asc", 0.1 * ii)
     r = scanmesh.triangulate(_asc_cloud(0.1 * ii), precision=0.05, raster=(1.0, 1.0))
-    r.to_stl(tmp_path / "good.stl")
+    r.to_stl(tmp_path / "good.stl", units="metre")  # an ESRI grid is metres
     assert main(["check", str(tmp_path / "good.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--quiet"]) == 0
     v, t = weld(r.facets())
     v[np.argmin(np.hypot(v[:, 0] - 10, v[:, 1] - 10)), 2] += 1.0  # one vertex a metre up
     from scanmesh.io.stl import write_stl
 
-    write_stl(tmp_path / "bad.stl", v, t)
+    write_stl(tmp_path / "bad.stl", v, t, units="metre")
     cj = tmp_path / "c.json"
     code = main(["check", str(tmp_path / "bad.stl"), str(tmp_path / "d.asc"), "--precision", "0.05", "--json", str(cj)])
     c = json.loads(cj.read_text())
