@@ -693,3 +693,42 @@ def test_41_z_scale_stretches_the_relief_above_the_lowest_point(tmp_path):
     fa, fb = open_mesh(tmp_path / "a.stl").facets, open_mesh(tmp_path / "b.stl").facets
     assert fa[..., 2].min() == 0.0 and fb[..., 2].min() == 0.0 and open_mesh(tmp_path / "b.stl").origin == (0, 0, 0)
     assert abs(fa[..., 0].min() + fa[..., 0].max()) < 1e-3  # centred
+
+
+# 11. a 3MF whose description states a huge origin; a LandXML with a BOM or in UTF-16; a strided glb
+@pytest.mark.parametrize("origin", ["1e308,0,0", "1e300,1e300,1e300"])
+def test_11_a_huge_origin_in_a_3mf_is_refused(placed, origin, capsys):
+    _rewrite_model(placed / "m.3mf", placed / "huge.3mf", lambda t: re.sub(r"origin [^;]*;", f"origin {origin};", t))
+    assert _check(placed, "huge.3mf") == 2
+    one_line(capsys, "huge.3mf: the mesh reaches")
+
+
+@pytest.mark.parametrize("encoding", ["utf-8-sig", "utf-16"])
+def test_14_a_landxml_with_a_bom_or_in_utf16_reads(placed, encoding):
+    from scanmesh.api import triangulate
+
+    triangulate(np.load(placed / "c.npy"), precision=0.05).write(placed / "m.xml")
+    text = (placed / "m.xml").read_text(encoding="utf-8")
+    (placed / "e.xml").write_bytes(
+        text.replace('encoding="UTF-8"', f'encoding="{encoding.upper()[:6]}"').encode(encoding)
+    )
+    assert open_mesh(placed / "e.xml").facets.shape == open_mesh(placed / "m.xml").facets.shape
+
+
+def test_8_a_glb_with_a_byte_stride_reads_the_same_facets(placed):
+    import pygltflib as g
+
+    gltf = g.GLTF2().load_binary(str(placed / "m.glb"))
+    blob = gltf.binary_blob()
+    pos_view = gltf.bufferViews[gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION].bufferView]
+    pos = np.frombuffer(blob, np.float32, pos_view.byteLength // 4, pos_view.byteOffset or 0).reshape(-1, 3)
+    padded = np.zeros((len(pos), 4), np.float32)
+    padded[:, :3] = pos  # 16 bytes a vertex: x, y, z and a pad
+    new = padded.tobytes()
+    start = len(blob)
+    gltf.set_binary_blob(blob + new)
+    gltf.buffers[0].byteLength = len(blob) + len(new)
+    gltf.bufferViews.append(g.BufferView(buffer=0, byteOffset=start, byteLength=len(new), byteStride=16))
+    gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION].bufferView = len(gltf.bufferViews) - 1
+    gltf.save_binary(str(placed / "strided.glb"))
+    assert np.array_equal(open_mesh(placed / "strided.glb").facets, open_mesh(placed / "m.glb").facets)

@@ -54,6 +54,7 @@ POINT_ROOM_MIN = 65536  # ... and at least this many points
 DOMAIN_SPACINGS = 3.0  # a Delaunay triangle of the data at most this many (bounding box) spacings long is data
 RASTER_LATTICE_REL = 1e-6  # of a pixel: how far a pixel centre may sit off its lattice and still be a raster
 BASE_DEPTH_SIZES = 1000.0  # a solid's base at most this many times the mesh's size below it (deeper: sliver walls)
+MESH_COORD_MAX = 1e12  # check refuses a mesh beyond this (its origin added): no frame on Earth is that large
 DOMAIN_BAND_REL = 1e-6  # ... within this fraction of it, both rules hold (rounding: the referee's own sums)
 COCIRCLE_REL = 1e-9  # a point this close to a circumcircle (its power, in r^2) is on it: either diagonal may be taken
 SURFACE_SAME_REL = 1e-9  # a query this close to a point (in spacings) is at it

@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.tolerances import MESH_COORD_MAX
 from ..errors import InputError
 
 
@@ -209,6 +210,10 @@ def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None, finite:
             ) from None
         if not np.all(np.isfinite(origin)):
             raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
+    with np.errstate(invalid="ignore"):
+        reach = float(np.nanmax(np.abs(facets))) + float(np.max(np.abs(origin)))
+    if reach > MESH_COORD_MAX:  # past any frame on Earth: every later sum would overflow
+        raise InputError(f"{mesh_path}: the mesh reaches {reach:.3g} with its origin, past {MESH_COORD_MAX:g}")
     m = _FRAME_RE.search(header or "")
     try:
         frame = tuple(float(g) for g in m.groups()) if m else tuple(origin)

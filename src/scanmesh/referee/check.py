@@ -25,7 +25,7 @@ import os
 
 import numpy as np
 
-from ..core.tolerances import MIN_COVERED_FRACTION, NORMAL_DOT_MIN, OVERLAP_REL, TJUNCTION_REL
+from ..core.tolerances import MESH_COORD_MAX, MIN_COVERED_FRACTION, NORMAL_DOT_MIN, OVERLAP_REL, TJUNCTION_REL
 from ..errors import InputError, ScanmeshError
 from ..io.load import read_cloud
 from ..io.meshes import open_mesh, unit_factor
@@ -163,6 +163,9 @@ def _finite_inputs(facets, cloud, normals):
         normals = None if normals is None else normals[finite]
         if len(facets) == 0:
             raise InputError("the mesh has no facet with finite coordinates")
+    reach = float(np.abs(facets).max())
+    if reach > MESH_COORD_MAX:  # past any frame on Earth: its squares and cells would overflow
+        raise InputError(f"the mesh reaches {reach:.3g}, past the {MESH_COORD_MAX:g} a coordinate may be: no frame")
     with np.errstate(invalid="ignore", over="ignore"):
         if not np.isfinite(cloud.sum()):
             cloud = cloud[np.isfinite(cloud).all(axis=1)]
