@@ -251,7 +251,7 @@ def _closed_range(
     q: cython.Py_ssize_t
     for i in range(M.ts[t], M.ts[t] + M.tc[t]):
         zlo, zhi = min(zlo, M.pz[i]), max(zhi, M.pz[i])
-    box = cython.declare(cython.double[4])  # the box of the triangle its sides moved out by reach make
+    box = cython.declare(cython.double[7])  # the grown triangle's box, then each side's reach x length
     _facet_box(M, a, b, c, reach, box)
     for k in range(3):
         w = M.tv[t, k]
@@ -263,7 +263,7 @@ def _closed_range(
                 x, y = M.px[i], M.py[i]
                 if x < box[0] or x > box[1] or y < box[2] or y > box[3]:
                     continue
-                if _near_facet(M, a, b, c, x, y, reach):
+                if _near_facet(M, a, b, c, x, y, box):
                     zlo, zhi = min(zlo, M.pz[i]), max(zhi, M.pz[i])
     return zlo, zhi
 
@@ -280,8 +280,9 @@ def _facet_box(
     reach: cython.double,
     box: cython.p_double,
 ) -> cython.void:
-    """box = x0, x1, y0, y1 of the triangle (a, b, c) with its sides moved out by ``reach``: they
-    meet reach / sin(angle / 2) beyond each corner (no point outside it is near the triangle)."""
+    """box = x0, x1, y0, y1 of the triangle (a, b, c) with its sides moved out by ``reach`` (they
+    meet reach / sin(angle / 2) beyond each corner: no point outside it is near the triangle), then
+    reach times the length of sides ab, bc, ca (worked out once for the many points tested)."""
     ax, ay, bx, by, cx, cy = M.vx[a], M.vy[a], M.vx[b], M.vy[b], M.vx[c], M.vy[c]
     ab: cython.double = hypot(bx - ax, by - ay)
     bc: cython.double = hypot(cx - bx, cy - by)
@@ -292,6 +293,7 @@ def _facet_box(
     )
     box[0], box[1] = min(ax, min(bx, cx)) - grow, max(ax, max(bx, cx)) + grow
     box[2], box[3] = min(ay, min(by, cy)) - grow, max(ay, max(by, cy)) + grow
+    box[4], box[5], box[6] = reach * ab, reach * bc, reach * ca
 
 
 @cython.cfunc
@@ -318,16 +320,14 @@ def _near_facet(
     c: cython.Py_ssize_t,
     x: cython.double,
     y: cython.double,
-    reach: cython.double,
+    box: cython.p_double,
 ) -> cython.bint:
-    """Whether (x, y) lies in the triangle (a, b, c) or within ``reach`` of it, side by side."""
-    ab = hypot(M.vx[b] - M.vx[a], M.vy[b] - M.vy[a])
-    bc = hypot(M.vx[c] - M.vx[b], M.vy[c] - M.vy[b])
-    ca = hypot(M.vx[a] - M.vx[c], M.vy[a] - M.vy[c])
+    """Whether (x, y) lies in the triangle (a, b, c) or within its reach of it, side by side (box[4:7]:
+    reach times each side's length, from _facet_box)."""
     return (
-        orient(M.vx[a], M.vy[a], M.vx[b], M.vy[b], x, y) >= -reach * ab
-        and orient(M.vx[b], M.vy[b], M.vx[c], M.vy[c], x, y) >= -reach * bc
-        and orient(M.vx[c], M.vy[c], M.vx[a], M.vy[a], x, y) >= -reach * ca
+        orient(M.vx[a], M.vy[a], M.vx[b], M.vy[b], x, y) >= -box[4]
+        and orient(M.vx[b], M.vy[b], M.vx[c], M.vy[c], x, y) >= -box[5]
+        and orient(M.vx[c], M.vy[c], M.vx[a], M.vy[a], x, y) >= -box[6]
     )
 
 

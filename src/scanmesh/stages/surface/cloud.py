@@ -101,8 +101,10 @@ def _fill_index(
     by: cython.Py_ssize_t = (ny + SURFACE_BLOCK - 1) // SURFACE_BLOCK
     bstart = np.zeros(bx * by + 1, np.int64)
     _bucket_ids(cloud, centre, x0, y0, h, nx, ny, bx, bid, bstart)
-    _block_order(bid, nx, bx, bstart, order)
-    _fill_in_order(bid, order, start, at, items)
+    obid = np.empty(n, np.int32)  # each point's bucket in block order: the passes after read in sequence
+    _block_order(bid, nx, bx, bstart, order, obid)
+    del bid
+    _fill_in_order(obid, order, start, at, items)
 
 
 @cython.cfunc
@@ -144,8 +146,9 @@ def _block_order(
     bx: cython.Py_ssize_t,
     bstart: cython.longlong[::1],
     order: cython.int[::1],
+    obid: cython.int[::1],
 ) -> cython.void:
-    """The points block by block, each block's in input order."""
+    """The points block by block, each block's in input order (order), and their buckets (obid)."""
     k: cython.Py_ssize_t
     i: cython.Py_ssize_t
     with cython.nogil:
@@ -154,12 +157,13 @@ def _block_order(
         for i in range(bid.shape[0]):
             k = _block_of(bid[i], nx, bx)
             order[bstart[k]] = cython.cast(cython.int, i)
+            obid[bstart[k]] = bid[i]
             bstart[k] += 1
 
 
 @cython.ccall
 def _fill_in_order(
-    bid: cython.int[::1],
+    obid: cython.int[::1],
     order: cython.int[::1],
     start: cython.longlong[::1],
     at: cython.longlong[::1],
@@ -170,12 +174,12 @@ def _fill_in_order(
     b: cython.Py_ssize_t
     with cython.nogil:
         for k in range(order.shape[0]):
-            start[bid[order[k]] + 1] += 1
+            start[obid[k] + 1] += 1
         for b in range(at.shape[0]):
             start[b + 1] += start[b]
             at[b] = start[b]
         for k in range(order.shape[0]):
-            b = bid[order[k]]
+            b = obid[k]
             items[at[b]] = order[k]
             at[b] += 1
 
