@@ -32,7 +32,7 @@ def pydelatin_peer(pts, meta, precision):
     z, x0, y0, sx, sy = raster_grid(pts, meta)
     tin = Delatin(np.nan_to_num(z, nan=np.nanmin(z)).astype(np.float32), max_error=precision)
     v = tin.vertices.astype(np.float64)
-    xyz = np.column_stack([x0 + v[:, 0] * sx, y0 + (z.shape[0] - 1 - v[:, 1]) * sy, v[:, 2]])
+    xyz = np.column_stack([x0 + v[:, 0] * sx, y0 + v[:, 1] * sy, v[:, 2]])  # its y runs up from y0
     return "pydelatin", xyz, tin.triangles.astype(np.int64)
 
 
@@ -91,8 +91,8 @@ def main():
     for name, spec, options in CASES:
         if (only and name not in only) or name not in after or name not in before:
             continue
-        if "--method paper" in options or "--regular" in options:
-            continue
+        if "--method paper" in options or "--regular" in options or name == "pysheds-dem":
+            continue  # pysheds' DEM is now meshed in metres, not degrees: no before to compare
         row = dict(name=name, before=before[name]["triangles"], after=after[name]["triangles"])
         row.update(peer_row(name, spec, options, a.max_points) or {})
         print(json.dumps(row), file=sys.stderr, flush=True)
