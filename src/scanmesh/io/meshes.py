@@ -210,10 +210,13 @@ def open_mesh(mesh_path: str | os.PathLike, origin: tuple | None = None, finite:
             ) from None
         if not np.all(np.isfinite(origin)):
             raise InputError(f"{mesh_path}: the header's origin {m.group(0)!r} is not finite; give --origin X,Y,Z")
-    with np.errstate(invalid="ignore"):
-        reach = float(np.nanmax(np.abs(facets))) + float(np.max(np.abs(origin)))
+    finite_corners = facets[np.isfinite(facets)]  # a NaN facet is check's to call invalid
+    reach = (float(np.abs(finite_corners).max()) if finite_corners.size else 0.0) + float(np.max(np.abs(origin)))
     if reach > MESH_COORD_MAX:  # past any frame on Earth: every later sum would overflow
-        raise InputError(f"{mesh_path}: the mesh reaches {reach:.3g} with its origin, past {MESH_COORD_MAX:g}")
+        raise InputError(
+            f"{mesh_path}: the mesh reaches {reach:.3g} with its origin, past {MESH_COORD_MAX:g}, no frame on "
+            "Earth: if its origin is wrong, give --origin X,Y,Z"
+        )
     m = _FRAME_RE.search(header or "")
     try:
         frame = tuple(float(g) for g in m.groups()) if m else tuple(origin)
