@@ -11,6 +11,7 @@ KERNELS = (
     "core/predicates",
     "core/mesh",
     "stages/surface/raster",
+    "stages/surface/buckets",
     "stages/surface/cloud",
     "stages/fit",
     "stages/lsq",

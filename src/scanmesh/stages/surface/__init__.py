@@ -22,7 +22,8 @@ import numpy as np
 
 from ...core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
 from ...core.tolerances import DOMAIN_SPACINGS, SURFACE_SAME_REL
-from .cloud import cloud_bounds, cloud_index, mark_dead
+from .buckets import cloud_index, mark_dead
+from .cloud import cloud_bounds
 from .raster import raster_bounds, raster_grid
 
 
