@@ -22,6 +22,7 @@ import numpy as np
 
 from ...core.layout import D_BOTH, D_INSIDE, D_OUTSIDE
 from ...core.tolerances import DOMAIN_SPACINGS, SURFACE_SAME_REL
+from ..cells import bounds
 from .buckets import cloud_index, mark_dead
 from .cloud import cloud_bounds
 from .raster import raster_bounds, raster_grid
@@ -65,24 +66,25 @@ def build_surface(cloud, fr, n_whole, spacing, raster=None):
     tiled part; ``spacing`` the occupied area's, for the buckets); ``raster`` the pixel size (sx, sy)
     when the cloud is a raster's pixel centres (a lattice: else it is meshed as a cloud)."""
     sp = bbox_spacing(fr.extent, n_whole)
+    cloud = np.asarray(cloud, np.float64)
+    pmin, pmax = bounds(cloud)  # one pass (a tile's points with their context: not the frame's box)
     if raster is not None:
-        grid = raster_grid(np.asarray(cloud, np.float64), fr.centre, float(raster[0]), float(raster[1]))
+        grid = raster_grid(cloud, fr.centre, float(raster[0]), float(raster[1]), pmin, pmax)
         if grid is not None:
             return Surface(sp, grid=grid)
-    lo, hi = bucket_box(np.asarray(cloud), fr.centre)
+    lo, hi = bucket_box(cloud, fr.centre, pmin, pmax)
     return Surface(sp, index=cloud_index(cloud, fr.centre, lo, hi, spacing))
 
 
-def bucket_box(cloud, centre):
+def bucket_box(cloud, centre, pmin, pmax):
     """The box the surface's buckets cover (centred): the points' 1-99 percentile box, grown by half
-    its size each way, within their bounds; a point beyond it goes to the edge's bucket (a stray
-    point 1 km away would otherwise make buckets of the whole part)."""
+    its size each way, within their bounds (pmin, pmax); a point beyond it goes to the edge's bucket
+    (a stray point 1 km away would otherwise make buckets of the whole part)."""
     xy = cloud[:: max(1, len(cloud) // 100000), :2] - centre[:2]
     p1, p99 = np.percentile(xy, 1, axis=0), np.percentile(xy, 99, axis=0)
     grow = 0.5 * (p99 - p1)
-    # column by column: numpy's min over axis 0 of an (N, 2) view is 12x slower than over each column
-    lo = np.maximum(p1 - grow, np.array([cloud[:, 0].min(), cloud[:, 1].min()]) - centre[:2])
-    hi = np.minimum(p99 + grow, np.array([cloud[:, 0].max(), cloud[:, 1].max()]) - centre[:2])
+    lo = np.maximum(p1 - grow, pmin[:2] - centre[:2])
+    hi = np.minimum(p99 + grow, pmax[:2] - centre[:2])
     return lo, hi
 
 

@@ -25,15 +25,16 @@ class RasterGrid:
         self.z, self.x0, self.y0, self.sx, self.sy = z, float(x0), float(y0), float(sx), float(sy)
 
 
-def raster_grid(cloud, centre, sx, sy):
+def raster_grid(cloud, centre, sx, sy, pmin, pmax):
     """The RasterGrid (centred on ``centre``) of a cloud that is a raster's pixel centres, or None
-    when it is not one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud). One
-    pass over the points, no temporaries of the cloud's size (7.5 M pixels: 30 ms, not 0.7 s)."""
+    when it is not one lattice of pitch (sx, sy) (a rotated or conditioned raster is a cloud); pmin,
+    pmax its bounds. One pass over the points, no temporaries of the cloud's size (7.5 M pixels:
+    30 ms, not 0.7 s)."""
     if not (sx > 0 and sy > 0) or len(cloud) < 4:
         return None
-    xmin, ymin = float(cloud[:, 0].min()), float(cloud[:, 1].min())
-    nx = int(np.rint((float(cloud[:, 0].max()) - xmin) / sx)) + 1
-    ny = int(np.rint((float(cloud[:, 1].max()) - ymin) / sy)) + 1
+    xmin, ymin = float(pmin[0]), float(pmin[1])
+    nx = int(np.rint((float(pmax[0]) - xmin) / sx)) + 1
+    ny = int(np.rint((float(pmax[1]) - ymin) / sy)) + 1
     if nx * ny > 4 * len(cloud) + 16:
         return None  # mostly empty: a sparse lattice is better served as a cloud
     z = np.full((ny, nx), np.nan)
