@@ -45,3 +45,25 @@ def one_line(capsys, says):
     """stderr is one line, and it says ``says``."""
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err, err
+
+
+def start_tiled_run(tmp_path, **popen):
+    """A 2x2 tiled triangulate of 400,000 points of `first` at 0.0005 in a child process (long enough
+    to be stopped while its workers mesh), stderr a text pipe; ``popen``: Popen's other keywords."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from scanmesh.tools.samples import sample
+
+    np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
+    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
+    return subprocess.Popen(
+        [*argv, "--precision", "0.0005", "--tiles", "2x2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        **popen,
+    )

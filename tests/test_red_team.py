@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from helpers import one_line, untouched
+from helpers import one_line, start_tiled_run, untouched
 from scanmesh.cli import main
 from scanmesh.errors import InputError
 from scanmesh.io import outputs
@@ -685,20 +685,11 @@ def test_21_a_budget_search_stops_at_the_noise(tmp_path):
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
 def test_28_a_tiled_run_stopped_by_a_signal_says_only_our_lines(tmp_path, sig):
     import signal
-    import sys
     import time
 
     pytest.importorskip("distributed")
-    np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
-    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
-    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
-    proc = subprocess.Popen(
-        [*argv, "--precision", "0.0005", "--tiles", "2x2"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a background job ignores it
-    )
+    # a background job ignores SIGINT: the child takes it back
+    proc = start_tiled_run(tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     first = proc.stderr.readline()  # the tiles are planned: the cluster starts now
     time.sleep(4.0)  # its workers meshing
     proc.send_signal(getattr(signal, sig))

@@ -502,21 +502,12 @@ def test_a_solid_as_landxml_is_refused_before_any_work(job, capsys):
 # 12. Ctrl-C in a terminal reaches the whole process group: the workers too. One line, ours.
 def test_12_sigint_to_the_process_group_of_a_tiled_run_says_one_line(tmp_path):
     import signal
-    import subprocess
-    import sys
     import time
 
+    from helpers import start_tiled_run
+
     pytest.importorskip("distributed")
-    np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
-    code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
-    argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
-    proc = subprocess.Popen(
-        [*argv, "--precision", "0.0005", "--tiles", "2x2"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,  # its own process group, as a terminal's job
-    )
+    proc = start_tiled_run(tmp_path, start_new_session=True)  # its own process group, as a terminal's job
     first = proc.stderr.readline()  # the tiles are planned: the cluster is starting
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and _children(proc.pid) < 2:
