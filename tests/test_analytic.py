@@ -16,15 +16,17 @@ def test_plane_is_met_by_the_initial_grid_without_splits(method):
         assert r.stats.error < 2e-6
     else:  # ours holds the padded grid's corners within their points' z range (the two-sided rule)
         assert r.stats.error <= 1e-5 and r.stats.vertices_over == 0
-    assert sum(r.stats.splits.values()) == 0
     assert r.stats.covered_fraction == 1.0
     if method == "paper":
+        assert sum(r.stats.splits.values()) == 0
         assert (r.stats.triangles, r.stats.vertices) == (2 * 4 * 2, 5 * 3)
     else:
         # coarsening merges the grid's interior vertices away; the padded outline's corners may not
-        # extrapolate the plane past their points' z range (the two-sided rule): the guard pins the
-        # points nearest them
-        assert r.stats.collapsed_edges > 0 and r.stats.guard_pins <= 12
+        # extrapolate the plane past their points' z range (the two-sided rule): refinement's last
+        # rounds box them there and split the corner triangles that then miss, and the guard pins
+        # what is left; nothing else is split
+        assert r.stats.collapsed_edges > 0
+        assert sum(r.stats.splits.values()) + r.stats.guard_pins <= 12
 
 
 def test_grid_counts_match_table_3_case_1():

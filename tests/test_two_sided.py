@@ -183,3 +183,58 @@ def test_the_paper_method_keeps_its_mesh_and_reports_its_vertex_side():
     assert (s.triangles, s.vertices) == (2686, 1436)  # test_golden's: the paper's mesh, as published
     assert s.vertices_measured > 0 and s.vertices_over > 0  # its vertex side, measured honestly
     assert s.vertices_clamped == 0 and s.guard_pins == 0  # ... and not held
+
+
+def _holes_on_a_wall():
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 100, (200000, 2))
+    for cx, cy in ((30, 50), (70, 50)):
+        xy = xy[np.hypot(xy[:, 0] - cx, xy[:, 1] - cy) > 9]
+    return np.column_stack([xy, 0.002 * (xy[:, 0] - 50) ** 2 + 1.5 * np.sin(xy[:, 1] / 6)])
+
+
+def test_vertices_outside_a_steep_rim_are_fitted_in_their_range_by_refinement(monkeypatch):
+    """A coarse grid's corners in two holes on a curved wall: least squares extrapolates them past
+    their points' z range. Refinement's last rounds box them in that range and go on (splits, pins,
+    heights), so the guard has nothing left to pin; left to the guard alone, its pins (heights held)
+    were the only repair (the paper's mask at 0.05: 22,434 of them, 5x the triangles)."""
+    from scanmesh.stages import refine
+
+    cloud = _holes_on_a_wall()
+    r = scanmesh.triangulate(cloud, precision=0.01, nseg=(10, 10))
+    assert both_sides(r, cloud, 0.01) == (0, 0, 0, 0)
+    assert r.stats.guard_pins == 0
+    monkeypatch.setattr(refine, "BOX_OUTSIDE_ROUNDS", 0)
+    late = scanmesh.triangulate(cloud, precision=0.01, nseg=(10, 10))
+    assert late.stats.guard_pins > 10 and late.stats.triangles > r.stats.triangles
+
+
+def test_a_lone_pinned_triangle_wider_than_min_hole_is_joined_not_left_an_island():
+    """`sample second` 200 k at 0.05: trimming left one triangle (one pinned point at its corner,
+    3.1 wide against a min-hole of 2.5) touching the rest at a vertex; a piece of one or two
+    triangles is joined however wide it is."""
+    from scanmesh.samples import sample
+
+    cloud = sample("second", 200000, seed=0)
+    r = scanmesh.triangulate(cloud, precision=0.05)
+    points, inside, _, islands = both_sides(r, cloud, 0.05)
+    assert (points, inside, islands) == (0, 0, 0)
+    # one vertex outside the domain, at (38.2, 72.2), is held by check and 0.27 beyond its facets'
+    # points by the SciPy reference, which counts fewer points on its facets (docs/decisions.md)
+    assert check_mesh(r.facets(), cloud, 0.05)["vertices_over"] == 0
+
+
+def test_the_surface_buckets_are_a_stable_sort_by_bucket_on_any_thread_count():
+    from scanmesh.core.threads import cores
+    from scanmesh.stages.surface.buckets import cloud_index
+
+    rng = np.random.default_rng(5)
+    cloud = np.column_stack([rng.uniform(-50, 50, (300000, 2)), rng.normal(size=300000)])
+    lo, hi = np.array([-40.0, -45.0]), np.array([40.0, 45.0])  # points beyond go to the edge's buckets
+    ix = cloud_index(cloud, np.zeros(3), lo, hi, 0.2)
+    bx = np.clip(np.floor((cloud[:, 0] - ix.x0) / ix.h), 0, ix.nx - 1).astype(np.int64)
+    by = np.clip(np.floor((cloud[:, 1] - ix.y0) / ix.h), 0, ix.ny - 1).astype(np.int64)
+    bucket = by * ix.nx + bx
+    assert np.array_equal(ix.items, np.argsort(bucket, kind="stable"))
+    assert np.array_equal(ix.start, np.r_[0, np.cumsum(np.bincount(bucket, minlength=ix.nx * ix.ny))])
+    assert cores() >= 1

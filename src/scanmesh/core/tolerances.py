@@ -58,10 +58,11 @@ MESH_COORD_MAX = 1e12  # check refuses a mesh beyond this (its origin added): no
 DOMAIN_BAND_REL = 1e-6  # ... within this fraction of it, both rules hold (rounding: the referee's own sums)
 COCIRCLE_REL = 1e-9  # a point this close to a circumcircle (its power, in r^2) is on it: either diagonal may be taken
 SURFACE_SAME_REL = 1e-9  # a query this close to a point (in spacings) is at it
-SURFACE_BUCKET_POINTS = 2.0  # the surface's buckets hold about this many points where there are points
+SURFACE_BUCKET_POINTS = 8.0  # the surface's buckets hold about this many points where there are points
 SURFACE_MAX_CANDIDATES = 4096  # the most points one query looks at
 ON_SIDE_ULPS = 2.0  # a point this many float32 steps (of the written coordinates) from a facet is on it: a
 # pin's vertex is written where float32 puts it, its point is not
+BOX_OUTSIDE_ROUNDS = 3  # refinement's last rounds that box the vertices outside the data beyond their points
 GUARD_ROUNDS = 20  # the final guard's rounds of moving vertices over into their range (each pins what it needs)
 MAX_COCIRCLE = 8  # cocircular points beyond this many are not enumerated (both rules then hold)
 COCIRCLE_ROOM = MAX_COCIRCLE + 1

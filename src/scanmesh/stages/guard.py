@@ -331,6 +331,21 @@ def _near_facet(
     )
 
 
+def box_outside(mesh, vz, prm):
+    """Refinement's end (ours): every vertex the guard would move (outside the data's domain, beyond
+    its own triangles' points) given that rule's range as its box, so that refinement's own rounds
+    (splits, pins, least squares in the boxes) fit the points around it, as they fit everything
+    else, before the optimiser and the guard. A tile's seam vertices and pins are left as they are.
+    Returns the vertices boxed."""
+    shift = (prm.xshift, prm.yshift, prm.zshift)
+    seam = seam_vertices(mesh, prm)
+    _, over, lo, hi = measure(mesh, vz, mesh.surface, prm.precision, shift, None, seam)
+    keep = ~seam[over] & np.isnan(mesh.vpin[over]) & ((vz[over] < lo) | (vz[over] > hi))
+    over, lo, hi = over[keep], lo[keep], hi[keep]
+    mesh.vlo[over], mesh.vhi[over] = lo, hi
+    return over
+
+
 def hold(mesh, surface, h, prm, repair=None):
     """Measure the vertex side and, given ``repair``, hold it: returns (Heights, VertexSide).
     ``repair(h, moved, anchors)`` pins, for each vertex of ``anchors``, the point nearest it within

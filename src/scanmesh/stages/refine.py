@@ -26,6 +26,7 @@ import numpy as np
 
 from ..core.threads import adapt
 from ..core.tolerances import (
+    BOX_OUTSIDE_ROUNDS,
     LOCAL_MAX_FRACTION,
     LOCAL_RINGS,
     PIN_SNAP_FLOORS,
@@ -36,6 +37,7 @@ from ..core.tolerances import (
     WORST_FIRST_ROUNDS,
 )
 from .fit import Heights, c0_errors, unify
+from .guard import box_outside
 from .lsq import NormalBlocks, extend_heights
 from .moves.base import scratch
 from .moves.insert import insert_cavity, insert_point
@@ -215,6 +217,23 @@ def repair(mesh, prm, method, zshift, r_same_xy, relief, h, moved):
     return Heights(vz, err_t, float(err_t[live].max()) if len(live) else 0.0, h.rule), pins, named
 
 
+def _box_outside(mesh, prm, h):
+    """guard.box_outside, and the triangles around each vertex it boxed DIRTY (solved again, in
+    their boxes, by the next round's reunify); whether it boxed any."""
+    verts = box_outside(mesh, h.vz, prm)
+    if not len(verts):
+        return False
+    live = mesh.live()
+    at = np.zeros(mesh.nv, bool)
+    at[verts] = True
+    mesh.tflag[live[at[mesh.tv[live]].any(axis=1)]] |= DIRTY
+    return True
+
+
+def _tiled(prm):
+    return not np.isnan([prm.seam_x0, prm.seam_x1, prm.seam_y0, prm.seam_y1]).all()
+
+
 ANCHOR_RINGS = 3  # how far round a seam vertex anchor looks for a point near its height
 EVACUATE_PINS = 32  # the most points evacuate pins around one seam vertex (more: anchor)
 
@@ -302,7 +321,7 @@ def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):
     S = scratch()
     push_all(mesh, mesh.live())
     rounds, named = [], []
-    round_no = 0
+    round_no = boxed = 0
     h = None
     while True:
         adapt()
@@ -314,8 +333,16 @@ def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):
         )
         if progress:
             progress("unify", triangles=len(live), round=round_no, error=h.error)
-        if h.error <= prm.precision or capped or round_no >= method.max_rounds:
+        if capped or round_no >= method.max_rounds:
             break
+        if h.error <= prm.precision:
+            if not method.two_sided or mesh.surface is None or boxed >= BOX_OUTSIDE_ROUNDS or _tiled(prm):
+                break  # a tile's part and its strips leave that to the guard, where the seams are known
+            boxed += 1  # the vertices outside the data beyond their points' range: in it, and on
+            if not _box_outside(mesh, prm, h):
+                break
+            round_no += 1
+            continue
         # greedy by rounds: act on the worst WORST_FIRST of the triangles above the precision
         # (after WORST_FIRST_ROUNDS rounds on all of them, so the round cap is never what stops)
         bad = live[(h.err_t[live] > prm.precision) & ((mesh.tflag[live] & STUCK) == 0)]

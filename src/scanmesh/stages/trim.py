@@ -27,6 +27,7 @@ if cython.compiled:
 else:
     from ..core.layout import ALL_FLAGS, FILTERED
 
+ISLAND_TRIANGLES = 2  # a piece this small is no data of its own, however wide: joined
 ISLAND_ROUNDS = 8  # attach_islands' rounds (a wedge given back may leave another island behind)
 MAX_WEDGE = 64  # the most triangles round a vertex one walk looks at
 
@@ -254,17 +255,19 @@ def restore_inside(mesh, surface):
 
 def attach_islands(mesh, min_hole):
     """Give back the empty triangles that join each island (a piece that touches the rest only at a
-    vertex, narrower than ``min_hole``: a few points beyond a notch) to the piece it touches, the
-    smaller wedge around that vertex, until no island is left; returns how many came back. Pieces
-    that touch nothing stay (data of their own), and so do pinches between wider pieces (two
-    boundary loops of the data meeting at a vertex)."""
+    vertex, narrower than ``min_hole`` or of at most ISLAND_TRIANGLES triangles: a few points beyond
+    a notch, a pin's lone triangle) to the piece it touches, the smaller wedge around that vertex,
+    until no island is left; returns how many came back. Pieces that touch nothing stay (data of
+    their own), and so do pinches between wider pieces (two boundary loops of the data meeting at a
+    vertex)."""
     back = []
     for _ in range(ISLAND_ROUNDS):
         nt = mesh.nt
         live = (mesh.tflag[:nt] & FILTERED) == 0
         piece, count = empty_regions(nt, mesh.tn[:nt], live)
         joined = 0
-        for p in np.flatnonzero(_piece_widths(mesh, piece, count, live) < min_hole):
+        small = np.bincount(piece[piece >= 0], minlength=count) <= ISLAND_TRIANGLES
+        for p in np.flatnonzero((_piece_widths(mesh, piece, count, live) < min_hole) | small):
             wedge = _joining_wedge(mesh, piece, p)
             if wedge:
                 mesh.tflag[wedge] &= np.uint8(ALL_FLAGS ^ FILTERED)

@@ -4,8 +4,9 @@ once named and removed. stages/surface/cloud.py queries them."""
 
 import cython
 import numpy as np
+from cython.parallel import prange
 
-from ...core.tolerances import SURFACE_BUCKET_POINTS
+from ...core.tolerances import FILL_CHUNKS, SURFACE_BUCKET_POINTS
 
 if cython.compiled:
     from cython.cimports.libc.math import floor
@@ -32,10 +33,13 @@ class CloudIndex:
 
 def cloud_index(cloud, centre, lo, hi, spacing):
     """The CloudIndex of an (N, 3) cloud centred by ``centre`` (lo, hi its centred XY corners), buckets
-    holding SURFACE_BUCKET_POINTS on average where there are points (``spacing`` the occupied area's)."""
-    h = float(spacing) * np.sqrt(SURFACE_BUCKET_POINTS)
-    x0, y0 = float(lo[0]), float(lo[1])
+    holding SURFACE_BUCKET_POINTS on average where there are points (``spacing`` the occupied area's,
+    or the box's where that is finer)."""
     n = len(cloud)
+    box = float(np.sqrt(max((float(hi[0]) - float(lo[0])) * (float(hi[1]) - float(lo[1])), 0.0) / max(n, 1)))
+    # the denser of the two: a stray point's cells make the occupied area's spacing far too coarse
+    h = (min(float(spacing), box) if box > 0 else float(spacing)) * np.sqrt(SURFACE_BUCKET_POINTS)
+    x0, y0 = float(lo[0]), float(lo[1])
     while True:  # a stray point far out: coarser buckets, not a huge table
         nx, ny = int((float(hi[0]) - x0) / h) + 1, int((float(hi[1]) - y0) / h) + 1
         if nx * ny <= 2 * n + 16:
@@ -69,18 +73,22 @@ def _fill_index(
 ) -> cython.void:
     """A counting sort of the points into their buckets, each bucket's in input order; by blocks of
     SURFACE_BLOCK x SURFACE_BLOCK buckets first, so a cloud in no spatial order (a random sample)
-    does not pay a cache miss per point and pass (13.9 M points: 1.85 s, in blocks 0.5 s)."""
+    does not pay a cache miss per point and pass. Each pass runs on the cores, in FILL_CHUNKS
+    slices of the input or block by block, and gives the serial pass's arrays."""
     n: cython.Py_ssize_t = cloud.shape[0]
-    bid = np.empty(n, np.int32)
-    order = np.empty(n, np.int32)
     bx: cython.Py_ssize_t = (nx + SURFACE_BLOCK - 1) // SURFACE_BLOCK
     by: cython.Py_ssize_t = (ny + SURFACE_BLOCK - 1) // SURFACE_BLOCK
+    chunks: cython.Py_ssize_t = max(1, min(FILL_CHUNKS, n // max(bx * by, 1)))
+    bid = np.empty(n, np.int32)
+    slot = np.zeros((chunks, bx * by), np.int64)  # each slice's points per block, then its first place
+    _bucket_ids(cloud, centre, x0, y0, h, nx, ny, bx, chunks, bid, slot)
     bstart = np.zeros(bx * by + 1, np.int64)
-    _bucket_ids(cloud, centre, x0, y0, h, nx, ny, bx, bid, bstart)
+    _block_places(slot, bstart)
+    order = np.empty(n, np.int32)
     obid = np.empty(n, np.int32)  # each point's bucket in block order: the passes after read in sequence
-    _block_order(bid, nx, bx, bstart, order, obid)
-    del bid
-    _fill_in_order(obid, order, start, at, items)
+    _block_order(bid, nx, bx, chunks, slot, order, obid)
+    del bid, slot
+    _fill_in_order(obid, order, bstart, start, at, items)
 
 
 @cython.cfunc
@@ -101,18 +109,40 @@ def _bucket_ids(
     nx: cython.Py_ssize_t,
     ny: cython.Py_ssize_t,
     bx: cython.Py_ssize_t,
+    chunks: cython.Py_ssize_t,
     bid: cython.int[::1],
-    bstart: cython.longlong[::1],
+    slot: cython.longlong[:, ::1],
 ) -> cython.void:
-    """Each point's bucket, and (bstart) how many points each block of buckets holds."""
+    """Each point's bucket, and (slot[c]) how many points of slice c each block of buckets holds."""
+    n: cython.Py_ssize_t = cloud.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
     i: cython.Py_ssize_t
     b: cython.Py_ssize_t
     cx, cy = centre[0], centre[1]
-    with cython.nogil:
-        for i in range(cloud.shape[0]):
+    for c in prange(chunks, nogil=True, schedule="static"):
+        for i in range(c * step, min(n, (c + 1) * step)):
             b = _bucket(cloud[i, 0] - cx, cloud[i, 1] - cy, x0, y0, h, nx, ny)
             bid[i] = cython.cast(cython.int, b)
-            bstart[_block_of(b, nx, bx) + 1] += 1
+            slot[c, _block_of(b, nx, bx)] += 1
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def _block_places(slot: cython.longlong[:, ::1], bstart: cython.longlong[::1]) -> cython.void:
+    """Block k's points at [bstart[k], bstart[k + 1]), slice by slice: slot[c, k] becomes the first
+    place of slice c's points of block k, after the earlier slices' (input order within a block)."""
+    s: cython.longlong = 0
+    k: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    for k in range(slot.shape[1]):
+        bstart[k] = s
+        for c in range(slot.shape[0]):
+            m = slot[c, k]
+            slot[c, k] = s
+            s += m
+    bstart[slot.shape[1]] = s
 
 
 @cython.ccall
@@ -120,43 +150,51 @@ def _block_order(
     bid: cython.int[::1],
     nx: cython.Py_ssize_t,
     bx: cython.Py_ssize_t,
-    bstart: cython.longlong[::1],
+    chunks: cython.Py_ssize_t,
+    slot: cython.longlong[:, ::1],
     order: cython.int[::1],
     obid: cython.int[::1],
 ) -> cython.void:
     """The points block by block, each block's in input order (order), and their buckets (obid)."""
-    k: cython.Py_ssize_t
+    n: cython.Py_ssize_t = bid.shape[0]
+    step: cython.Py_ssize_t = (n + chunks - 1) // chunks
+    c: cython.Py_ssize_t
     i: cython.Py_ssize_t
-    with cython.nogil:
-        for k in range(bstart.shape[0] - 1):
-            bstart[k + 1] += bstart[k]
-        for i in range(bid.shape[0]):
+    k: cython.Py_ssize_t
+    for c in prange(chunks, nogil=True, schedule="static"):
+        for i in range(c * step, min(n, (c + 1) * step)):
             k = _block_of(bid[i], nx, bx)
-            order[bstart[k]] = cython.cast(cython.int, i)
-            obid[bstart[k]] = bid[i]
-            bstart[k] += 1
+            order[slot[c, k]] = cython.cast(cython.int, i)
+            obid[slot[c, k]] = bid[i]
+            slot[c, k] += 1
 
 
 @cython.ccall
 def _fill_in_order(
     obid: cython.int[::1],
     order: cython.int[::1],
+    bstart: cython.longlong[::1],
     start: cython.longlong[::1],
     at: cython.longlong[::1],
     items: cython.int[::1],
 ) -> cython.void:
-    """The counting sort into buckets, the points taken block by block (input order within each)."""
+    """The counting sort into buckets, the points taken block by block (input order within each);
+    a block's buckets are its own, so the blocks are counted and filled on the cores."""
+    nblocks: cython.Py_ssize_t = bstart.shape[0] - 1
     k: cython.Py_ssize_t
+    q: cython.Py_ssize_t
     b: cython.Py_ssize_t
+    for k in prange(nblocks, nogil=True, schedule="dynamic", chunksize=16):
+        for q in range(bstart[k], bstart[k + 1]):
+            start[obid[q] + 1] += 1
     with cython.nogil:
-        for k in range(order.shape[0]):
-            start[obid[k] + 1] += 1
         for b in range(at.shape[0]):
             start[b + 1] += start[b]
             at[b] = start[b]
-        for k in range(order.shape[0]):
-            b = obid[k]
-            items[at[b]] = order[k]
+    for k in prange(nblocks, nogil=True, schedule="dynamic", chunksize=16):
+        for q in range(bstart[k], bstart[k + 1]):
+            b = obid[q]
+            items[at[b]] = order[q]
             at[b] += 1
 
 

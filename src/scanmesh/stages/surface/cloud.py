@@ -118,11 +118,13 @@ def _cloud_one(
         full: cython.bint = m < 0
         if not full:
             n = m
-        # the square the rings have looked at, around q: nothing beyond the grid's edge
-        lox = -INFINITY if bx - r <= 0 else x0 + (bx - r) * h - qx
-        hix = INFINITY if bx + r >= nx - 1 else x0 + (bx + r + 1) * h - qx
-        loy = -INFINITY if by - r <= 0 else y0 + (by - r) * h - qy
-        hiy = INFINITY if by + r >= ny - 1 else y0 + (by + r + 1) * h - qy
+        # the square the whole rings in the buffer have looked at, around q (ring r, when it did not
+        # fit, is not among them): nothing beyond the grid's edge
+        g: cython.Py_ssize_t = r - 1 if full else r
+        lox = -INFINITY if bx - g <= 0 else x0 + (bx - g) * h - qx
+        hix = INFINITY if bx + g >= nx - 1 else x0 + (bx + g + 1) * h - qx
+        loy = -INFINITY if by - g <= 0 else y0 + (by - g) * h - qy
+        hiy = INFINITY if by + g >= ny - 1 else y0 + (by + g + 1) * h - qy
         seen = min(min(-lox, hix), min(-loy, hiy))  # every point this close to q is in the buffer
         whole: cython.bint = seen >= reach or full
         if n > 0:
