@@ -219,8 +219,8 @@ def test_a_lone_pinned_triangle_wider_than_min_hole_is_joined_not_left_an_island
     r = scanmesh.triangulate(cloud, precision=0.05)
     points, inside, _, islands = both_sides(r, cloud, 0.05)
     assert (points, inside, islands) == (0, 0, 0)
-    # one vertex outside the domain, at (38.2, 72.2), is held by check and 0.27 beyond its facets'
-    # points by the SciPy reference, which counts fewer points on its facets (docs/decisions.md)
+    # one vertex outside the domain, at (38.2, 72.2), is held by check and 0.27 beyond the one point
+    # the SciPy reference finds on its only facet's side (docs/decisions.md: open)
     assert check_mesh(r.facets(), cloud, 0.05)["vertices_over"] == 0
 
 
