@@ -96,20 +96,30 @@ def _sort_plan(
     step: cython.Py_ssize_t = (n + chunks - 1) // chunks
     c: cython.Py_ssize_t
     p: cython.Py_ssize_t
-    k: cython.Py_ssize_t
     for c in prange(chunks, nogil=True, schedule="static"):
         for p in range(c * step, min(n, (c + 1) * step)):
             if key[p] >= 0:
                 at[c, key[p]] += 1
+    plan_places(at, start)
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
+def plan_places(at: cython.longlong[:, ::1], start: cython.longlong[::1]) -> cython.void:
+    """The counted plan's places: key k's items at [start[k], start[k + 1]), and at[c, k] (slice c's
+    count of key k) made the first place of slice c's items of key k, after the earlier slices'
+    (input order within a key)."""
     s: cython.longlong = 0
-    with cython.nogil:
-        for k in range(nkeys):
-            start[k] = s
-            for c in range(chunks):
-                m = at[c, k]
-                at[c, k] = s
-                s += m
-        start[nkeys] = s
+    k: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    for k in range(at.shape[1]):
+        start[k] = s
+        for c in range(at.shape[0]):
+            m = at[c, k]
+            at[c, k] = s
+            s += m
+    start[at.shape[1]] = s
 
 
 def _bucket(x, y, cx, cy, x0, y0, wx, wy, nx, ny, pts):

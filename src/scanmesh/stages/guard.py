@@ -19,7 +19,7 @@ import cython
 import numpy as np
 
 from ..core.tolerances import FLOAT32_HALF_ULP, GUARD_ROUNDS, ON_SIDE_ULPS
-from .moves.base import on_seam_lines
+from .moves.base import in_tiled_run, on_seam_lines
 from .optimise.stars import seam_vertices
 from .surface import D_BOTH, D_INSIDE, D_OUTSIDE, snap_into
 
@@ -335,12 +335,13 @@ def box_outside(mesh, vz, prm):
     """Refinement's end (ours): every vertex the guard would move (outside the data's domain, beyond
     its own triangles' points) given that rule's range as its box, so that refinement's own rounds
     (splits, pins, least squares in the boxes) fit the points around it, as they fit everything
-    else, before the optimiser and the guard. A tile's seam vertices and pins are left as they are.
-    Returns the vertices boxed."""
+    else, before the optimiser and the guard. Pins are left as they are, and so is a tiled run,
+    whose seams only the guard knows. Returns the vertices boxed."""
+    if in_tiled_run(prm):
+        return np.empty(0, np.int64)
     shift = (prm.xshift, prm.yshift, prm.zshift)
-    seam = seam_vertices(mesh, prm)
-    _, over, lo, hi = measure(mesh, vz, mesh.surface, prm.precision, shift, None, seam)
-    keep = ~seam[over] & np.isnan(mesh.vpin[over]) & ((vz[over] < lo) | (vz[over] > hi))
+    _, over, lo, hi = measure(mesh, vz, mesh.surface, prm.precision, shift)
+    keep = np.isnan(mesh.vpin[over]) & ((vz[over] < lo) | (vz[over] > hi))
     over, lo, hi = over[keep], lo[keep], hi[keep]
     mesh.vlo[over], mesh.vhi[over] = lo, hi
     return over
@@ -353,7 +354,7 @@ def hold(mesh, surface, h, prm, repair=None):
     ``moved`` (pins where the points are over the precision: refine.repair), and returns (the new
     Heights, pins made)."""
     shift = (prm.xshift, prm.yshift, prm.zshift)  # centred -> written coordinates
-    strip = prm.seam_lock == 0.0 and not all(np.isnan([prm.seam_x0, prm.seam_x1, prm.seam_y0, prm.seam_y1]))
+    strip = prm.seam_lock == 0.0 and in_tiled_run(prm)
     near = (lambda: on_seam_lines(mesh.vx[: mesh.nv], mesh.vy[: mesh.nv], prm)) if strip else (lambda: None)
 
     def near_mask():

@@ -230,10 +230,6 @@ def _box_outside(mesh, prm, h):
     return True
 
 
-def _tiled(prm):
-    return not np.isnan([prm.seam_x0, prm.seam_x1, prm.seam_y0, prm.seam_y1]).all()
-
-
 ANCHOR_RINGS = 3  # how far round a seam vertex anchor looks for a point near its height
 EVACUATE_PINS = 32  # the most points evacuate pins around one seam vertex (more: anchor)
 
@@ -336,8 +332,8 @@ def _rounds(mesh, prm, method, zshift, r_same_xy, relief, progress):
         if capped or round_no >= method.max_rounds:
             break
         if h.error <= prm.precision:
-            if not method.two_sided or mesh.surface is None or boxed >= BOX_OUTSIDE_ROUNDS or _tiled(prm):
-                break  # a tile's part and its strips leave that to the guard, where the seams are known
+            if not method.two_sided or mesh.surface is None or boxed >= BOX_OUTSIDE_ROUNDS:
+                break
             boxed += 1  # the vertices outside the data beyond their points' range: in it, and on
             if not _box_outside(mesh, prm, h):
                 break

@@ -85,6 +85,11 @@ def on_seam(prm: Params, ax: float, ay: float, bx: float, by: float) -> cython.b
     )
 
 
+def in_tiled_run(prm):
+    """Whether ``prm`` has seam lines: a tiled run's part or strip (tiles/)."""
+    return not np.isnan([prm.seam_x0, prm.seam_x1, prm.seam_y0, prm.seam_y1]).all()
+
+
 def on_seam_lines(vx, vy, prm):
     """Which of the points (vx, vy) lie on one of the seam lines of ``prm`` (NaN lines: none)."""
     return (vx == prm.seam_x0) | (vx == prm.seam_x1) | (vy == prm.seam_y0) | (vy == prm.seam_y1)

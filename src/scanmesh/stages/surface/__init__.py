@@ -73,7 +73,11 @@ def build_surface(cloud, fr, n_whole, spacing, raster=None):
         if grid is not None:
             return Surface(sp, grid=grid)
     lo, hi = bucket_box(cloud, fr.centre, pmin, pmax)
-    return Surface(sp, index=cloud_index(cloud, fr.centre, lo, hi, spacing))
+    # the finer of the occupied area's spacing and the box's: a stray point's cells (so the occupied
+    # area) are far too coarse
+    w, d = hi - lo
+    finer = min(spacing, bbox_spacing(hi - lo, len(cloud))) if w * d > 0 else spacing
+    return Surface(sp, index=cloud_index(cloud, fr.centre, lo, hi, finer))
 
 
 def bucket_box(cloud, centre, pmin, pmax):

@@ -7,6 +7,7 @@ import numpy as np
 from cython.parallel import prange
 
 from ...core.tolerances import FILL_CHUNKS, SURFACE_BUCKET_POINTS
+from ..cells import plan_places
 
 if cython.compiled:
     from cython.cimports.libc.math import floor
@@ -33,13 +34,10 @@ class CloudIndex:
 
 def cloud_index(cloud, centre, lo, hi, spacing):
     """The CloudIndex of an (N, 3) cloud centred by ``centre`` (lo, hi its centred XY corners), buckets
-    holding SURFACE_BUCKET_POINTS on average where there are points (``spacing`` the occupied area's,
-    or the box's where that is finer)."""
-    n = len(cloud)
-    box = float(np.sqrt(max((float(hi[0]) - float(lo[0])) * (float(hi[1]) - float(lo[1])), 0.0) / max(n, 1)))
-    # the denser of the two: a stray point's cells make the occupied area's spacing far too coarse
-    h = (min(float(spacing), box) if box > 0 else float(spacing)) * np.sqrt(SURFACE_BUCKET_POINTS)
+    holding SURFACE_BUCKET_POINTS on average at the points' ``spacing``."""
+    h = float(spacing) * np.sqrt(SURFACE_BUCKET_POINTS)
     x0, y0 = float(lo[0]), float(lo[1])
+    n = len(cloud)
     while True:  # a stray point far out: coarser buckets, not a huge table
         nx, ny = int((float(hi[0]) - x0) / h) + 1, int((float(hi[1]) - y0) / h) + 1
         if nx * ny <= 2 * n + 16:
@@ -83,7 +81,7 @@ def _fill_index(
     slot = np.zeros((chunks, bx * by), np.int64)  # each slice's points per block, then its first place
     _bucket_ids(cloud, centre, x0, y0, h, nx, ny, bx, chunks, bid, slot)
     bstart = np.zeros(bx * by + 1, np.int64)
-    _block_places(slot, bstart)
+    plan_places(slot, bstart)
     order = np.empty(n, np.int32)
     obid = np.empty(n, np.int32)  # each point's bucket in block order: the passes after read in sequence
     _block_order(bid, nx, bx, chunks, slot, order, obid)
@@ -125,24 +123,6 @@ def _bucket_ids(
             b = _bucket(cloud[i, 0] - cx, cloud[i, 1] - cy, x0, y0, h, nx, ny)
             bid[i] = cython.cast(cython.int, b)
             slot[c, _block_of(b, nx, bx)] += 1
-
-
-@cython.ccall
-@cython.nogil
-@cython.exceptval(check=False)
-def _block_places(slot: cython.longlong[:, ::1], bstart: cython.longlong[::1]) -> cython.void:
-    """Block k's points at [bstart[k], bstart[k + 1]), slice by slice: slot[c, k] becomes the first
-    place of slice c's points of block k, after the earlier slices' (input order within a block)."""
-    s: cython.longlong = 0
-    k: cython.Py_ssize_t
-    c: cython.Py_ssize_t
-    for k in range(slot.shape[1]):
-        bstart[k] = s
-        for c in range(slot.shape[0]):
-            m = slot[c, k]
-            slot[c, k] = s
-            s += m
-    bstart[slot.shape[1]] = s
 
 
 @cython.ccall
