@@ -67,3 +67,34 @@ def start_tiled_run(tmp_path, **popen):
         text=True,
         **popen,
     )
+
+
+def wait_until_meshing(pid, cpu=5.0, timeout=120.0):
+    """Wait until a process of ``pid``'s descendants (a tiled run's workers) has spent ``cpu`` seconds
+    of CPU: more than a worker's start-up takes, so it is meshing, which it does only once the run
+    has its cluster (while the cluster starts, the run ignores SIGINT, so that its workers are born
+    ignoring it). CPU time, not wall time: a loaded machine only slows both down."""
+    import os
+    import time
+
+    tick = os.sysconf("SC_CLK_TCK")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        stats = {}
+        for entry in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except (OSError, IndexError):
+                continue  # not a process, or gone
+            stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+        kids, todo = [], [pid]
+        while todo:
+            p = todo.pop()
+            found = [q for q, (parent, _) in stats.items() if parent == p]
+            kids += found
+            todo += found
+        if any(stats[k][1] >= cpu for k in kids):
+            return True
+        time.sleep(0.2)
+    return False

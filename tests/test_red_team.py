@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from helpers import one_line, start_tiled_run, untouched
+from helpers import one_line, start_tiled_run, untouched, wait_until_meshing
 from scanmesh.cli import main
 from scanmesh.errors import InputError
 from scanmesh.io import outputs
@@ -685,13 +685,12 @@ def test_21_a_budget_search_stops_at_the_noise(tmp_path):
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
 def test_28_a_tiled_run_stopped_by_a_signal_says_only_our_lines(tmp_path, sig):
     import signal
-    import time
 
     pytest.importorskip("distributed")
     # a background job ignores SIGINT: the child takes it back
     proc = start_tiled_run(tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     first = proc.stderr.readline()  # the tiles are planned: the cluster starts now
-    time.sleep(4.0)  # its workers meshing
+    assert wait_until_meshing(proc.pid), first  # its workers meshing: the cluster is up
     proc.send_signal(getattr(signal, sig))
     rest = proc.stderr.read()
     proc.wait(timeout=120)
@@ -705,10 +704,19 @@ def test_28_a_local_cluster_that_dies_leaves_no_library_warning():
 
     pytest.importorskip("distributed")
     # the workers' semaphores outlive a killed run: multiprocessing's resource tracker removes them
-    # and, unless told not to, warns of each "leaked semaphore" on our stderr after we are gone
+    # and, unless told not to, warns of each "leaked semaphore" on our stderr after we are gone; and
+    # another run on this machine holds Dask's default port (8787): no "already in use" warning either
+    import socket
+
     code = "import os\nfrom scanmesh.tiles.run import _client\nif __name__ == '__main__':\n"
     code += "    _client(None, 2, True)\n    os._exit(130)\n"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    with socket.socket() as held:
+        try:
+            held.bind(("127.0.0.1", 8787))
+            held.listen()
+        except OSError:
+            pass  # held already (another cluster): the case itself
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 130 and done.stderr.strip() == "", done.stderr
 
 

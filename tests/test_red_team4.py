@@ -502,38 +502,19 @@ def test_a_solid_as_landxml_is_refused_before_any_work(job, capsys):
 # 12. Ctrl-C in a terminal reaches the whole process group: the workers too. One line, ours.
 def test_12_sigint_to_the_process_group_of_a_tiled_run_says_one_line(tmp_path):
     import signal
-    import time
 
-    from helpers import start_tiled_run
+    from helpers import start_tiled_run, wait_until_meshing
 
     pytest.importorskip("distributed")
     proc = start_tiled_run(tmp_path, start_new_session=True)  # its own process group, as a terminal's job
     first = proc.stderr.readline()  # the tiles are planned: the cluster is starting
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and _children(proc.pid) < 2:
-        time.sleep(0.2)
-    time.sleep(2.0)
+    assert wait_until_meshing(proc.pid), first  # its workers meshing: the cluster is up
     os.killpg(proc.pid, signal.SIGINT)
     rest = proc.stderr.read()
     proc.wait(timeout=120)
     assert proc.returncode == 130, (first, rest)
     assert rest.splitlines() == ["scanmesh triangulate: interrupted"], rest
     assert not (tmp_path / "o.stl").exists()
-
-
-def _children(pid):
-    """How many processes descend from ``pid`` (the cluster's workers, once they run)."""
-    import subprocess
-
-    out = subprocess.run(["ps", "-o", "pid=,ppid=", "-e"], capture_output=True, text=True).stdout.split()
-    kids, parents, found = {}, [pid], 0
-    for a, b in zip(out[::2], out[1::2], strict=True):
-        kids.setdefault(int(b), []).append(int(a))
-    while parents:
-        p = parents.pop()
-        found += len(kids.get(p, []))
-        parents += kids.get(p, [])
-    return found
 
 
 # issue 41 #2: where the unit comes from: --units, the file, the format's convention

@@ -116,6 +116,9 @@ def _client(scheduler, workers, processes):
             processes=processes,
             memory_limit=0,
             dashboard_address=None,
+            # no dashboard, but the scheduler's health server still listens: on any free local port
+            # (its default, 8787, held by another run on this machine, made Dask warn on our stderr)
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.CRITICAL,  # a task's failure comes back to us as its exception: one line, ours
         )
     return Client(cluster), cluster
