@@ -49,7 +49,9 @@ def one_line(capsys, says):
 
 def start_tiled_run(tmp_path, **popen):
     """A 2x2 tiled triangulate of 400,000 points of `first` at 0.0005 in a child process (long enough
-    to be stopped while its workers mesh), stderr a text pipe; ``popen``: Popen's other keywords."""
+    to be stopped while its workers mesh), stderr a text pipe, SIGINT at its default; ``popen``:
+    Popen's other keywords."""
+    import signal
     import subprocess
     import sys
 
@@ -60,11 +62,14 @@ def start_tiled_run(tmp_path, **popen):
     np.save(tmp_path / "c.npy", sample("first", 400000, seed=0))
     code = "import sys; from scanmesh.cli import main; sys.exit(main(sys.argv[1:]))"
     argv = [sys.executable, "-c", code, "triangulate", str(tmp_path / "c.npy"), "-o", str(tmp_path / "o.stl")]
+    # a background job (a CI script's, a shell's `&`) starts with SIGINT ignored, and Python keeps it
+    # so: the child takes the default back, as a terminal's job has it
     return subprocess.Popen(
         [*argv, "--precision", "0.0005", "--tiles", "2x2"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         **popen,
     )
 

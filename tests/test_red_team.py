@@ -687,8 +687,7 @@ def test_28_a_tiled_run_stopped_by_a_signal_says_only_our_lines(tmp_path, sig):
     import signal
 
     pytest.importorskip("distributed")
-    # a background job ignores SIGINT: the child takes it back
-    proc = start_tiled_run(tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = start_tiled_run(tmp_path)
     first = proc.stderr.readline()  # the tiles are planned: the cluster starts now
     assert wait_until_meshing(proc.pid), first  # its workers meshing: the cluster is up
     proc.send_signal(getattr(signal, sig))
