@@ -106,10 +106,10 @@ def raster_gap(verts, z, x0, y0, sx, sy):
 
 def facet_ranges(verts, tri, pts, reach=0.0):
     """The z range (lo, hi) of the points in each facet, sides and corners included (a point on a side
-    is in both facets, and so is one within ``reach`` of it: a pin's vertex is written at float32's
-    place, its point is not): each point's facet among those whose centroids are nearest it (SciPy's
-    k-d tree; more of them for the points none of those holds), then the facets around that one;
-    inf, -inf for a facet holding none."""
+    is in both facets, and so is one within ``reach`` of it, a number or one per facet: a pin's vertex
+    is written at float32's place, its point is not): each point's facet among those whose centroids
+    are nearest it (SciPy's k-d tree; more of them for the points none of those holds), then the
+    facets around that one; inf, -inf for a facet holding none."""
     from scipy.spatial import cKDTree
 
     f = verts[tri][:, :, :2]
@@ -129,9 +129,10 @@ def facet_ranges(verts, tri, pts, reach=0.0):
     lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
     has = np.flatnonzero(owner >= 0)
     table = _facets_around(tri)
+    reach = np.broadcast_to(np.asarray(reach, float), (len(tri),))
     for j in range(table.shape[1]):  # each point against every facet around its own
         c = table[owner[has], j]
-        held = _holds(f[c], pts[has, :2], reach)
+        held = _holds(f[c], pts[has, :2], reach[c])
         np.minimum.at(lo, c[held], pts[has[held], 2])
         np.maximum.at(hi, c[held], pts[has[held], 2])
     return lo, hi
@@ -173,8 +174,10 @@ def star_range_gap(verts, tri, pts, outside, origin=(0.0, 0.0, 0.0)):
     """For the vertices ``outside`` (a mask): how far each lies beyond the z range of the points in
     its own triangles, sides and corners included (0 within it; the triangles that share a vertex
     with them when its own hold none; NaN when those hold none either). ``origin``: what the file's
-    float32 coordinates were written relative to (two of their steps count as on a side)."""
-    reach = 2 * 2.0**-23 * float(np.abs(verts[:, :2] - np.asarray(origin, float)[:2]).max())
+    float32 coordinates were written relative to (two of their steps at a facet's own corners count
+    as on its side: the whole mesh's largest step took in a point 4 steps beside one, in the facet
+    across)."""
+    reach = 2 * 2.0**-23 * np.abs(verts[tri][:, :, :2] - np.asarray(origin, float)[:2]).max(axis=(1, 2))
     if len(pts) > WHOLE:  # only the points under the facets near the vertices asked about
         pts = _under(verts, tri, pts, outside)
     lo, hi = facet_ranges(verts, tri, pts, reach)

@@ -217,11 +217,24 @@ def test_a_lone_pinned_triangle_wider_than_min_hole_is_joined_not_left_an_island
 
     cloud = sample("second", 200000, seed=0)
     r = scanmesh.triangulate(cloud, precision=0.05)
-    points, inside, _, islands = both_sides(r, cloud, 0.05)
-    assert (points, inside, islands) == (0, 0, 0)
-    # one vertex outside the domain, at (38.2, 72.2), is held by check and 0.27 beyond the one point
-    # the SciPy reference finds on its only facet's side (docs/decisions.md: open)
+    assert both_sides(r, cloud, 0.05) == (0, 0, 0, 0)
     assert check_mesh(r.facets(), cloud, 0.05)["vertices_over"] == 0
+
+
+def test_a_point_four_float32_steps_beside_a_facet_is_the_facet_across_s_only():
+    """The reference's 'on a side' is two float32 steps of the facet's own corners: a point 4 steps
+    (at x about 72) beyond the side of the only facet of a vertex outside the domain is not that
+    facet's, as check finds, however far from the origin the mesh's other vertices lie."""
+    verts = np.array([[70.0, 70.0, 0.0], [74.0, 70.0, 0.0], [72.0, 74.0, 0.0], [72.0, 66.0, 5.0], [178.0, 0, 0]])
+    tri = np.array([[0, 1, 2], [1, 0, 3]])
+    step = 2.0**-17  # float32's at 72
+    pts = np.array([[72.0, 70.0 - 4 * step, 5.0], [72.0, 67.0, 0.0]])  # in facet 1, 4 steps from facet 0's side
+    lo, _ = ref.facet_ranges(verts, tri, pts, reach=2 * 2.0**-23 * 178.0)  # the whole mesh's step
+    assert lo[0] == 5.0
+    outside = np.array([False, False, True, False, False])
+    assert ref.star_range_gap(verts, tri, pts, outside)[2] == 0.0  # facet 0 holds none: facet 1's range [0, 5]
+    pts[0, 1] = 70.0 - step  # one step beside: on the side, in both
+    assert ref.star_range_gap(verts, tri, pts, outside)[2] == 5.0
 
 
 def test_the_surface_buckets_are_a_stable_sort_by_bucket_on_any_thread_count():
