@@ -18,8 +18,8 @@ from scanmesh.referee import locate
 from scanmesh.stages import optimise
 from scanmesh.stages.fit import triangle_error
 from scanmesh.stages.optimise import coarsen as coarsening
+from scanmesh.stages.optimise import collapse, heights, stars
 from scanmesh.stages.optimise import flip as flipping
-from scanmesh.stages.optimise import heights, stars
 from scanmesh.tools.samples import sample
 
 
@@ -109,7 +109,7 @@ def test_collapse_error_equals_a_brute_force_recomputation():
         if len(pts) == 0:
             continue
         for u in {int(x) for t in tris for x in mesh.tv[t] if x != v}:
-            got = coarsening._collapse_error(mesh.arrays(), vz, tris, ns, v, u, np.inf, prm.area_floor)
+            got = collapse.collapse_error(mesh.arrays(), vz, tris, ns, v, u, np.inf, prm.area_floor)
             new = np.array([[u if x == v else x for x in mesh.tv[t]] for t in tris if u not in mesh.tv[t]])
             vxy = np.column_stack([mesh.vx, mesh.vy])
             ok = all(_area2(vxy[tri]) > 0 for tri in new)
@@ -126,7 +126,7 @@ def test_collapse_error_equals_a_brute_force_recomputation():
 
 
 def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points():
-    """_best_candidate (bounds first, scans in bound order) picks what trying every neighbour in
+    """best_candidate (bounds first, scans in bound order) picks what trying every neighbour in
     order picks: the first of least error within the precision; its owners put each of the star's
     points in a new triangle that holds it."""
     mesh, vz, prm = _refined()
@@ -137,10 +137,10 @@ def test_best_candidate_is_the_first_of_least_error_and_owners_hold_their_points
         cand = np.array([mesh.tv[t][(list(mesh.tv[t]).index(v) + 1) % 3] for t in tris], np.int64)
         for precision in (prm.precision, 0.5 * prm.precision):
             p = prm._replace(precision=precision)
-            errs = [coarsening._collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
+            errs = [collapse.collapse_error(M, vz, tris, ns, v, u, np.inf, p.area_floor) for u in cand]
             ok = [q for q, e in enumerate(errs) if e <= precision]
             own, spare = np.full(4096, -1, np.int8), np.full(4096, -1, np.int8)
-            u, owner = coarsening._best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
+            u, owner = collapse.best_candidate(M, vz, tris, ns, v, cand, ns, p, np.empty(64), own, spare)
             if not ok:
                 assert u == -1
                 refused += 1

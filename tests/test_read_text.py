@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scanmesh.io import text_parse as read_text
 from scanmesh.io.load import read_cloud
 from scanmesh.io.text import text_layout
-from scanmesh.io.text_parse import parse, parse_chunks
+from scanmesh.io.text_pieces import _parse_range, parse, parse_chunks
 
 
 def _loadtxt(path, delim):
@@ -160,7 +160,7 @@ def test_fuzz_against_loadtxt(tmp_path, tokens, delim):
 
 def _both_ways(text, delim, cols=(0, 1, 2)):
     buf = text.encode("latin-1")
-    return [read_text._parse_range(buf, 0, len(buf), delim, cols, fast) for fast in (True, False)]
+    return [_parse_range(buf, 0, len(buf), delim, cols, fast) for fast in (True, False)]
 
 
 FIELDS = [

@@ -80,6 +80,7 @@ OPTIMISE_ROUNDS = 8  # rounds of coarsen + flip + heights until one changes noth
 COARSEN_PASSES = 3  # collapse passes a round
 COARSEN_MAX_STAR = 24  # the largest vertex star a collapse looks at
 COARSEN_STAR3 = 3 * COARSEN_MAX_STAR  # the room of a star's corners, three a triangle
+COARSEN_GEOMETRY = 5 * COARSEN_STAR3  # the room of its new triangles' corners' x, y, sides' x, y, planes
 COARSEN_MAX_POINTS = 100000  # the most points one collapse or flip may move
 COARSEN_BATCH = 64  # vertices whose best collapses are worked out together on the cores
 COARSEN_BATCH_POINTS = 2_000_000  # ... and the point-owner room their answers keep

@@ -1,5 +1,6 @@
 """Text clouds (XYZ/TXT/CSV/ASC): the layout of the file (header, delimiter, columns), then the
-compiled parser of text_parse.py, or numpy's loadtxt for whatever it cannot read the same way."""
+compiled parser (text_pieces.py over the kernels of text_parse.py), or numpy's loadtxt for
+whatever it cannot read the same way."""
 
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ def _named_columns(path, names):
 
 def read_text(path):
     skip, delim, cols = text_layout(path)
-    from .text_parse import parse
+    from .text_pieces import parse
 
     fast = parse(path, skip, delim, cols)  # None: loadtxt reads it (and says what is wrong)
     if fast is not None and len(fast):

@@ -14,6 +14,11 @@ from cython.parallel import prange
 
 from ..core.threads import cores
 
+if cython.compiled:
+    from cython.cimports.scanmesh.stages.std_sort import insertion_sort, std_sort
+else:
+    from .std_sort import insertion_sort, std_sort
+
 
 class CSR:
     """A sparse matrix's compressed rows as SciPy's canonical CSR holds them (each row's columns
@@ -131,7 +136,7 @@ def _hinge_fill(
             l2 = ((x1 - x0) * (vy[d] - y0) - (vx[d] - x0) * (y1 - y0)) / den
             indices[nnz], indices[nnz + 1], indices[nnz + 2], indices[nnz + 3] = cols[d], cols[a], cols[b], cols[c]
             data[nnz], data[nnz + 1], data[nnz + 2], data[nnz + 3] = 1.0, -(1.0 - l1 - l2), -l1, -l2
-            _insertion_sort(indices, data, nnz, nnz + 4)  # by column, stably, as CSR sorts four entries
+            insertion_sort(indices, data, nnz, nnz + 4)  # by column, stably, as CSR sorts four entries
             nnz = _sum_runs(indices, data, nnz, nnz + 4, nnz)  # a repeated column summed (none in a valid mesh)
             e += 1
             indptr[e] = nnz
@@ -154,8 +159,7 @@ def coo_normal(at, m, n):
 # order (the six upper entries of every triangle, then the three lower ones of every triangle),
 # sorts every row with libstdc++'s std::sort by column unless all rows are already sorted, and
 # sums each column's run left to right. std::sort is not stable: the order of a diagonal's terms,
-# and so its last bit, is its introsort's, replayed here step by step.
-
+# and so its last bit, is its introsort's, replayed here step by step (std_sort.py).
 
 ALL_SORTED = 2  # _normal_rows' answer when the rows it was asked for are all sorted and it stopped
 
@@ -226,7 +230,7 @@ def _normal_rows(
         return ALL_SORTED
     if not is_sorted:
         for i in range(n):
-            if not _std_sort(indices, data, indptr[i], indptr[i + 1]):
+            if not std_sort(indices, data, indptr[i], indptr[i + 1]):
                 return 0
     nnz: cython.Py_ssize_t = 0
     end: cython.Py_ssize_t = 0
@@ -262,124 +266,6 @@ def _sum_runs(
         val[out] = x
         out += 1
     return out
-
-
-@cython.cfunc
-@cython.nogil
-@cython.exceptval(check=False)
-def _std_sort(
-    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t
-) -> cython.bint:
-    """libstdc++'s std::sort of (key, val) pairs in [lo, hi) by key: its introsort loop (median of
-    three, unguarded partition) then its final insertion sort; False where it would heap-sort."""
-    if hi - lo < 2:
-        return True
-    depth: cython.int = 0
-    w: cython.Py_ssize_t = hi - lo
-    while w > 1:  # 2 * floor(log2(n))
-        w >>= 1
-        depth += 1
-    if not _introsort_loop(key, val, lo, hi, 2 * depth):
-        return False
-    if hi - lo > 16:
-        _insertion_sort(key, val, lo, lo + 16)
-        for i in range(lo + 16, hi):
-            _linear_insert(key, val, i)
-    else:
-        _insertion_sort(key, val, lo, hi)
-    return True
-
-
-@cython.cfunc
-@cython.nogil
-@cython.exceptval(check=False)
-def _introsort_loop(
-    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t, depth: cython.int
-) -> cython.bint:
-    while hi - lo > 16:
-        if depth == 0:
-            return False
-        depth -= 1
-        # __unguarded_partition_pivot: the median of (lo + 1, mid, hi - 1) moved to lo
-        a: cython.Py_ssize_t = lo + 1
-        b: cython.Py_ssize_t = lo + (hi - lo) // 2
-        c: cython.Py_ssize_t = hi - 1
-        if key[a] < key[b]:
-            if key[b] < key[c]:
-                _swap(key, val, lo, b)
-            elif key[a] < key[c]:
-                _swap(key, val, lo, c)
-            else:
-                _swap(key, val, lo, a)
-        elif key[a] < key[c]:
-            _swap(key, val, lo, a)
-        elif key[b] < key[c]:
-            _swap(key, val, lo, c)
-        else:
-            _swap(key, val, lo, b)
-        first: cython.Py_ssize_t = lo + 1
-        last: cython.Py_ssize_t = hi
-        while True:  # __unguarded_partition around key[lo]
-            while key[first] < key[lo]:
-                first += 1
-            last -= 1
-            while key[lo] < key[last]:
-                last -= 1
-            if not (first < last):
-                break
-            _swap(key, val, first, last)
-            first += 1
-        if not _introsort_loop(key, val, first, hi, depth):
-            return False
-        hi = first
-    return True
-
-
-@cython.cfunc
-@cython.nogil
-@cython.exceptval(check=False)
-def _swap(
-    key: cython.longlong[::1], val: cython.double[::1], i: cython.Py_ssize_t, j: cython.Py_ssize_t
-) -> cython.void:
-    key[i], key[j] = key[j], key[i]
-    val[i], val[j] = val[j], val[i]
-
-
-@cython.cfunc
-@cython.nogil
-@cython.exceptval(check=False)
-def _insertion_sort(
-    key: cython.longlong[::1], val: cython.double[::1], lo: cython.Py_ssize_t, hi: cython.Py_ssize_t
-) -> cython.void:
-    i: cython.Py_ssize_t
-    for i in range(lo + 1, hi):
-        if key[i] < key[lo]:  # to the front: everything before moves one up
-            k = key[i]
-            v = val[i]
-            j: cython.Py_ssize_t = i
-            while j > lo:
-                key[j] = key[j - 1]
-                val[j] = val[j - 1]
-                j -= 1
-            key[lo] = k
-            val[lo] = v
-        else:
-            _linear_insert(key, val, i)
-
-
-@cython.cfunc
-@cython.nogil
-@cython.exceptval(check=False)
-def _linear_insert(key: cython.longlong[::1], val: cython.double[::1], i: cython.Py_ssize_t) -> cython.void:
-    k = key[i]
-    v = val[i]
-    j: cython.Py_ssize_t = i
-    while k < key[j - 1]:
-        key[j] = key[j - 1]
-        val[j] = val[j - 1]
-        j -= 1
-    key[j] = k
-    val[j] = v
 
 
 def scipy_free_system(mat, hinge, eps, dg, rhs, free, kept, zk):
@@ -570,7 +456,7 @@ def _free_row(
         head = nxt[k]
         nxt[k] = -1
         sums[k] = 0.0
-    _insertion_sort(row_k, row_v, 0, m)  # by column (distinct)
+    insertion_sort(row_k, row_v, 0, m)  # by column (distinct)
     # D + eps H'H, then + diag(dg), each merge dropping exact zeros; the free part out
     a_pos: cython.Py_ssize_t = dp[i]
     b_pos: cython.Py_ssize_t = 0

@@ -31,7 +31,7 @@ def chunks(path, size=TILE_CHUNK_POINTS):
 
         yield from las_chunks(path, size)
     elif kind == "text":
-        from ..io.text_parse import parse_chunks
+        from ..io.text_pieces import parse_chunks
 
         skip, delim, cols = text_layout(path)
         try:
