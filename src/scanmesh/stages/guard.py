@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import cython
 import numpy as np
+from cython.parallel import prange
 
 from ..core.tolerances import FLOAT32_HALF_ULP, GUARD_ROUNDS, ON_SIDE_ULPS
 from .moves.base import in_tiled_run, on_seam_lines
@@ -169,8 +170,30 @@ def star_ranges(mesh, ptr, tris, verts, shift):
     none; NaN when they hold none either."""
     lo, hi = np.full(len(verts), np.nan), np.full(len(verts), np.nan)
     memo = np.full((2, mesh.nt), np.nan)  # each triangle's own range, worked out once for every star it is in
-    _star_ranges(mesh.arrays(), ptr, tris, verts, float(shift[0]), float(shift[1]), lo, hi, memo)
+    xs, ys = float(shift[0]), float(shift[1])
+    # the stars' own triangles' ranges first, on the cores (each one the mesh's alone: any order gives
+    # the same); the triangles around a star whose own hold no point are asked for as they come
+    n = ptr[verts + 1] - ptr[verts]
+    at = np.repeat(ptr[verts] - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+    _fill_ranges(mesh.arrays(), ptr, tris, np.unique(tris[at]), xs, ys, memo)
+    _star_ranges(mesh.arrays(), ptr, tris, verts, xs, ys, lo, hi, memo)
     return lo, hi
+
+
+@cython.ccall
+def _fill_ranges(
+    M: MeshArrays,
+    ptr: cython.longlong[::1],
+    tris: cython.longlong[::1],
+    which: cython.longlong[::1],
+    xs: cython.double,
+    ys: cython.double,
+    memo: cython.double[:, ::1],
+) -> cython.void:
+    """memo[:, t] = t's closed range for each triangle t of ``which`` (distinct), on the cores."""
+    j: cython.Py_ssize_t
+    for j in prange(which.shape[0], nogil=True, schedule="dynamic", chunksize=16):
+        memo[0, which[j]], memo[1, which[j]] = _closed_range(M, ptr, tris, which[j], xs, ys, INFINITY, -INFINITY)
 
 
 @cython.ccall
