@@ -209,3 +209,36 @@ def test_error_summary_matches_numpy():
     covered, worst, top, sq, over = error_summary(owner, err, 0.5)
     assert covered == (owner >= 0).sum() and worst == np.argmax(np.abs(err)) and top == np.abs(err).max()
     assert sq == pytest.approx(np.dot(err, err), rel=1e-12) and over == (np.abs(err) > 0.5).sum()
+
+
+def test_the_referees_box_pairs_are_every_point_in_every_box():
+    """box_pairs (the referee's grid join, in place of a k-d tree) against a brute force: boxes of
+    every size, infinite sides, empty and NaN boxes, points stacked on one place."""
+    from scanmesh.referee.surface import box_pairs
+
+    rng = np.random.default_rng(3)
+    q = np.vstack([rng.uniform(0, 90, (5000, 2)), np.full((40, 2), 12.5)])
+    c = rng.uniform(-10, 100, (300, 2))
+    half = rng.choice([0.01, 1.0, 3.0, 40.0], (300, 1))
+    lo, hi = c - half, c + half
+    lo[:5, 0], hi[5:10, 1] = -np.inf, np.inf  # open on one side: every point that way
+    lo[10:15], hi[10:15] = hi[10:15], lo[10:15]  # empty
+    lo[15, 0] = np.nan
+    b, p = box_pairs(lo, hi, q)
+    want = set()
+    for i in range(len(lo)):
+        hit = (q[:, 0] >= lo[i, 0]) & (q[:, 0] <= hi[i, 0]) & (q[:, 1] >= lo[i, 1]) & (q[:, 1] <= hi[i, 1])
+        want |= {(i, j) for j in np.flatnonzero(hit)}
+    assert len(b) == len(want) and set(zip(b.tolist(), p.tolist(), strict=True)) == want
+    assert all(i not in set(b.tolist()) for i in range(10, 16))
+
+
+def test_the_referees_close_pairs_are_scipys_query_pairs_sorted():
+    from scipy.spatial import cKDTree
+
+    from scanmesh.referee.surface import close_pairs
+
+    rng = np.random.default_rng(4)
+    xy = np.vstack([rng.uniform(0, 50, (3000, 2)), rng.uniform(0, 1e-6, (20, 2))])
+    for r in (1e-7, 0.3, 2.0):
+        assert close_pairs(xy, r) == sorted(cKDTree(xy).query_pairs(r))

@@ -64,15 +64,13 @@ def vertex_side(verts, tri, cloud, centre, precision, raster=None, origin=(0.0, 
 
 def _join_pinch_copies(verts, tri):
     """The vertices closer than PINCH_REACH_REL of their longest side to another welded into it."""
-    from scipy.spatial import cKDTree
-
     f = verts[tri][:, :, :2]
     side = np.hypot(*(f - f[:, [1, 2, 0]]).reshape(-1, 2).T).reshape(-1, 3).max(axis=1)
     longest = np.zeros(len(verts))
     for k in range(3):
         np.maximum.at(longest, tri[:, k], side)
     into = np.arange(len(verts))
-    for a, b in sorted(cKDTree(verts[:, :2]).query_pairs(PINCH_REACH_REL * float(longest.max()))):
+    for a, b in close_pairs(verts[:, :2], PINCH_REACH_REL * float(longest.max())):
         if np.hypot(*(verts[a, :2] - verts[b, :2])) <= PINCH_REACH_REL * max(longest[a], longest[b]):
             into[max(a, b)] = into[min(a, b)]
     used, tri = np.unique(into[tri], return_inverse=True)
@@ -134,16 +132,32 @@ def _cells(xy, x0, y0, h, nx, ny):
     return j * nx + i
 
 
+def grow(mark, r):
+    """The (ny, nx) mask ``mark`` grown by ``r`` cells each way: SciPy's binary_dilation with a
+    square of (2r + 1)^2 ones, cell for cell (its import, scipy.ndimage's, cost check 0.15 s)."""
+    for axis in (0, 1):
+        m = mark.copy()
+        n = mark.shape[axis]
+        for k in range(1, min(r, n - 1) + 1):
+            if axis == 0:
+                m[k:] |= mark[:-k]
+                m[:-k] |= mark[k:]
+            else:
+                m[:, k:] |= mark[:, :-k]
+                m[:, :-k] |= mark[:, k:]
+        mark = m
+    return mark
+
+
 def _measure(verts, pts, pcell, todo, x0, y0, h, nx, ny, ring, spacing, gap, last):
     """One pass: the points within ``ring`` cells of the vertices ``todo``, their triangulation, each
     vertex's triangle; fills ``gap`` where that triangle is sure (or on the last pass) and returns
     the vertices left."""
     import triangle
-    from scipy.ndimage import binary_dilation
 
     mark = np.zeros(nx * ny, bool)
     mark[_cells(verts[todo], x0, y0, h, nx, ny)] = True
-    mark = binary_dilation(mark.reshape(ny, nx), np.ones((2 * ring + 1, 2 * ring + 1), bool)).ravel()
+    mark = grow(mark.reshape(ny, nx), ring).ravel()
     near = pts[mark[pcell]]
     if len(near) < 3:
         return np.empty(0, np.int64)  # no data near: outside
@@ -192,14 +206,11 @@ def star_excess(verts, tri, pts, outside, reach):
     owner, _ = locate(verts, tri, pts, centre=np.zeros(3))
     ptr, around = _incidence(tri, len(verts))
     lo, hi = _closed_ranges(verts, tri, pts, owner, vs, reach)
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(verts[:, :2])
     for v in vs:
         star = around[ptr[v] : ptr[v + 1]]
         a, b = lo[star].min(), hi[star].max()
         if not a <= b:  # its facets hold no point: the facets around them
-            ring = _around(verts, tri, star, tree)
+            ring = _around(verts, tri, star)
             a, b = lo[ring].min(), hi[ring].max()
         if a <= b:
             excess[v] = max(a - verts[v, 2], verts[v, 2] - b, 0.0)
@@ -213,16 +224,16 @@ def _incidence(tri, nv):
     return ptr, np.argsort(tri.ravel(), kind="stable") // 3
 
 
-def _around(verts, tri, star, tree):
+def _around(verts, tri, star):
     """The facets with a corner at (or a pinch copy's nudge from) a corner of the facets ``star``."""
     corners = np.unique(tri[star])
     reach = PINCH_REACH_REL * float(
         np.hypot(*(verts[tri[star]][:, :, :2] - verts[tri[star]][:, [1, 2, 0], :2]).reshape(-1, 2).T).max()
     )
-    near = np.unique(
-        np.concatenate([np.asarray(n, np.int64) for n in tree.query_ball_point(verts[corners, :2], reach)])
-    )
-    return np.flatnonzero(np.isin(tri, near).any(axis=1))
+    c = verts[corners, :2]
+    k, near = box_pairs(c - reach, c + reach, verts[:, :2])
+    near = near[np.hypot(*(verts[near, :2] - c[k]).T) <= reach]
+    return np.flatnonzero(np.isin(tri, np.unique(near)).any(axis=1))
 
 
 def _closed_ranges(verts, tri, pts, owner, vs, reach):
@@ -230,8 +241,6 @@ def _closed_ranges(verts, tri, pts, owner, vs, reach):
     around those), a point on a side or at a corner in each facet it touches: the covered points
     within the facet's circle (grown by its reach) are tested against it, so a facet costs the points
     near it, not the facets at its corners (3,000 stacked facets: N^2 of those)."""
-    from scipy.spatial import cKDTree
-
     star = np.isin(tri, vs).any(axis=1)
     ring = np.flatnonzero(np.isin(tri, np.unique(tri[star])).any(axis=1))
     lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
@@ -241,17 +250,17 @@ def _closed_ranges(verts, tri, pts, owner, vs, reach):
     if not len(mine) or not len(ring):
         return lo, hi
     corners = verts[tri[ring], :2]  # (R, 3, 2)
-    centre = corners.mean(axis=1)
     slack = reach[tri[ring]].max(axis=1)
-    radius = np.sqrt(((corners - centre[:, None]) ** 2).sum(axis=2)).max(axis=1) + slack * _corner_reach(corners)
-    tree = cKDTree(pts[mine, :2])
-    for f, c, cand, sl in zip(ring, corners, tree.query_ball_point(centre, radius), slack, strict=True):
-        if not cand:
-            continue
-        cand = mine[np.asarray(cand, np.int64)]
-        held = _near_facet(c, pts[cand, :2], sl)
-        if held.any():
-            lo[f], hi[f] = pts[cand[held], 2].min(), pts[cand[held], 2].max()
+    with np.errstate(invalid="ignore"):  # a corner of no angle and no slack: none beyond its sides
+        grown = np.nan_to_num(slack * _corner_reach(corners), nan=-np.inf)
+    f, i = box_pairs(corners.min(axis=1) - grown[:, None], corners.max(axis=1) + grown[:, None], pts[mine, :2])
+    held = _near_facets(corners[f], pts[mine[i], :2], slack[f])
+    f, z = ring[f[held]], pts[mine[i[held]], 2]
+    if len(f):  # each facet's min and max over its runs (ufunc.at is slow)
+        order = np.argsort(f, kind="stable")
+        f, z = f[order], z[order]
+        first = np.flatnonzero(np.r_[True, f[1:] != f[:-1]])
+        lo[f[first]], hi[f[first]] = np.minimum.reduceat(z, first), np.maximum.reduceat(z, first)
     return lo, hi
 
 
@@ -266,11 +275,57 @@ def _corner_reach(corners):
         return (1.0 / np.sqrt(np.maximum(0.5 * (1.0 - cos_a), 0.0))).max(axis=1)
 
 
-def _near_facet(corners, q, reach):
-    """Which points q (K, 2) lie in the triangle ``corners`` (3, 2), or within ``reach`` of it side by side."""
+def _near_facets(corners, q, reach):
+    """Which points q[k] (K, 2) lie in the triangle corners[k] (K, 3, 2), or within reach[k] of it
+    side by side."""
     held = np.ones(len(q), bool)
     for i in range(3):
-        a, b = corners[i], corners[(i + 1) % 3]
-        cross = (b[0] - a[0]) * (q[:, 1] - a[1]) - (b[1] - a[1]) * (q[:, 0] - a[0])
-        held &= cross >= -reach * np.hypot(*(b - a))
+        a, b = corners[:, i], corners[:, (i + 1) % 3]
+        cross = (b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])
+        held &= cross >= -reach * np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
     return held
+
+
+def box_pairs(lo, hi, q):
+    """(box, point) index pairs of every point of q (K, 2) within each box [lo, hi] (B, 2; an
+    infinite side takes every point that way, an empty box none), found over a grid of cells about
+    a quarter of the boxes' median size: a box costs the points in the cells it spans."""
+    qmin, qmax = q.min(axis=0), q.max(axis=0)
+    lo, hi = np.maximum(lo, qmin), np.minimum(hi, qmax)
+    live = np.flatnonzero((lo <= hi).all(axis=1))
+    if not len(live) or not len(q):
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    span = np.maximum(qmax - qmin, 1e-300)
+    fine = np.sqrt(span[0] * span[1] / (4.0 * len(q)))  # about 4 cells a point at most
+    h = max(0.25 * float(np.median((hi - lo)[live].max(axis=1))), fine, float(span.max()) / 2048.0, 1e-300)
+    n = np.minimum((span / h).astype(np.int64) + 1, 2048)
+    cell = lambda p: np.minimum(((p - qmin) / h).astype(np.int64), n - 1)  # noqa: E731
+    cq = cell(q)
+    key = cq[:, 1] * n[0] + cq[:, 0]
+    order = np.argsort(key, kind="stable")
+    start = np.searchsorted(key[order], np.arange(n[0] * n[1] + 1))
+    c0, c1 = cell(lo[live]), cell(hi[live])
+    w = c1 - c0 + 1
+    box, k = _expand(w[:, 0] * w[:, 1])
+    cid = (c0[box, 1] + k // w[box, 0]) * n[0] + c0[box, 0] + k % w[box, 0]
+    at, m = _expand(start[cid + 1] - start[cid])
+    b, p = live[box[at]], order[start[cid[at]] + m]
+    x, y = q[p, 0], q[p, 1]
+    inside = (x >= lo[b, 0]) & (x <= hi[b, 0]) & (y >= lo[b, 1]) & (y <= hi[b, 1])
+    return b[inside], p[inside]
+
+
+def _expand(counts):
+    """(owner, k) for every k < counts[owner], owner by owner."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    return owner, np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
+def close_pairs(xy, r):
+    """The pairs (a, b), a < b, of the points xy (N, 2) within r of each other, in sorted order
+    (SciPy's cKDTree.query_pairs, sorted)."""
+    a, b = box_pairs(xy - r, xy + r, xy)
+    keep = (a < b) & (np.hypot(*(xy[a] - xy[b]).T) <= r)
+    a, b = a[keep], b[keep]
+    order = np.lexsort((b, a))
+    return list(zip(a[order].tolist(), b[order].tolist(), strict=True))
