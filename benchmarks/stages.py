@@ -28,10 +28,10 @@ sys.path.insert(0, HERE)
 from reference import cloud_path, scanmesh  # noqa: E402
 
 CASES = [  # (name, cloud: a file of ../shared/data or sample:NAME:N, options)
-    ("fuji 30", FUJI, "--precision 30"),
-    ("fuji 10", FUJI, "--precision 10"),
-    ("fuji 5", FUJI, "--precision 5"),
-    ("fuji 2", FUJI, "--precision 2"),
+    ("fuji 30", FUJI, "--precision 30 --pixel-size 30"),
+    ("fuji 10", FUJI, "--precision 10 --pixel-size 30"),
+    ("fuji 5", FUJI, "--precision 5 --pixel-size 30"),
+    ("fuji 2", FUJI, "--precision 2 --pixel-size 30"),
     ("first 13.9 M .npy, 0.005, Nseg 100x50", "sample:first:13936807", "--precision 0.005 --nseg 100x50"),
     ("second 200 k, 0.05", "sample:second:200000", "--precision 0.05"),
     ("mask 1 M, 0.05", "sample:mask:1000000", "--precision 0.05"),
