@@ -107,16 +107,18 @@ def raster_gap(verts, z, x0, y0, sx, sy):
 def facet_ranges(verts, tri, pts, reach=0.0):
     """The z range (lo, hi) of the points in each facet, sides and corners included (a point on a side
     is in both facets, and so is one within ``reach`` of it, a number or one per facet: a pin's vertex
-    is written at float32's place, its point is not): each point's facet among those whose centroids
-    are nearest it (SciPy's k-d tree; more of them for the points none of those holds), then the
-    facets around that one; inf, -inf for a facet holding none."""
+    is written at float32's place, its point is not): each point's facet by matplotlib's trapezoid
+    map (or, for a point it leaves out, among the facets whose centroids are nearest it: SciPy's k-d
+    tree), then the facets around that one; inf, -inf for a facet holding none."""
     from scipy.spatial import cKDTree
 
     f = verts[tri][:, :, :2]
+    owner = _trifinder(verts, tri, pts)
+    todo = np.flatnonzero(owner < 0)
     tree = cKDTree(f.mean(axis=1))
-    owner = np.full(len(pts), -1)
-    todo = np.arange(len(pts))
-    for k in (24, 200, len(tri)):
+    # a point the trapezoid map leaves out may still be on a side (to rounding): the facets whose
+    # centroids are nearest it (more, then all of them, when the map could not be made)
+    for k in (24,) if len(todo) < len(pts) else (24, 200, len(tri)):
         k = min(k, len(tri))
         _, cand = tree.query(pts[todo, :2], k=k)
         cand = cand.reshape(len(todo), k)
@@ -128,14 +130,55 @@ def facet_ranges(verts, tri, pts, reach=0.0):
             break
     lo, hi = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
     has = np.flatnonzero(owner >= 0)
-    table = _facets_around(tri)
     reach = np.broadcast_to(np.asarray(reach, float), (len(tri),))
-    for j in range(table.shape[1]):  # each point against every facet around its own
+    # a point further inside its facet than any reach (and rounding) from every side is that facet's
+    # alone: no other facet is within reach of it
+    longest = float(np.hypot(*(f - f[:, [1, 2, 0]]).reshape(-1, 2).T).max()) if len(f) else 0.0
+    deep = _margin(f[owner[has]], pts[has, :2]) > 2.0 * float(reach.max(initial=0.0)) + 2e-9 * longest
+    _widen(lo, hi, owner[has[deep]], pts[has[deep], 2])
+    has = has[~deep]
+    table = _facets_around(tri)
+    for j in range(table.shape[1]):  # each point near a side against every facet around its own
         c = table[owner[has], j]
         held = _holds(f[c], pts[has, :2], reach[c])
         np.minimum.at(lo, c[held], pts[has[held], 2])
         np.maximum.at(hi, c[held], pts[has[held], 2])
     return lo, hi
+
+
+def _margin(f, q):
+    """The least signed distance of each point q[i] from the sides of the facet f[i] (inside: > 0)."""
+    m = np.full(len(q), np.inf)
+    for i in range(3):
+        a, b = f[:, i], f[:, (i + 1) % 3]
+        side = np.maximum(np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]), 1e-300)
+        cross = (b[:, 0] - a[:, 0]) * (q[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (q[:, 0] - a[:, 0])
+        m = np.minimum(m, cross / side)
+    return m
+
+
+def _widen(lo, hi, facet, z):
+    """lo, hi widened by the heights z of the points in ``facet`` (one sort, not ufunc.at)."""
+    if not len(facet):
+        return
+    order = np.argsort(facet, kind="stable")
+    facet, z = facet[order], z[order]
+    first = np.flatnonzero(np.r_[True, facet[1:] != facet[:-1]])
+    at = facet[first]
+    lo[at] = np.minimum(lo[at], np.minimum.reduceat(z, first))
+    hi[at] = np.maximum(hi[at], np.maximum.reduceat(z, first))
+
+
+def _trifinder(verts, tri, pts):
+    """Each point's facet by matplotlib's trapezoid map (-1: none, or every point when the map
+    cannot be made of this mesh)."""
+    import matplotlib.tri as mtri
+
+    try:
+        find = mtri.Triangulation(verts[:, 0], verts[:, 1], tri).get_trifinder()
+        return np.asarray(find(pts[:, 0], pts[:, 1]), np.int64)
+    except (RuntimeError, ValueError):
+        return np.full(len(pts), -1, np.int64)
 
 
 def _facets_around(tri):

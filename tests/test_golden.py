@@ -178,6 +178,10 @@ def test_another_programs_busy_thread_is_seen_and_ours_are_not():
 
     if threads.others_running() is None:
         pytest.skip("no Linux run queue here")
+    # on a machine other programs keep busy (a benchmark beside the suite) one more thread cannot be
+    # told from their own comings and goings: it failed so, busy and idle both at 2
+    if min(threads.others_running() for _ in range(20)) > 0:
+        pytest.skip("other programs are running: no idle moment to compare with")
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         time.sleep(0.3)
