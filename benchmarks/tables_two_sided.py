@@ -15,37 +15,26 @@ import argparse
 import os
 import sys
 
-import numpy as np
-
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 sys.path.insert(0, HERE)
 
 import scanmesh  # noqa: E402
-import surface_reference as ref  # noqa: E402
 from paper import PAPER  # noqa: E402
 from run import cloud_for  # noqa: E402
 from scanmesh.referee.check import check_mesh, weld  # noqa: E402
 from speed import CACHE, TABLE_POINTS  # noqa: E402
+from two_sided import measure  # noqa: E402
 
 
 def one(cloud, p, nseg, params):
+    """One case meshed in process; the points over by the referee, the vertex side as two_sided.py
+    measures it."""
     r = scanmesh.triangulate(cloud, precision=p, nseg=nseg, **params)
     facets = r.facets()
-    points_over = check_mesh(facets, cloud, p)["points_over_precision"]
     verts, tri = weld(facets)
-    gap = ref.cloud_gap(verts, cloud)
-    inside = np.isfinite(gap)
-    star = ref.star_range_gap(verts, tri, cloud, ~inside, r.stats.origin)
-    zmax = float(np.abs(verts[:, 2]).max())
-    return dict(
-        triangles=len(tri),
-        points_over=int(points_over),
-        over=int(ref.over(gap, p, zmax).sum()),
-        worst=float(gap[inside].max()) if inside.any() else 0.0,
-        outside_over=int(ref.over(star, p, zmax).sum()),
-        islands=ref.islands(tri)[0],
-    )
+    m = measure(verts, tri, cloud, {}, p, r.stats.origin)
+    return dict(m, triangles=len(tri), points_over=int(check_mesh(facets, cloud, p)["points_over_precision"]))
 
 
 def main():

@@ -141,8 +141,7 @@ def facet_ranges(verts, tri, pts, reach=0.0):
     for j in range(table.shape[1]):  # each point near a side against every facet around its own
         c = table[owner[has], j]
         held = _holds(f[c], pts[has, :2], reach[c])
-        np.minimum.at(lo, c[held], pts[has[held], 2])
-        np.maximum.at(hi, c[held], pts[has[held], 2])
+        _widen(lo, hi, c[held], pts[has[held], 2])
     return lo, hi
 
 

@@ -290,11 +290,14 @@ def box_pairs(lo, hi, q):
     """(box, point) index pairs of every point of q (K, 2) within each box [lo, hi] (B, 2; an
     infinite side takes every point that way, an empty box none), found over a grid of cells about
     a quarter of the boxes' median size: a box costs the points in the cells it spans."""
+    none = np.empty(0, np.int64), np.empty(0, np.int64)
+    if not len(q):
+        return none
     qmin, qmax = q.min(axis=0), q.max(axis=0)
     lo, hi = np.maximum(lo, qmin), np.minimum(hi, qmax)
     live = np.flatnonzero((lo <= hi).all(axis=1))
-    if not len(live) or not len(q):
-        return np.empty(0, np.int64), np.empty(0, np.int64)
+    if not len(live):
+        return none
     span = np.maximum(qmax - qmin, 1e-300)
     fine = np.sqrt(span[0] * span[1] / (4.0 * len(q)))  # about 4 cells a point at most
     h = max(0.25 * float(np.median((hi - lo)[live].max(axis=1))), fine, float(span.max()) / 2048.0, 1e-300)

@@ -29,7 +29,13 @@ if cython.compiled:
     from cython.cimports.scanmesh.core.views import MeshArrays, Params
     from cython.cimports.scanmesh.stages.optimise.collapse import best, collapse_error, commit
     from cython.cimports.scanmesh.stages.optimise.outline import Outline, merged_hole, outline_merge, outline_move
-    from cython.cimports.scanmesh.stages.optimise.stars import closed_star, mark_corners, star_neighbours, worst_first
+    from cython.cimports.scanmesh.stages.optimise.stars import (
+        closed_star,
+        mark_corners,
+        star_neighbours,
+        star_total,
+        worst_first,
+    )
 else:
     from math import hypot
     from math import inf as INFINITY
@@ -41,7 +47,7 @@ else:
     from ...core.views import MeshArrays, Params
     from .collapse import best, collapse_error, commit
     from .outline import Outline, merged_hole, outline_merge, outline_move
-    from .stars import closed_star, mark_corners, star_neighbours, worst_first
+    from .stars import closed_star, mark_corners, star_neighbours, star_total, worst_first
 
 
 @cython.cclass
@@ -229,7 +235,6 @@ def coarsen_pass(
     cand: cython.longlong[::1] = R.cand
     made: cython.Py_ssize_t = 0
     j: cython.Py_ssize_t
-    q: cython.Py_ssize_t
     n_order: cython.Py_ssize_t = order.shape[0]
     for j in range(n_order):
         v = order[j]
@@ -242,9 +247,7 @@ def coarsen_pass(
         ns, nc, outline = _candidates(M, prm, v, t0, deg, star, cand, ol)
         if nc == 0:
             continue
-        total: cython.Py_ssize_t = 0
-        for q in range(ns):
-            total += M.tc[star[q]]
+        total: cython.Py_ssize_t = star_total(M, star, ns)
         if total > R.scratch.shape[1]:  # more than one collapse may move
             continue
         if M.ctr[C_PEND] + total > M.px.shape[0]:
@@ -265,7 +268,7 @@ def coarsen_pass(
 @cython.cfunc
 @cython.nogil
 @cython.exceptval(check=False)
-def _star_total(
+def _ahead_total(
     M: MeshArrays,
     vt: cython.longlong[::1],
     v: cython.Py_ssize_t,
@@ -280,10 +283,7 @@ def _star_total(
     ns = closed_star(M, vt[v], v, star)
     if ns < 3:
         return 0
-    total: cython.Py_ssize_t = 0
-    q: cython.Py_ssize_t
-    for q in range(ns):
-        total += M.tc[star[q]]
+    total: cython.Py_ssize_t = star_total(M, star, ns)
     return total if total <= max_points else 0
 
 
@@ -364,7 +364,7 @@ def _think_ahead(
     j: cython.Py_ssize_t
     for j in prange(n, nogil=True, schedule="dynamic"):
         u[j] = NOT_AHEAD
-        total[j] = _star_total(M, vt, order[j], marks, star[threadid()], max_points)
+        total[j] = _ahead_total(M, vt, order[j], marks, star[threadid()], max_points)
         if total[j] > 0 and lower[j] == INFINITY and stamp[order[j]] < 0:
             u[j] = -1  # every candidate's bound passes the precision, on the star collapse_bounds saw
             total[j] = 0

@@ -12,6 +12,7 @@ if cython.compiled:
     from cython.cimports.scanmesh.core.predicates import facet_plane, fine
     from cython.cimports.scanmesh.core.tolerances import COARSEN_GEOMETRY, COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
     from cython.cimports.scanmesh.core.views import MeshArrays, Params
+    from cython.cimports.scanmesh.stages.optimise.stars import star_total
 else:
     from math import fabs
     from math import inf as INFINITY
@@ -21,6 +22,7 @@ else:
     from ...core.predicates import facet_plane, fine
     from ...core.tolerances import COARSEN_GEOMETRY, COARSEN_MAX_STAR, COARSEN_STAR3, CORE_POINTS
     from ...core.views import MeshArrays, Params
+    from .stars import star_total
 
 Doubles = cython.typedef(cython.p_double)
 Longs = cython.typedef(cython.pointer(cython.longlong))
@@ -200,10 +202,7 @@ def best(
             best_e, best_q = e, q
             in_own = not in_own
     if best_q >= 0 and not in_own:
-        total: cython.Py_ssize_t = 0
-        for r in range(ns):
-            total += M.tc[star[r]]
-        for r in range(total):
+        for r in range(star_total(M, star, ns)):
             own[r] = spare[r]
     return cand[best_q] if best_q >= 0 else -1
 

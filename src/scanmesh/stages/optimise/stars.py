@@ -106,6 +106,18 @@ def open_star(
 @cython.ccall
 @cython.nogil
 @cython.exceptval(check=False)
+def star_total(M: MeshArrays, star: cython.longlong[::1], ns: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    """How many points the ``ns`` triangles of ``star`` hold: what a collapse of its vertex moves."""
+    total: cython.Py_ssize_t = 0
+    q: cython.Py_ssize_t
+    for q in range(ns):
+        total += M.tc[star[q]]
+    return total
+
+
+@cython.ccall
+@cython.nogil
+@cython.exceptval(check=False)
 def star_neighbours(
     tv: cython.int[:, ::1],
     star: cython.longlong[::1],
